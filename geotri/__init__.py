@@ -1,0 +1,22 @@
+"""geotri: exact, fast triangulation of geospatial layers.
+
+>>> import geotri
+>>> tri = geotri.delaunay([[0, 0], [2, 0], [1, 2], [1, 0.5]])
+>>> tri.triangles.shape
+(3, 3)
+"""
+from . import predicates
+from .delaunay import DegenerateInputWarning, delaunay
+from .errors import (DegenerateInputError, GeotriError, GeotriWarning, InputError,
+                     ValidationError)
+from .triangulation import Triangulation
+from .constrained import triangulate
+from . import testing
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "DegenerateInputError", "DegenerateInputWarning", "GeotriError", "GeotriWarning",
+    "InputError", "Triangulation", "ValidationError", "delaunay", "predicates",
+    "testing", "triangulate",
+]

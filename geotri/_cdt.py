@@ -1,0 +1,138 @@
+"""Driver of the constrained Delaunay kernel: arrays in, a CDT of the hull out.
+
+The public ``geotri.triangulate`` (``constrained.py``) turns geometries into
+vertices and segments, calls :func:`constrained_mesh`, then cuts the domain
+and assigns regions.
+"""
+from typing import NamedTuple
+
+import numpy as np
+
+from ._kernels import cdt
+from ._kernels.delaunay_sweep import delaunay_sweep
+from .errors import GeotriError
+
+BUDGET = 20_000  # segments per kernel call, between progress reports
+
+
+class CdtMesh(NamedTuple):
+    """A constrained Delaunay triangulation of the convex hull of ``points``."""
+    points: np.ndarray           # (n2, 2): the input points, then the created ones
+    triangles: np.ndarray        # (3m,) vertex of each half-edge, CCW triangles
+    halfedges: np.ndarray        # (3m,) twin half-edge, -1 on the hull
+    edge_constraint: np.ndarray  # (3m,) segment id along each half-edge, -1 none
+    created_from: np.ndarray     # (n2 - n, 2) ids of the two segments crossing there
+
+
+def constrained_mesh(xy, segments, segment_ids, progress=None):
+    """Constrained Delaunay triangulation of points and segments.
+
+    Parameters
+    ----------
+    xy : (n, 2) float64
+        Distinct, finite points (the caller merges duplicates first).
+    segments : (k, 2) int64
+        Vertex index pairs; crossings, overlaps and duplicates are allowed.
+    segment_ids : (k,) int64
+        The caller's label of each segment (>= 0).
+    progress : callable(fraction, message), optional
+
+    Returns
+    -------
+    CdtMesh
+        Every segment is the union of a chain of constrained edges: a segment
+        through a vertex is split there, crossing segments share one new
+        vertex (appended to ``points``), overlapping ones share edges.
+
+    Raises
+    ------
+    GeotriError
+        If the points are all collinear (no triangle to constrain), or a
+        crossing cannot be resolved.
+    """
+    xy = np.ascontiguousarray(xy, dtype=np.float64)
+    segments = np.ascontiguousarray(segments, dtype=np.int64).reshape(-1, 2)
+    segment_ids = np.ascontiguousarray(segment_ids, dtype=np.int64).ravel()
+    n, k = len(xy), len(segments)
+    tri0, half0, duplicate_of, status = delaunay_sweep(
+        np.ascontiguousarray(xy[:, 0]), np.ascontiguousarray(xy[:, 1]))
+    if status != 0:
+        raise GeotriError("constrained triangulation: the points are all collinear "
+                          "or fewer than 3; there is no triangle to constrain")
+    if (duplicate_of >= 0).any():
+        raise GeotriError("constrained triangulation: duplicate points must be merged first")
+
+    state = _State(xy, tri0, half0, room=max(64, k // 8))
+    queue = np.empty((max(2 * k, 16), 3), np.int64)
+    queue[:k, 0] = segments[::-1, 0]
+    queue[:k, 1] = segments[::-1, 1]
+    queue[:k, 2] = segment_ids[::-1]
+    qn = np.array([k], np.int64)
+    rounds = 0
+    while True:
+        queue, status = cdt.insert_constraints(*state.arrays(), queue, qn, state.created,
+                                               n, BUDGET)
+        rounds += 1
+        if status == cdt.FINISHED:
+            break
+        if status == cdt.NEED_ROOM:
+            state.grow()
+        elif status == cdt.BUDGET_SPENT:
+            if progress is not None:
+                progress(max(0.0, 1.0 - qn[0] / max(k, 1)), "inserting constraints")
+        elif status == cdt.CROSSING_OUTSIDE:
+            raise GeotriError("constrained triangulation: a crossing point rounds to outside "
+                              "the convex hull; snap the input with a tolerance")
+        else:
+            raise GeotriError("constrained triangulation: internal error (the walk along a "
+                              "segment left the mesh); please report this input")
+        if rounds > 1000 + 50 * (k // BUDGET + 1):
+            raise GeotriError("constrained triangulation: crossings could not be resolved "
+                              "(too many nearly coincident crossings); snap the input")
+    return state.result()
+
+
+class _State:
+    """The growable arrays of the kernel (capacity beyond what is in use)."""
+
+    def __init__(self, xy, tri0, half0, room):
+        n = len(xy)
+        self.n = n
+        self.nv = np.array([n], np.int64)
+        self.count = np.array([tri0.size // 3], np.int64)
+        self.x = _padded(xy[:, 0], n + room)
+        self.y = _padded(xy[:, 1], n + room)
+        cap_t = 2 * (n + room)
+        self.tri = _padded(tri0, 3 * cap_t)
+        self.half = _padded(half0, 3 * cap_t)
+        self.fixed = np.zeros(3 * cap_t, np.int64)
+        self.hull_tri = np.full(n + room, -1, np.int64)
+        self.vert_edge = _padded(cdt.vertex_edges(tri0, n), n + room, fill=-1)
+        self.created = np.full((room, 2), -1, np.int64)
+
+    def arrays(self):
+        return (self.x, self.y, self.nv, self.tri, self.half, self.fixed, self.hull_tri,
+                self.count, self.vert_edge)
+
+    def grow(self):
+        nv_cap = 2 * len(self.x)
+        self.x = _padded(self.x, nv_cap)
+        self.y = _padded(self.y, nv_cap)
+        self.hull_tri = _padded(self.hull_tri, nv_cap, fill=-1)
+        self.vert_edge = _padded(self.vert_edge, nv_cap, fill=-1)
+        self.created = _padded(self.created, nv_cap - self.n, fill=-1)
+        for name in ("tri", "half", "fixed"):
+            setattr(self, name, _padded(getattr(self, name), 6 * nv_cap))
+
+    def result(self):
+        nv, m3 = int(self.nv[0]), 3 * int(self.count[0])
+        points = np.stack([self.x[:nv], self.y[:nv]], axis=1)
+        return CdtMesh(points, self.tri[:m3].copy(), self.half[:m3].copy(),
+                       self.fixed[:m3] - 1, self.created[:nv - self.n].copy())
+
+
+def _padded(a, size, fill=0):
+    """a copied into a new array of ``size`` rows (extra rows = fill)."""
+    out = np.full((size,) + a.shape[1:], fill, a.dtype)
+    out[:len(a)] = a[:size]
+    return out

@@ -1,0 +1,284 @@
+"""Delaunay triangulation by a radial sweep-hull, with exact predicates.
+
+After Sinclair's S-hull (2010) and the sweep of mapbox/delaunator: points
+are added in order of distance from the circumcentre of a small seed
+triangle.  Each new point then (almost always) lies outside the current
+convex hull, so it is connected to the hull edges it sees and the new
+edges are legalised by flips (Lawson).  A hash of hull vertices by
+pseudo-angle finds a visible edge in O(1) expected time.
+
+Robustness: orient2d and incircle are exact, so every visibility and flip
+decision is correct.  Rounding in the distance order (or an unlucky seed)
+can put a point inside or on the hull; such a point is located by a walk
+and inserted into its triangle or edge, and a point equal to an existing
+vertex is recorded as its duplicate.  No point is ever skipped.
+
+Guarantees: for distinct input points, not all collinear, the result is a
+Delaunay triangulation of all of them whose boundary is their convex hull
+(collinear hull points included); cocircular points get some valid choice.
+"""
+import numpy as np
+
+from .halfedge import next_edge
+from .jit import kernel, noalloc
+from .mesh import insert_vertex, legalize, new_mesh, new_stack, new_triangle, place
+from .predicates import orient2d
+
+@kernel
+def choose_seed(x, y):
+    """Three non-collinear points with a small circumcircle, counter-clockwise.
+
+    Returns (i0, i1, i2); i1 == -1 when all points coincide and i2 == -1 when
+    they are all collinear.
+    """
+    n = x.size
+    mx = 0.5 * (x.min() + x.max())
+    my = 0.5 * (y.min() + y.max())
+    i0 = np.argmin((x - mx) ** 2 + (y - my) ** 2)
+    x0, y0 = x[i0], y[i0]
+    i1 = -1
+    best = np.inf
+    for i in range(n):
+        d = (x[i] - x0) ** 2 + (y[i] - y0) ** 2
+        if d < best and (x[i] != x0 or y[i] != y0):
+            best, i1 = d, i
+    if i1 < 0:
+        return i0, -1, -1
+    x1, y1 = x[i1], y[i1]
+    i2 = -1
+    any_off_line = -1
+    best = np.inf
+    for i in range(n):
+        if orient2d(x0, y0, x1, y1, x[i], y[i]) == 0:
+            continue
+        any_off_line = i
+        r = circumradius2(x0, y0, x1, y1, x[i], y[i])
+        if r < best:
+            best, i2 = r, i
+    if i2 < 0:
+        i2 = any_off_line
+    if i2 < 0:
+        return i0, i1, -1
+    if orient2d(x0, y0, x1, y1, x[i2], y[i2]) < 0:
+        i1, i2 = i2, i1
+    return i0, i1, i2
+
+
+@kernel
+def circumradius2(ax, ay, bx, by, cx, cy):
+    ux, uy = circumcentre(ax, ay, bx, by, cx, cy)
+    return (ux - ax) ** 2 + (uy - ay) ** 2
+
+
+@kernel
+def circumcentre(ax, ay, bx, by, cx, cy):
+    bx -= ax
+    by -= ay
+    cx -= ax
+    cy -= ay
+    b2 = bx * bx + by * by
+    c2 = cx * cx + cy * cy
+    d = 2.0 * (bx * cy - by * cx)
+    if d == 0.0:
+        return np.inf, np.inf
+    return ax + (cy * b2 - by * c2) / d, ay + (bx * c2 - cx * b2) / d
+
+
+@noalloc
+def pseudo_angle(dx, dy):
+    """A monotone stand-in for atan2, in [0, 1)."""
+    s = np.abs(dx) + np.abs(dy)
+    if s == 0.0:
+        return 0.0
+    p = dx / s
+    a = (3.0 - p) if dy > 0 else (1.0 + p)
+    return (a / 4.0) % 1.0
+
+
+@noalloc
+def hash_key(dx, dy, size):
+    return int(pseudo_angle(dx, dy) * size) % size
+
+
+@kernel
+def delaunay_sweep(x, y):
+    """Delaunay-triangulate the points (x, y).
+
+    Returns (triangles, halfedges, duplicate_of, status):
+    ``duplicate_of[i]`` is -1 for a vertex and otherwise the index of an
+    earlier-kept point with the same coordinates; status is 0 on success,
+    1 when all points coincide, 2 when they are all collinear (no triangles).
+    """
+    n = x.size
+    duplicate_of = np.full(n, -1, np.int64)
+    empty = np.empty(0, np.int64)
+    if n < 3:
+        return empty, empty, duplicate_of, 1
+    i0, i1, i2 = choose_seed(x, y)
+    if i1 < 0 or i2 < 0:
+        return empty, empty, duplicate_of, 1 if i1 < 0 else 2
+    cx, cy = circumcentre(x[i0], y[i0], x[i1], y[i1], x[i2], y[i2])
+    if not (np.isfinite(cx) and np.isfinite(cy)):
+        cx = (x[i0] + x[i1] + x[i2]) / 3.0
+        cy = (y[i0] + y[i1] + y[i2]) / 3.0
+
+    # Work on coordinates stored in sweep order: consecutive insertions then
+    # touch nearby memory.
+    order = np.argsort((x - cx) ** 2 + (y - cy) ** 2)
+    xs = x[order]
+    ys = y[order]
+    seeds = np.empty(3, np.int64)
+    for k in range(n):
+        i = order[k]
+        if i == i0:
+            seeds[0] = k
+        elif i == i1:
+            seeds[1] = k
+        elif i == i2:
+            seeds[2] = k
+    tri, half, dup, ok = sweep(xs, ys, seeds, cx, cy)
+    for e in range(tri.size):
+        tri[e] = order[tri[e]]
+    for k in range(n):
+        if dup[k] >= 0:
+            duplicate_of[order[k]] = order[dup[k]]
+    return tri, half, duplicate_of, 0 if ok else 3
+
+
+@kernel
+def sweep(xs, ys, seeds, cx, cy):
+    """Triangulate points already sorted by distance from (cx, cy)."""
+    n = xs.size
+    tri, half, fixed, hull_tri, count = new_mesh(n, 2 * n)
+    hull_next = np.full(n, -1, np.int64)
+    hull_prev = np.full(n, -1, np.int64)
+    hull_hash = np.full(max(int(np.ceil(np.sqrt(n))), 1), -1, np.int64)
+    stack = new_stack(n)
+    dup = np.full(n, -1, np.int64)
+    ok = sweep_loop(xs, ys, seeds, cx, cy, tri, half, fixed, hull_tri, count,
+                    hull_next, hull_prev, hull_hash, stack, dup)
+    nt = count[0]
+    return tri[:3 * nt], half[:3 * nt], dup, ok
+
+
+@noalloc
+def sweep_loop(xs, ys, seeds, cx, cy, tri, half, fixed, hull_tri, count,
+               hull_next, hull_prev, hull_hash, stack, dup):
+    n = xs.size
+
+    s0, s1, s2 = seeds[0], seeds[1], seeds[2]
+    new_triangle(count)
+    for e, s in enumerate((s0, s1, s2)):
+        place(tri, half, fixed, hull_tri, e, s, -1, False)
+        hull_hash[hash_key(xs[s] - cx, ys[s] - cy, hull_hash.size)] = s
+    hull_next[s0], hull_next[s1], hull_next[s2] = s1, s2, s0
+    hull_prev[s0], hull_prev[s1], hull_prev[s2] = s2, s0, s1
+
+    ok = True
+    for k in range(n):
+        if k == s0 or k == s1 or k == s2:
+            continue
+        px, py = xs[k], ys[k]
+        if k > 0 and px == xs[k - 1] and py == ys[k - 1]:
+            dup[k] = k - 1 if dup[k - 1] < 0 else dup[k - 1]
+            continue
+        key = hash_key(px - cx, py - cy, hull_hash.size)
+        start = hull_prev[hull_vertex_near(hull_hash, hull_next, key)]
+        e = find_visible_edge(xs, ys, hull_next, start, px, py)
+        if e >= 0:
+            e = add_to_hull(xs, ys, tri, half, fixed, hull_tri, count,
+                            hull_next, hull_prev, e, k, stack)
+            hull_hash[key] = k
+            hull_hash[hash_key(xs[e] - cx, ys[e] - cy, hull_hash.size)] = e
+            continue
+        # Not outside the hull after all: insert it where it lies.
+        status = insert_vertex(xs, ys, tri, half, fixed, hull_tri, count, k,
+                               hull_tri[start] // 3, stack)
+        if status >= 0:
+            dup[k] = status
+        elif status == -2:
+            ok = False
+        elif hull_tri[k] >= 0:
+            link_into_hull(tri, hull_tri, hull_next, hull_prev, k)
+            hull_hash[key] = k
+    return ok
+
+
+@noalloc
+def hull_vertex_near(hull_hash, hull_next, key):
+    """A live hull vertex at about the pseudo-angle ``key``."""
+    size = hull_hash.size
+    for j in range(size):
+        s = hull_hash[(key + j) % size]
+        if s >= 0 and hull_next[s] >= 0:
+            return s
+    return -1
+
+
+@noalloc
+def find_visible_edge(xs, ys, hull_next, start, px, py):
+    """A hull vertex e whose edge e -> next(e) has p strictly outside; -1 if none."""
+    e = start
+    while True:
+        q = hull_next[e]
+        if orient2d(xs[e], ys[e], xs[q], ys[q], px, py) < 0:
+            return e
+        e = q
+        if e == start:
+            return -1
+
+
+@noalloc
+def add_to_hull(xs, ys, tri, half, fixed, hull_tri, count, hull_next, hull_prev,
+                e, k, stack):
+    """Connect p = k to every hull edge it sees, starting from e -> next(e).
+
+    Returns the hull vertex before k afterwards.
+    """
+    px, py = xs[k], ys[k]
+    # (place() on a hull edge updates hull_tri, so it is read first.)
+    q = hull_next[e]
+    add_triangle(xs, ys, tri, half, fixed, hull_tri, count, e, k, q,
+                 -1, -1, hull_tri[e], stack)
+    while True:
+        r = hull_next[q]
+        if orient2d(xs[q], ys[q], xs[r], ys[r], px, py) >= 0:
+            break
+        add_triangle(xs, ys, tri, half, fixed, hull_tri, count, q, k, r,
+                     hull_tri[k], -1, hull_tri[q], stack)
+        hull_next[q] = -1
+        q = r
+    while True:
+        r = hull_prev[e]
+        if orient2d(xs[r], ys[r], xs[e], ys[e], px, py) >= 0:
+            break
+        add_triangle(xs, ys, tri, half, fixed, hull_tri, count, r, k, e,
+                     -1, hull_tri[e], hull_tri[r], stack)
+        hull_next[e] = -1
+        e = r
+    hull_next[e] = k
+    hull_prev[k] = e
+    hull_next[k] = q
+    hull_prev[q] = k
+    return e
+
+
+@noalloc
+def add_triangle(x, y, tri, half, fixed, hull_tri, count, a, p, b, h0, h1, h2, stack):
+    """Add triangle (a, p, b) with edge twins h0, h1, h2; legalise b -> a."""
+    e = 3 * new_triangle(count)
+    place(tri, half, fixed, hull_tri, e, a, h0, False)
+    place(tri, half, fixed, hull_tri, e + 1, p, h1, False)
+    place(tri, half, fixed, hull_tri, e + 2, b, h2, False)
+    legalize(x, y, tri, half, fixed, hull_tri, e + 2, stack)
+
+
+@noalloc
+def link_into_hull(tri, hull_tri, hull_next, hull_prev, k):
+    """Vertex k was inserted on a hull edge a -> b: make the hull a -> k -> b."""
+    b = tri[next_edge(hull_tri[k])]
+    a = hull_prev[b]
+    hull_next[a] = k
+    hull_prev[k] = a
+    hull_next[k] = b
+    hull_prev[b] = k

@@ -1,0 +1,15 @@
+"""The two decorators every kernel uses (both cache compiled code on disk).
+
+``kernel`` is ``njit`` with numba's reference counting on: for functions
+that create arrays.  ``noalloc`` is for the hot mesh operations, which
+never allocate: numba increments and decrements a reference count for every
+array argument of every call, with atomic instructions, and in the Delaunay
+sweep those took two thirds of the run time.  A ``noalloc`` function may not
+create or return arrays; functions it calls inherit the setting unless they
+are themselves decorated with ``kernel`` (the exact predicates are, since
+their rare exact fallback allocates).
+"""
+from numba import njit
+
+kernel = njit(cache=True, _nrt=True)
+noalloc = njit(cache=True, _nrt=False)

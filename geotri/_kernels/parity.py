@@ -1,0 +1,287 @@
+"""Regions of a constrained triangulation: components, even-odd parity, checks.
+
+The constrained Delaunay triangulation (CDT) of a planar straight-line graph
+covers the convex hull of its vertices.  A *region* (a polygon, a hole, the
+outside) is a union of triangles, and the triangles of one region are
+connected across unconstrained edges.  So this file:
+
+* labels the connected components of triangles separated by constrained
+  edges (``label_components``; flood fill with an explicit stack);
+* picks one representative triangle per component (its largest, whose
+  centroid is farthest from rounding trouble: ``largest_triangles``);
+* decides which polygons contain a point by the even-odd rule: count the
+  crossings of a ray towards +x with the polygon's ring segments
+  (``crossing_parity``; the side of the segment by the exact ``orient2d``,
+  the half-open rule ``(y1 > py) != (y2 > py)`` for vertices on the ray);
+* locates points in triangles by brute force (``locate_points``: hole
+  seeds are few);
+* and checks what ``Triangulation.validate`` needs for clipped results:
+  each vertex's star is made of fans that start and end on the boundary
+  (``check_fans``), and each input segment is a chain of constrained edges
+  (``walk_segments``).
+
+Assumes triangles are counter-clockwise, half-edge ``e`` in triangle
+``e // 3``, twins in ``half`` (-1 on the boundary).  No allocation in loops;
+no recursion.
+"""
+import math
+
+import numpy as np
+
+from .halfedge import next_edge, prev_edge
+from .jit import kernel
+from .predicates import orient2d
+
+FAN_OK = 0
+FAN_BROKEN = 1       # a walk around a vertex did not close or end on the boundary
+FAN_MISSED = 2       # some triangles at a vertex are in no fan (two stars at one vertex)
+
+
+@kernel
+def label_components(half, blocked):
+    """Component label of every triangle; edges with ``blocked[e]`` separate.
+
+    Returns ``(comp, count)``: ``comp[t]`` in ``0 .. count - 1``.
+    """
+    m = half.size // 3
+    comp = np.full(m, -1, np.int64)
+    stack = np.empty(m, np.int64)
+    count = 0
+    for seed in range(m):
+        if comp[seed] >= 0:
+            continue
+        comp[seed] = count
+        top = 0
+        stack[0] = seed
+        top = 1
+        while top > 0:
+            top -= 1
+            t = stack[top]
+            for e in range(3 * t, 3 * t + 3):
+                h = half[e]
+                if h < 0 or blocked[e]:
+                    continue
+                u = h // 3
+                if comp[u] < 0:
+                    comp[u] = count
+                    stack[top] = u
+                    top += 1
+        count += 1
+    return comp, count
+
+
+@kernel
+def largest_triangles(x, y, tri, comp, count):
+    """The triangle of largest area in each component, ``(count,)``."""
+    best = np.full(count, -1, np.int64)
+    area = np.full(count, -1.0)
+    for t in range(tri.size // 3):
+        a, b, c = tri[3 * t], tri[3 * t + 1], tri[3 * t + 2]
+        s = (x[b] - x[a]) * (y[c] - y[a]) - (y[b] - y[a]) * (x[c] - x[a])
+        k = comp[t]
+        if s > area[k]:
+            area[k] = s
+            best[k] = t
+    return best
+
+
+@kernel
+def crossing_parity(px, py, pair_point, pair_part, part_start, x1, y1, x2, y2):
+    """Even-odd containment of point ``pair_point[i]`` in part ``pair_part[i]``.
+
+    The segments of part ``p`` are ``part_start[p] .. part_start[p + 1] - 1``
+    of the segment arrays ``(x1, y1) -> (x2, y2)``.  Returns an int8 per
+    pair: 1 inside, 0 outside, -1 the point lies exactly on a segment.
+    """
+    q = pair_point.size
+    out = np.zeros(q, np.int8)
+    for i in range(q):
+        p = pair_point[i]
+        X, Y = px[p], py[p]
+        part = pair_part[i]
+        inside = False
+        on = False
+        for s in range(part_start[part], part_start[part + 1]):
+            ay, by = y1[s], y2[s]
+            if (ay > Y) == (by > Y):
+                continue
+            side = orient2d(x1[s], ay, x2[s], by, X, Y)
+            if side == 0.0:
+                on = True
+                break
+            # An upward segment crosses the ray right of the point iff the
+            # point is on its left; a downward one iff it is on its right.
+            if (side > 0.0) == (by > ay):
+                inside = not inside
+        out[i] = -1 if on else (1 if inside else 0)
+    return out
+
+
+@kernel
+def locate_points(x, y, tri, qx, qy, strict):
+    """First triangle containing each query point (-1 if none).
+
+    ``strict``: only points strictly inside count (not on an edge).
+    """
+    out = np.full(qx.size, -1, np.int64)
+    for i in range(qx.size):
+        X, Y = qx[i], qy[i]
+        for t in range(tri.size // 3):
+            a, b, c = tri[3 * t], tri[3 * t + 1], tri[3 * t + 2]
+            if (X < min(x[a], x[b], x[c]) or X > max(x[a], x[b], x[c])
+                    or Y < min(y[a], y[b], y[c]) or Y > max(y[a], y[b], y[c])):
+                continue
+            s0 = orient2d(x[a], y[a], x[b], y[b], X, Y)
+            s1 = orient2d(x[b], y[b], x[c], y[c], X, Y)
+            s2 = orient2d(x[c], y[c], x[a], y[a], X, Y)
+            if strict:
+                hit = s0 > 0 and s1 > 0 and s2 > 0
+            else:
+                hit = s0 >= 0 and s1 >= 0 and s2 >= 0
+            if hit:
+                out[i] = t
+                break
+    return out
+
+
+@kernel
+def check_fans(tri, half, n):
+    """Every vertex's star is fans between boundary edges, or one closed wheel.
+
+    Rotating counter-clockwise around vertex ``v`` goes from half-edge ``e``
+    (out of ``v``) to ``half[prev_edge(e)]``.  A boundary half-edge out of
+    ``v`` starts a fan, which must end at a boundary half-edge into ``v``;
+    a vertex without boundary edges must have one wheel that closes.  All
+    triangles at ``v`` must be visited exactly once.  This also makes the
+    boundary edges closed cycles (as many leave each vertex as enter it).
+
+    Returns ``(code, vertex)``.
+    """
+    ne = tri.size
+    degree = np.zeros(n, np.int64)
+    seen = np.zeros(n, np.int64)
+    first = np.full(n, -1, np.int64)
+    on_boundary = np.zeros(n, np.bool_)
+    for e in range(ne):
+        v = tri[e]
+        degree[v] += 1
+        if first[v] < 0:
+            first[v] = e
+        if half[e] < 0:
+            on_boundary[v] = True
+    for e in range(ne):
+        if half[e] >= 0:
+            continue
+        v = tri[e]
+        cur = e
+        while True:
+            seen[v] += 1
+            if seen[v] > degree[v]:
+                return FAN_BROKEN, v
+            into = prev_edge(cur)
+            if half[into] < 0:
+                break
+            cur = half[into]
+    for v in range(n):
+        if first[v] < 0 or on_boundary[v]:
+            continue
+        cur = first[v]
+        while True:
+            seen[v] += 1
+            if seen[v] > degree[v]:
+                return FAN_BROKEN, v
+            into = prev_edge(cur)
+            if half[into] < 0:
+                return FAN_BROKEN, v
+            cur = half[into]
+            if cur == first[v]:
+                break
+    for v in range(n):
+        if seen[v] != degree[v]:
+            return FAN_MISSED, v
+    return FAN_OK, -1
+
+
+@kernel
+def on_segment(x, y, a, b, w, created, rel_tol):
+    """Whether vertex ``w`` lies on segment ``a b``; returns ``(on, t)``.
+
+    Exactly collinear (``orient2d == 0``) and strictly between the ends; or
+    within ``rel_tol * |ab|`` plus a few ulps of the coordinates of the
+    line, with its projection strictly inside.  The second rule is for
+    vertices created at crossings (rounded), and for original vertices that
+    the CDT kernel put on a *piece* of the segment starting at a created
+    vertex (the piece's line differs from the segment's by that rounding).
+    ``created`` is kept for callers that want to tell the two apart.
+    ``t`` is the projection parameter (0 at ``a``, 1 at ``b``).
+    """
+    if w == b:
+        return True, 1.0
+    if w == a:
+        return True, 0.0
+    ax, ay, bx, by = x[a], y[a], x[b], y[b]
+    # Work in units of the segment's larger extent (no underflow for tiny ones).
+    unit = max(abs(bx - ax), abs(by - ay))
+    dx, dy = (bx - ax) / unit, (by - ay) / unit
+    px, py = (x[w] - ax) / unit, (y[w] - ay) / unit
+    length2 = dx * dx + dy * dy
+    t = (px * dx + py * dy) / length2
+    if orient2d(ax, ay, bx, by, x[w], y[w]) == 0.0:
+        if ax != bx:
+            return min(ax, bx) < x[w] < max(ax, bx), t
+        return min(ay, by) < y[w] < max(ay, by), t
+    scale = max(abs(ax), abs(ay), abs(bx), abs(by), abs(x[w]), abs(y[w])) / unit
+    length = math.sqrt(length2)
+    slack = rel_tol * length + 8.0 * 2.220446049250313e-16 * scale
+    distance = abs(px * dy - py * dx) / length
+    return distance <= slack and -slack < t < 1.0 + slack, t
+
+
+@kernel
+def walk_segments(x, y, adj_start, adj, seg, created, rel_tol):
+    """Follow each segment ``seg[s] = (a, b)`` from a to b along constraint edges.
+
+    ``adj[adj_start[v]:adj_start[v + 1]]`` are the vertices joined to ``v``
+    by a constrained edge.  A depth-first search from a: step to the
+    unvisited neighbour on the segment (see ``on_segment``) with the
+    smallest parameter not below the current one less the rounding slack
+    (two crossings can round to points an ulp apart, in either order along
+    the segment, and one of them may be a dead end); back up from dead
+    ends.  Each vertex is entered at most once per segment.  Returns, per
+    segment, -1 if b was reached, else the farthest vertex reached.
+    """
+    k = seg.shape[0]
+    stuck = np.full(k, -1, np.int64)
+    visited = np.full(x.size, -1, np.int64)
+    path = np.empty(x.size, np.int64)
+    path_t = np.empty(x.size)
+    for s in range(k):
+        a, b = seg[s, 0], seg[s, 1]
+        length = math.hypot(x[b] - x[a], y[b] - y[a])
+        scale = max(abs(x[a]), abs(y[a]), abs(x[b]), abs(y[b]))
+        slack = rel_tol + 16.0 * 2.220446049250313e-16 * scale / length
+        top = 0
+        path[0], path_t[0] = a, 0.0
+        visited[a] = s
+        farthest, far_t = a, 0.0
+        while top >= 0 and path[top] != b:
+            v, tv = path[top], path_t[top]
+            best, best_t = -1, 2.0
+            for i in range(adj_start[v], adj_start[v + 1]):
+                w = adj[i]
+                if visited[w] == s:
+                    continue
+                ok, t = on_segment(x, y, a, b, w, created[w], rel_tol)
+                if ok and t > tv - slack and t < best_t:
+                    best, best_t = w, t
+            if best < 0:
+                top -= 1
+                continue
+            visited[best] = s
+            top += 1
+            path[top], path_t[top] = best, best_t
+            if best_t > far_t:
+                farthest, far_t = best, best_t
+        if top < 0:
+            stuck[s] = farthest
+    return stuck

@@ -1,0 +1,299 @@
+"""Input of ``geotri.triangulate``: shapely geometries or arrays -> a PSLG.
+
+A planar straight-line graph (PSLG) here is: input rows (coordinates, one
+per input vertex), segments between rows, and for the polygons among the
+input their ring segments, grouped by polygon part, for the even-odd test.
+
+Row numbering for geometry input: the rows are the coordinates of all input
+geometries concatenated in input order, as ``shapely.get_coordinates(source)``
+lists them (multi-parts and collections in order, a polygon's exterior ring
+then its interiors, every ring with its closing coordinate).
+
+Then ``merge_vertices`` turns rows into distinct vertices: exact duplicates
+merged, and with a tolerance greedy snapping on a grid.
+"""
+import warnings
+from typing import NamedTuple
+
+import numpy as np
+import shapely
+from numba import njit, types
+from numba.typed import Dict
+
+from .errors import GeotriWarning, InputError
+
+POINT, LINESTRING, LINEARRING, POLYGON = 0, 1, 2, 3
+_CELL = types.UniTuple(types.int64, 2)
+_COLLECTIONS = (4, 5, 6, 7)
+
+
+class Pslg(NamedTuple):
+    """Rows and segments of the input, before vertices are merged."""
+
+    xy: np.ndarray             # (N, 2) float64 input rows
+    z: np.ndarray              # (N,) float64 or None (NaN where a geometry has no z)
+    segments: np.ndarray       # (k, 2) int64 row pairs
+    segment_feature: np.ndarray  # (k,) int64 input feature (or -1 for array input)
+    segment_part: np.ndarray   # (k,) int64 polygon part of a ring segment, else -1
+    part_feature: np.ndarray   # (P,) int64 input feature of each polygon part
+    from_rings: np.ndarray     # (k,) bool: a piece of a ring or line (not a PSLG row pair)
+
+
+def from_input(source, segments=None):
+    """Cast ``source`` (geometries, or vertices with ``segments``) to a :class:`Pslg`."""
+    if segments is not None:
+        return _from_arrays(source, segments)
+    geoms = _as_geometries(source)
+    if geoms is None:
+        xy, z = _points(source)
+        return _from_arrays(xy if z is None else np.column_stack([xy, z]),
+                            np.zeros((0, 2), np.int64))
+    return _from_geometries(geoms)
+
+
+def _points(source):
+    from ._validate import as_points
+    return as_points(source, name="source")
+
+
+def _as_geometries(source):
+    """An object array of geometries (None entries kept), or None if numeric."""
+    if isinstance(source, shapely.Geometry):
+        return np.array([source], dtype=object)
+    if isinstance(source, np.ndarray) and source.dtype != object:
+        return None
+    try:
+        arr = np.empty(len(source), dtype=object)
+        arr[:] = list(source)
+    except TypeError:
+        raise InputError("source: expected shapely geometries or an (n, 2) / (n, 3) "
+                         f"array, got {type(source).__name__}") from None
+    is_geom = np.array([g is None or isinstance(g, shapely.Geometry) for g in arr], bool)
+    if len(arr) and is_geom.all() and not all(g is None for g in arr):
+        return arr
+    if len(arr) and is_geom.any():
+        bad = int(np.flatnonzero(~is_geom)[0])
+        raise InputError(f"source: feature {bad} is a {type(arr[bad]).__name__}, "
+                         "not a shapely geometry")
+    if len(arr) and is_geom.all():
+        warnings.warn("triangulate: every input geometry is None", GeotriWarning,
+                      stacklevel=4)
+        return arr
+    return None
+
+
+def _from_arrays(vertices, segments):
+    """Triangle's PSLG form: (n, 2|3) vertices and (k, 2) row-index pairs."""
+    xy, z = _points(vertices)
+    try:
+        seg = np.array(segments, copy=True)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"segments: not an integer (k, 2) array ({exc})") from None
+    if seg.size == 0:
+        seg = seg.reshape(0, 2)
+    if seg.ndim != 2 or seg.shape[1] != 2:
+        raise InputError(f"segments: expected shape (k, 2), got {seg.shape}")
+    if seg.dtype.kind == "f" and seg.size and not (np.isfinite(seg).all()
+                                                   and (seg == np.round(seg)).all()):
+        raise InputError("segments: indices must be integers")
+    if seg.dtype.kind not in "iuf" and seg.size:
+        raise InputError(f"segments: expected integer indices, got dtype {seg.dtype}")
+    seg = seg.astype(np.int64)
+    n = len(xy)
+    out = (seg < 0) | (seg >= n)
+    if out.any():
+        row = int(np.flatnonzero(out.any(axis=1))[0])
+        raise InputError(f"segments: row {row} ({seg[row].tolist()}) names a vertex "
+                         f"outside 0..{n - 1}")
+    same = seg[:, 0] == seg[:, 1]
+    if same.any():
+        row = int(np.flatnonzero(same)[0])
+        raise InputError(f"segments: row {row} joins vertex {seg[row, 0]} to itself")
+    k = len(seg)
+    return Pslg(xy, z, seg, np.full(k, -1, np.int64), np.full(k, -1, np.int64),
+                np.zeros(0, np.int64), np.zeros(k, bool))
+
+
+def _from_geometries(geoms):
+    """Flatten geometries to rings/lines/points, then rows and segments."""
+    leaves, feature = _flatten(geoms)
+    kind = shapely.get_type_id(leaves)
+    polys = kind == POLYGON
+    part_of_leaf = np.full(len(leaves), -1, np.int64)
+    part_of_leaf[polys] = np.arange(int(polys.sum()))
+    part_feature = feature[polys]
+    _warn_self_intersections(leaves[polys], part_feature)
+    leaves, (feature, part, kind) = _expand(
+        leaves, polys, shapely.get_rings, feature, part_of_leaf, kind)
+    has_z = bool(shapely.has_z(leaves).any()) if len(leaves) else False
+    coords, owner = shapely.get_coordinates(leaves, include_z=has_z, return_index=True)
+    _check_finite(coords[:, :2], feature[owner])
+    xy = np.ascontiguousarray(coords[:, :2], dtype=np.float64)
+    z = np.ascontiguousarray(coords[:, 2], dtype=np.float64) if has_z else None
+    rows = np.flatnonzero((owner[:-1] == owner[1:]) & (kind[owner[:-1]] != POINT))
+    seg = np.stack([rows, rows + 1], axis=1).astype(np.int64)
+    leaf = owner[rows]
+    return Pslg(xy, z, seg, feature[leaf].astype(np.int64), part[leaf].astype(np.int64),
+                part_feature.astype(np.int64), np.ones(len(seg), bool))
+
+
+def _flatten(geoms):
+    """Leaves (points, lines, rings, polygons) in coordinate order, with their feature."""
+    feature = np.arange(len(geoms), dtype=np.int64)
+    missing = np.array([g is None for g in geoms], bool)
+    empty = missing | shapely.is_empty(np.where(missing, shapely.Point(), geoms))
+    if empty.any():
+        idx = np.flatnonzero(empty)
+        warnings.warn(f"triangulate: skipped {idx.size} empty or missing geometr"
+                      f"{'y' if idx.size == 1 else 'ies'} (feature {_list(idx)})",
+                      GeotriWarning, stacklevel=4)
+    geoms, feature = geoms[~empty], feature[~empty]
+    while True:
+        multi = np.isin(shapely.get_type_id(geoms), _COLLECTIONS)
+        if not multi.any():
+            break
+        geoms, (feature,) = _expand(geoms, multi, shapely.get_parts, feature)
+    inner_empty = shapely.is_empty(geoms)
+    if inner_empty.any():
+        warnings.warn("triangulate: skipped empty parts of feature "
+                      f"{_list(np.unique(feature[inner_empty]))}", GeotriWarning,
+                      stacklevel=4)
+    return geoms[~inner_empty], feature[~inner_empty]
+
+
+def _expand(geoms, mask, split, *labels):
+    """Replace ``geoms[mask]`` by ``split(...)`` parts in place; carry labels along."""
+    parts, idx = split(geoms[mask], return_index=True)
+    where = np.concatenate([np.flatnonzero(~mask), np.flatnonzero(mask)[idx]])
+    order = np.argsort(where, kind="stable")
+    out = np.concatenate([geoms[~mask], parts])[order]
+    return out, tuple(np.concatenate([lab[~mask], lab[mask][idx]])[order] for lab in labels)
+
+
+def _warn_self_intersections(polygons, part_feature):
+    """Warn (naming features) about rings that cross themselves or each other."""
+    if len(polygons) == 0:
+        return
+    bad = ~shapely.is_valid(polygons)
+    if bad.any():
+        reasons = shapely.is_valid_reason(polygons[bad])
+        crossing = np.array(["Self-intersection" in r or "Ring Self-intersection" in r
+                             for r in reasons], bool)
+        if crossing.any():
+            feats = np.unique(part_feature[bad][crossing])
+            warnings.warn(f"triangulate: polygon rings intersect themselves or each other in "
+                          f"feature {_list(feats)}; the even-odd rule decides what is inside",
+                          GeotriWarning, stacklevel=5)
+
+
+def _check_finite(xy, feature_of_row):
+    bad = ~np.isfinite(xy).all(axis=1)
+    if bad.any():
+        row = int(np.flatnonzero(bad)[0])
+        raise InputError(f"source: feature {int(feature_of_row[row])} has a coordinate "
+                         f"that is not finite (row {row}: {xy[row].tolist()})")
+
+
+def _list(idx, most=10):
+    idx = [int(i) for i in idx]
+    text = ", ".join(map(str, idx[:most]))
+    return text + (f", ... ({len(idx)} in all)" if len(idx) > most else "")
+
+
+def as_seeds(holes):
+    """Hole seed points as an (h, 2) float64 array (h may be 0)."""
+    if holes is None:
+        return np.zeros((0, 2))
+    arr = np.asarray(holes, dtype=np.float64) if not isinstance(holes, np.ndarray) else holes
+    arr = np.array(arr, dtype=np.float64, copy=True)
+    if arr.size == 0:
+        return np.zeros((0, 2))
+    if arr.ndim == 1 and arr.shape[0] == 2:
+        arr = arr.reshape(1, 2)
+    if arr.ndim != 2 or arr.shape[1] != 2:
+        raise InputError(f"holes: expected shape (h, 2), got {arr.shape}")
+    bad = ~np.isfinite(arr).all(axis=1)
+    if bad.any():
+        raise InputError(f"holes: row {int(np.flatnonzero(bad)[0])} is not finite")
+    return arr
+
+
+def merge_vertices(xy, tolerance):
+    """Distinct vertices of the rows: ``(vertex_of_row, first_row)``.
+
+    Exact duplicates always merge; with ``tolerance > 0`` rows are snapped
+    greedily, in input order, to the nearest earlier cluster centre within
+    ``tolerance`` (Euclidean), else start a new cluster.  A vertex takes the
+    coordinates (and z) of its first row, ``first_row[v]``; vertices are
+    numbered in order of first appearance.
+    """
+    if len(xy) == 0:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    _, first, inverse = np.unique(xy, axis=0, return_index=True, return_inverse=True)
+    centre = first[inverse.ravel()].astype(np.int64)       # first row of each exact class
+    if tolerance > 0:
+        centre = _snap_rows(xy, centre, tolerance)
+    return _number(centre)
+
+
+def _number(centre):
+    """Renumber cluster centres 0.. in order of first appearance."""
+    is_first = centre == np.arange(len(centre))
+    vertex = np.cumsum(is_first, dtype=np.int64) - 1
+    return vertex[centre], np.flatnonzero(is_first).astype(np.int64)
+
+
+def _snap_rows(xy, centre, tolerance):
+    lo = xy.min(axis=0)
+    span = float((xy.max(axis=0) - lo).max())
+    if span / tolerance > 2.0 ** 52:
+        raise InputError(f"tolerance {tolerance!r} is below the float64 resolution of "
+                         f"coordinates spanning {span!r}")
+    cells = np.floor((xy - lo) / tolerance).astype(np.int64)
+    return _snap_kernel(xy[:, 0].copy(), xy[:, 1].copy(), cells[:, 0].copy(),
+                        cells[:, 1].copy(), centre, float(tolerance))
+
+
+@njit(cache=True)
+def _snap_kernel(x, y, cx, cy, centre, tol):
+    """Greedy clustering on a grid of cell ``tol``: at most 4 centres per cell.
+
+    (Centres are more than ``tol`` apart; a square of side ``tol`` holds at
+    most four such points, one per quarter.)
+    """
+    slots = Dict.empty(key_type=_CELL, value_type=types.int64)
+    table = np.full((x.size, 4), -1, np.int64)
+    used = 0
+    out = centre.copy()
+    tol2 = tol * tol
+    for i in range(x.size):
+        if centre[i] != i:
+            out[i] = out[centre[i]]       # exact duplicate of an earlier row
+            continue
+        best, best_d = -1, tol2
+        for dx in range(-1, 2):
+            for dy in range(-1, 2):
+                key = (cx[i] + dx, cy[i] + dy)
+                if key not in slots:
+                    continue
+                row = slots[key]
+                for j in range(4):
+                    c = table[row, j]
+                    if c < 0:
+                        break
+                    d = (x[c] - x[i]) ** 2 + (y[c] - y[i]) ** 2
+                    if d <= best_d:
+                        best, best_d = c, d
+        if best >= 0:
+            out[i] = best
+            continue
+        key = (cx[i], cy[i])
+        if key not in slots:
+            slots[key] = used
+            used += 1
+        row = slots[key]
+        for j in range(4):
+            if table[row, j] < 0:
+                table[row, j] = i
+                break
+    return out

@@ -1,0 +1,457 @@
+"""Constrained Delaunay triangulation of geometries: holes, crossings, regions.
+
+``triangulate`` takes shapely geometries (or Triangle's vertices + segments
+form), merges and snaps vertices, builds the constrained Delaunay
+triangulation (CDT) of the convex hull with every input segment present
+(crossings split, overlaps shared), then cuts out the domain:
+
+1. the CDT's triangles fall into connected components separated by
+   constrained edges;
+2. each component is classified once, at a representative point (the
+   centroid of its largest triangle), by the even-odd rule against the
+   ring segments of each candidate polygon (STRtree on polygon bounds);
+3. components outside the domain, or holding a hole seed, are removed;
+   the rest is compacted into a :class:`~geotri.Triangulation`.
+"""
+import math
+import warnings
+
+import numpy as np
+import shapely
+
+from . import _pslg
+from ._cdt import constrained_mesh
+from ._kernels import parity
+from .delaunay import DegenerateInputWarning
+from .errors import GeotriWarning, InputError
+from .predicates import orient2d
+from .triangulation import Triangulation
+
+__all__ = ["triangulate"]
+
+EXTERIOR_MODES = ("auto", "keep", "remove")
+
+
+def triangulate(source, segments=None, *, holes=None, exterior="auto", tolerance=0.0,
+                progress=None):
+    """Constrained Delaunay triangulation of polygons, lines and points.
+
+    Parameters
+    ----------
+    source : shapely geometry, sequence of geometries, or array (n, 2) / (n, 3)
+        Polygons, MultiPolygons, LineStrings, MultiLineStrings, LinearRings,
+        Points, MultiPoints and GeometryCollections of them.  Or the
+        vertices of a planar straight-line graph, with ``segments`` (the
+        form of Shewchuk's Triangle); a third column is carried as ``z``.
+    segments : array (k, 2) of int, optional
+        With vertex-array ``source``: pairs of row indices to join by a
+        constraint.  Crossing, overlapping and duplicate segments are
+        allowed.
+    holes : array (h, 2), optional
+        Hole seed points: the region around each seed bounded by
+        constraints is removed (Triangle's semantics); a seed exactly on a
+        constraint removes the regions on all its sides; a seed outside the
+        convex hull does nothing.
+    exterior : {"auto", "keep", "remove"}
+        What happens outside the polygons.  ``"auto"``: with polygons in the
+        input, keep only what lies inside some polygon (polygon holes are
+        removed); with only lines and points, keep the whole convex hull.
+        ``"keep"``: keep the convex hull (``region`` still tells which
+        triangles lie in which polygon; polygon holes then stay as region
+        -1 unless seeded).  ``"remove"``: as ``"auto"`` with polygons;
+        without polygons, remove every triangle reachable from the convex
+        hull without crossing a constraint (Triangle's behaviour).
+    tolerance : float, default 0
+        Vertices closer than this (Euclidean) are snapped together: greedy,
+        in input order, each vertex joins the nearest earlier cluster centre
+        within ``tolerance`` or starts a new cluster.  Exact duplicates
+        are always merged.
+    progress : callable(fraction, message), optional
+        Called between bounded steps of the constraint insertion.
+
+    Returns
+    -------
+    Triangulation
+        With ``segments`` (the constraint edges), ``constrained``,
+        ``region`` (per triangle: the index of the first input geometry
+        containing it, -1 if none), ``source_index`` (per vertex: its input
+        row, -1 for a vertex created where segments cross) and
+        ``vertex_of_input`` (per input row: its output vertex, -1 if it was
+        removed with the exterior or a hole).
+
+    Raises
+    ------
+    InputError
+        Non-finite coordinates, wrong shapes, segment indices out of range,
+        a segment joining a vertex to itself, an unknown ``exterior``, a
+        negative tolerance; the message names the feature or row.
+    GeotriError
+        If crossings cannot be resolved (snap the input with ``tolerance``).
+
+    Warns
+    -----
+    GeotriWarning
+        Empty geometries skipped (naming the feature), self-intersecting
+        rings (the even-odd rule decides), zero-length ring or line pieces
+        skipped.
+    DegenerateInputWarning
+        Fewer than three distinct vertices, or all collinear: no triangles.
+
+    Notes
+    -----
+    *Input rows.*  For geometry input the rows are the coordinates of all
+    geometries concatenated in order, as ``shapely.get_coordinates(source)``
+    lists them (closing coordinates of rings included; they map to the same
+    vertex as the ring's first coordinate).
+
+    *Inside.*  Each polygon part is read with the even-odd rule over all its
+    rings, so a self-intersecting (bow-tie) ring still has an inside.
+    Where polygons overlap, ``region`` names the first of them (lowest
+    input index).  A LinearRing on its own is a closed line, not a polygon.
+
+    *z.*  A merged or snapped vertex keeps the z of its first row.  A vertex
+    created at a crossing gets z interpolated linearly along the crossing
+    segment that comes first in the input.  Geometries without z have NaN z
+    when others have it.
+
+    *Rounding.*  Crossing points are rounded to float64, so a created vertex
+    can lie off each of its segments by a few ulps; everything else is
+    exact (exact predicates, no tolerance unless asked).
+
+    Examples
+    --------
+    A square with a square hole: 8 vertices, 1 hole, so 8 + 2 - 2 = 8
+    triangles.
+
+    >>> import shapely, geotri
+    >>> square = shapely.Polygon([(0, 0), (4, 0), (4, 4), (0, 4)],
+    ...                          holes=[[(1, 1), (1, 3), (3, 3), (3, 1)]])
+    >>> tri = geotri.triangulate(square).validate()
+    >>> len(tri), sorted(set(tri.region.tolist()))
+    (8, [0])
+
+    Two crossing segments (Triangle's PSLG form) get a shared vertex:
+
+    >>> tri = geotri.triangulate([[0, 0], [2, 2], [0, 2], [2, 0]], [[0, 1], [2, 3]])
+    >>> tri.points[tri.source_index < 0].tolist()
+    [[1.0, 1.0]]
+    >>> len(tri.segments)
+    4
+    """
+    if exterior not in EXTERIOR_MODES:
+        raise InputError(f"exterior: expected one of {EXTERIOR_MODES}, got {exterior!r}")
+    tolerance = _as_tolerance(tolerance)
+    pslg = _pslg.from_input(source, segments)
+    seeds = _pslg.as_seeds(holes)
+    vertex_of_row, first_row = _pslg.merge_vertices(pslg.xy, tolerance)
+    xy = pslg.xy[first_row]
+    seg = _vertex_segments(pslg, vertex_of_row)
+    if _degenerate(xy):
+        return _empty(pslg, xy, first_row, vertex_of_row)
+    mesh = constrained_mesh(xy, seg, np.arange(len(seg), dtype=np.int64),
+                            progress=progress)
+    xy_of_row = xy[vertex_of_row]
+    comp, region, keep, clipped = _classify(mesh, pslg, xy_of_row, seeds, exterior)
+    return _assemble(mesh, pslg, xy, seg, first_row, vertex_of_row, comp, region, keep,
+                     clipped, seeds, exterior)
+
+
+def _as_tolerance(tolerance):
+    try:
+        tol = float(tolerance)
+    except (TypeError, ValueError):
+        raise InputError(f"tolerance: expected a number, got {tolerance!r}") from None
+    if not math.isfinite(tol) or tol < 0:
+        raise InputError(f"tolerance: expected a finite number >= 0, got {tolerance!r}")
+    return tol
+
+
+def _vertex_segments(pslg, vertex_of_row):
+    """Segments in vertex indices; zero-length ones dropped with a warning.
+
+    """
+    seg = vertex_of_row[pslg.segments] if len(pslg.segments) else np.zeros((0, 2), np.int64)
+    zero = seg[:, 0] == seg[:, 1]
+    if zero.any():
+        feats = np.unique(pslg.segment_feature[zero])
+        where = ("of feature " + _pslg._list(feats)) if (feats >= 0).any() else \
+            "of rows " + _pslg._list(np.flatnonzero(zero))
+        warnings.warn(f"triangulate: skipped {int(zero.sum())} zero-length segment piece(s) "
+                      f"{where} (repeated or snapped vertices)", GeotriWarning, stacklevel=3)
+    return np.ascontiguousarray(seg[~zero], dtype=np.int64)
+
+
+def _degenerate(xy):
+    """Fewer than 3 vertices, or all exactly collinear."""
+    if len(xy) < 3:
+        return True
+    far = int(np.argmax(np.abs(xy - xy[0]).sum(axis=1)))
+    return bool((orient2d(xy[0], xy[far], xy) == 0).all())
+
+
+def _empty(pslg, xy, first_row, vertex_of_row):
+    warnings.warn("triangulate: no triangles: fewer than 3 distinct vertices or all "
+                  "collinear", DegenerateInputWarning, stacklevel=3)
+    z = None if pslg.z is None else pslg.z[first_row]
+    return Triangulation(xy, np.zeros(0, np.int64), np.zeros(0, np.int64), z=z,
+                         source_index=first_row, vertex_of_input=vertex_of_row)
+
+
+# --- regions ------------------------------------------------------------------
+
+def _classify(mesh, pslg, xy_of_row, seeds, exterior):
+    """Component, region and keep flag per component; whether anything is cut."""
+    x, y = _xy(mesh.points)
+    comp, count = parity.label_components(mesh.halfedges, mesh.edge_constraint >= 0)
+    has_polygons = len(pslg.part_feature) > 0
+    region = _component_regions(x, y, mesh.triangles, comp, count, pslg, xy_of_row) \
+        if has_polygons else np.full(count, -1, np.int64)
+    if exterior == "keep":
+        keep = np.ones(count, bool)
+    elif has_polygons:
+        keep = region >= 0
+    elif exterior == "remove":
+        keep = ~_touches_open_hull(mesh, comp, count)
+    else:
+        keep = np.ones(count, bool)
+    if len(seeds):
+        keep[comp[_triangles_at(mesh, seeds)]] = False
+    return comp, region, keep, not keep.all()
+
+
+def _triangles_at(mesh, seeds):
+    """Every triangle containing a seed (closed: a seed on an edge hits both sides)."""
+    corners = mesh.points[mesh.triangles.reshape(-1, 3)]
+    lo, hi = corners.min(axis=1), corners.max(axis=1)
+    found = []
+    for seed in seeds:
+        near = np.flatnonzero((lo <= seed).all(axis=1) & (hi >= seed).all(axis=1))
+        c = corners[near]
+        inside = ((orient2d(c[:, 0], c[:, 1], seed) >= 0) & (orient2d(c[:, 1], c[:, 2], seed) >= 0)
+                  & (orient2d(c[:, 2], c[:, 0], seed) >= 0))
+        found.append(near[inside])
+    return np.concatenate(found).astype(np.int64)
+
+
+def _xy(points):
+    return np.ascontiguousarray(points[:, 0]), np.ascontiguousarray(points[:, 1])
+
+
+def _touches_open_hull(mesh, comp, count):
+    """Components with a convex-hull edge that is not a constraint."""
+    open_hull = (mesh.halfedges < 0) & (mesh.edge_constraint < 0)
+    touches = np.zeros(count, bool)
+    touches[comp[np.flatnonzero(open_hull) // 3]] = True
+    return touches
+
+
+def _component_regions(x, y, tri, comp, count, pslg, xy_of_row):
+    """For each component, the first input polygon containing it (-1: none)."""
+    rings = _Rings(pslg, xy_of_row)
+    rep = parity.largest_triangles(x, y, tri, comp, count)
+    corners = tri.reshape(-1, 3)[rep]
+    region = np.full(count, -1, np.int64)
+    todo = np.arange(count)
+    # Try a second and third interior point where the first lies on a ring.
+    for weights in ((1 / 3, 1 / 3, 1 / 3), (0.5, 0.25, 0.25), (0.25, 0.5, 0.25)):
+        w = np.asarray(weights)
+        px = x[corners[todo]] @ w
+        py = y[corners[todo]] @ w
+        found, unsure = _first_containing(px, py, rings)
+        region[todo] = found
+        todo = todo[unsure]
+        if todo.size == 0:
+            break
+    return region
+
+
+class _Rings:
+    """Ring segments grouped by polygon part (snapped coordinates), with bounds.
+
+    ``xy_of_row`` gives each input row's merged/snapped coordinates.
+    """
+
+    def __init__(self, pslg, xy_of_row):
+        part = pslg.segment_part
+        ring = np.flatnonzero(part >= 0)
+        order = ring[np.argsort(part[ring], kind="stable")]
+        rows = pslg.segments[order]
+        n_parts = len(pslg.part_feature)
+        self.feature = pslg.part_feature
+        self.start = np.searchsorted(part[order], np.arange(n_parts + 1)).astype(np.int64)
+        a, b = xy_of_row[rows[:, 0]], xy_of_row[rows[:, 1]]
+        self.x1, self.y1 = a[:, 0].copy(), a[:, 1].copy()
+        self.x2, self.y2 = b[:, 0].copy(), b[:, 1].copy()
+        lo = np.minimum(a, b)
+        hi = np.maximum(a, b)
+        nonempty = self.start[1:] > self.start[:-1]
+        starts = np.minimum(self.start[:-1], max(len(rows) - 1, 0))
+        self.lo = np.where(nonempty[:, None], np.minimum.reduceat(lo, starts), np.inf) \
+            if len(rows) else np.full((n_parts, 2), np.inf)
+        self.hi = np.where(nonempty[:, None], np.maximum.reduceat(hi, starts), -np.inf) \
+            if len(rows) else np.full((n_parts, 2), -np.inf)
+        self.tree = shapely.STRtree(shapely.box(self.lo[:, 0], self.lo[:, 1],
+                                                self.hi[:, 0], self.hi[:, 1]))
+
+
+def _first_containing(px, py, rings):
+    """First feature containing each point; and which points lay on a ring."""
+    pairs = rings.tree.query(shapely.points(px, py))
+    point, part = pairs[0].astype(np.int64), pairs[1].astype(np.int64)
+    inside = parity.crossing_parity(px, py, point, part, rings.start,
+                                    rings.x1, rings.y1, rings.x2, rings.y2)
+    found = np.full(len(px), np.iinfo(np.int64).max, np.int64)
+    hit = inside == 1
+    np.minimum.at(found, point[hit], rings.feature[part[hit]])
+    found[found == np.iinfo(np.int64).max] = -1
+    unsure = np.zeros(len(px), bool)
+    unsure[point[inside < 0]] = True
+    return found, unsure
+
+
+# --- output ---------------------------------------------------------------
+
+def _assemble(mesh, pslg, xy, seg, first_row, vertex_of_row, comp, region, keep, clipped,
+              seeds, exterior):
+    """Cut to the kept triangles, drop unused vertices, carry identities."""
+    kept_t = np.flatnonzero(keep[comp])
+    tri, half, constraint = _cut(mesh, kept_t)
+    n = len(xy)
+    used = np.zeros(len(mesh.points), bool)
+    used[tri] = True
+    new_id = np.cumsum(used, dtype=np.int64) - 1
+    new_id[~used] = -1
+    source = np.concatenate([first_row, np.full(len(mesh.points) - n, -1, np.int64)])
+    z = _z(mesh, pslg, seg, first_row, n)
+    out = Triangulation(
+        mesh.points[used], new_id[tri], half,
+        z=None if z is None else z[used],
+        source_index=source[used],
+        vertex_of_input=new_id[vertex_of_row],
+        fixed=constraint >= 0,
+        region=region[comp[kept_t]],
+        clipped=clipped,
+    )
+    out._edge_segment = constraint
+    out._set_checks(mesh.points[seg], new_id[seg], seeds,
+                    _domain_builder(pslg, xy, vertex_of_row, seg, seeds, exterior))
+    return out
+
+
+def _cut(mesh, kept_t):
+    """Triangle, twin and constraint arrays restricted to ``kept_t``, compacted."""
+    m = len(mesh.triangles) // 3
+    new_t = np.full(m, -1, np.int64)
+    new_t[kept_t] = np.arange(len(kept_t))
+    edges = (3 * kept_t[:, None] + np.arange(3)).ravel()
+    twin = mesh.halfedges[edges]
+    twin_t = np.where(twin >= 0, new_t[twin // 3], -1)
+    half = np.where(twin_t >= 0, 3 * twin_t + twin % 3, -1).astype(np.int64)
+    return (mesh.triangles[edges].astype(np.int64), half,
+            mesh.edge_constraint[edges].astype(np.int64))
+
+
+def _z(mesh, pslg, seg, first_row, n):
+    """z of original vertices (first row) and of created ones (interpolated)."""
+    if pslg.z is None:
+        return None
+    z = np.concatenate([pslg.z[first_row], np.full(len(mesh.points) - n, np.nan)])
+    if len(mesh.points) > n:
+        first = mesh.created_from.min(axis=1)
+        a, b = seg[first, 0], seg[first, 1]
+        p, pa, pb = mesh.points[n:], mesh.points[a], mesh.points[b]
+        unit = np.abs(pb - pa).max(axis=1, keepdims=True)   # no underflow
+        d = (pb - pa) / unit
+        t = ((p - pa) / unit * d).sum(axis=1) / (d * d).sum(axis=1)
+        z[n:] = z[a] + np.clip(t, 0, 1) * (z[b] - z[a])
+    return z
+
+
+def _domain_builder(pslg, xy, vertex_of_row, seg, seeds, exterior):
+    """A function computing the expected domain (shapely) for ``validate``.
+
+    Independent of the triangulation: the union of the polygons (repaired
+    with ``make_valid``, which reads self-intersecting rings like the
+    even-odd rule), or the faces enclosed by the constraint lines
+    (``polygonize``), or the convex hull; minus the faces holding a hole seed.
+    """
+    lines = shapely.linestrings(xy[seg]) if len(seg) else np.empty(0, object)
+    has_polygons = len(pslg.part_feature) > 0
+
+    def build():
+        hull = shapely.convex_hull(shapely.multipoints(xy))
+        if exterior == "keep" or not (has_polygons or exterior == "remove"):
+            domain = hull
+        elif has_polygons:
+            domain = shapely.union_all(_snapped_parts(pslg, xy[vertex_of_row]))
+        else:
+            domain = shapely.union_all(_faces(lines))
+        if len(seeds):
+            domain = shapely.difference(domain, _seed_regions(lines, seeds, hull))
+        return domain
+
+    return build
+
+
+def _snapped_parts(pslg, xy_of_row):
+    """The input polygon parts rebuilt from merged/snapped vertex coordinates."""
+    parts = []
+    for p in range(len(pslg.part_feature)):
+        rows = pslg.segments[pslg.segment_part == p]
+        parts.append(_even_odd_polygon(xy_of_row, rows))
+    return np.array(parts, dtype=object)
+
+
+def _even_odd_polygon(xy, rows):
+    """Polygon of ring segments by the even-odd rule (symmetric difference of rings)."""
+    breaks = np.flatnonzero(rows[1:, 0] != rows[:-1, 1]) + 1
+    return _xor_all([_even_odd_ring(xy[np.append(ring[:, 0], ring[-1, 1])])
+                     for ring in np.split(rows, breaks)])
+
+
+def _even_odd_ring(coords):
+    """The even-odd inside of one closed ring of coordinates.
+
+    A simple ring is its polygon.  Otherwise: a point is inside a closed
+    ring iff it lies in an odd number of the fan triangles (p0, p_i,
+    p_i+1) (the parity of the winding number), so the inside is the
+    symmetric difference of the fan triangles.
+    """
+    c = coords[:-1] if len(coords) > 1 and (coords[0] == coords[-1]).all() else coords
+    if len(np.unique(c, axis=0)) < 3:
+        return shapely.Polygon()
+    ring = shapely.linearrings(c)
+    if shapely.is_simple(ring):
+        return shapely.polygons(ring)
+    apex = np.repeat(c[:1], len(c) - 2, axis=0)
+    fan = shapely.polygons(np.stack([apex, c[1:-1], c[2:], apex], axis=1))
+    return _xor_all(fan[shapely.area(fan) > 0])
+
+
+def _xor_all(shapes):
+    """Symmetric difference of many shapes, pairwise in a balanced tree."""
+    shapes = list(shapes)
+    while len(shapes) > 1:
+        paired = [shapely.symmetric_difference(a, b) for a, b in zip(shapes[::2], shapes[1::2])]
+        shapes = paired + shapes[len(paired) * 2:]
+    return shapes[0] if shapes else shapely.Polygon()
+
+
+def _faces(lines):
+    noded = shapely.union_all(lines)
+    return shapely.get_parts(shapely.polygonize(shapely.get_parts(noded)))
+
+
+def _seed_regions(lines, seeds, hull):
+    """The region bounded by constraints around each seed (the faces of the lines)."""
+    faces = _faces(lines) if len(lines) else np.empty(0, object)
+    outside = shapely.difference(hull, shapely.union_all(faces)) if len(faces) else hull
+    pieces = []
+    for sx, sy in seeds:
+        point = shapely.Point(sx, sy)
+        holder = [f for f in faces if shapely.intersects(f, point)]
+        if holder:
+            pieces.extend(holder)
+        elif shapely.intersects(outside, point):
+            pieces.append(outside)
+    return shapely.union_all(pieces) if pieces else shapely.Polygon()

@@ -1,0 +1,109 @@
+"""Unconstrained Delaunay triangulation of a point set."""
+import warnings
+
+import numpy as np
+
+from ._kernels.delaunay_sweep import delaunay_sweep
+from ._validate import as_points
+from .errors import GeotriError, GeotriWarning
+from .triangulation import Triangulation
+
+
+class DegenerateInputWarning(GeotriWarning):
+    """The input has no triangles: fewer than 3 distinct points, or all collinear."""
+
+
+def delaunay(points):
+    """Delaunay triangulation of a point set, with exact predicates.
+
+    Parameters
+    ----------
+    points : array-like, shape (n, 2) or (n, 3)
+        Point coordinates; a third column is carried along as ``z``.
+
+    Returns
+    -------
+    Triangulation
+        Exact duplicate points become one vertex (``source_index`` gives the
+        first input row of each vertex, ``vertex_of_input`` the vertex of
+        every row).  Where points are cocircular (a regular grid, say) one of
+        the valid Delaunay triangulations is returned.
+
+    Raises
+    ------
+    InputError
+        If ``points`` is not a finite numeric (n, 2) or (n, 3) array; the
+        message names the first bad row.
+
+    Warns
+    -----
+    DegenerateInputWarning
+        If there are fewer than 3 distinct points or they are all collinear.
+        The result then has every distinct point as a vertex and no
+        triangles: a batch of GIS features is not stopped by one degenerate
+        feature.
+
+    Examples
+    --------
+    >>> import geotri
+    >>> tri = geotri.delaunay([[0, 0], [1, 0], [0, 1], [1, 1]])
+    >>> len(tri), tri.triangles.shape
+    (2, (2, 3))
+    >>> _ = tri.validate()
+    """
+    xy, z = as_points(points)
+    x = np.ascontiguousarray(xy[:, 0])
+    y = np.ascontiguousarray(xy[:, 1])
+    tri, half, duplicate_of, status = delaunay_sweep(x, y)
+    if status == 3:
+        raise GeotriError("internal error: a point fell outside the hull during the sweep")
+    if status in (1, 2):
+        duplicate_of = _duplicates_of(xy)
+    result = _compact(xy, z, tri, half, duplicate_of)
+    if status in (1, 2):
+        distinct = len(result.points)
+        why = f"only {distinct} distinct point(s)" if distinct < 3 else "all points are collinear"
+        warnings.warn(f"delaunay: no triangles: {why}", DegenerateInputWarning, stacklevel=2)
+    return result
+
+
+def _duplicates_of(xy):
+    """duplicate_of for the degenerate case, where the sweep never ran."""
+    _, first, inverse = np.unique(xy, axis=0, return_index=True, return_inverse=True)
+    duplicate_of = first[inverse.ravel()].astype(np.int64)
+    duplicate_of[duplicate_of == np.arange(len(xy))] = -1
+    return duplicate_of
+
+
+def _first_rows(duplicate_of):
+    """duplicate_of re-pointed so each group of equal points is named by its first row.
+
+    The sweep keeps whichever copy it met first, which need not be the
+    first in the input; the caller's first row should carry the vertex.
+    """
+    n = len(duplicate_of)
+    rows = np.arange(n, dtype=np.int64)
+    group = np.where(duplicate_of < 0, rows, duplicate_of)
+    first = rows.copy()
+    np.minimum.at(first, group, rows)
+    first_of_row = first[group]
+    return np.where(first_of_row == rows, -1, first_of_row)
+
+
+def _compact(xy, z, tri, half, duplicate_of):
+    """Drop duplicate rows from the vertex list, keeping first occurrences in input order."""
+    if (duplicate_of >= 0).any():
+        duplicate_of = _first_rows(duplicate_of)
+        tri = np.where(duplicate_of[tri] >= 0, duplicate_of[tri], tri)
+    keep = duplicate_of < 0
+    if keep.all():
+        n = len(xy)
+        return Triangulation(xy, tri, half, z=z,
+                             source_index=np.arange(n, dtype=np.int64),
+                             vertex_of_input=np.arange(n, dtype=np.int64))
+    new_id = np.cumsum(keep, dtype=np.int64) - 1
+    vertex_of_input = np.where(keep, new_id, new_id[np.maximum(duplicate_of, 0)])
+    source_index = np.flatnonzero(keep).astype(np.int64)
+    return Triangulation(xy[keep], new_id[tri], half,
+                         z=None if z is None else z[keep],
+                         source_index=source_index, vertex_of_input=vertex_of_input)

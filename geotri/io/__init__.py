@@ -1,0 +1,28 @@
+"""File input and output: read layers, reproject, write results, draw them.
+
+The numeric core of geotri never sees a file or a CRS; this package turns
+vector files (anything fiona reads: GeoPackage, shapefile, GeoJSON,
+FlatGeobuf, ...) into coordinate arrays in a projected working CRS and
+writes triangulations back, atomically.
+
+Examples
+--------
+>>> import geotri
+>>> from geotri.io import read_points, project_layer, write_triangles
+>>> pts = project_layer(read_points("sample_data/rhine_basin/elevation_points.gpkg"))
+>>> tri = geotri.delaunay(pts.xy)
+>>> write_triangles("out/rhine.gpkg", tri, pts.crs, overwrite=True)
+'out/rhine.gpkg'
+"""
+from geotri.io.plot import plot_mesh
+from geotri.io.read import LayerInfo, PointLayer, layer_info, read_points
+from geotri.io.reproject import as_crs, project_layer, reproject, working_crs
+from geotri.io.write import (atomic_path, check_output, driver_for, write_points,
+                             write_triangles)
+
+__all__ = [
+    "PointLayer", "LayerInfo", "read_points", "layer_info",
+    "as_crs", "working_crs", "reproject", "project_layer",
+    "write_triangles", "write_points", "driver_for", "check_output",
+    "atomic_path", "plot_mesh",
+]

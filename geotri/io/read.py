@@ -1,0 +1,317 @@
+"""Read point layers from vector files into arrays (through fiona).
+
+This is the door between files and the numeric core: everything past
+:func:`read_points` is plain numpy arrays plus a CRS, and every problem found
+here is reported as a :class:`geotri.errors.InputError` that names the file,
+the layer and, where there is one, the feature id.
+"""
+from __future__ import annotations
+
+import os
+import warnings
+from dataclasses import dataclass
+
+import fiona
+import numpy as np
+import pyproj
+
+from geotri.errors import GeotriWarning, InputError
+
+__all__ = ["PointLayer", "LayerInfo", "read_points", "layer_info"]
+
+# How many feature ids a message lists before it says "and N more".
+_MAX_IDS_SHOWN = 10
+
+
+@dataclass(frozen=True, eq=False)
+class PointLayer:
+    """Points read from one layer of a vector file.
+
+    Attributes
+    ----------
+    xy : ndarray of float64, shape (n, 2)
+        Coordinates in the layer's CRS (x = easting/longitude).
+    z : ndarray of float64, shape (n,), or None
+        Elevation from PointZ geometries or from the requested field.
+    crs : pyproj.CRS or None
+        The layer's CRS; None when the file declares none.
+    fid : ndarray of int64, shape (n,)
+        Feature id of each point; repeated for the parts of a MultiPoint.
+    name : str
+        Layer name.
+    path : str
+        File the layer was read from.
+    """
+
+    xy: np.ndarray
+    z: np.ndarray | None
+    crs: pyproj.CRS | None
+    fid: np.ndarray
+    name: str
+    path: str
+
+    def __len__(self):
+        return len(self.xy)
+
+    def with_coordinates(self, xy, crs):
+        """Return a copy with new coordinates in another CRS (same z and fids)."""
+        return PointLayer(xy, self.z, crs, self.fid, self.name, self.path)
+
+
+@dataclass(frozen=True)
+class LayerInfo:
+    """What :func:`layer_info` reports about one layer."""
+
+    name: str
+    geometry: str
+    crs: pyproj.CRS | None
+    count: int
+    fields: dict
+    driver: str
+
+
+def read_points(path, layer=None, z_field=None):
+    """Read the points of one layer of a vector file.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        Any vector file fiona reads: GeoPackage, shapefile, GeoJSON,
+        FlatGeobuf, ...
+    layer : str or int, optional
+        Layer name (or index).  May be omitted when the file has one layer.
+    z_field : str, optional
+        Numeric attribute to use as z.  Without it, z comes from PointZ
+        geometries, or is None for 2D points.
+
+    Returns
+    -------
+    PointLayer
+
+    Raises
+    ------
+    geotri.errors.InputError
+        The file is missing or unreadable, the layer does not exist, a
+        feature is not a point, the layer has no points, a coordinate is
+        NaN/inf, or `z_field` is missing, non-numeric or null.
+
+    Warns
+    -----
+    geotri.errors.GeotriWarning
+        Features without geometry are skipped; the warning lists their ids.
+
+    Examples
+    --------
+    >>> pts = read_points("sample_data/rhine_basin/elevation_points.gpkg")
+    >>> pts.xy.shape, pts.z.shape, pts.crs.to_epsg()
+    ((38851, 2), (38851,), 4326)
+    """
+    path = os.fspath(path)
+    name = _resolve_layer(path, layer)
+    where = f"{path}, layer '{name}'"
+    with _open(path, name) as src:
+        if z_field is not None:
+            _check_z_field(src.schema, z_field, where)
+        try:
+            xy, z, fid = _collect_points(src, z_field, where)
+        except fiona.errors.FionaError as exc:
+            raise InputError(f"{where}: cannot read its features: {exc}") from None
+        crs = _crs_of(src)
+    _check_finite(xy, z, fid, where)
+    return PointLayer(xy, z, crs, fid, name, path)
+
+
+def layer_info(path):
+    """Describe every layer of a vector file.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+
+    Returns
+    -------
+    list of LayerInfo
+        One entry per layer: name, geometry type, CRS, feature count,
+        fields (name → type) and driver.
+
+    Examples
+    --------
+    >>> [(i.name, i.geometry, i.count)
+    ...  for i in layer_info("sample_data/rhine_basin/boundary.gpkg")]
+    [('basin_outline', 'MultiPolygon', 1), ('raster_extent', 'Polygon', 1)]
+    """
+    path = os.fspath(path)
+    infos = []
+    for name in _list_layers(path):
+        with _open(path, name) as src:
+            infos.append(LayerInfo(name, src.schema["geometry"], _crs_of(src),
+                                   len(src), dict(src.schema["properties"]),
+                                   src.driver))
+    return infos
+
+
+def _list_layers(path):
+    if _is_local(path) and not os.path.exists(path):
+        raise InputError(f"{path}: file not found")
+    try:
+        return fiona.listlayers(path)
+    except (fiona.errors.FionaError, OSError) as exc:
+        raise InputError(f"{path}: cannot read it as a vector file "
+                         f"(not a format GDAL knows, or damaged): {exc}") from None
+
+
+def _is_local(path):
+    # GDAL virtual paths (/vsizip/..., /vsicurl/...) and fiona URLs
+    # (zip+file://...) are left for fiona to judge.
+    return not (path.startswith("/vsi") or "://" in path)
+
+
+def _resolve_layer(path, layer):
+    layers = _list_layers(path)
+    if not layers:
+        raise InputError(f"{path}: the file has no layers")
+    if layer is None:
+        if len(layers) > 1:
+            raise InputError(f"{path} has {len(layers)} layers "
+                             f"({_quoted(layers)}); choose one with layer=/--layer")
+        return layers[0]
+    if isinstance(layer, int) and not isinstance(layer, bool):
+        if not -len(layers) <= layer < len(layers):
+            raise InputError(f"{path}: no layer number {layer}; "
+                             f"it has {len(layers)} ({_quoted(layers)})")
+        return layers[layer]
+    if layer not in layers:
+        raise InputError(f"{path}: layer '{layer}' not found; "
+                         f"available layers: {_quoted(layers)}")
+    return layer
+
+
+def _open(path, name):
+    try:
+        return fiona.open(path, layer=name)
+    except (fiona.errors.FionaError, OSError) as exc:
+        raise InputError(f"{path}, layer '{name}': cannot open it: {exc}") from None
+
+
+def _crs_of(src):
+    wkt = src.crs_wkt
+    if not wkt:
+        return None
+    crs = pyproj.CRS.from_wkt(wkt)
+    # The authority's own definition carries more (area of use, canonical
+    # name) than the WKT1 string GDAL hands over; only an exact match counts.
+    authority = crs.to_authority(min_confidence=100)
+    return pyproj.CRS.from_authority(*authority) if authority else crs
+
+
+def _is_numeric_field(field_type):
+    base = field_type.split(":")[0]
+    return base.startswith("int") or base.startswith("float")
+
+
+def _check_z_field(schema, z_field, where):
+    fields = schema["properties"]
+    if z_field not in fields:
+        available = _quoted(fields) if fields else "none"
+        raise InputError(f"{where}: z field '{z_field}' not found; "
+                         f"fields: {available}")
+    if not _is_numeric_field(fields[z_field]):
+        raise InputError(f"{where}: z field '{z_field}' has type "
+                         f"'{fields[z_field]}', not a number")
+
+
+def _collect_points(src, z_field, where):
+    coords, fids, z_values, null_fids = [], [], [], []
+    for feature in src:
+        fid = int(feature.id)
+        parts = _point_parts(feature.geometry, fid, where)
+        if not parts:
+            null_fids.append(fid)
+            continue
+        coords.extend(parts)
+        fids.extend([fid] * len(parts))
+        if z_field is not None:
+            z_values.extend([_field_z(feature, z_field, fid, where)] * len(parts))
+    _warn_skipped(null_fids, where)
+    if not coords:
+        detail = f"all {len(null_fids)} features have no geometry" if null_fids \
+            else "it has no features"
+        raise InputError(f"{where}: no points to read ({detail})")
+    if z_field is not None:
+        return _xy_only(coords), np.asarray(z_values, np.float64), np.asarray(fids, np.int64)
+    xy, z = _split_xyz(coords, fids, where)
+    return xy, z, np.asarray(fids, dtype=np.int64)
+
+
+def _point_parts(geometry, fid, where):
+    """Coordinate tuples of a Point or MultiPoint; [] for a null/empty one."""
+    if geometry is None:
+        return []
+    kind = geometry.type
+    if kind == "Point":
+        parts = [geometry.coordinates] if geometry.coordinates else []
+    elif kind == "MultiPoint":
+        parts = list(geometry.coordinates)
+    else:
+        raise InputError(f"{where}, feature {fid}: geometry is {kind}; "
+                         "expected Point or MultiPoint")
+    # GeoPackage stores an empty point as all-NaN coordinates.
+    return [p for p in parts if not all(c != c for c in p)]
+
+
+def _field_z(feature, z_field, fid, where):
+    value = feature.properties[z_field]
+    if value is None:
+        raise InputError(f"{where}, feature {fid}: z field '{z_field}' is null")
+    return value
+
+
+def _xy_only(coords):
+    try:
+        return np.asarray(coords, dtype=np.float64)[:, :2].copy()
+    except ValueError:  # a mix of 2D and 3D points: drop the z values
+        return np.asarray([c[:2] for c in coords], dtype=np.float64)
+
+
+def _split_xyz(coords, fids, where):
+    dims = np.fromiter((len(c) for c in coords), dtype=np.int64, count=len(coords))
+    if np.all(dims == 3):
+        xyz = np.asarray(coords, dtype=np.float64)
+        return np.ascontiguousarray(xyz[:, :2]), np.ascontiguousarray(xyz[:, 2])
+    if np.all(dims == 2):
+        return np.asarray(coords, dtype=np.float64), None
+    first_2d = fids[int(np.argmax(dims == 2))]
+    raise InputError(f"{where}, feature {first_2d}: point has no z while "
+                     "other points of the layer have one (mixed 2D/3D points)")
+
+
+def _check_finite(xy, z, fid, where):
+    bad = ~np.isfinite(xy).all(axis=1)
+    what = "coordinates"
+    if z is not None and not bad.any():
+        bad = ~np.isfinite(z)
+        what = "z"
+    if bad.any():
+        rows = np.flatnonzero(bad)
+        ids = np.unique(fid[rows]).tolist()
+        label = "feature" if len(ids) == 1 else "features"
+        raise InputError(f"{where}, {label} {_ids_text(ids)}: {what} NaN or "
+                         f"infinite ({len(rows)} point(s) in all)")
+
+
+def _warn_skipped(null_fids, where):
+    if not null_fids:
+        return
+    warnings.warn(f"{where}: skipped {len(null_fids)} feature(s) without "
+                  f"geometry (fid {_ids_text(null_fids)})", GeotriWarning,
+                  stacklevel=4)
+
+
+def _ids_text(ids):
+    shown = ", ".join(str(i) for i in ids[:_MAX_IDS_SHOWN])
+    rest = len(ids) - _MAX_IDS_SHOWN
+    return shown + (f" and {rest} more" if rest > 0 else "")
+
+
+def _quoted(names):
+    return ", ".join(f"'{n}'" for n in names)

@@ -1,0 +1,345 @@
+"""Write triangulations to vector files (through fiona), atomically.
+
+Every writer fills a fresh temporary directory next to the output and, only
+when the whole file is complete, moves it into place with ``os.replace``.
+So a reader never sees half a file, an existing output is never damaged by
+a failed run, and nothing is left behind when writing fails.
+"""
+from __future__ import annotations
+
+import contextlib
+import os
+import shutil
+import tempfile
+
+import fiona
+import numpy as np
+
+from geotri.errors import GeotriError, InputError
+from geotri.io.reproject import as_crs
+
+__all__ = ["write_triangles", "write_points", "driver_for", "check_output",
+           "atomic_path"]
+
+DRIVERS_BY_EXTENSION = {
+    ".gpkg": "GPKG",
+    ".shp": "ESRI Shapefile",
+    ".geojson": "GeoJSON",
+    ".json": "GeoJSON",
+    ".fgb": "FlatGeobuf",
+}
+# Files that make up one shapefile; stale ones from an older output must not
+# survive next to a new .shp (an old .qix index would point at wrong records).
+SHAPEFILE_PARTS = (".shp", ".shx", ".dbf", ".prj", ".cpg", ".qix", ".sbn",
+                   ".sbx", ".qpj", ".shp.xml")
+# Records are built and handed to GDAL in chunks so that memory stays bounded
+# for millions of triangles.
+_CHUNK = 65_536
+
+
+def write_triangles(path, tri, crs, layer="triangles", driver=None,
+                    overwrite=False):
+    """Write the triangles of a triangulation as polygon features.
+
+    Each triangle becomes a Polygon (PolygonZ when ``tri.z`` is not None)
+    with the attributes ``id`` (row in ``tri.triangles``), ``area`` (planar,
+    in CRS units squared), ``min_angle`` (degrees) and ``v0``, ``v1``,
+    ``v2`` (input row of each vertex, from ``tri.source_index``; -1 for a
+    Steiner point).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        Output file.  Its extension picks the driver unless `driver` is
+        given: ``.gpkg``, ``.shp``, ``.geojson``/``.json``, ``.fgb``.
+    tri : Triangulation
+    crs : pyproj.CRS, str or None
+        CRS of ``tri.points``.
+    layer : str
+        Layer name (GeoPackage, GeoJSON, FlatGeobuf; a shapefile's layer is
+        named after the file).
+    driver : str, optional
+        OGR driver name, e.g. ``"GPKG"``.
+    overwrite : bool
+        Replace an existing output (the whole file, all its layers).
+
+    Returns
+    -------
+    str
+        `path`.
+
+    Raises
+    ------
+    geotri.errors.InputError
+        The output exists and `overwrite` is False, its folder does not
+        exist, or the driver is unknown.
+    geotri.errors.GeotriError
+        GDAL or the operating system failed to write the file.
+
+    Examples
+    --------
+    >>> import geotri
+    >>> tri = geotri.delaunay([[0, 0], [1, 0], [0, 1], [1, 1]])
+    >>> write_triangles("out/square.gpkg", tri, "EPSG:32632", overwrite=True)
+    'out/square.gpkg'
+    """
+    has_z = tri.z is not None
+    schema = {"geometry": "3D Polygon" if has_z else "Polygon",
+              "properties": {"id": "int", "area": "float", "min_angle": "float",
+                             "v0": "int", "v1": "int", "v2": "int"}}
+    triangles = np.asarray(tri.triangles, dtype=np.int64)
+    vertices = _vertex_coordinates(tri)
+    chunks = (_triangle_records(vertices, triangles, tri.source_index, start)
+              for start in range(0, len(triangles), _CHUNK))
+    return _write_layer(path, schema, crs, layer, driver, overwrite, chunks)
+
+
+def write_points(path, tri, crs, fid=None, layer="nodes", driver=None,
+                 overwrite=False):
+    """Write the vertices of a triangulation as point features.
+
+    Each vertex becomes a Point (PointZ when ``tri.z`` is not None) with the
+    attributes ``id`` (row in ``tri.points``), ``src_row`` (input row,
+    ``tri.source_index``; -1 for a Steiner point) and, when `fid` is given,
+    ``src_fid`` (the input feature id, -1 for a Steiner point).
+
+    Parameters
+    ----------
+    path, crs, layer, driver, overwrite
+        As for :func:`write_triangles`.
+    tri : Triangulation
+    fid : array_like of int, optional
+        Feature id of each input row (``PointLayer.fid``).
+
+    Returns
+    -------
+    str
+        `path`.
+
+    Examples
+    --------
+    >>> import geotri
+    >>> tri = geotri.delaunay([[0, 0, 5], [1, 0, 6], [0, 1, 7]])
+    >>> write_points("out/nodes.gpkg", tri, "EPSG:32632", overwrite=True)
+    'out/nodes.gpkg'
+    """
+    has_z = tri.z is not None
+    properties = {"id": "int", "src_row": "int"}
+    if fid is not None:
+        properties["src_fid"] = "int"
+    schema = {"geometry": "3D Point" if has_z else "Point",
+              "properties": properties}
+    vertices = _vertex_coordinates(tri)
+    source = np.asarray(tri.source_index, dtype=np.int64)
+    source_fid = None if fid is None else _lookup(np.asarray(fid, np.int64), source)
+    chunks = (_point_records(vertices, source, source_fid, start)
+              for start in range(0, len(vertices), _CHUNK))
+    return _write_layer(path, schema, crs, layer, driver, overwrite, chunks)
+
+
+def driver_for(path, driver=None):
+    """OGR driver for an output path: `driver` if given, else by extension.
+
+    Examples
+    --------
+    >>> driver_for("mesh.fgb")
+    'FlatGeobuf'
+    """
+    if driver is not None:
+        if "w" not in fiona.supported_drivers.get(driver, ""):
+            writable = sorted(d for d, m in fiona.supported_drivers.items() if "w" in m)
+            raise InputError(f"driver '{driver}' cannot write here; "
+                             f"writable drivers: {', '.join(writable)}")
+        return driver
+    ext = os.path.splitext(os.fspath(path))[1].lower()
+    if ext not in DRIVERS_BY_EXTENSION:
+        known = ", ".join(DRIVERS_BY_EXTENSION)
+        raise InputError(f"{os.fspath(path)}: cannot tell the format from the "
+                         f"extension '{ext}'; use one of {known} or name a driver")
+    return DRIVERS_BY_EXTENSION[ext]
+
+
+def check_output(path, overwrite=False, driver=None):
+    """Raise :class:`InputError` unless `path` can be written.
+
+    Call this before long work so that a run fails early, not after minutes
+    of triangulating.  The checks: a known driver, an existing folder, and
+    no existing output unless `overwrite`.
+
+    Examples
+    --------
+    >>> check_output("out/new_mesh.gpkg", overwrite=True)
+    """
+    path = os.fspath(path)
+    driver = driver_for(path, driver)
+    if driver == "ESRI Shapefile" and not path.lower().endswith(".shp"):
+        raise InputError(f"{path}: a shapefile output must end in .shp")
+    _check_target(path, overwrite)
+
+
+@contextlib.contextmanager
+def atomic_path(path, overwrite=False, parts=()):
+    """Context manager yielding a temporary path to write instead of `path`.
+
+    On a clean exit the temporary file (and, for a multi-file format, its
+    siblings with the extensions in `parts`) replaces `path`; on any error
+    everything temporary is removed and `path` is left as it was.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+    overwrite : bool
+        Allow replacing an existing `path`.
+    parts : sequence of str
+        Extensions of sibling files that belong to `path` (shapefile parts).
+
+    Examples
+    --------
+    >>> with atomic_path("out/note.txt", overwrite=True) as tmp:
+    ...     with open(tmp, "w") as f:
+    ...         _ = f.write("done")
+    """
+    path = os.path.abspath(os.fspath(path))
+    _check_target(path, overwrite)
+    folder = _make_temp_folder(path)
+    try:
+        yield os.path.join(folder, os.path.basename(path))
+        _move_into_place(folder, path, parts)
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
+
+
+def _write_layer(path, schema, crs, layer, driver, overwrite, chunks):
+    path = os.fspath(path)
+    driver = driver_for(path, driver)
+    check_output(path, overwrite, driver)
+    parts = SHAPEFILE_PARTS if driver == "ESRI Shapefile" else ()
+    crs_text = _crs_text(crs)
+    try:
+        with atomic_path(path, overwrite, parts) as tmp:
+            with fiona.open(tmp, "w", driver=driver, schema=schema, crs=crs_text,
+                            layer=layer) as dst:
+                for records in chunks:
+                    dst.writerecords(records)
+    except (fiona.errors.FionaError, OSError) as exc:
+        raise GeotriError(f"cannot write {path}: {exc}") from exc
+    return path
+
+
+def _crs_text(crs):
+    if crs is None:
+        return None
+    return as_crs(crs, "output CRS").to_wkt()
+
+
+def _vertex_coordinates(tri):
+    points = np.asarray(tri.points, dtype=np.float64)
+    if tri.z is None:
+        return points
+    return np.column_stack([points, np.asarray(tri.z, dtype=np.float64)])
+
+
+def _triangle_records(vertices, triangles, source_index, start):
+    tris = triangles[start:start + _CHUNK]
+    # Closed rings (first vertex repeated) for the whole chunk in one numpy
+    # step; tolist() then makes the nested lists fiona wants in C speed.
+    rings = vertices[np.concatenate([tris, tris[:, :1]], axis=1)].tolist()
+    ids = range(start, start + len(tris))
+    area = _triangle_areas(vertices, tris).tolist()
+    min_angle = _min_angles_degrees(vertices, tris).tolist()
+    v0, v1, v2 = np.asarray(source_index, dtype=np.int64)[tris].T.tolist()
+    return [{"geometry": {"type": "Polygon", "coordinates": [ring]},
+             "properties": {"id": i, "area": a, "min_angle": m,
+                            "v0": s0, "v1": s1, "v2": s2}}
+            for ring, i, a, m, s0, s1, s2 in zip(rings, ids, area, min_angle,
+                                                  v0, v1, v2)]
+
+
+def _point_records(vertices, source, source_fid, start):
+    stop = min(start + _CHUNK, len(vertices))
+    coords = vertices[start:stop].tolist()
+    rows = source[start:stop].tolist()
+    fids = source_fid[start:stop].tolist() if source_fid is not None else None
+    records = []
+    for k, (xyz, row) in enumerate(zip(coords, rows)):
+        properties = {"id": start + k, "src_row": row}
+        if fids is not None:
+            properties["src_fid"] = fids[k]
+        records.append({"geometry": {"type": "Point", "coordinates": xyz},
+                        "properties": properties})
+    return records
+
+
+def _triangle_areas(vertices, tris):
+    a, b, c = (vertices[tris[:, k], :2] for k in range(3))
+    return 0.5 * _cross(b - a, c - a)
+
+
+def _min_angles_degrees(vertices, tris):
+    a, b, c = (vertices[tris[:, k], :2] for k in range(3))
+    # atan2(|cross|, dot) stays accurate for needle-thin triangles where
+    # arccos of a cosine near 1 would not.
+    angles = [np.arctan2(np.abs(_cross(q - p, r - p)), _dot(q - p, r - p))
+              for p, q, r in ((a, b, c), (b, c, a), (c, a, b))]
+    return np.degrees(np.minimum.reduce(angles))
+
+
+def _cross(u, v):
+    return u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]
+
+
+def _dot(u, v):
+    return u[:, 0] * v[:, 0] + u[:, 1] * v[:, 1]
+
+
+def _lookup(values, index):
+    """values[index], with -1 (no source) passed through."""
+    out = np.full(len(index), -1, dtype=np.int64)
+    has_source = index >= 0
+    out[has_source] = values[index[has_source]]
+    return out
+
+
+def _check_target(path, overwrite):
+    folder = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(folder):
+        raise InputError(f"{path}: folder {folder} does not exist")
+    if os.path.isdir(path):
+        raise InputError(f"{path} is a directory")
+    if os.path.exists(path) and not overwrite:
+        raise InputError(f"{path} already exists; pass overwrite=True "
+                         "(--overwrite) to replace it")
+
+
+def _make_temp_folder(path):
+    # Same folder as the output, so the final os.replace is a rename on one
+    # file system, never a copy.
+    folder = os.path.dirname(path)
+    try:
+        return tempfile.mkdtemp(prefix=f".{os.path.basename(path)}.", suffix=".tmp",
+                                dir=folder)
+    except OSError as exc:
+        raise GeotriError(f"cannot write in {folder}: {exc}") from exc
+
+
+def _move_into_place(folder, path, parts):
+    if not parts:
+        os.replace(os.path.join(folder, os.path.basename(path)), path)
+        return
+    stem = os.path.splitext(os.path.basename(path))[0]
+    target = os.path.dirname(path)
+    new = [name for name in os.listdir(folder) if name.startswith(stem + ".")]
+    _remove_stale_parts(target, stem, parts, keep=new)
+    # The main file goes last so it only appears once its siblings are there.
+    main = os.path.basename(path)
+    for name in sorted(new, key=lambda n: n == main):
+        os.replace(os.path.join(folder, name), os.path.join(target, name))
+
+
+def _remove_stale_parts(target, stem, parts, keep):
+    wanted = {name.lower() for name in keep}
+    for name in os.listdir(target):
+        if name.lower() in wanted or not name.startswith(stem + "."):
+            continue
+        if name[len(stem):].lower() in parts:
+            os.remove(os.path.join(target, name))

@@ -1,0 +1,171 @@
+"""Exact geometric predicates, vectorised.
+
+:func:`orient2d` and :func:`incircle` return floats whose **sign is exact**:
+it always equals the sign of the exact real determinant of the given float64
+coordinates, however close to degenerate the points are.  Only the sign is
+meaningful exactly; the magnitude is a floating-point estimate of the
+determinant (it may be ``+-inf`` when the determinant exceeds the float64
+range and is never 0 unless the determinant is exactly 0).
+
+Every argument is array-like of shape ``(2,)`` (one point) or ``(n, 2)``
+(``n`` points); arguments broadcast against each other like numpy arrays
+(``(2,)`` and ``(1, 2)`` against ``(n, 2)``).  Coordinates are converted to
+float64; integers that float64 cannot represent exactly are rejected rather
+than silently rounded.
+
+The compiled scalar kernels (for use inside numba code) live in
+:mod:`geotri._kernels.predicates`; see there for the exactness range (in
+short: exact unless one call mixes coordinates whose magnitudes differ by
+more than ~1e139 for incircle, ~1e295 for orient2d).
+"""
+import numpy as np
+
+from ._kernels import predicates as _k
+from .errors import InputError
+
+__all__ = ["orient2d", "incircle"]
+
+
+def _as_points(value, name):
+    """Cast one argument to a float64 (m, 2) array; return (array, was_1d)."""
+    try:
+        raw = np.asarray(value)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"argument {name!r}: not a numeric array ({exc})") from None
+    if raw.dtype == object or raw.dtype.kind not in "iuf":
+        raise InputError(
+            f"argument {name!r}: expected real numbers, got dtype {raw.dtype}")
+    if raw.ndim == 1 and raw.shape[0] == 2:
+        pts, one = raw.reshape(1, 2), True
+    elif raw.ndim == 2 and raw.shape[1] == 2:
+        pts, one = raw, False
+    else:
+        raise InputError(
+            f"argument {name!r}: expected shape (2,) or (n, 2), got {raw.shape}")
+    arr = np.ascontiguousarray(pts, dtype=np.float64)
+    if raw.dtype.kind in "iu":
+        info = np.iinfo(raw.dtype)
+        # float(info.max) rounds up to a power of two, which is out of range.
+        out_of_range = (arr < float(info.min)) | (arr >= float(info.max))
+        back = np.where(out_of_range, 0.0, arr).astype(raw.dtype)
+        inexact = ((back != pts) | out_of_range).any(axis=1)
+        if inexact.any():
+            row = int(np.flatnonzero(inexact)[0])
+            raise InputError(
+                f"argument {name!r}: row {row} ({pts[row].tolist()}) has "
+                "integers not exactly representable as float64")
+    else:
+        bad = ~np.isfinite(arr).all(axis=1)
+        if bad.any():
+            row = int(np.flatnonzero(bad)[0])
+            raise InputError(
+                f"argument {name!r}: row {row} is not finite ({arr[row].tolist()}); "
+                f"{int(bad.sum())} row(s) contain NaN or infinity")
+    return arr, one
+
+
+def _prepare(named):
+    arrays = []
+    all_1d = True
+    for name, value in named:
+        arr, one = _as_points(value, name)
+        arrays.append(arr)
+        all_1d = all_1d and one
+    n = 1
+    for (name, _), arr in zip(named, arrays):
+        m = arr.shape[0]
+        if m == 1:
+            continue
+        if n == 1:
+            n = m
+        elif m != n:
+            sizes = ", ".join(f"{nm}: {a.shape[0]}" for (nm, _), a in zip(named, arrays))
+            raise InputError(
+                f"arguments do not broadcast: numbers of points differ ({sizes})")
+    # A (0, 2) argument gives an empty result (like numpy broadcasting).
+    if any(arr.shape[0] == 0 for arr in arrays):
+        n = 0
+    return arrays, n, all_1d
+
+
+def orient2d(a, b, c):
+    """Orientation of the triangle (a, b, c), with exact sign.
+
+    Parameters
+    ----------
+    a, b, c : array_like, shape (2,) or (n, 2)
+        Points (x, y).  Arguments broadcast against each other.
+
+    Returns
+    -------
+    float or ndarray of float64, shape (n,)
+        ``(ax - cx) * (by - cy) - (ay - cy) * (bx - cx)``: > 0 if a, b, c
+        turn counter-clockwise, < 0 if clockwise, 0 if exactly collinear.
+        The sign is exact; the magnitude is a floating-point estimate.  A
+        float when every argument has shape (2,).
+
+    Raises
+    ------
+    geotri.errors.InputError
+        If an argument is not numeric, has the wrong shape, contains NaN or
+        infinity (the message names the argument and row), or the arguments
+        do not broadcast.
+
+    Examples
+    --------
+    >>> from geotri.predicates import orient2d
+    >>> orient2d([0, 0], [1, 0], [0, 1]) > 0
+    True
+    >>> orient2d([0.5, 0.5], [12, 12], [24, 24])
+    0.0
+    >>> orient2d([0, 0], [1, 0], [[0, 1], [2, 0], [1, -1]])
+    array([ 1.,  0., -1.])
+    """
+    (pa, pb, pc), n, all_1d = _prepare((("a", a), ("b", b), ("c", c)))
+    out = np.empty(n, dtype=np.float64)
+    if n:
+        _k.orient2d_many(pa, pb, pc, out)
+    return float(out[0]) if all_1d else out
+
+
+def incircle(a, b, c, d):
+    """In-circle test of d against the circle through a, b, c, with exact sign.
+
+    Parameters
+    ----------
+    a, b, c, d : array_like, shape (2,) or (n, 2)
+        Points (x, y).  Arguments broadcast against each other.
+
+    Returns
+    -------
+    float or ndarray of float64, shape (n,)
+        The determinant of rows ``(adx, ady, adx**2 + ady**2)``, ... with
+        ``adx = ax - dx`` etc.: when a, b, c are counter-clockwise it is > 0
+        if d lies strictly inside their circle, < 0 outside, 0 if exactly
+        cocircular (the sign flips when a, b, c are clockwise).  The sign is
+        exact; the magnitude is a floating-point estimate.  A float when
+        every argument has shape (2,).
+
+    Raises
+    ------
+    geotri.errors.InputError
+        If an argument is not numeric, has the wrong shape, contains NaN or
+        infinity (the message names the argument and row), or the arguments
+        do not broadcast.
+
+    Examples
+    --------
+    >>> from geotri.predicates import incircle
+    >>> incircle([0, 0], [1, 0], [0, 1], [0.5, 0.5]) > 0
+    True
+    >>> incircle([0, 0], [1, 0], [1, 1], [0, 1])
+    0.0
+    >>> incircle([0, 0], [1, 0], [0, 1], [[0.5, 0.5], [1, 1], [2, 2]])
+    array([ 0.5,  0. , -4. ])
+    """
+    (pa, pb, pc, pd), n, all_1d = _prepare(
+        (("a", a), ("b", b), ("c", c), ("d", d)))
+    out = np.empty(n, dtype=np.float64)
+    if n:
+        _k.incircle_many(pa, pb, pc, pd, out)
+    return float(out[0]) if all_1d else out

@@ -1,0 +1,355 @@
+"""The Triangulation result: flat half-edge arrays plus views of them."""
+import math
+
+import numpy as np
+
+from ._kernels import checks, parity
+from .errors import ValidationError
+
+#: Relative distance (to the segment length) within which a vertex created at
+#: a crossing counts as lying on its segment (plus a few ulps of the
+#: coordinates, the rounding of the crossing point itself).
+CREATED_VERTEX_RTOL = 1e-12
+#: Relative tolerance of the area check of a constrained result.
+AREA_RTOL = 1e-12
+
+
+class Triangulation:
+    """A planar triangulation with the identity of its input kept.
+
+    Attributes
+    ----------
+    points : (n, 2) float64
+        The output vertices (exact duplicates of the input merged).
+    z : (n,) float64 or None
+        A value carried with each vertex (the input's third column).
+    triangles : (m, 3) int64
+        Vertex indices of each triangle, counter-clockwise.
+    halfedges : (3m,) int64
+        ``halfedges[e]`` is the twin of half-edge ``e`` (-1 on the boundary);
+        half-edge ``e`` belongs to triangle ``e // 3`` and runs from
+        ``triangles.flat[e]`` to the next vertex of that triangle.
+    neighbors : (m, 3) int64
+        ``neighbors[t, j]`` is the triangle across the edge opposite vertex
+        ``j`` of triangle ``t`` (-1 on the boundary).
+    source_index : (n,) int64
+        The input row of each output vertex (-1 for a vertex geotri made).
+    vertex_of_input : (N,) int64
+        The output vertex of each input row (several rows map to one vertex
+        where the input repeats a point).
+    constrained : (m, 3) bool
+        Whether the edge opposite vertex ``j`` is a constraint.
+    segments : (k, 2) int64
+        The constraint edges (each once), as vertex pairs.
+    region : (m,) int64
+        Per triangle, the input geometry (polygon) containing it; -1 if none
+        (always -1 for :func:`geotri.delaunay`).
+    clipped : bool
+        Whether triangles were removed from the convex hull (an exterior or
+        holes cut away); then the boundary need not be one convex cycle.
+    """
+
+    def __init__(self, points, triangles, halfedges, *, z=None, source_index=None,
+                 vertex_of_input=None, fixed=None, region=None, clipped=False):
+        self.points = points
+        self.z = z
+        self._tri = triangles
+        self.halfedges = halfedges
+        n = len(points)
+        self.source_index = np.arange(n, dtype=np.int64) if source_index is None else source_index
+        self.vertex_of_input = (np.arange(n, dtype=np.int64) if vertex_of_input is None
+                                else vertex_of_input)
+        self._fixed = np.zeros(triangles.size, np.bool_) if fixed is None else fixed
+        self.region = (np.full(triangles.size // 3, -1, np.int64) if region is None
+                       else region)
+        self.clipped = bool(clipped)
+        self._input_segments = None   # (k, 2, 2) coordinates of the input segments
+        self._input_vertices = None   # (k, 2) their end vertices (-1: cut away)
+        self._hole_seeds = None       # (h, 2)
+        self._domain = None           # callable -> expected domain (shapely)
+
+    def _set_checks(self, segment_xy, segment_vertices, hole_seeds, domain):
+        """Remember what the input asked for, so that ``validate`` can check it."""
+        self._input_segments = segment_xy
+        self._input_vertices = segment_vertices
+        self._hole_seeds = hole_seeds
+        self._domain = domain
+
+    @property
+    def triangles(self):
+        return self._tri.reshape(-1, 3)
+
+    @property
+    def neighbors(self):
+        opposite = self.halfedges.reshape(-1, 3)[:, [1, 2, 0]]
+        return np.where(opposite >= 0, opposite // 3, -1)
+
+    @property
+    def constrained(self):
+        return self._fixed.reshape(-1, 3)[:, [1, 2, 0]]
+
+    @property
+    def segments(self):
+        """The constraint edges, each once, as (k, 2) vertex pairs."""
+        e = np.flatnonzero(self._fixed & (self.halfedges < np.arange(self.halfedges.size)))
+        ends = self._tri[e - e % 3 + (e % 3 + 1) % 3]
+        return np.stack([self._tri[e], ends], axis=1)
+
+    @property
+    def edges(self):
+        """Each edge once, as (E, 2) vertex pairs."""
+        ends = self.triangles[:, [1, 2, 0]].ravel()
+        # Keep the twin with the larger index; a hull edge (twin -1) always.
+        keep = self.halfedges < np.arange(self.halfedges.size)
+        return np.stack([self._tri[keep], ends[keep]], axis=1)
+
+    def __len__(self):
+        return self._tri.size // 3
+
+    def __repr__(self):
+        return (f"<Triangulation: {len(self.points)} vertices, {len(self)} triangles"
+                f"{', with z' if self.z is not None else ''}>")
+
+    def validate(self, *, delaunay=True, convex_hull=None):
+        """Check every invariant; raise :class:`ValidationError` if one fails.
+
+        Checked: vertex indices in range; half-edge twins consistent (and
+        constraint flags symmetric); every triangle strictly
+        counter-clockwise by the exact ``orient2d``; every unconstrained
+        interior edge locally Delaunay by the exact ``incircle`` (if
+        ``delaunay``); every vertex used.  Then, for a triangulation of the
+        convex hull (``convex_hull``; by default: unless ``clipped``): the
+        boundary one closed convex cycle and the Euler count
+        ``m == 2n - 2 - h`` for h boundary edges.  For a clipped one
+        instead: each vertex's star is fans from boundary edge to boundary
+        edge, or one closed wheel (so the boundary is closed cycles).
+
+        For a result of :func:`geotri.triangulate`, also: every input
+        segment is exactly covered by a chain of constraint edges whose
+        vertices lie on it (exactly collinear and between the ends, or
+        within ``CREATED_VERTEX_RTOL`` of the segment length plus a few
+        ulps: the rounding of crossing points, which also moves the pieces
+        of a segment after a crossing), except where the domain was cut
+        away; no triangle has a hole seed strictly inside; and the
+        triangle areas sum (``math.fsum``) to the area of the domain
+        computed independently by shapely (the union of the polygons, the
+        faces enclosed by the lines, or the convex hull, minus the seeded
+        regions) within ``AREA_RTOL`` (plus, per created crossing vertex,
+        a few ulps of the coordinates times the extent: its rounding).
+
+        Returns ``self``, so ``tri = geotri.delaunay(p).validate()`` works.
+        """
+        x = np.ascontiguousarray(self.points[:, 0])
+        y = np.ascontiguousarray(self.points[:, 1])
+        tri, half, fixed, n = self._tri, self.halfedges, self._fixed, len(self.points)
+        if tri.size == 0:
+            return self
+        if convex_hull is None:
+            convex_hull = not self.clipped
+        _raise(self, *checks.check_topology(tri, half, fixed, n))
+        _raise(self, *checks.check_orientation(x, y, tri))
+        if delaunay:
+            _raise(self, *checks.check_locally_delaunay(x, y, tri, half, fixed))
+        if not convex_hull:
+            self._check_clipped(x, y, n)
+            return self
+        code, index, h = checks.check_hull(x, y, tri, half, n, convex_hull)
+        _raise(self, code, index)
+        unused = checks.find_unused_vertex(tri, n)
+        if unused >= 0:
+            _raise(self, checks.UNUSED_VERTEX, unused)
+        if convex_hull and len(self) != 2 * n - 2 - h:
+            raise ValidationError(
+                f"Euler count broken: {len(self)} triangles, but {n} vertices with "
+                f"{h} on the hull need 2n - 2 - h = {2 * n - 2 - h}")
+        self._check_input(x, y)
+        return self
+
+    def _check_clipped(self, x, y, n):
+        """The checks of a triangulation whose boundary need not be the hull."""
+        code, v = parity.check_fans(self._tri, self.halfedges, n)
+        if code != parity.FAN_OK:
+            raise ValidationError(
+                f"invalid triangulation: the triangles around vertex {v} do not form "
+                + ("fans between boundary edges" if code == parity.FAN_BROKEN
+                   else "a single star (some are left over)"))
+        unused = checks.find_unused_vertex(self._tri, n)
+        if unused >= 0:
+            _raise(self, checks.UNUSED_VERTEX, unused)
+        self._check_input(x, y)
+
+    def _check_input(self, x, y):
+        """Segments, hole seeds and area against what the input asked for."""
+        if self._input_segments is not None:
+            _check_segments(self, x, y)
+        if self._hole_seeds is not None and len(self._hole_seeds):
+            _check_seeds(self, x, y)
+        if self._domain is not None:
+            _check_area(self)
+
+    def to_shapely(self):
+        """The triangles as a numpy array of shapely Polygons (with z if present).
+
+        Examples
+        --------
+        >>> import geotri
+        >>> polys = geotri.delaunay([[0, 0], [1, 0], [0, 1]]).to_shapely()
+        >>> polys[0].area
+        0.5
+        """
+        import shapely
+
+        corners = self.triangles[:, [0, 1, 2, 0]]
+        coords = self.points[corners]
+        if self.z is not None:
+            coords = np.concatenate([coords, self.z[corners][..., None]], axis=2)
+        if len(corners) == 0:
+            return np.empty(0, dtype=object)
+        return shapely.polygons(coords)
+
+
+def _check_segments(tri, x, y):
+    """Every input segment is a chain of constraint edges (see ``validate``)."""
+    seg_v = tri._input_vertices
+    both = np.flatnonzero((seg_v >= 0).all(axis=1))
+    start, adj = _constraint_adjacency(tri)
+    created = tri.source_index < 0
+    stuck = parity.walk_segments(x, y, start, adj, np.ascontiguousarray(seg_v[both]),
+                                 created, CREATED_VERTEX_RTOL)
+    bad = list(both[stuck >= 0])
+    if tri.clipped:
+        bad += list(np.flatnonzero((seg_v < 0).any(axis=1)))
+    elif bad or (seg_v < 0).any():
+        s = int(bad[0]) if bad else int(np.flatnonzero((seg_v < 0).any(axis=1))[0])
+        raise ValidationError(f"invalid triangulation: input segment {s} "
+                              f"{tri._input_segments[s].tolist()} is not a chain of "
+                              "constraint edges")
+    for s in bad:
+        _check_clipped_segment(tri, x, y, start, adj, created, int(s))
+
+
+def _constraint_adjacency(tri):
+    """CSR lists of the vertices joined to each vertex by a constraint edge."""
+    seg = tri.segments
+    both = np.concatenate([seg, seg[:, ::-1]])
+    order = np.argsort(both[:, 0], kind="stable")
+    start = np.searchsorted(both[order, 0], np.arange(len(tri.points) + 1)).astype(np.int64)
+    return start, np.ascontiguousarray(both[order, 1])
+
+
+def _check_clipped_segment(tri, x, y, start, adj, created, s):
+    """A segment of a clipped result: constraint edges along it, gaps outside.
+
+    The constraint edges joining vertices on the segment cover intervals of
+    its parameter t in [0, 1]; every gap between them (longer than the
+    rounding slack) must lie outside the triangulation (its midpoint in no
+    triangle).
+    """
+    (ax, ay), (bx, by) = tri._input_segments[s]
+    on, t = _vertices_on_segment(tri.points, created, ax, ay, bx, by)
+    seg = tri.segments
+    inner = on[seg].all(axis=1)
+    lo = np.minimum(t[seg[inner, 0]], t[seg[inner, 1]])
+    hi = np.maximum(t[seg[inner, 0]], t[seg[inner, 1]])
+    order = np.argsort(lo)
+    slack = 1e-9
+    reach = 0.0
+    for a, b in list(zip(lo[order], hi[order])) + [(1.0, 1.0)]:
+        if a > reach + slack:
+            _require_outside(tri, x, y, s, ax + (bx - ax) * (reach + a) / 2,
+                             ay + (by - ay) * (reach + a) / 2)
+        reach = max(reach, b)
+
+
+def _vertices_on_segment(pts, created, ax, ay, bx, by):
+    """Which vertices lie on segment a-b (the rule of ``validate``), and their t."""
+    from .predicates import orient2d
+
+    unit = max(abs(bx - ax), abs(by - ay))       # no underflow for tiny segments
+    d = np.array([bx - ax, by - ay]) / unit
+    rel = (pts - [ax, ay]) / unit
+    length = math.hypot(*d)
+    t = (rel @ d) / (length * length)
+    end = ((pts == [ax, ay]) | (pts == [bx, by])).all(axis=1)
+    if ax != bx:
+        between = (np.minimum(ax, bx) < pts[:, 0]) & (pts[:, 0] < np.maximum(ax, bx))
+    else:
+        between = (np.minimum(ay, by) < pts[:, 1]) & (pts[:, 1] < np.maximum(ay, by))
+    exact = (orient2d([ax, ay], [bx, by], pts) == 0) & between
+    scale = np.maximum(np.abs(pts).max(axis=1), max(abs(ax), abs(ay), abs(bx), abs(by))) / unit
+    dist = np.abs(rel[:, 0] * d[1] - rel[:, 1] * d[0]) / length
+    slack = CREATED_VERTEX_RTOL * length + 8 * np.finfo(float).eps * scale
+    near = (dist <= slack) & (t > -slack) & (t < 1 + slack)
+    del created   # the rounding rule applies to all (see parity.on_segment)
+    return end | exact | near, np.clip(t, 0.0, 1.0)
+
+
+def _require_outside(tri, x, y, s, mx, my):
+    inside = parity.locate_points(x, y, tri._tri, np.array([mx]), np.array([my]), False)
+    if inside[0] >= 0:
+        raise ValidationError(
+            f"invalid triangulation: input segment {s} "
+            f"{tri._input_segments[s].tolist()} is not covered by constraint edges "
+            f"near ({float(mx)!r}, {float(my)!r})")
+
+
+def _check_seeds(tri, x, y):
+    seeds = tri._hole_seeds
+    hit = parity.locate_points(x, y, tri._tri, np.ascontiguousarray(seeds[:, 0]),
+                               np.ascontiguousarray(seeds[:, 1]), True)
+    if (hit >= 0).any():
+        i = int(np.flatnonzero(hit >= 0)[0])
+        raise ValidationError(f"invalid triangulation: hole seed {i} "
+                              f"{seeds[i].tolist()} lies inside triangle {int(hit[i])}")
+
+
+def _check_area(tri):
+    import shapely
+
+    try:
+        expected = float(tri._domain().area)
+    except shapely.errors.GEOSException as exc:
+        import warnings
+
+        from .errors import GeotriWarning
+        warnings.warn(f"validate: area check skipped, shapely could not build the "
+                      f"reference domain ({exc})", GeotriWarning, stacklevel=4)
+        return
+    p = tri.points[tri.triangles]
+    doubled = ((p[:, 1, 0] - p[:, 0, 0]) * (p[:, 2, 1] - p[:, 0, 1])
+               - (p[:, 1, 1] - p[:, 0, 1]) * (p[:, 2, 0] - p[:, 0, 0]))
+    total = math.fsum(doubled.tolist()) / 2
+    # Crossing points are rounded: each created vertex may move the area by
+    # a few ulps of the coordinates times the extent of the triangulation.
+    created = int((tri.source_index < 0).sum())
+    extent = float(np.ptp(tri.points, axis=0).max())
+    scale = float(np.abs(tri.points).max())
+    slack = AREA_RTOL * max(expected, total) + created * 64 * np.finfo(float).eps * scale * extent
+    if abs(total - expected) > slack:
+        raise ValidationError(f"invalid triangulation: the triangles cover an area of "
+                              f"{total!r}, but the domain has {expected!r} (relative "
+                              f"difference {abs(total - expected) / max(expected, 1e-300):.3g})")
+
+
+def _raise(tri, code, index):
+    if code == checks.OK:
+        return
+    what = {
+        checks.BAD_VERTEX_INDEX: lambda i: f"half-edge {i} names vertex {tri._tri[i]}, "
+                                           f"outside 0..{len(tri.points) - 1}",
+        checks.BAD_TWIN: lambda i: f"half-edge {i} (triangle {i // 3}) and its twin "
+                                   f"{tri.halfedges[i]} do not match",
+        checks.FIXED_MISMATCH: lambda i: f"half-edge {i} and its twin disagree on "
+                                         f"being a constraint",
+        checks.NOT_CCW: lambda i: f"triangle {i} {tri.triangles[i].tolist()} is not "
+                                  f"strictly counter-clockwise",
+        checks.NOT_DELAUNAY: lambda i: f"edge {i} of triangle {i // 3} is not locally "
+                                       f"Delaunay (the opposite vertex is inside the circumcircle)",
+        checks.HULL_BRANCHES: lambda i: f"vertex {i} starts two boundary edges",
+        checks.HULL_NOT_ONE_CYCLE: lambda i: f"the boundary edges do not form one closed "
+                                             f"cycle (at vertex {i})",
+        checks.HULL_NOT_CONVEX: lambda i: f"the boundary turns clockwise at vertex {i}: "
+                                          f"it is not the convex hull",
+        checks.UNUSED_VERTEX: lambda i: f"vertex {i} belongs to no triangle",
+    }[code]
+    raise ValidationError(f"invalid triangulation: {what(index)}")

@@ -1,0 +1,255 @@
+"""The geotri command line: exit codes, messages, and real outputs."""
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import fiona
+import numpy as np
+import pytest
+import shapely
+
+import geotri
+from geotri.cli import main
+from geotri.io import project_layer, read_points
+
+SAMPLE = Path(__file__).resolve().parents[1] / "sample_data"
+RHINE_POINTS = SAMPLE / "rhine_basin" / "elevation_points.gpkg"
+RHINE_RIVERS = SAMPLE / "rhine_basin" / "rivers.gpkg"
+RHINE_BOUNDARY = SAMPLE / "rhine_basin" / "boundary.gpkg"
+
+
+def run(*argv):
+    return main([os.fspath(a) for a in argv])
+
+
+def write_points_file(path, xy, crs=None, z_field=None):
+    properties = {"h": "float"} if z_field else {}
+    schema = {"geometry": "Point", "properties": properties}
+    with fiona.open(path, "w", driver="GPKG", schema=schema, crs=crs) as dst:
+        dst.writerecords([{"geometry": {"type": "Point", "coordinates": tuple(p)},
+                           "properties": {"h": float(i)} if z_field else {}}
+                          for i, p in enumerate(xy)])
+    return path
+
+
+def local_points(n=40, seed=3):
+    rng = np.random.default_rng(seed)
+    return rng.random((n, 2)) * 500.0 + (400_000.0, 5_600_000.0)
+
+
+# --- the sample, end to end ---------------------------------------------------
+
+@pytest.fixture(scope="module")
+def sample_run(tmp_path_factory):
+    """Run `geotri delaunay` once on the Rhine points; share the outputs."""
+    folder = tmp_path_factory.mktemp("sample")
+    output, picture = folder / "out" / "delaunay.gpkg", folder / "out" / "delaunay.png"
+    code = run("delaunay", RHINE_POINTS, "-o", output, "--png", picture)
+    return code, output, picture
+
+
+@pytest.fixture(scope="module")
+def sample_triangulation():
+    layer = project_layer(read_points(RHINE_POINTS))
+    tri = geotri.delaunay(np.column_stack([layer.xy, layer.z]))
+    tri.validate()
+    return layer, tri
+
+
+def test_delaunay_on_the_sample_succeeds(sample_run):
+    code, output, picture = sample_run
+    assert code == 0
+    assert output.exists() and picture.read_bytes()[:4] == b"\x89PNG"
+    assert sorted(os.listdir(output.parent)) == ["delaunay.gpkg", "delaunay.png"]
+
+
+def test_sample_output_matches_the_triangulation(sample_run, sample_triangulation):
+    _, output, _ = sample_run
+    layer, tri = sample_triangulation
+    with fiona.open(output) as src:
+        assert src.crs.to_epsg() == 32632  # UTM, never degrees
+        assert src.schema["geometry"] == "3D Polygon"
+        geometries = [shapely.geometry.shape(f.geometry) for f in src]
+    assert len(geometries) == len(tri.triangles)
+    hull = shapely.MultiPoint(layer.xy).convex_hull.area
+    areas = shapely.area(geometries)
+    assert areas.min() > 0.0
+    assert areas.sum() == pytest.approx(hull, rel=1e-9)
+    covered = shapely.coverage_union_all(geometries).area
+    assert covered == pytest.approx(hull, rel=1e-9)
+
+
+def test_sample_summary_line(tmp_path, capsys):
+    out = tmp_path / "mesh.fgb"
+    assert run("delaunay", RHINE_POINTS, "-o", out) == 0
+    printed = capsys.readouterr()
+    line, = printed.out.strip().splitlines()
+    assert "38,851 vertices" in line and "triangles" in line
+    assert "EPSG:32632" in line and os.fspath(out) in line and line.endswith(" s)")
+    assert printed.err == ""
+
+
+# --- other inputs -------------------------------------------------------------
+
+def test_crs_less_input_needs_crs(tmp_path, capsys):
+    source = write_points_file(tmp_path / "local.gpkg", local_points())
+    out = tmp_path / "mesh.gpkg"
+    assert run("delaunay", source, "-o", out) == 2
+    assert "has no CRS; pass --crs" in capsys.readouterr().err
+    assert not out.exists()
+    assert run("delaunay", source, "-o", out, "--crs", "EPSG:25832") == 0
+    with fiona.open(out) as src:
+        assert src.crs.to_epsg() == 25832 and src.schema["geometry"] == "Polygon"
+
+
+def test_z_field_and_working_crs(tmp_path):
+    xy = local_points()
+    source = write_points_file(tmp_path / "pts.gpkg", xy, crs="EPSG:32632", z_field=True)
+    out = tmp_path / "mesh.shp"
+    assert run("delaunay", source, "-o", out, "--z-field", "h",
+               "--working-crs", "EPSG:25832") == 0
+    with fiona.open(out) as src:
+        assert src.crs.to_epsg() == 25832 and src.schema["geometry"] == "3D Polygon"
+        zs = {c[2] for f in src for c in f.geometry.coordinates[0]}
+    assert zs <= set(map(float, range(len(xy))))
+
+
+def test_overwrite_replaces_outputs(tmp_path):
+    source = write_points_file(tmp_path / "pts.gpkg", local_points(), crs="EPSG:32632")
+    out, picture = tmp_path / "mesh.gpkg", tmp_path / "mesh.png"
+    out.write_bytes(b"old")
+    picture.write_bytes(b"old")
+    assert run("delaunay", source, "-o", out, "--png", picture, "--overwrite") == 0
+    assert out.read_bytes()[:4] != b"old" and picture.read_bytes()[:4] == b"\x89PNG"
+
+
+def test_warnings_are_one_line_messages(tmp_path, capsys):
+    source = tmp_path / "holes.geojson"
+    schema = {"geometry": "Point", "properties": {}}
+    xy = local_points(10)
+    with fiona.open(source, "w", driver="GeoJSON", schema=schema, crs="EPSG:32632") as dst:
+        dst.writerecords([{"geometry": {"type": "Point", "coordinates": tuple(p)},
+                           "properties": {}} for p in xy] + [{"geometry": None, "properties": {}}])
+    assert run("delaunay", source, "-o", tmp_path / "mesh.gpkg") == 0
+    err = capsys.readouterr().err
+    assert err.startswith("geotri: warning: ") and "skipped 1 feature" in err
+
+
+# --- info ---------------------------------------------------------------------
+
+def test_info_lists_layers(capsys):
+    assert run("info", RHINE_BOUNDARY) == 0
+    out = capsys.readouterr().out
+    assert "2 layers" in out
+    assert "basin_outline" in out and "MultiPolygon" in out
+    assert "raster_extent" in out and "EPSG:4326" in out and "1 feature" in out
+
+
+def test_info_counts_features(capsys):
+    assert run("info", RHINE_POINTS) == 0
+    out = capsys.readouterr().out
+    assert "38,851 features" in out and "elev_m (float)" in out
+
+
+# --- bad input: exit 2, one line, nothing written ------------------------------
+
+BAD_DELAUNAY = {
+    "missing input": (["delaunay", "{tmp}/nothing.gpkg", "-o", "{tmp}/out.gpkg"], "file not found"),
+    "lines, not points": (["delaunay", RHINE_RIVERS, "-o", "{tmp}/out.gpkg"], "geometry is LineString"),
+    "several layers": (["delaunay", RHINE_BOUNDARY, "-o", "{tmp}/out.gpkg"], "has 2 layers"),
+    "no such layer": (["delaunay", RHINE_BOUNDARY, "--layer", "x", "-o", "{tmp}/out.gpkg"],
+                      "available layers: 'basin_outline', 'raster_extent'"),
+    "missing z field": (["delaunay", RHINE_POINTS, "--z-field", "h", "-o", "{tmp}/out.gpkg"],
+                        "z field 'h' not found"),
+    "unknown format": (["delaunay", RHINE_POINTS, "-o", "{tmp}/out.xyz"], "cannot tell the format"),
+    "degrees as working crs": (["delaunay", RHINE_POINTS, "--working-crs", "EPSG:4326",
+                                "-o", "{tmp}/out.gpkg"], "is not projected"),
+    "nonsense crs": (["delaunay", RHINE_POINTS, "--working-crs", "EPSG:0", "-o",
+                      "{tmp}/out.gpkg"], "--working-crs: 'EPSG:0' is not a CRS"),
+    "conflicting --crs": (["delaunay", RHINE_POINTS, "--crs", "EPSG:3857", "-o",
+                           "{tmp}/out.gpkg"], "already declares CRS"),
+    "picture not png": (["delaunay", RHINE_POINTS, "-o", "{tmp}/out.gpkg", "--png",
+                         "{tmp}/out.jpg"], "must be a .png"),
+    "no output given": (["delaunay", RHINE_POINTS], "required: -o/--output"),
+    "unknown command": (["frobnicate"], "invalid choice"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD_DELAUNAY))
+def test_bad_input_exits_2_with_a_message_and_writes_nothing(tmp_path, capsys, case):
+    argv, message = BAD_DELAUNAY[case]
+    argv = [os.fspath(a).format(tmp=tmp_path) for a in argv]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err
+    assert err.splitlines()[-1].startswith(("geotri: error: ", "geotri delaunay: error: "))
+    assert os.listdir(tmp_path) == []
+
+
+def test_existing_output_without_overwrite_is_left_alone(tmp_path, capsys):
+    source = write_points_file(tmp_path / "pts.gpkg", local_points(), crs="EPSG:32632")
+    out = tmp_path / "mesh.gpkg"
+    out.write_bytes(b"precious")
+    assert run("delaunay", source, "-o", out, "--png", tmp_path / "mesh.png") == 2
+    err = capsys.readouterr().err
+    assert err == f"geotri: error: {out} already exists; pass overwrite=True (--overwrite) to replace it\n"
+    assert out.read_bytes() == b"precious"
+    assert sorted(os.listdir(tmp_path)) == ["mesh.gpkg", "pts.gpkg"]
+
+
+def test_output_may_not_replace_the_input(tmp_path, capsys):
+    source = write_points_file(tmp_path / "pts.gpkg", local_points(), crs="EPSG:32632")
+    before = source.read_bytes()
+    assert run("delaunay", source, "-o", source, "--overwrite") == 2
+    assert "is the input file" in capsys.readouterr().err
+    assert source.read_bytes() == before
+
+
+def test_degenerate_input_exits_2(tmp_path, capsys):
+    source = write_points_file(tmp_path / "line.gpkg", [(0.0, 0.0), (1.0, 1.0), (2.0, 2.0)],
+                               crs="EPSG:32632")
+    assert run("delaunay", source, "-o", tmp_path / "mesh.gpkg") == 2
+    last = capsys.readouterr().err.splitlines()[-1]
+    assert last.startswith("geotri: error: ") and "collinear" in last
+    assert sorted(os.listdir(tmp_path)) == ["line.gpkg"]
+
+
+def test_internal_error_exits_1_and_asks_for_a_report(tmp_path, capsys, monkeypatch):
+    def broken(points):
+        raise ZeroDivisionError("oops")
+
+    monkeypatch.setattr(geotri, "delaunay", broken)
+    monkeypatch.delenv("GEOTRI_DEBUG", raising=False)
+    assert run("delaunay", RHINE_POINTS, "-o", tmp_path / "mesh.gpkg") == 1
+    err = capsys.readouterr().err
+    assert "geotri: internal error: ZeroDivisionError: oops" in err
+    assert "please report it" in err and "Traceback" not in err
+    assert os.listdir(tmp_path) == []
+
+
+# --- the installed command, as a user runs it ---------------------------------
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def geotri_process(*argv, cwd):
+    # PYTHONPATH makes this checkout importable even where it is not installed.
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(
+        filter(None, [os.fspath(REPO), os.environ.get("PYTHONPATH")]))}
+    return subprocess.run([sys.executable, "-m", "geotri.cli", *map(os.fspath, argv)],
+                          cwd=cwd, env=env, capture_output=True, text=True, timeout=600)
+
+
+def test_command_bad_input_prints_one_line_and_no_traceback(tmp_path):
+    done = geotri_process("delaunay", "missing.gpkg", "-o", "out.gpkg", cwd=tmp_path)
+    assert done.returncode == 2
+    assert done.stderr == "geotri: error: missing.gpkg: file not found\n"
+    assert done.stdout == "" and os.listdir(tmp_path) == []
+
+
+def test_command_help_has_examples(tmp_path):
+    done = geotri_process("--help", cwd=tmp_path)
+    assert done.returncode == 0 and "examples:" in done.stdout and "delaunay" in done.stdout
+    done = geotri_process("delaunay", "--help", cwd=tmp_path)
+    assert done.returncode == 0 and "--working-crs" in done.stdout and "examples:" in done.stdout

@@ -1,0 +1,928 @@
+"""Tests of ``geotri.delaunay`` and of ``Triangulation.validate``.
+
+Every triangulation built here is checked with ``validate()`` AND with
+checks that do not use geotri's own code: the oracles below work on the
+float64 inputs converted exactly to Python integers (every float64 is an
+integer times a power of two), so hull membership, orientation and the
+empty-circumcircle property are decided exactly and independently of
+geotri's predicates.  ``scipy.spatial.Delaunay`` is used only as a reference
+on inputs in general position, where the Delaunay triangulation is unique.
+"""
+import json
+import math
+from fractions import Fraction
+import re
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+import scipy.spatial
+import shapely
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import geotri
+
+DATA = Path(__file__).parent / "data"
+DELAUNATOR = DATA / "delaunator"
+REGRESSIONS = DATA / "regressions"
+
+GIS_OFFSET = (5.0e5, 6.7e6)  # a projected CRS (UTM-like), metres
+
+FAST = settings(max_examples=40, deadline=None,
+                suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+
+
+# ====================================================================== oracles
+
+
+def exact_ints(xy, with_scale=False):
+    """The coordinates as Python ints, all scaled by one power of two (exact).
+
+    Returns (X, Y) as numpy arrays: int64 when small enough for the exact
+    incircle determinant to fit in int64, otherwise dtype object; with
+    ``with_scale`` also the scale (X == x * scale - constant).
+    """
+    xy = np.asarray(xy, dtype=np.float64)
+    ratios = [v.as_integer_ratio() for v in xy.ravel().tolist()]
+    den = max((d for _, d in ratios), default=1)
+    vals = [num * (den // d) for num, d in ratios]
+    if vals:
+        lo = min(vals)
+        span = max(vals) - lo
+    else:
+        lo = span = 0
+    # Translation by an integer is exact and changes no predicate.
+    vals = [v - lo for v in vals]
+    dtype = np.int64 if span < 2 ** 12 else object
+    arr = np.array(vals, dtype=dtype).reshape(xy.shape) if vals else np.zeros(xy.shape, np.int64)
+    if with_scale:
+        return arr[:, 0], arr[:, 1], den
+    return arr[:, 0], arr[:, 1]
+
+
+def orient_exact(ax, ay, bx, by, cx, cy):
+    """Sign of the orientation determinant (vectorised, exact on ints)."""
+    d = (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
+    return np.asarray(d > 0, dtype=np.int64) - np.asarray(d < 0, dtype=np.int64)
+
+
+def incircle_exact(ax, ay, bx, by, cx, cy, dx, dy):
+    """Sign of incircle(a, b, c, d): > 0 if d inside circle of CCW a, b, c."""
+    adx, ady = ax - dx, ay - dy
+    bdx, bdy = bx - dx, by - dy
+    cdx, cdy = cx - dx, cy - dy
+    d = ((adx * adx + ady * ady) * (bdx * cdy - bdy * cdx)
+         + (bdx * bdx + bdy * bdy) * (cdx * ady - cdy * adx)
+         + (cdx * cdx + cdy * cdy) * (adx * bdy - ady * bdx))
+    return np.asarray(d > 0, dtype=np.int64) - np.asarray(d < 0, dtype=np.int64)
+
+
+class Hull:
+    """Exact convex-hull facts about a point set (independent of geotri)."""
+
+    def __init__(self, xy):
+        xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
+        self.distinct = len({(float(a), float(b)) for a, b in xy.tolist()})
+        X, Y, scale = exact_ints(xy, with_scale=True)
+        pts = sorted({(int(a), int(b)) for a, b in zip(X.tolist(), Y.tolist())})
+        self.degenerate = True
+        self.h = 0
+        if len(pts) < 3:
+            return
+        # Andrew's monotone chain, strict (collinear points dropped).
+        def half(seq):
+            out = []
+            for p in seq:
+                while len(out) >= 2:
+                    (ox, oy), (ax, ay) = out[-2], out[-1]
+                    if (ax - ox) * (p[1] - oy) - (ay - oy) * (p[0] - ox) > 0:
+                        break
+                    out.pop()
+                out.append(p)
+            return out
+        lower, upper = half(pts), half(pts[::-1])
+        corners = lower[:-1] + upper[:-1]
+        if len(corners) < 3:
+            return  # all collinear
+        self.degenerate = False
+        self.corners = corners
+        PX = np.array([p[0] for p in pts], dtype=object)
+        PY = np.array([p[1] for p in pts], dtype=object)
+        on = np.zeros(len(pts), bool)
+        for (ax, ay), (bx, by) in zip(corners, corners[1:] + corners[:1]):
+            # Points on the supporting line of a hull edge lie on the edge.
+            on |= ((bx - ax) * (PY - ay) - (by - ay) * (PX - ax)) == 0
+        self.h = int(on.sum())  # vertices on the hull boundary
+        area2 = sum(ax * by - ay * bx
+                    for (ax, ay), (bx, by) in zip(corners, corners[1:] + corners[:1]))
+        self.area = Fraction(area2, 2 * scale * scale)  # exact hull area
+
+
+def exact_area_sum(points, triangles):
+    """The exact sum of the (signed) triangle areas, as a Fraction."""
+    X, Y, scale = exact_ints(points, with_scale=True)
+    X, Y = X.astype(object), Y.astype(object)
+    a, b, c = triangles[:, 0], triangles[:, 1], triangles[:, 2]
+    area2 = ((X[b] - X[a]) * (Y[c] - Y[a]) - (Y[b] - Y[a]) * (X[c] - X[a])).sum()
+    return Fraction(int(area2), 2 * scale * scale)
+
+
+def tri_area_sum(points, triangles):
+    p = points - points[0]
+    a, b, c = p[triangles[:, 0]], p[triangles[:, 1]], p[triangles[:, 2]]
+    return 0.5 * float(np.sum((b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1])
+                              - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0])))
+
+
+def twins_of(tri_flat):
+    """Half-edge twins computed from scratch from a flat triangle list."""
+    tri_flat = np.asarray(tri_flat, np.int64)
+    nxt = np.arange(tri_flat.size)
+    nxt = nxt - nxt % 3 + (nxt % 3 + 1) % 3
+    start, end = tri_flat, tri_flat[nxt]
+    where = {(int(u), int(v)): e for e, (u, v) in enumerate(zip(start, end))}
+    return np.array([where.get((int(v), int(u)), -1) for u, v in zip(start, end)],
+                    dtype=np.int64)
+
+
+def scipy_triangle_set(p):
+    d = scipy.spatial.Delaunay(p)
+    assert len(d.coplanar) == 0, "reference dropped points: input not in general position"
+    return set(map(tuple, np.sort(d.simplices, axis=1).tolist()))
+
+
+def geotri_triangle_set(tri):
+    return set(map(tuple, np.sort(tri.source_index[tri.triangles], axis=1).tolist()))
+
+
+def triangulate(points):
+    """geotri.delaunay + validate(), returning (tri, degenerate warnings)."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        tri = geotri.delaunay(points)
+    tri.validate()
+    degen = [w for w in caught if issubclass(w.category, geotri.DegenerateInputWarning)]
+    return tri, degen
+
+
+def check_structure(tri, h):
+    """neighbors / halfedges / edges agree with each other and with the triangles."""
+    T = tri.triangles
+    m = len(T)
+    half = tri.halfedges
+    nb = tri.neighbors
+    assert T.dtype == np.int64 and half.dtype == np.int64
+    assert T.shape == (m, 3) and half.shape == (3 * m,) and nb.shape == (m, 3)
+    # Independent twins from the triangle list.
+    np.testing.assert_array_equal(half, twins_of(T.ravel()))
+    # Neighbour j lies across the edge opposite vertex j, i.e. half-edge (j+1)%3.
+    for j in range(3):
+        e = 3 * np.arange(m) + (j + 1) % 3
+        np.testing.assert_array_equal(nb[:, j], np.where(half[e] >= 0, half[e] // 3, -1))
+    # Each interior edge is shared by exactly the two triangles neighbors names.
+    owners = {}
+    for t, (a, b, c) in enumerate(T.tolist()):
+        for u, v in ((b, c), (c, a), (a, b)):
+            owners.setdefault(frozenset((u, v)), []).append(t)
+    assert all(len(o) <= 2 for o in owners.values())
+    for t in range(m):
+        for j in range(3):
+            u, v = T[t, (j + 1) % 3], T[t, (j + 2) % 3]
+            o = owners[frozenset((int(u), int(v)))]
+            if nb[t, j] < 0:
+                assert o == [t]
+            else:
+                assert sorted(o) == sorted([t, int(nb[t, j])])
+                assert t in nb[nb[t, j]].tolist()
+    # Edges: each edge exactly once, E == (3m + h) / 2.
+    E = tri.edges
+    assert E.shape == ((3 * m + h) // 2, 2)
+    assert (3 * m + h) % 2 == 0
+    assert {frozenset(map(int, e)) for e in E} == set(owners)
+    assert len({frozenset(map(int, e)) for e in E}) == len(E)
+    assert int((half == -1).sum()) == h
+
+
+def check_exactly_delaunay(tri):
+    """Every triangle CCW and every interior edge locally Delaunay, exactly."""
+    X, Y = exact_ints(tri.points)
+    T = tri.triangles
+    a, b, c = T[:, 0], T[:, 1], T[:, 2]
+    assert (orient_exact(X[a], Y[a], X[b], Y[b], X[c], Y[c]) > 0).all()
+    half = tri.halfedges
+    e = np.flatnonzero(half > np.arange(half.size))
+    t = e // 3
+    f = half[e]
+    nxt2 = f - f % 3 + (f % 3 + 2) % 3       # apex of the twin's triangle
+    d = T.ravel()[nxt2]
+    a, b, c = T[t, 0], T[t, 1], T[t, 2]
+    s = incircle_exact(X[a], Y[a], X[b], Y[b], X[c], Y[c], X[d], Y[d])
+    bad = np.flatnonzero(s > 0)
+    assert bad.size == 0, f"{bad.size} non-Delaunay edges, e.g. half-edge {e[bad[0]]}"
+
+
+def check_all(points, *, exact_delaunay=True, union=True):
+    """Every property of delaunay(points) that holds for any input."""
+    arr = np.array(points, dtype=np.float64)
+    before = arr.copy()
+    tri, degen = triangulate(arr)
+    assert arr.tobytes() == before.tobytes(), "the input array was modified"
+    xy = arr[:, :2].reshape(-1, 2)
+    hull = Hull(xy)
+    n = hull.distinct
+
+    # Vertex identity.
+    assert tri.points.shape == (n, 2) and tri.points.dtype == np.float64
+    assert tri.vertex_of_input.shape == (len(xy),)
+    assert tri.source_index.shape == (n,)
+    assert (tri.points[tri.vertex_of_input] == xy).all()
+    assert (xy[tri.source_index] == tri.points).all()
+    assert len(np.unique(tri.vertex_of_input)) == n
+    if arr.ndim == 2 and arr.shape[1] == 3:
+        assert tri.z is not None and tri.z.shape == (n,)
+        assert (tri.z == arr[tri.source_index, 2]).all()
+    else:
+        assert tri.z is None
+
+    if hull.degenerate:
+        assert len(degen) == 1, "expected one DegenerateInputWarning"
+        assert len(tri) == 0 and tri.triangles.shape == (0, 3)
+        check_first_occurrence(tri, xy)
+        return tri
+    assert not degen, f"unexpected warning {degen[0].message}"
+    m = len(tri)
+    assert m == 2 * n - 2 - hull.h, (m, n, hull.h)
+    check_structure(tri, hull.h)
+    if exact_delaunay:
+        check_exactly_delaunay(tri)
+    # The triangles tile the convex hull: exactly (rational arithmetic) ...
+    assert exact_area_sum(tri.points, tri.triangles) == hull.area
+    # ... and in floats against shapely (relative 1e-9, plus an absolute
+    # slack for thin hulls, whose float area is ill-conditioned).
+    shifted = tri.points - tri.points[0]
+    hull_area = shapely.MultiPoint(shifted).convex_hull.area
+    slack = 1e-12 * float(np.ptp(shifted, axis=0).max()) ** 2
+    assert math.isclose(tri_area_sum(tri.points, tri.triangles), hull_area,
+                        rel_tol=1e-9, abs_tol=slack)
+    if union and m <= 300:
+        polys = shapely.polygons(shifted[tri.triangles])
+        assert math.isclose(shapely.union_all(polys).area, hull_area,
+                            rel_tol=1e-9, abs_tol=slack)
+    check_first_occurrence(tri, xy)
+    return tri
+
+
+def check_first_occurrence(tri, xy):
+    """Each vertex keeps the FIRST input row of its point; vertices in that order.
+
+    Checked last in check_all, so that a failure here means every other
+    property held.
+    """
+    n = len(tri.points)
+    if n == 0:
+        return
+    first = np.full(n, len(xy))
+    np.minimum.at(first, tri.vertex_of_input, np.arange(len(xy)))
+    np.testing.assert_array_equal(tri.source_index, first,
+                                  err_msg="source_index is not the first occurrence")
+    assert (np.diff(tri.source_index) > 0).all()
+
+
+# ============================================================= vs scipy (unique DT)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+@pytest.mark.parametrize("n", [3, 4, 5, 7, 10, 31, 100, 1000, 5000, 20000])
+def test_matches_scipy_uniform(n, seed):
+    p = np.random.default_rng(seed).random((n, 2))
+    tri, degen = triangulate(p)
+    assert not degen and len(tri.points) == n
+    assert geotri_triangle_set(tri) == scipy_triangle_set(p)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+@pytest.mark.parametrize("n", [3, 10, 1000, 20000])
+def test_matches_scipy_projected_coordinates(n, seed):
+    rng = np.random.default_rng(100 + seed)
+    base = np.array(GIS_OFFSET)
+    p = base + 1000.0 * rng.random((n, 2))  # 1 km around (5e5, 6.7e6)
+    tri, degen = triangulate(p)
+    assert not degen
+    # Subtracting the base is exact here (Sterbenz), so the reference sees
+    # exactly the same configuration, without qhull's precision trouble.
+    assert geotri_triangle_set(tri) == scipy_triangle_set(p - base)
+
+
+def test_matches_scipy_gaussian():
+    p = np.random.default_rng(7).normal(size=(3000, 2))
+    tri, _ = triangulate(p)
+    assert geotri_triangle_set(tri) == scipy_triangle_set(p)
+
+
+# ================================================================ properties
+
+# Coordinates whose magnitudes stay within the exactness range documented in
+# geotri/_kernels/predicates.py (all nonzero values within ~1e139 of each
+# other): no subnormals or values below 1e-100 mixed with large ones.
+coord = st.one_of(
+    st.floats(-1e3, 1e3, allow_nan=False, allow_infinity=False).filter(
+        lambda v: v == 0.0 or abs(v) >= 1e-100),
+    st.integers(-20, 20).map(float),
+    st.integers(-(10 ** 6), 10 ** 6).map(lambda i: i / 1024.0),
+)
+transforms = st.sampled_from(["none", "gis", "tiny", "huge"])
+
+
+def apply_transform(p, kind):
+    if kind == "gis":
+        return p + np.array(GIS_OFFSET)
+    if kind == "tiny":
+        return p * 1e-6
+    if kind == "huge":
+        return p * 1e6
+    return p
+
+
+@st.composite
+def random_sets(draw):
+    if draw(st.booleans()):
+        pts = draw(st.lists(st.tuples(coord, coord), min_size=0, max_size=40))
+        return np.array(pts, dtype=np.float64).reshape(-1, 2)
+    rng = np.random.default_rng(draw(st.integers(0, 2 ** 32 - 1)))
+    n = draw(st.integers(3, 1500))
+    p = rng.random((n, 2)) * draw(st.sampled_from([1.0, 1e3]))
+    return apply_transform(p, draw(transforms))
+
+
+@st.composite
+def clustered_sets(draw):
+    rng = np.random.default_rng(draw(st.integers(0, 2 ** 32 - 1)))
+    k = draw(st.integers(1, 5))
+    n = draw(st.integers(3, 1200))
+    sigma = draw(st.sampled_from([1e-9, 1e-6, 1e-3, 1.0]))
+    centres = rng.random((k, 2)) * 1000.0
+    p = centres[rng.integers(0, k, n)] + sigma * rng.normal(size=(n, 2))
+    return apply_transform(p, draw(st.sampled_from(["none", "gis"])))
+
+
+@st.composite
+def gridded_sets(draw):
+    nx, ny = draw(st.integers(2, 25)), draw(st.integers(1, 25))
+    i, j = np.meshgrid(np.arange(nx, dtype=np.float64), np.arange(ny, dtype=np.float64))
+    p = np.stack([i.ravel(), j.ravel()], axis=1)
+    kind = draw(st.sampled_from(["int", "exact-affine", "rotated", "gis"]))
+    if kind == "exact-affine":       # power-of-two scale, integer shift: exact
+        p = p * 2.0 ** draw(st.integers(-30, 30)) + draw(st.integers(-1000, 1000))
+    elif kind == "rotated":
+        angle = draw(st.sampled_from([30.0, 45.0, 60.0, 90.0]) | st.floats(0, 360))
+        c, s = math.cos(math.radians(angle)), math.sin(math.radians(angle))
+        p = p @ np.array([[c, s], [-s, c]]) * draw(st.sampled_from([1.0, 0.1, 7.3]))
+        p = p + draw(st.sampled_from([0.0, 1000.5]))
+    elif kind == "gis":
+        p = p * draw(st.sampled_from([1.0, 0.1, 25.0])) + np.array(GIS_OFFSET)
+    rng = np.random.default_rng(draw(st.integers(0, 2 ** 32 - 1)))
+    if draw(st.booleans()):
+        p = p[rng.random(len(p)) < draw(st.floats(0.2, 1.0))]
+    return p[rng.permutation(len(p))]
+
+
+@st.composite
+def collinear_sets(draw):
+    rng = np.random.default_rng(draw(st.integers(0, 2 ** 32 - 1)))
+    parts = []
+    for _ in range(draw(st.integers(1, 4))):
+        base = rng.integers(-50, 50, 2).astype(np.float64)
+        d = rng.integers(-5, 6, 2).astype(np.float64)
+        if not d.any():
+            d[0] = 1.0
+        if draw(st.booleans()):
+            d = d * 0.1                       # nearly, not exactly, collinear
+        t = rng.integers(-40, 40, draw(st.integers(2, 60))).astype(np.float64)
+        parts.append(base + t[:, None] * d)
+    parts.append(rng.random((draw(st.integers(0, 3)), 2)) * 100.0 - 50.0)
+    p = np.concatenate(parts)
+    p = p[rng.permutation(len(p))]
+    return apply_transform(p, draw(st.sampled_from(["none", "gis", "tiny"])))
+
+
+@st.composite
+def duplicate_sets(draw):
+    rng = np.random.default_rng(draw(st.integers(0, 2 ** 32 - 1)))
+    k = draw(st.integers(1, 10))
+    base = draw(st.lists(st.tuples(coord, coord), min_size=k, max_size=k))
+    base = np.array(base, dtype=np.float64)
+    p = base[rng.integers(0, k, draw(st.integers(1, 200)))]
+    if draw(st.booleans()):
+        p = np.column_stack([p, rng.random(len(p))])   # z, differing per row
+    return p
+
+
+@FAST
+@given(random_sets())
+def test_property_random(p):
+    check_all(p)
+
+
+@FAST
+@given(clustered_sets())
+def test_property_clustered(p):
+    check_all(p)
+
+
+@FAST
+@given(gridded_sets())
+def test_property_gridded(p):
+    check_all(p)
+
+
+@FAST
+@given(collinear_sets())
+def test_property_collinear_heavy(p):
+    check_all(p)
+
+
+@FAST
+@given(duplicate_sets())
+def test_property_duplicate_heavy(p):
+    check_all(p)
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.lists(st.tuples(coord, coord, coord), min_size=0, max_size=30))
+def test_property_with_z(rows):
+    check_all(np.array(rows, dtype=np.float64).reshape(-1, 3))
+
+
+# ========================================================== delaunator fixtures
+
+FIXTURES = sorted(DELAUNATOR.glob("*.json"))
+
+
+def test_fixtures_present():
+    names = {f.name for f in FIXTURES}
+    assert {"ukraine.json", "robustness1.json", "issue44.json"} <= names
+    assert (DELAUNATOR / "LICENSE").is_file() and (DELAUNATOR / "SOURCE.txt").is_file()
+
+
+@pytest.mark.parametrize("transform", ["none", "gis", "tiny", "huge"])
+@pytest.mark.parametrize("path", FIXTURES, ids=[f.stem for f in FIXTURES])
+def test_delaunator_fixture(path, transform):
+    p = np.array(json.loads(path.read_text()), dtype=np.float64)
+    assert p.ndim == 2 and p.shape[1] == 2
+    check_all(apply_transform(p, transform))
+
+
+# ============================================================= degenerate input
+
+
+@pytest.mark.parametrize("points, distinct", [
+    (np.empty((0, 2)), 0),
+    (np.empty((0, 3)), 0),
+    ([[1.5, 2.5]], 1),
+    ([[0, 0], [1, 1]], 2),
+    ([[3, 4]] * 6, 1),
+    ([[0, 0], [0, 0], [2, 2], [0, 0]], 2),
+    ([[i, 0] for i in range(10)], 10),                       # horizontal
+    ([[0, i] for i in range(10)], 10),                       # vertical
+    ([[i, i] for i in range(10)], 10),                       # diagonal
+    ([[3 * i, -2 * i + 1] for i in (5, 1, 3, 2, 4, 0)], 6),  # diagonal, shuffled
+    ([[i % 4, i % 4] for i in range(12)], 4),                # diagonal with duplicates
+    ([[5e5 + i, 6.7e6] for i in range(8)] * 2, 8),           # projected, duplicated
+])
+def test_degenerate(points, distinct):
+    arr = np.array(points, dtype=np.float64)
+    with pytest.warns(geotri.DegenerateInputWarning):
+        tri = geotri.delaunay(points)
+    tri.validate()
+    assert len(tri) == 0 and tri.triangles.shape == (0, 3)
+    assert tri.halfedges.shape == (0,) and tri.edges.shape[0] == 0
+    assert len(tri.points) == distinct
+    assert tri.vertex_of_input.shape == (len(arr),)
+    if len(arr):
+        assert (tri.points[tri.vertex_of_input] == arr[:, :2]).all()
+        assert (arr[tri.source_index, :2] == tri.points).all()
+    check_all(arr)
+
+
+def test_degenerate_warning_is_a_geotri_warning():
+    assert issubclass(geotri.DegenerateInputWarning, geotri.GeotriWarning)
+    assert issubclass(geotri.DegenerateInputWarning, UserWarning)
+
+
+@pytest.mark.parametrize("points", [
+    [[0, 0], [1, 0], [2, 0], [1, 1]],
+    [[0, 0], [1, 0], [2, 0], [1, -1]],
+    [[0, 0], [1, 0], [2, 0], [7, 3]],
+    [[2, 0], [0, 0], [1, 1], [1, 0]],
+    [[0, 0], [0, 1], [0, 2], [0.5, 1]],
+])
+def test_three_collinear_plus_one(points):
+    tri = check_all(points)
+    assert len(tri) == 2
+
+
+def pythagorean_circle(r):
+    """Every integer point on the circle x**2 + y**2 == r**2."""
+    pts = set()
+    for x in range(-r, r + 1):
+        y = math.isqrt(r * r - x * x)
+        if y * y == r * r - x * x:
+            pts.update({(x, y), (x, -y)})
+    return np.array(sorted(pts), dtype=np.float64)
+
+
+@pytest.mark.parametrize("r", [1, 5, 25, 65, 325, 1105])
+@pytest.mark.parametrize("scale", [1.0, 2.0 ** -10, 2.0 ** 20])
+def test_exactly_cocircular(r, scale):
+    p = pythagorean_circle(r) * scale
+    assert len(p) >= 4
+    rng = np.random.default_rng(r)
+    for q in (p, p[rng.permutation(len(p))]):
+        tri = check_all(q)
+        assert len(tri) == len(q) - 2      # all points are on the hull
+    # With the centre: a fan of n triangles around it.
+    tri = check_all(np.vstack([p, [[0.0, 0.0]]]))
+    assert len(tri) == len(p)
+
+
+def test_eight_points_on_unit_circle_exact():
+    # (±1, 0), (0, ±1), (±3/5, ±4/5) scaled by 5 (3/5 is not a float64).
+    p = np.array([[5, 0], [-5, 0], [0, 5], [0, -5], [3, 4], [-3, 4], [3, -4], [-3, -4]],
+                 dtype=np.float64)
+    tri = check_all(p)
+    assert len(tri) == 6
+
+
+def test_cocircular_squares_lattice():
+    # Four cocircular points repeated over a lattice of squares, shifted into
+    # projected coordinates with an exact (power-of-two) spacing.
+    i, j = np.meshgrid(np.arange(40.0), np.arange(40.0))
+    p = np.stack([i.ravel(), j.ravel()], axis=1) * 0.25 + np.array(GIS_OFFSET)
+    tri = check_all(p)
+    assert len(tri) == 2 * 39 * 39
+
+
+# ==================================================================== z values
+
+
+def test_z_carried():
+    rng = np.random.default_rng(3)
+    p = np.column_stack([rng.random((50, 2)), rng.normal(size=50)])
+    tri, _ = triangulate(p)
+    np.testing.assert_array_equal(tri.points, p[:, :2])
+    np.testing.assert_array_equal(tri.z, p[:, 2])
+    assert geotri.delaunay(p[:, :2]).z is None
+
+
+def test_z_of_merged_duplicates_is_first_row():
+    p = np.array([[0, 0, 10], [1, 0, 11], [0, 1, 12], [1, 0, 99], [1, 1, 13],
+                  [0, 0, 98], [0, 1, 97], [2, 2, 14]], dtype=np.float64)
+    tri = check_all(p)
+    assert len(tri.points) == 5
+    np.testing.assert_array_equal(tri.points, [[0, 0], [1, 0], [0, 1], [1, 1], [2, 2]])
+    np.testing.assert_array_equal(tri.z, [10, 11, 12, 13, 14])
+    np.testing.assert_array_equal(tri.source_index, [0, 1, 2, 4, 7])
+    np.testing.assert_array_equal(tri.vertex_of_input, [0, 1, 2, 1, 3, 0, 2, 4])
+
+
+def test_z_in_degenerate_input():
+    p = np.array([[0, 0, 1], [1, 1, 2], [0, 0, 3], [2, 2, 4]], dtype=np.float64)
+    with pytest.warns(geotri.DegenerateInputWarning):
+        tri = geotri.delaunay(p)
+    np.testing.assert_array_equal(tri.points, [[0, 0], [1, 1], [2, 2]])
+    np.testing.assert_array_equal(tri.z, [1, 2, 4])
+    np.testing.assert_array_equal(tri.vertex_of_input, [0, 1, 0, 2])
+
+
+def test_duplicates_merged_under_many_orders():
+    # Duplicates that tie in distance from the seed circumcentre with other
+    # points (cocircular input) must still be merged.
+    p = pythagorean_circle(25)
+    rng = np.random.default_rng(11)
+    q = np.vstack([p, p[rng.integers(0, len(p), 40)], [[0, 0], [0, 0]]])
+    for _ in range(5):
+        check_all(q[rng.permutation(len(q))])
+
+
+# ================================================================ input errors
+
+
+def bad_row_message(row):
+    return re.compile(rf"\brow {row}\b")
+
+
+@pytest.mark.parametrize("value", [np.nan, np.inf, -np.inf])
+@pytest.mark.parametrize("column", [0, 1, 2])
+def test_non_finite_row(value, column):
+    p = np.random.default_rng(0).random((20, 3))
+    p[7, column] = value
+    p[12, 0] = np.nan
+    before = p.copy()
+    with pytest.raises(geotri.InputError, match=bad_row_message(7)):
+        geotri.delaunay(p)
+    np.testing.assert_array_equal(p, before)  # NaNs compare equal here
+
+
+def test_non_finite_row_in_list():
+    p = [[0, 0], [1, 0], [0, 1], [float("nan"), 2]]
+    with pytest.raises(geotri.InputError, match=bad_row_message(3)):
+        geotri.delaunay(p)
+
+
+def test_input_error_classes():
+    assert issubclass(geotri.InputError, geotri.GeotriError)
+    assert issubclass(geotri.InputError, ValueError)
+    with pytest.raises(ValueError):
+        geotri.delaunay([[0, 0], [1, 0], [0, float("inf")]])
+
+
+@pytest.mark.parametrize("points", [
+    np.zeros((5, 4)),
+    np.zeros((5, 1)),
+    np.zeros(6),
+    np.zeros((2, 3, 2)),
+    np.zeros((0,)),
+    5.0,
+])
+def test_wrong_shape(points):
+    with pytest.raises(geotri.InputError, match=r"shape|numeric"):
+        geotri.delaunay(points)
+
+
+def test_not_numeric():
+    with pytest.raises(geotri.InputError):
+        geotri.delaunay("not points")
+    with pytest.raises(geotri.InputError):
+        geotri.delaunay(np.array([["a", "b"], ["c", "d"], ["e", "f"]]))
+    with pytest.raises(geotri.InputError):
+        geotri.delaunay([[0, 0], [1, 0], [0, 1j]])
+
+
+def test_bad_row_in_list():
+    # Naming the row is checked by tests/data/regressions/input_*_row.json.
+    with pytest.raises(geotri.InputError):
+        geotri.delaunay([[0, 0], [1, 0], [0, "north"], [1, 1]])
+    with pytest.raises(geotri.InputError):
+        geotri.delaunay([[0, 0], [1, 0], [0, 1], [1, 1, 1, 1], [2, 2]])
+    with pytest.raises(geotri.InputError):
+        geotri.delaunay([[0, 0], [1, 0], [0, 1], [1], [2, 2]])
+    with pytest.raises(geotri.InputError):
+        geotri.delaunay([[0, 0], [1, 0], [0, 1], None])
+
+
+def test_valid_input_not_modified_or_aliased():
+    p = np.random.default_rng(5).random((200, 3))
+    before = p.copy()
+    tri = geotri.delaunay(p)
+    np.testing.assert_array_equal(p, before)
+    tri.points[0, 0] = -1.0
+    tri.z[0] = -1.0
+    np.testing.assert_array_equal(p, before)
+    # Non-contiguous, integer and Fortran-ordered inputs work too.
+    check_all(p[::2, :2])
+    check_all(np.asfortranarray(p))
+    check_all(np.array([[0, 0], [3, 0], [0, 4], [3, 4], [1, 1]], dtype=np.int32))
+
+
+# ================================================================== adversarial
+
+
+def nudged_grid(n, ulps, seed, offset=0.0):
+    rng = np.random.default_rng(seed)
+    i, j = np.meshgrid(np.arange(n, dtype=np.float64), np.arange(n, dtype=np.float64))
+    p = np.stack([i.ravel(), j.ravel()], axis=1) * 0.5 + offset
+    steps = rng.integers(-ulps, ulps + 1, p.shape)
+    for _ in range(ulps):
+        p = np.where(steps > 0, np.nextafter(p, np.inf), p)
+        p = np.where(steps < 0, np.nextafter(p, -np.inf), p)
+        steps = steps - np.sign(steps)
+    return p
+
+
+def naive_incircle_signs(tri):
+    """Sign of the plain float incircle on every interior edge of tri."""
+    P, T, half = tri.points, tri.triangles, tri.halfedges
+    e = np.flatnonzero(half > np.arange(half.size))
+    f = half[e]
+    d = T.ravel()[f - f % 3 + (f % 3 + 2) % 3]
+    t = e // 3
+    a, b, c = P[T[t, 0]], P[T[t, 1]], P[T[t, 2]]
+    dd = P[d]
+    ad, bd, cd = a - dd, b - dd, c - dd
+    det = ((ad ** 2).sum(1) * (bd[:, 0] * cd[:, 1] - bd[:, 1] * cd[:, 0])
+           + (bd ** 2).sum(1) * (cd[:, 0] * ad[:, 1] - cd[:, 1] * ad[:, 0])
+           + (cd ** 2).sum(1) * (ad[:, 0] * bd[:, 1] - ad[:, 1] * bd[:, 0]))
+    X, Y = exact_ints(P)
+    T0 = T[t]
+    exact = incircle_exact(X[T0[:, 0]], Y[T0[:, 0]], X[T0[:, 1]], Y[T0[:, 1]],
+                           X[T0[:, 2]], Y[T0[:, 2]], X[d], Y[d])
+    return np.sign(det), exact
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+@pytest.mark.parametrize("offset", [0.0, 1.0, 4096.0])
+def test_ulp_perturbed_grid(seed, offset):
+    p = nudged_grid(24, 3, seed, offset)
+    tri = check_all(p)
+    naive, exact = naive_incircle_signs(tri)
+    # The input really is adversarial: on some edge of the (exactly
+    # Delaunay) result the naive float determinant has the wrong sign.
+    assert (naive != exact).any()
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_ulp_perturbed_grid_projected(seed):
+    check_all(nudged_grid(20, 2, seed, offset=0.0) + np.array(GIS_OFFSET))
+
+
+def test_large_integer_grid_shuffled():
+    k = 300
+    i, j = np.meshgrid(np.arange(k, dtype=np.float64), np.arange(k, dtype=np.float64))
+    p = np.stack([i.ravel(), j.ravel()], axis=1)
+    p = p[np.random.default_rng(0).permutation(len(p))]
+    tri, degen = triangulate(p)
+    assert not degen
+    n, h = k * k, 4 * (k - 1)
+    assert len(tri) == 2 * n - 2 - h == 2 * (k - 1) ** 2
+    assert math.isclose(tri_area_sum(tri.points, tri.triangles), (k - 1) ** 2, rel_tol=1e-12)
+    check_exactly_delaunay(tri)
+    assert tri.edges.shape[0] == (3 * len(tri) + h) // 2
+    np.testing.assert_array_equal(tri.points, p)
+
+
+@pytest.mark.parametrize("n", [3, 10, 100, 1000])
+def test_points_on_circle(n):
+    t = 2 * np.pi * np.arange(n) / n
+    for r, c in ((1.0, (0.0, 0.0)), (1000.0, GIS_OFFSET)):
+        p = np.column_stack([c[0] + r * np.cos(t), c[1] + r * np.sin(t)])
+        check_all(p[np.random.default_rng(n).permutation(n)])
+        check_all(np.vstack([p, [c]]))
+
+
+@pytest.mark.parametrize("n", [16, 200, 1000])
+@pytest.mark.parametrize("twist", [0.0, 0.5])
+def test_two_concentric_circles(n, twist):
+    t = 2 * np.pi * np.arange(n) / n
+    inner = np.column_stack([np.cos(t), np.sin(t)])
+    outer = 2.0 * np.column_stack([np.cos(t + twist * 2 * np.pi / n),
+                                   np.sin(t + twist * 2 * np.pi / n)])
+    tri = check_all(np.vstack([inner, outer]))
+    assert len(tri) == 2 * (2 * n) - 2 - n
+
+
+def test_many_nearly_collinear_hull_points():
+    # A float line y = 0.1 x: many points are off the line by rounding only.
+    x = np.arange(500, dtype=np.float64)
+    p = np.vstack([np.column_stack([x, 0.1 * x]), [[250.0, -30.0], [250.0, 80.0]]])
+    check_all(p)
+
+
+# ======================================================== validate() detection
+
+
+@pytest.fixture(scope="module")
+def valid():
+    p = np.random.default_rng(42).random((60, 2))
+    tri = geotri.delaunay(p).validate()
+    return tri
+
+
+def rebuild(tri, tri_flat, halfedges=None, points=None):
+    tri_flat = np.ascontiguousarray(tri_flat, dtype=np.int64)
+    half = twins_of(tri_flat) if halfedges is None else np.ascontiguousarray(halfedges)
+    pts = tri.points if points is None else points
+    return geotri.Triangulation(pts, tri_flat, half)
+
+
+def interior_triangle(tri):
+    return int(np.flatnonzero((tri.neighbors >= 0).all(axis=1))[0])
+
+
+def test_copy_of_valid_result_validates(valid):
+    rebuild(valid, valid.triangles.ravel().copy(), valid.halfedges.copy()).validate()
+    rebuild(valid, valid.triangles.ravel().copy()).validate()
+
+
+def test_validate_detects_swapped_vertices(valid):
+    t = interior_triangle(valid)
+    flat = valid.triangles.ravel().copy()
+    flat[3 * t], flat[3 * t + 1] = flat[3 * t + 1], flat[3 * t]
+    with pytest.raises(geotri.ValidationError,
+                       match=rf"triangle {t} .*not strictly counter-clockwise"):
+        rebuild(valid, flat).validate()          # twins recomputed: only orientation broken
+    with pytest.raises(geotri.ValidationError, match="invalid triangulation"):
+        rebuild(valid, flat, valid.halfedges.copy()).validate()
+
+
+def test_validate_detects_broken_twin(valid):
+    half = valid.halfedges.copy()
+    e = int(np.flatnonzero(half >= 0)[0])
+    f = int(half[e])
+    half[e] = -1                                   # one-sided
+    with pytest.raises(geotri.ValidationError, match="twin"):
+        rebuild(valid, valid.triangles.ravel().copy(), half).validate()
+    half = valid.halfedges.copy()
+    g = int(np.flatnonzero((half >= 0) & (np.arange(half.size) != e)
+                           & (np.arange(half.size) != f))[0])
+    half[e], half[g] = half[g], half[e]            # twins crossed over
+    with pytest.raises(geotri.ValidationError, match="twin"):
+        rebuild(valid, valid.triangles.ravel().copy(), half).validate()
+    half = valid.halfedges.copy()
+    half[e] = e                                    # its own twin
+    with pytest.raises(geotri.ValidationError, match="twin"):
+        rebuild(valid, valid.triangles.ravel().copy(), half).validate()
+
+
+def test_validate_detects_non_delaunay_flip(valid):
+    X, Y = exact_ints(valid.points)
+    T = valid.triangles
+    flat = T.ravel().copy()
+    half = valid.halfedges
+    for e in np.flatnonzero(half > np.arange(half.size)):
+        f = int(half[e])
+        a, b = flat[e], flat[e - e % 3 + (e % 3 + 1) % 3]
+        c = flat[e - e % 3 + (e % 3 + 2) % 3]
+        d = flat[f - f % 3 + (f % 3 + 2) % 3]
+        convex = (orient_exact(X[c], Y[c], X[a], Y[a], X[d], Y[d]) > 0
+                  and orient_exact(X[d], Y[d], X[b], Y[b], X[c], Y[c]) > 0)
+        strict = incircle_exact(X[a], Y[a], X[b], Y[b], X[c], Y[c], X[d], Y[d]) < 0
+        if convex and strict:
+            break
+    else:
+        pytest.fail("no flippable edge found")
+    t0, t1 = e // 3, f // 3
+    flat[3 * t0:3 * t0 + 3] = [c, a, d]
+    flat[3 * t1:3 * t1 + 3] = [d, b, c]
+    flipped = rebuild(valid, flat)
+    flipped.validate(delaunay=False)              # still a valid triangulation
+    with pytest.raises(geotri.ValidationError, match="not locally Delaunay"):
+        flipped.validate()
+
+
+def test_validate_detects_dropped_triangle(valid):
+    flat = valid.triangles.ravel()
+    t = interior_triangle(valid)
+    keep = np.ones(flat.size, bool)
+    keep[3 * t:3 * t + 3] = False
+    with pytest.raises(geotri.ValidationError, match="boundary|hull|Euler"):
+        rebuild(valid, flat[keep]).validate()     # a hole
+    with pytest.raises(geotri.ValidationError):
+        rebuild(valid, flat[keep], valid.halfedges[keep]).validate()  # stale twins
+    # Dropping a triangle on the hull whose apex is interior: not convex.
+    on_hull = set(flat[valid.halfedges < 0].tolist())
+    for t in range(len(valid)):
+        open_sides = np.flatnonzero(valid.neighbors[t] < 0)
+        if len(open_sides) == 1 and int(valid.triangles[t, open_sides[0]]) not in on_hull:
+            break
+    else:
+        pytest.fail("no hull triangle with an interior apex")
+    keep = np.ones(flat.size, bool)
+    keep[3 * t:3 * t + 3] = False
+    with pytest.raises(geotri.ValidationError, match="convex hull"):
+        rebuild(valid, flat[keep]).validate()
+
+
+def test_validate_detects_bad_index_and_unused_vertex(valid):
+    flat = valid.triangles.ravel().copy()
+    flat[4] = len(valid.points)
+    with pytest.raises(geotri.ValidationError, match="outside"):
+        rebuild(valid, flat, valid.halfedges.copy()).validate()
+    pts = np.vstack([valid.points, [[0.5, 0.5]]])
+    with pytest.raises(geotri.ValidationError, match="belongs to no triangle"):
+        rebuild(valid, valid.triangles.ravel().copy(), valid.halfedges.copy(),
+                points=pts).validate()
+
+
+def test_validate_returns_self(valid):
+    assert valid.validate() is valid
+
+
+# ============================================================ regressions
+
+
+REGRESSION_FILES = sorted(REGRESSIONS.glob("*.json")) if REGRESSIONS.is_dir() else []
+
+
+@pytest.mark.parametrize("path", REGRESSION_FILES, ids=[f.stem for f in REGRESSION_FILES])
+def test_regression(path):
+    """A case that once went wrong (see its "description"), with what is expected."""
+    case = json.loads(path.read_text())
+    if "expected_error" in case:
+        with pytest.raises(geotri.InputError, match=case["expected_error"]):
+            geotri.delaunay(case["points"])
+        return
+    p = np.array(case["points"], dtype=np.float64)
+    p = p.reshape(-1, p.shape[1] if p.ndim == 2 else 2)
+    expected = case.get("expected", {})
+    tri, _ = triangulate(p)
+    if "source_index" in expected:
+        np.testing.assert_array_equal(tri.source_index, expected["source_index"])
+    if "points" in expected:
+        np.testing.assert_array_equal(tri.points, expected["points"])
+    if "vertex_of_input" in expected:
+        np.testing.assert_array_equal(tri.vertex_of_input, expected["vertex_of_input"])
+    if "triangles" in expected:
+        assert len(tri) == expected["triangles"]
+    check_all(p)
