@@ -13,6 +13,7 @@ from ._kernels.delaunay_sweep import delaunay_sweep
 from .errors import GeotriError
 
 BUDGET = 20_000  # segments per kernel call, between progress reports
+SNAP = 1e-12     # crossings this close to a vertex, relative to the extent, use it
 
 
 class CdtMesh(NamedTuple):
@@ -62,7 +63,9 @@ def constrained_mesh(xy, segments, segment_ids, progress=None):
     if (duplicate_of >= 0).any():
         raise GeotriError("constrained triangulation: duplicate points must be merged first")
 
-    state = _State(xy, tri0, half0, room=max(64, k // 8))
+    state = _State(xy, tri0, half0, room=max(64, k // 2))
+    # Crossings closer than this to a vertex use it (relative to the extent).
+    snap2 = (SNAP * float(np.ptp(xy, axis=0).max())) ** 2 if n else 0.0
     queue = np.empty((max(2 * k, 16), 3), np.int64)
     queue[:k, 0] = segments[::-1, 0]
     queue[:k, 1] = segments[::-1, 1]
@@ -71,7 +74,8 @@ def constrained_mesh(xy, segments, segment_ids, progress=None):
     rounds = 0
     while True:
         queue, status = cdt.insert_constraints(*state.arrays(), queue, qn, state.created,
-                                               n, BUDGET)
+                                               n, BUDGET, *state.workspace, state.stamp,
+                                               snap2)
         rounds += 1
         if status == cdt.FINISHED:
             break
@@ -109,6 +113,8 @@ class _State:
         self.hull_tri = np.full(n + room, -1, np.int64)
         self.vert_edge = _padded(cdt.vertex_edges(tri0, n), n + room, fill=-1)
         self.created = np.full((room, 2), -1, np.int64)
+        self.workspace = cdt.new_workspace(len(self.x), cap_t)
+        self.stamp = np.zeros(1, np.int64)
 
     def arrays(self):
         return (self.x, self.y, self.nv, self.tri, self.half, self.fixed, self.hull_tri,
@@ -123,6 +129,8 @@ class _State:
         self.created = _padded(self.created, nv_cap - self.n, fill=-1)
         for name in ("tri", "half", "fixed"):
             setattr(self, name, _padded(getattr(self, name), 6 * nv_cap))
+        self.workspace = cdt.new_workspace(nv_cap, 2 * nv_cap)
+        self.stamp[0] = 0
 
     def result(self):
         nv, m3 = int(self.nv[0]), 3 * int(self.count[0])

@@ -22,11 +22,14 @@ Messy input is resolved as it is met, never dropped:
 ``fixed[e]`` holds 1 + the id of the constraint along half-edge e (0: none).
 The queue holds (a, b, id) rows still to insert; the last row goes first.
 """
+import math
+
 import numpy as np
 
 from .halfedge import next_edge, prev_edge
 from .jit import kernel, noalloc
-from .mesh import ON_VERTEX, insert_vertex, locate, place, restore_delaunay
+from .mesh import (INSIDE, ON_EDGE, ON_VERTEX, insert_in_triangle, insert_vertex, locate,
+                   place, restore_delaunay, split_edge)
 from .predicates import incircle, orient2d
 
 # Results of the start search around a and of the walk.
@@ -54,19 +57,26 @@ def vertex_edges(tri, n_vertices):
 
 
 @kernel
+def new_workspace(vertex_room, triangle_room):
+    """Scratch arrays for insert_constraints: (work, sub, mark)."""
+    work = np.empty((11, 2 * vertex_room + 16), np.int64)
+    work[POSITION, :] = -1
+    return work, np.empty((vertex_room + 16, 3), np.int64), np.zeros(triangle_room, np.int64)
+
+
+@kernel
 def insert_constraints(x, y, nv, tri, half, fixed, hull_tri, count, vert_edge,
-                       queue, qn, created, n_input, budget):
+                       queue, qn, created, n_input, budget, work, sub, mark, stamp, snap2):
     """Insert queued constraints until the queue is empty or ``budget`` is spent.
 
     ``nv`` and ``count`` (1-element arrays) hold the vertices and triangles
-    in use; the arrays have room beyond them.  Returns (queue, status): the
-    queue may have been grown; status NEED_ROOM asks the caller for larger
-    arrays before calling again.
+    in use; the arrays have room beyond them.  ``work``, ``sub`` and
+    ``mark`` come from ``new_workspace`` for the same room; ``stamp`` (1
+    element) numbers the segments inserted so far, to mark cavities.  A
+    crossing within sqrt(snap2) of a vertex uses that vertex.
+    Returns (queue, status): the queue may have been grown; status
+    NEED_ROOM asks the caller for larger arrays before calling again.
     """
-    work = np.empty((11, 2 * x.size + 16), np.int64)
-    work[POSITION, :] = -1
-    sub = np.empty((x.size + 16, 3), np.int64)
-    mark = np.zeros(tri.size // 3, np.int64)  # cavity stamp of each triangle
     done = 0
     while qn[0] > 0:
         if done >= budget:
@@ -80,11 +90,12 @@ def insert_constraints(x, y, nv, tri, half, fixed, hull_tri, count, vert_edge,
         qn[0] -= 1
         a, b, cid = queue[qn[0], 0], queue[qn[0], 1], queue[qn[0], 2]
         done += 1
+        stamp[0] += 1
         if a == b:
             continue
         status = insert_segment(x, y, nv, tri, half, fixed, hull_tri, count, vert_edge,
                                 queue, qn, created, n_input, a, b, cid, work, sub,
-                                mark, done)
+                                mark, stamp[0], snap2)
         if status != FINISHED:
             return queue, status
     return queue, FINISHED
@@ -92,7 +103,7 @@ def insert_constraints(x, y, nv, tri, half, fixed, hull_tri, count, vert_edge,
 
 @noalloc
 def insert_segment(x, y, nv, tri, half, fixed, hull_tri, count, vert_edge,
-                   queue, qn, created, n_input, a, b, cid, work, sub, mark, stamp):
+                   queue, qn, created, n_input, a, b, cid, work, sub, mark, stamp, snap2):
     e = edge_from_vertex(x, y, tri, half, count, vert_edge, a)
     if e < 0:
         return LOST
@@ -112,7 +123,7 @@ def insert_segment(x, y, nv, tri, half, fixed, hull_tri, count, vert_edge,
         return LOST
     if status == CROSSING:
         return split_at_crossing(x, y, nv, tri, half, fixed, hull_tri, count, vert_edge,
-                                 queue, qn, created, n_input, a, b, cid, info, work)
+                                 queue, qn, created, n_input, a, b, cid, info, work, snap2)
     c = info  # the far end of the cavity: b, or a vertex on the segment
     ni = 0
     nl, ni, ns = drop_loops(tri, half, fixed, work, sub, mark, stamp, LEFT_V, LEFT_TWIN,
@@ -450,7 +461,7 @@ def boundary_index(nchain, reverse, j):
 
 @noalloc
 def split_at_crossing(x, y, nv, tri, half, fixed, hull_tri, count, vert_edge,
-                      queue, qn, created, n_input, a, b, cid, f, work):
+                      queue, qn, created, n_input, a, b, cid, f, work, snap2):
     """a-b crosses constraint u-w (half-edge f): meet at one vertex q.
 
     q is inserted while u-w is still a constraint, so the mesh stays a
@@ -463,12 +474,20 @@ def split_at_crossing(x, y, nv, tri, half, fixed, hull_tri, count, vert_edge,
     px, py = intersection(x, y, a, b, u, w)
     q = nv[0]
     x[q], y[q] = px, py
-    status = insert_vertex(x, y, tri, half, fixed, hull_tri, count, q, f // 3,
-                           work[FLIPS])
-    if status == -2:
+    kind, index = locate(x, y, tri, half, count, px, py, f // 3)
+    near = vertex_near(x, y, tri, half, kind, index, px, py, snap2)
+    if near >= 0:
+        status = near  # on, or within rounding of, an existing vertex
+    elif kind == INSIDE:
+        status = -1
+        insert_in_triangle(x, y, tri, half, fixed, hull_tri, count, index, q, work[FLIPS])
+    elif kind == ON_EDGE:
+        status = -1
+        split_edge(x, y, tri, half, fixed, hull_tri, count, index, q, work[FLIPS])
+    else:
         return CROSSING_OUTSIDE
     if status >= 0:
-        q = status  # the crossing rounds onto an existing vertex
+        q = status
     else:
         nv[0] += 1
         created[q - n_input, 0] = cid
@@ -485,6 +504,35 @@ def split_at_crossing(x, y, nv, tri, half, fixed, hull_tri, count, vert_edge,
         if s != t:
             push(queue, qn, s, t, i)
     return FINISHED
+
+
+@noalloc
+def vertex_near(x, y, tri, half, kind, index, px, py, snap2):
+    """A vertex of the triangle (or edge) where p lies, closer to p than
+    sqrt(snap2); -1 if none.
+
+    Several constraints crossing at one point meet pairwise at points a few
+    ulps apart; snapping to the first one found stops an endless cascade of
+    ever smaller crossings.
+    """
+    if kind == ON_VERTEX:
+        return tri[index]
+    if kind == INSIDE:
+        e = 3 * index
+    else:
+        e = index - index % 3
+    best, best_d = -1, snap2
+    for k in range(3):
+        v = tri[e + k]
+        d = (x[v] - px) ** 2 + (y[v] - py) ** 2
+        if d <= best_d:
+            best, best_d = v, d
+    if kind == ON_EDGE and half[index] >= 0:
+        v = tri[prev_edge(half[index])]
+        d = (x[v] - px) ** 2 + (y[v] - py) ** 2
+        if d <= best_d:
+            best = v
+    return best
 
 
 @noalloc
@@ -514,9 +562,20 @@ def find_edge(x, y, tri, half, count, vert_edge, u, w):
 
 @noalloc
 def intersection(x, y, a, b, u, w):
-    """The crossing point of segments a-b and u-w (rounded)."""
+    """The crossing point of segments a-b and u-w (rounded).
+
+    The parameter along a-b is a ratio of two cross products; both are
+    computed on differences scaled by a power of two (exact) so that tiny
+    coordinates cannot underflow them to zero.
+    """
     dx, dy = x[b] - x[a], y[b] - y[a]
     ex, ey = x[w] - x[u], y[w] - y[u]
-    t = ((x[u] - x[a]) * ey - (y[u] - y[a]) * ex) / (dx * ey - dy * ex)
+    fx, fy = x[u] - x[a], y[u] - y[a]
+    big = max(abs(dx), abs(dy), abs(ex), abs(ey), abs(fx), abs(fy))
+    scale = math.ldexp(1.0, -math.frexp(big)[1])
+    dx, dy, ex, ey, fx, fy = (dx * scale, dy * scale, ex * scale, ey * scale,
+                              fx * scale, fy * scale)
+    den = dx * ey - dy * ex
+    t = (fx * ey - fy * ex) / den if den != 0.0 else 0.5
     t = min(max(t, 0.0), 1.0)
-    return x[a] + t * dx, y[a] + t * dy
+    return x[a] + t * (x[b] - x[a]), y[a] + t * (y[b] - y[a])
