@@ -71,12 +71,10 @@ def constrained_mesh(xy, segments, segment_ids, progress=None):
     queue[:k, 1] = segments[::-1, 1]
     queue[:k, 2] = segment_ids[::-1]
     qn = np.array([k], np.int64)
-    rounds = 0
     while True:
         queue, status = cdt.insert_constraints(*state.arrays(), queue, qn, state.created,
                                                n, BUDGET, *state.workspace, state.stamp,
                                                snap2)
-        rounds += 1
         if status == cdt.FINISHED:
             break
         if status == cdt.NEED_ROOM:
@@ -90,7 +88,9 @@ def constrained_mesh(xy, segments, segment_ids, progress=None):
         else:
             raise GeotriError("constrained triangulation: internal error (the walk along a "
                               "segment left the mesh); please report this input")
-        if rounds > 1000 + 50 * (k // BUDGET + 1):
+        # Crossings are at most k^2 / 2, each queueing 4 pieces: more work
+        # than that means a cascade the snapping did not stop.
+        if state.stamp[0] > 4 * k * k + 16 * k + 1000:
             raise GeotriError("constrained triangulation: crossings could not be resolved "
                               "(too many nearly coincident crossings); snap the input")
     return state.result()
@@ -130,7 +130,6 @@ class _State:
         for name in ("tri", "half", "fixed"):
             setattr(self, name, _padded(getattr(self, name), 6 * nv_cap))
         self.workspace = cdt.new_workspace(nv_cap, 2 * nv_cap)
-        self.stamp[0] = 0
 
     def result(self):
         nv, m3 = int(self.nv[0]), 3 * int(self.count[0])

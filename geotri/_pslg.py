@@ -229,11 +229,26 @@ def merge_vertices(xy, tolerance):
     """
     if len(xy) == 0:
         return np.zeros(0, np.int64), np.zeros(0, np.int64)
-    _, first, inverse = np.unique(xy, axis=0, return_index=True, return_inverse=True)
-    centre = first[inverse.ravel()].astype(np.int64)       # first row of each exact class
+    centre = _first_of_equal(xy)
     if tolerance > 0:
         centre = _snap_rows(xy, centre, tolerance)
     return _number(centre)
+
+
+def _first_of_equal(xy):
+    """For each row, the first row with exactly the same coordinates.
+
+    (A stable lexsort keeps equal rows in input order, so the first of each
+    run is its smallest row; -0.0 equals 0.0.  Faster than np.unique(axis=0).)
+    """
+    order = np.lexsort((xy[:, 1], xy[:, 0]))
+    ordered = xy[order]
+    starts = np.ones(len(xy), bool)
+    starts[1:] = (ordered[1:] != ordered[:-1]).any(axis=1)
+    group = np.cumsum(starts) - 1
+    centre = np.empty(len(xy), np.int64)
+    centre[order] = order[starts][group]
+    return centre
 
 
 def _number(centre):

@@ -20,7 +20,7 @@ import numpy as np
 import shapely
 
 from . import _pslg
-from ._cdt import constrained_mesh
+from ._cdt import SNAP, constrained_mesh
 from ._kernels import parity
 from .delaunay import DegenerateInputWarning
 from .errors import GeotriWarning, InputError
@@ -334,7 +334,8 @@ def _assemble(mesh, pslg, xy, seg, first_row, vertex_of_row, comp, region, keep,
     )
     out._edge_segment = constraint
     out._set_checks(mesh.points[seg], new_id[seg], seeds,
-                    _domain_builder(pslg, xy, vertex_of_row, seg, seeds, exterior))
+                    _domain_builder(pslg, xy, vertex_of_row, seg, seeds, exterior),
+                    snap=SNAP * float(np.ptp(xy, axis=0).max()))
     return out
 
 
@@ -383,9 +384,9 @@ def _domain_builder(pslg, xy, vertex_of_row, seg, seeds, exterior):
         if exterior == "keep" or not (has_polygons or exterior == "remove"):
             domain = hull
         elif has_polygons:
-            domain = shapely.union_all(_snapped_parts(pslg, xy[vertex_of_row]))
+            domain = union_tree(_snapped_parts(pslg, xy[vertex_of_row]))
         else:
-            domain = shapely.union_all(_faces(lines))
+            domain = union_tree(_faces(lines))
         if len(seeds):
             domain = shapely.difference(domain, _seed_regions(lines, seeds, hull))
         return domain
@@ -428,6 +429,24 @@ def _even_odd_ring(coords):
     return _xor_all(fan[shapely.area(fan) > 0])
 
 
+def union_tree(shapes):
+    """Union of many shapes by pairwise ``shapely.union`` in a balanced tree.
+
+    One shape is returned as it is: GEOS (3.14.1) re-nodes even a single
+    input and, for some self-touching even-odd results, loses area (46.8
+    instead of 64.8 in tests/test_constrained.py's
+    ``test_union_of_self_touching_pieces``).
+    """
+    shapes = np.asarray(list(shapes), dtype=object)
+    if len(shapes) == 0:
+        return shapely.Polygon()
+    while len(shapes) > 1:
+        half = len(shapes) // 2
+        merged = shapely.union(shapes[:half], shapes[half:2 * half])
+        shapes = np.concatenate([merged, shapes[2 * half:]])
+    return shapes[0]
+
+
 def _xor_all(shapes):
     """Symmetric difference of many shapes, pairwise in a balanced tree."""
     shapes = list(shapes)
@@ -445,7 +464,7 @@ def _faces(lines):
 def _seed_regions(lines, seeds, hull):
     """The region bounded by constraints around each seed (the faces of the lines)."""
     faces = _faces(lines) if len(lines) else np.empty(0, object)
-    outside = shapely.difference(hull, shapely.union_all(faces)) if len(faces) else hull
+    outside = shapely.difference(hull, union_tree(faces)) if len(faces) else hull
     pieces = []
     for sx, sy in seeds:
         point = shapely.Point(sx, sy)
@@ -454,4 +473,4 @@ def _seed_regions(lines, seeds, hull):
             pieces.extend(holder)
         elif shapely.intersects(outside, point):
             pieces.append(outside)
-    return shapely.union_all(pieces) if pieces else shapely.Polygon()
+    return union_tree(pieces)

@@ -15,7 +15,6 @@ the polygon and measures the overlaps.
 """
 import math
 
-import numpy as np
 import shapely
 
 from .errors import ValidationError
@@ -57,9 +56,11 @@ def _triangle_areas(tri):
 
 def _polygon(polygons):
     """One (multi)polygon from a geometry or a sequence of them."""
+    from .constrained import union_tree
+
     if isinstance(polygons, shapely.Geometry):
         return polygons
-    return shapely.union_all(np.asarray(polygons, dtype=object))
+    return union_tree(polygons)
 
 
 def coverage(tri, polygons):
@@ -88,8 +89,10 @@ def coverage(tri, polygons):
     >>> c["missing"], c["overlap"]
     (0.0, 0.0)
     """
+    from .constrained import union_tree
+
     target = _polygon(polygons)
-    union = shapely.union_all(tri.to_shapely()) if len(tri) else shapely.Polygon()
+    union = union_tree(tri.to_shapely())
     total = math.fsum(_triangle_areas(tri).tolist())
     covered = shapely.intersection(union, target).area
     return {

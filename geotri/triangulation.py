@@ -67,9 +67,15 @@ class Triangulation:
         self._input_vertices = None   # (k, 2) their end vertices (-1: cut away)
         self._hole_seeds = None       # (h, 2)
         self._domain = None           # callable -> expected domain (shapely)
+        self._snap = 0.0              # distance within which crossings were snapped
 
-    def _set_checks(self, segment_xy, segment_vertices, hole_seeds, domain):
-        """Remember what the input asked for, so that ``validate`` can check it."""
+    def _set_checks(self, segment_xy, segment_vertices, hole_seeds, domain, snap=0.0):
+        """Remember what the input asked for, so that ``validate`` can check it.
+
+        ``snap``: the CDT kernel moves a crossing onto an existing vertex
+        within this distance, so a chain vertex may be that far off its segment.
+        """
+        self._snap = float(snap)
         self._input_segments = segment_xy
         self._input_vertices = segment_vertices
         self._hole_seeds = hole_seeds
@@ -129,8 +135,9 @@ class Triangulation:
         vertices lie on it (exactly collinear and between the ends, or
         within ``CREATED_VERTEX_RTOL`` of the segment length plus a few
         ulps: the rounding of crossing points, which also moves the pieces
-        of a segment after a crossing), except where the domain was cut
-        away; no triangle has a hole seed strictly inside; and the
+        of a segment after a crossing; plus the kernel's snap distance of
+        crossings onto nearby vertices, ``geotri._cdt.SNAP`` times the
+        extent), except where the domain was cut away; no triangle has a hole seed strictly inside; and the
         triangle areas sum (``math.fsum``) to the area of the domain
         computed independently by shapely (the union of the polygons, the
         faces enclosed by the lines, or the convex hull, minus the seeded
@@ -215,7 +222,7 @@ def _check_segments(tri, x, y):
     start, adj = _constraint_adjacency(tri)
     created = tri.source_index < 0
     stuck = parity.walk_segments(x, y, start, adj, np.ascontiguousarray(seg_v[both]),
-                                 created, CREATED_VERTEX_RTOL)
+                                 created, CREATED_VERTEX_RTOL, tri._snap)
     bad = list(both[stuck >= 0])
     if tri.clipped:
         bad += list(np.flatnonzero((seg_v < 0).any(axis=1)))
@@ -240,29 +247,31 @@ def _constraint_adjacency(tri):
 def _check_clipped_segment(tri, x, y, start, adj, created, s):
     """A segment of a clipped result: constraint edges along it, gaps outside.
 
-    The constraint edges joining vertices on the segment cover intervals of
-    its parameter t in [0, 1]; every gap between them (longer than the
-    rounding slack) must lie outside the triangulation (its midpoint in no
-    triangle).
+    The vertices on the segment cut its parameter range [0, 1] into pieces;
+    each piece must be covered by a constraint edge joining vertices on the
+    segment, or lie outside the triangulation (its midpoint in no triangle).
     """
     (ax, ay), (bx, by) = tri._input_segments[s]
-    on, t = _vertices_on_segment(tri.points, created, ax, ay, bx, by)
+    on, t, on_line, t_line = _vertices_on_segment(tri.points, created, ax, ay, bx, by,
+                                                  tri._snap)
     seg = tri.segments
-    inner = on[seg].all(axis=1)
-    lo = np.minimum(t[seg[inner, 0]], t[seg[inner, 1]])
-    hi = np.maximum(t[seg[inner, 0]], t[seg[inner, 1]])
-    order = np.argsort(lo)
-    slack = 1e-9
-    reach = 0.0
-    for a, b in list(zip(lo[order], hi[order])) + [(1.0, 1.0)]:
-        if a > reach + slack:
-            _require_outside(tri, x, y, s, ax + (bx - ax) * (reach + a) / 2,
-                             ay + (by - ay) * (reach + a) / 2)
-        reach = max(reach, b)
+    # Constraint edges along the segment's line (a collinear overlapping
+    # segment may carry them beyond its ends), clipped to it.
+    inner = on_line[seg].all(axis=1)
+    lo = np.minimum(t_line[seg[inner, 0]], t_line[seg[inner, 1]])
+    hi = np.maximum(t_line[seg[inner, 0]], t_line[seg[inner, 1]])
+    stops = np.unique(np.concatenate([[0.0, 1.0], t[on]]))
+    long_enough = np.diff(stops) > 1e-9       # not a rounding-sized sliver of it
+    for mid in ((stops[1:] + stops[:-1]) / 2)[long_enough]:
+        if not ((lo < mid) & (mid < hi)).any():
+            _require_outside(tri, x, y, s, ax + (bx - ax) * mid, ay + (by - ay) * mid)
 
 
-def _vertices_on_segment(pts, created, ax, ay, bx, by):
-    """Which vertices lie on segment a-b (the rule of ``validate``), and their t."""
+def _vertices_on_segment(pts, created, ax, ay, bx, by, snap=0.0):
+    """Which vertices lie on segment a-b (the rule of ``validate``), and their t.
+
+    Returns ``(on, t clipped to [0, 1], on the line, t)``.
+    """
     from .predicates import orient2d
 
     unit = max(abs(bx - ax), abs(by - ay))       # no underflow for tiny segments
@@ -275,13 +284,15 @@ def _vertices_on_segment(pts, created, ax, ay, bx, by):
         between = (np.minimum(ax, bx) < pts[:, 0]) & (pts[:, 0] < np.maximum(ax, bx))
     else:
         between = (np.minimum(ay, by) < pts[:, 1]) & (pts[:, 1] < np.maximum(ay, by))
-    exact = (orient2d([ax, ay], [bx, by], pts) == 0) & between
+    collinear = orient2d([ax, ay], [bx, by], pts) == 0
+    exact = collinear & between
     scale = np.maximum(np.abs(pts).max(axis=1), max(abs(ax), abs(ay), abs(bx), abs(by))) / unit
     dist = np.abs(rel[:, 0] * d[1] - rel[:, 1] * d[0]) / length
-    slack = CREATED_VERTEX_RTOL * length + 8 * np.finfo(float).eps * scale
-    near = (dist <= slack) & (t > -slack) & (t < 1 + slack)
+    slack = CREATED_VERTEX_RTOL * length + snap / unit + 8 * np.finfo(float).eps * scale
+    close = dist <= slack
+    near = close & (t > -slack) & (t < 1 + slack)
     del created   # the rounding rule applies to all (see parity.on_segment)
-    return end | exact | near, np.clip(t, 0.0, 1.0)
+    return end | exact | near, np.clip(t, 0.0, 1.0), end | collinear | close, t
 
 
 def _require_outside(tri, x, y, s, mx, my):

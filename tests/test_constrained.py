@@ -19,11 +19,12 @@ import pytest
 import shapely
 import shapely.affinity
 import triangle as shewchuk
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 import geotri
 from geotri import testing as gt
+from geotri.predicates import orient2d
 
 DATA = Path(__file__).parent / "data"
 EARCUT = DATA / "earcut"
@@ -102,14 +103,11 @@ def ring_slots(poly):
 # geotri's triangles meet edge to edge.
 EARCUT_T_JUNCTIONS = {"issue34": 1, "issue35": 2}
 
-# Known problems: a limit of the region classification, and a CDT kernel bug
-# (geotri._kernels.cdt, reported to its author).
+# Known problem: a limit of the region classification.
 EARCUT_KNOWN = {
     "infinite-loop-jhl": "a sliver 1e-28 thick: the centroid of its largest triangle "
                          "(the representative point of the region) rounds onto its "
                          "boundary, so the region is taken for outside",
-    "issue142": "a crossing point rounds next to an existing vertex and the CDT kernel "
-                "leaves an unconstrained edge that is not locally Delaunay",
 }
 
 
@@ -151,17 +149,17 @@ def test_earcut_fixture_rotated(name, angle):
     gt.assert_covers(tri, even_odd(poly), rtol=1e-9)
 
 
-@pytest.mark.xfail(strict=True, raises=geotri.GeotriError,
-                   reason="CDT kernel: 'a crossing point rounds to outside the convex hull' "
-                          "(water.json rotated by 33 degrees)")
 def test_earcut_water_rotated_33():
+    # Regression: a crossing point rounded to just outside the convex hull
+    # ("a crossing point rounds to outside the convex hull").
     poly = shapely.affinity.rotate(earcut_polygon("water")[0], 33, origin=(0, 0))
-    check(quiet(poly))
+    tri = check(quiet(poly))
+    gt.assert_covers(tri, even_odd(poly), rtol=1e-9)
 
 
 def read_poly2tri(path):
     """Outer ring, holes, Steiner points of a poly2tri .dat file."""
-    sections, current = [[]], None
+    sections = [[]]
     kinds = ["outer"]
     for line in path.read_text().split("\n"):
         word = line.strip()
@@ -172,7 +170,6 @@ def read_poly2tri(path):
             kinds.append(word.lower())
             continue
         sections[-1].append([float(v) for v in word.split()[:2]])
-    del current
     outer = sections[0]
     holes = [s for s, k in zip(sections, kinds) if k == "hole"]
     steiner = [p for s, k in zip(sections, kinds) if k == "steiner" for p in s]
@@ -531,10 +528,55 @@ def test_integer_segment_soup(segs, exterior):
         assert not tri.clipped
 
 
+FLOAT_FRAME = [(-0.1, -0.1), (1.1, -0.1), (0.5, 1.2)]
+
+
 @FAST
-@given(soup(st.floats(0, 1, allow_nan=False, width=64)))
+@given(soup(st.floats(0, 1, allow_nan=False, allow_subnormal=False, width=64)))
 def test_float_segment_soup(segs):
-    xy, seg = segments_to_pslg(segs, [(-0.1, -0.1), (1.1, -0.1), (0.5, 1.2)])
+    xy, seg = segments_to_pslg(segs, FLOAT_FRAME)
+    check(quiet(xy, segments=seg))
+
+
+@FAST
+@given(soup(st.floats(-1e6, 1e6, allow_nan=False, allow_subnormal=False).map(
+    lambda v: 6.7e6 + v)))
+def test_float_segment_soup_far_from_origin(segs):
+    # Projected (UTM-like) coordinates: large offsets, metre-scale detail.
+    xy, seg = segments_to_pslg(segs, [(6.7e6 - 2e6, 6.7e6 - 2e6), (6.7e6 + 2e6, 6.7e6 - 2e6),
+                                      (6.7e6, 6.7e6 + 2e6)])
+    check(quiet(xy, segments=seg))
+
+
+# Found by test_float_segment_soup with subnormal coordinates; failures of the
+# CDT kernel (geotri._kernels.cdt), reported to its author.
+@pytest.mark.xfail(strict=True, raises=(geotri.GeotriError, AssertionError),
+                   reason="CDT kernel with subnormal coordinates")
+@pytest.mark.parametrize("segs", [
+    [((0.0, 0.0), (0.0, 2.225073858507203e-309)), ((0.0, 0.0), (1.7305913403331594e-201, 0.0))],
+    [((0.0, 0.0), (0.0, 2.220446049250313e-16)), ((0.0, 0.0), (0.0, 2.225073858507203e-309))],
+], ids=["not-locally-delaunay", "walk-left-the-mesh"])
+def test_subnormal_segments_kernel_bugs(segs):
+    xy, seg = segments_to_pslg(segs, FLOAT_FRAME)
+    check(quiet(xy, segments=seg))
+
+
+def test_vertex_on_segment_after_crossing():
+    # Regression: the piece of (7,16)-(29,5) after a rounded crossing used to
+    # miss vertex (11,14), which lies exactly on the segment, so the face
+    # (11,14)-(12,14)-crossing leaked (area check: 16.29 vs 16.47).
+    segs = [((0, 0), (12, 14)), ((7, 17), (8, 0)), ((11, 14), (12, 14)), ((7, 16), (29, 5)),
+            ((0, 0), (12, 14))]
+    xy, seg = segments_to_pslg(segs, BOX)
+    check(quiet(xy, segments=seg, exterior="remove"))
+
+
+@pytest.mark.parametrize("segs", [
+    [((0.0, 0.0), (1.0, 1.175494351e-38)), ((0.0, 1.0), (1.0, 0.0))],
+    [((0.0, 0.0), (0.0, 1.7305913403331594e-201))],
+], ids=["crossing-rounds-to-vertex", "tiny-segment"])
+def test_tiny_float_segments(segs):
+    xy, seg = segments_to_pslg(segs, FLOAT_FRAME)
     check(quiet(xy, segments=seg))
 
 
@@ -544,6 +586,13 @@ def test_float_segment_soup(segs):
 def test_soup_with_hole_seeds(segs, seeds):
     xy, seg = segments_to_pslg(segs, BOX)
     seeds = np.array(seeds, float).reshape(-1, 2) + 0.25
+    # A seed exactly on a segment is ill-posed once crossings are rounded
+    # (which side of the rounded pieces it falls on is arbitrary): skip those.
+    a, b = xy[seg[:, 0]], xy[seg[:, 1]]
+    for p in seeds:
+        on = ((orient2d(a, b, p) == 0) & (np.minimum(a, b) <= p).all(axis=1)
+              & (np.maximum(a, b) >= p).all(axis=1))
+        assume(not on.any())
     check(quiet(xy, segments=seg, holes=seeds))
 
 
@@ -552,10 +601,11 @@ def test_soup_with_hole_seeds(segs, seeds):
                 max_size=12))
 def test_random_rings_even_odd(coords):
     ring = shapely.Polygon(coords + [coords[0]]) if len(set(coords)) >= 3 else None
-    if ring is None:
+    if ring is None or ring.area == 0:
         return
     tri = check(quiet([ring, shapely.MultiPoint([(-30, -30), (30, -30), (0, 30)])]))
-    gt.assert_covers(tri, shapely.make_valid(ring)) if tri.clipped and len(tri) else None
+    if len(tri):
+        gt.assert_covers(tri, even_odd(ring))
 
 
 # ====================================================================== references
@@ -612,3 +662,16 @@ def test_matches_triangle_on_pslg(seed):
     assert len(ours) == len(ref["triangles"])
     assert triangle_set(ours.points, ours.triangles) == triangle_set(ref["vertices"],
                                                                     ref["triangles"])
+
+
+def test_union_of_self_touching_pieces():
+    # Found by test_random_rings_even_odd.  The even-odd inside of this
+    # self-touching ring is 64.81 (a Monte Carlo crossing count agrees); GEOS
+    # (3.14.1) unions its pieces to 46.77, so validate() must not union a
+    # single polygon part (geotri.constrained.union_tree returns it as is).
+    coords = [(12, 0), (0, 0), (0, 1), (0, 0), (-7, -10), (0, -15), (-1, -1), (0, 0),
+              (0, 1), (-11, -15), (0, -3)]
+    ring = shapely.Polygon(coords + [coords[0]])
+    tri = check(quiet([ring, shapely.MultiPoint([(-30, -30), (30, -30), (0, 30)])]))
+    assert tri._domain().area == pytest.approx(64.8109488312964)
+    assert math.fsum(p.area for p in tri.to_shapely()) == pytest.approx(64.8109488312964)

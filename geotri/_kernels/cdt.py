@@ -28,8 +28,8 @@ import numpy as np
 
 from .halfedge import next_edge, prev_edge
 from .jit import kernel, noalloc
-from .mesh import (INSIDE, ON_EDGE, ON_VERTEX, insert_in_triangle, insert_vertex, locate,
-                   place, restore_delaunay, split_edge)
+from .mesh import (INSIDE, LINK_LATER, ON_EDGE, ON_VERTEX, OUTSIDE, insert_in_triangle,
+                   insert_vertex, locate, place, restore_delaunay, split_edge)
 from .predicates import incircle, orient2d
 
 # Results of the start search around a and of the walk.
@@ -122,6 +122,13 @@ def insert_segment(x, y, nv, tri, half, fixed, hull_tri, count, vert_edge,
     if status == LOST:
         return LOST
     if status == CROSSING:
+        # A vertex exactly on a-b splits it first: once split at a rounded
+        # crossing, the rest of a-b no longer runs exactly through it.
+        v = first_vertex_on(x, y, tri, half, a, b, e)
+        if v >= 0:
+            push(queue, qn, v, b, cid)
+            push(queue, qn, a, v, cid)
+            return FINISHED
         return split_at_crossing(x, y, nv, tri, half, fixed, hull_tri, count, vert_edge,
                                  queue, qn, created, n_input, a, b, cid, info, work, snap2)
     c = info  # the far end of the cavity: b, or a vertex on the segment
@@ -358,6 +365,24 @@ def walk_cavity(x, y, tri, half, fixed, a, b, e, work):
 
 
 @noalloc
+def first_vertex_on(x, y, tri, half, a, b, e):
+    """The first vertex strictly inside segment a-b, walking from the wedge
+    of e = a->u through constraints too; -1 if there is none."""
+    f = next_edge(e)
+    while True:
+        g = half[f]
+        if g < 0:
+            return -1
+        v = tri[prev_edge(g)]
+        if v == b:
+            return -1
+        side = orient2d(x[a], y[a], x[b], y[b], x[v], y[v])
+        if side == 0:
+            return v
+        f = next_edge(g) if side > 0 else prev_edge(g)
+
+
+@noalloc
 def record(work, row_v, row_twin, row_flag, i, v, half, fixed, e):
     """Note chain vertex i and the outside twin and flag of boundary edge e."""
     work[row_v, i] = v
@@ -431,7 +456,7 @@ def fill_side(x, y, tri, half, fixed, hull_tri, work, sub, used,
         used += 1
         if parent < 0:
             base = e
-            place(tri, half, fixed, hull_tri, e, vi, -2, 0)
+            place(tri, half, fixed, hull_tri, e, vi, LINK_LATER, 0)
         else:
             place(tri, half, fixed, hull_tri, e, vi, parent, 0)
         # Edge vj -> vk: boundary edge k (V[k+1] -> V[k]) when k = j - 1.
@@ -439,7 +464,7 @@ def fill_side(x, y, tri, half, fixed, hull_tri, work, sub, used,
             b = boundary_index(nchain, reverse, k)
             place(tri, half, fixed, hull_tri, e + 1, vj, work[row_twin, b], work[row_flag, b])
         else:
-            place(tri, half, fixed, hull_tri, e + 1, vj, -2, 0)
+            place(tri, half, fixed, hull_tri, e + 1, vj, LINK_LATER, 0)
             sub[top, 0], sub[top, 1], sub[top, 2] = k, j, e + 1
             top += 1
         # Edge vk -> vi: boundary edge i when k = i + 1.
@@ -447,7 +472,7 @@ def fill_side(x, y, tri, half, fixed, hull_tri, work, sub, used,
             b = boundary_index(nchain, reverse, i)
             place(tri, half, fixed, hull_tri, e + 2, vk, work[row_twin, b], work[row_flag, b])
         else:
-            place(tri, half, fixed, hull_tri, e + 2, vk, -2, 0)
+            place(tri, half, fixed, hull_tri, e + 2, vk, LINK_LATER, 0)
             sub[top, 0], sub[top, 1], sub[top, 2] = i, k, e + 2
             top += 1
     return base, used
@@ -475,6 +500,11 @@ def split_at_crossing(x, y, nv, tri, half, fixed, hull_tri, count, vert_edge,
     q = nv[0]
     x[q], y[q] = px, py
     kind, index = locate(x, y, tri, half, count, px, py, f // 3)
+    if kind == OUTSIDE:
+        # Both segments pass within rounding of the hull there: nudge the
+        # point a hair towards the inside of the triangle of f.
+        kind, index, px, py = nudge_inside(x, y, tri, half, count, f, px, py)
+        x[q], y[q] = px, py
     near = vertex_near(x, y, tri, half, kind, index, px, py, snap2)
     if near >= 0:
         status = near  # on, or within rounding of, an existing vertex
@@ -504,6 +534,23 @@ def split_at_crossing(x, y, nv, tri, half, fixed, hull_tri, count, vert_edge,
         if s != t:
             push(queue, qn, s, t, i)
     return FINISHED
+
+
+@noalloc
+def nudge_inside(x, y, tri, half, count, f, px, py):
+    """Move p towards the centroid of f's triangle by growing fractions
+    (2^-40 .. 2^-16 of the way) until it lies in the mesh."""
+    t = 3 * (f // 3)
+    cx = (x[tri[t]] + x[tri[t + 1]] + x[tri[t + 2]]) / 3.0
+    cy = (y[tri[t]] + y[tri[t + 1]] + y[tri[t + 2]]) / 3.0
+    kind, index = OUTSIDE, -1
+    for k in range(40, 14, -4):
+        s = math.ldexp(1.0, -k)
+        qx, qy = px + s * (cx - px), py + s * (cy - py)
+        kind, index = locate(x, y, tri, half, count, qx, qy, f // 3)
+        if kind != OUTSIDE:
+            return kind, index, qx, qy
+    return kind, index, px, py
 
 
 @noalloc

@@ -28,7 +28,7 @@ import math
 
 import numpy as np
 
-from .halfedge import next_edge, prev_edge
+from .halfedge import prev_edge
 from .jit import kernel
 from .predicates import orient2d
 
@@ -203,12 +203,12 @@ def check_fans(tri, half, n):
 
 
 @kernel
-def on_segment(x, y, a, b, w, created, rel_tol):
+def on_segment(x, y, a, b, w, created, rel_tol, abs_tol):
     """Whether vertex ``w`` lies on segment ``a b``; returns ``(on, t)``.
 
     Exactly collinear (``orient2d == 0``) and strictly between the ends; or
-    within ``rel_tol * |ab|`` plus a few ulps of the coordinates of the
-    line, with its projection strictly inside.  The second rule is for
+    within ``rel_tol * |ab| + abs_tol`` plus a few ulps of the coordinates
+    of the line, with its projection inside (up to that slack).  The second rule is for
     vertices created at crossings (rounded), and for original vertices that
     the CDT kernel put on a *piece* of the segment starting at a created
     vertex (the piece's line differs from the segment's by that rounding).
@@ -232,13 +232,13 @@ def on_segment(x, y, a, b, w, created, rel_tol):
         return min(ay, by) < y[w] < max(ay, by), t
     scale = max(abs(ax), abs(ay), abs(bx), abs(by), abs(x[w]), abs(y[w])) / unit
     length = math.sqrt(length2)
-    slack = rel_tol * length + 8.0 * 2.220446049250313e-16 * scale
+    slack = rel_tol * length + abs_tol / unit + 8.0 * 2.220446049250313e-16 * scale
     distance = abs(px * dy - py * dx) / length
     return distance <= slack and -slack < t < 1.0 + slack, t
 
 
 @kernel
-def walk_segments(x, y, adj_start, adj, seg, created, rel_tol):
+def walk_segments(x, y, adj_start, adj, seg, created, rel_tol, abs_tol):
     """Follow each segment ``seg[s] = (a, b)`` from a to b along constraint edges.
 
     ``adj[adj_start[v]:adj_start[v + 1]]`` are the vertices joined to ``v``
@@ -259,7 +259,7 @@ def walk_segments(x, y, adj_start, adj, seg, created, rel_tol):
         a, b = seg[s, 0], seg[s, 1]
         length = math.hypot(x[b] - x[a], y[b] - y[a])
         scale = max(abs(x[a]), abs(y[a]), abs(x[b]), abs(y[b]))
-        slack = rel_tol + 16.0 * 2.220446049250313e-16 * scale / length
+        slack = rel_tol + (abs_tol + 16.0 * 2.220446049250313e-16 * scale) / length
         top = 0
         path[0], path_t[0] = a, 0.0
         visited[a] = s
@@ -271,7 +271,7 @@ def walk_segments(x, y, adj_start, adj, seg, created, rel_tol):
                 w = adj[i]
                 if visited[w] == s:
                     continue
-                ok, t = on_segment(x, y, a, b, w, created[w], rel_tol)
+                ok, t = on_segment(x, y, a, b, w, created[w], rel_tol, abs_tol)
                 if ok and t > tv - slack and t < best_t:
                     best, best_t = w, t
             if best < 0:
