@@ -376,10 +376,10 @@ def _domain_builder(pslg, xy, vertex_of_row, seg, seeds, exterior):
     even-odd rule), or the faces enclosed by the constraint lines
     (``polygonize``), or the convex hull; minus the faces holding a hole seed.
     """
-    lines = shapely.linestrings(xy[seg]) if len(seg) else np.empty(0, object)
     has_polygons = len(pslg.part_feature) > 0
 
     def build():
+        lines = shapely.linestrings(xy[seg]) if len(seg) else np.empty(0, object)
         hull = shapely.convex_hull(shapely.multipoints(xy))
         if exterior == "keep" or not (has_polygons or exterior == "remove"):
             domain = hull

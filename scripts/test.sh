@@ -21,7 +21,7 @@ make_venv() {  # make_venv DIR PIP-ARGS...
 
 echo "test.sh: setting up .venv (numpy 2) and .venv-np1 (numpy 1.26)"
 make_venv .venv -e '.[test,bench]'
-make_venv .venv-np1 'numpy<2' -e '.[test]'
+make_venv .venv-np1 'numpy<2' -e '.[test,bench]'
 
 echo "test.sh: [1/2] test suite, numpy $(.venv/bin/python -c 'import numpy; print(numpy.__version__)')"
 .venv/bin/python -m pytest -q "$@"

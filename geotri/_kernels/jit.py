@@ -5,9 +5,10 @@ that create arrays.  ``noalloc`` is for the hot mesh operations, which
 never allocate: numba increments and decrements a reference count for every
 array argument of every call, with atomic instructions, and in the Delaunay
 sweep those took two thirds of the run time.  A ``noalloc`` function may not
-create or return arrays; functions it calls inherit the setting unless they
-are themselves decorated with ``kernel`` (the exact predicates are, since
-their rare exact fallback allocates).
+create or return arrays; functions it calls are compiled with the same
+setting unless they were compiled on their own beforehand (the exact
+predicates are, through explicit signatures, since their rare fallback
+allocates a work array).
 """
 from numba import njit
 
