@@ -17,15 +17,21 @@ def as_points(points, name="points"):
         raise InputError(f"{name}: {_first_bad_row(points) or exc}") from None
     if arr.ndim != 2 or arr.shape[1] not in (2, 3):
         raise InputError(f"{name}: expected shape (n, 2) or (n, 3), got {arr.shape}")
+    require_finite(arr, name)
+    xy = np.ascontiguousarray(arr[:, :2])
+    z = np.ascontiguousarray(arr[:, 2]) if arr.shape[1] == 3 else None
+    return xy, z
+
+
+def require_finite(arr, what):
+    """Raise :class:`InputError` naming the first row of ``arr`` (n, k) that
+    holds NaN or infinity."""
     bad = ~np.isfinite(arr).all(axis=1)
     if bad.any():
         row = int(np.flatnonzero(bad)[0])
         raise InputError(
-            f"{name}: row {row} is not finite ({arr[row].tolist()}); "
+            f"{what}: row {row} is not finite ({arr[row].tolist()}); "
             f"{int(bad.sum())} row(s) contain NaN or infinity")
-    xy = np.ascontiguousarray(arr[:, :2])
-    z = np.ascontiguousarray(arr[:, 2]) if arr.shape[1] == 3 else None
-    return xy, z
 
 
 def _first_bad_row(points):

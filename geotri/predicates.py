@@ -21,6 +21,7 @@ more than ~1e139 for incircle, ~1e295 for orient2d).
 import numpy as np
 
 from ._kernels import predicates as _k
+from ._validate import require_finite
 from .errors import InputError
 
 __all__ = ["orient2d", "incircle"]
@@ -55,12 +56,7 @@ def _as_points(value, name):
                 f"argument {name!r}: row {row} ({pts[row].tolist()}) has "
                 "integers not exactly representable as float64")
     else:
-        bad = ~np.isfinite(arr).all(axis=1)
-        if bad.any():
-            row = int(np.flatnonzero(bad)[0])
-            raise InputError(
-                f"argument {name!r}: row {row} is not finite ({arr[row].tolist()}); "
-                f"{int(bad.sum())} row(s) contain NaN or infinity")
+        require_finite(arr, f"argument {name!r}")
     return arr, one
 
 
