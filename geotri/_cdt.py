@@ -23,6 +23,7 @@ class CdtMesh(NamedTuple):
     halfedges: np.ndarray        # (3m,) twin half-edge, -1 on the hull
     edge_constraint: np.ndarray  # (3m,) segment id along each half-edge, -1 none
     created_from: np.ndarray     # (n2 - n, 2) ids of the two segments crossing there
+    snap: float                  # crossings this close to a vertex were moved onto it
 
 
 def constrained_mesh(xy, segments, segment_ids, progress=None):
@@ -65,7 +66,7 @@ def constrained_mesh(xy, segments, segment_ids, progress=None):
 
     state = _State(xy, tri0, half0, room=max(64, k // 2))
     # Crossings closer than this to a vertex use it (relative to the extent).
-    snap2 = (SNAP * float(np.ptp(xy, axis=0).max())) ** 2 if n else 0.0
+    snap = SNAP * float(np.ptp(xy, axis=0).max()) if n else 0.0
     queue = np.empty((max(2 * k, 16), 3), np.int64)
     queue[:k, 0] = segments[::-1, 0]
     queue[:k, 1] = segments[::-1, 1]
@@ -74,7 +75,7 @@ def constrained_mesh(xy, segments, segment_ids, progress=None):
     while True:
         queue, status = cdt.insert_constraints(*state.arrays(), queue, qn, state.created,
                                                n, BUDGET, *state.workspace, state.stamp,
-                                               snap2)
+                                               snap * snap)
         if status == cdt.FINISHED:
             break
         if status == cdt.NEED_ROOM:
@@ -93,7 +94,7 @@ def constrained_mesh(xy, segments, segment_ids, progress=None):
         if state.stamp[0] > 4 * k * k + 16 * k + 1000:
             raise GeotriError("constrained triangulation: crossings could not be resolved "
                               "(too many nearly coincident crossings); snap the input")
-    return state.result()
+    return state.result(snap)
 
 
 class _State:
@@ -131,11 +132,11 @@ class _State:
             setattr(self, name, _padded(getattr(self, name), 6 * nv_cap))
         self.workspace = cdt.new_workspace(nv_cap, 2 * nv_cap)
 
-    def result(self):
+    def result(self, snap):
         nv, m3 = int(self.nv[0]), 3 * int(self.count[0])
         points = np.stack([self.x[:nv], self.y[:nv]], axis=1)
         return CdtMesh(points, self.tri[:m3].copy(), self.half[:m3].copy(),
-                       self.fixed[:m3] - 1, self.created[:nv - self.n].copy())
+                       self.fixed[:m3] - 1, self.created[:nv - self.n].copy(), snap)
 
 
 def _padded(a, size, fill=0):

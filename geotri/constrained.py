@@ -20,7 +20,7 @@ import numpy as np
 import shapely
 
 from . import _pslg
-from ._cdt import SNAP, constrained_mesh
+from ._cdt import constrained_mesh
 from ._kernels import parity
 from .delaunay import DegenerateInputWarning
 from .errors import GeotriWarning, InputError
@@ -335,7 +335,7 @@ def _assemble(mesh, pslg, xy, seg, first_row, vertex_of_row, comp, region, keep,
     out._edge_segment = constraint
     out._set_checks(mesh.points[seg], new_id[seg], seeds,
                     _domain_builder(pslg, xy, vertex_of_row, seg, seeds, exterior),
-                    snap=SNAP * float(np.ptp(xy, axis=0).max()))
+                    snap=mesh.snap)
     return out
 
 
