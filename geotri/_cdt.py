@@ -10,6 +10,8 @@ import numpy as np
 
 from ._kernels import cdt
 from ._kernels.delaunay_sweep import delaunay_sweep
+from ._pslg import merge_vertices
+from .delaunay import first_rows
 from .errors import GeotriError
 
 BUDGET = 20_000  # segments per kernel call, between progress reports
@@ -26,17 +28,59 @@ class CdtMesh(NamedTuple):
     snap: float                  # crossings this close to a vertex were moved onto it
 
 
-def constrained_mesh(xy, segments, segment_ids, progress=None):
+def distinct_delaunay(xy, tolerance):
+    """The distinct vertices of the rows ``xy`` and their Delaunay triangulation.
+
+    Returns ``(vertex_of_row, first_row, dt)``: as
+    :func:`geotri._pslg.merge_vertices`, and ``dt = (triangles, halfedges)``
+    over the vertices ``xy[first_row]``, or None if they are fewer than 3 or
+    all collinear.  Without a tolerance, the sweep itself finds the exact
+    duplicates (cheaper than sorting the rows first).
+    """
+    if tolerance > 0:
+        vertex_of_row, first_row = merge_vertices(xy, tolerance)
+        tri, half, _, status = _sweep(xy[first_row])
+    else:
+        tri, half, duplicate_of, status = _sweep(xy)
+        if status == 0:
+            vertex_of_row, first_row = _vertices_of(duplicate_of)
+            tri = vertex_of_row[tri]     # the sweep may have kept a later copy
+        else:
+            vertex_of_row, first_row = merge_vertices(xy, 0.0)
+    if status == 3:
+        raise GeotriError("constrained triangulation: internal error (a point fell outside "
+                          "the hull during the sweep); please report this input")
+    return vertex_of_row, first_row, (tri, half) if status == 0 else None
+
+
+def _sweep(xy):
+    return delaunay_sweep(np.ascontiguousarray(xy[:, 0], dtype=np.float64),
+                          np.ascontiguousarray(xy[:, 1], dtype=np.float64))
+
+
+def _vertices_of(duplicate_of):
+    """(vertex_of_row, first_row) from the sweep's duplicate_of: each group of
+    equal rows is one vertex, numbered in order of its first row."""
+    duplicate_of = first_rows(duplicate_of)
+    keep = duplicate_of < 0
+    new_id = np.cumsum(keep, dtype=np.int64) - 1
+    vertex_of_row = np.where(keep, new_id, new_id[np.maximum(duplicate_of, 0)])
+    return vertex_of_row, np.flatnonzero(keep).astype(np.int64)
+
+
+def constrained_mesh(xy, segments, segment_ids, dt, progress=None):
     """Constrained Delaunay triangulation of points and segments.
 
     Parameters
     ----------
     xy : (n, 2) float64
-        Distinct, finite points (the caller merges duplicates first).
+        Distinct, finite points, not all collinear.
     segments : (k, 2) int64
         Vertex index pairs; crossings, overlaps and duplicates are allowed.
     segment_ids : (k,) int64
         The caller's label of each segment (>= 0).
+    dt : (triangles, halfedges)
+        The Delaunay triangulation of ``xy`` (from :func:`distinct_delaunay`).
     progress : callable(fraction, message), optional
 
     Returns
@@ -49,24 +93,15 @@ def constrained_mesh(xy, segments, segment_ids, progress=None):
     Raises
     ------
     GeotriError
-        If the points are all collinear (no triangle to constrain), or a
-        crossing cannot be resolved.
+        If a crossing cannot be resolved.
     """
     xy = np.ascontiguousarray(xy, dtype=np.float64)
     segments = np.ascontiguousarray(segments, dtype=np.int64).reshape(-1, 2)
     segment_ids = np.ascontiguousarray(segment_ids, dtype=np.int64).ravel()
     n, k = len(xy), len(segments)
-    tri0, half0, duplicate_of, status = delaunay_sweep(
-        np.ascontiguousarray(xy[:, 0]), np.ascontiguousarray(xy[:, 1]))
-    if status != 0:
-        raise GeotriError("constrained triangulation: the points are all collinear "
-                          "or fewer than 3; there is no triangle to constrain")
-    if (duplicate_of >= 0).any():
-        raise GeotriError("constrained triangulation: duplicate points must be merged first")
-
-    state = _State(xy, tri0, half0, room=max(64, k // 2))
+    state = _State(xy, *dt, room=max(64, k // 2))
     # Crossings closer than this to a vertex use it (relative to the extent).
-    snap = SNAP * float(np.ptp(xy, axis=0).max()) if n else 0.0
+    snap = SNAP * max(np.ptp(state.x[:n]), np.ptp(state.y[:n]))
     queue = np.empty((max(2 * k, 16), 3), np.int64)
     queue[:k, 0] = segments[::-1, 0]
     queue[:k, 1] = segments[::-1, 1]

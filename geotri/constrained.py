@@ -20,7 +20,7 @@ import numpy as np
 import shapely
 
 from . import _pslg
-from ._cdt import constrained_mesh
+from ._cdt import constrained_mesh, distinct_delaunay
 from ._kernels import parity
 from .delaunay import DegenerateInputWarning
 from .errors import GeotriWarning, InputError
@@ -143,17 +143,19 @@ def triangulate(source, segments=None, *, holes=None, exterior="auto", tolerance
     tolerance = _as_tolerance(tolerance)
     pslg = _pslg.from_input(source, segments)
     seeds = _pslg.as_seeds(holes)
-    vertex_of_row, first_row = _pslg.merge_vertices(pslg.xy, tolerance)
+    vertex_of_row, first_row, dt = distinct_delaunay(pslg.xy, tolerance)
     xy = pslg.xy[first_row]
-    seg = _vertex_segments(pslg, vertex_of_row)
-    if _degenerate(xy):
+    seg, seg_row = _vertex_segments(pslg, vertex_of_row)
+    if dt is None:
         return _empty(pslg, xy, first_row, vertex_of_row)
-    mesh = constrained_mesh(xy, seg, np.arange(len(seg), dtype=np.int64),
+    mesh = constrained_mesh(xy, seg, np.arange(len(seg), dtype=np.int64), dt,
                             progress=progress)
     xy_of_row = xy[vertex_of_row]
     comp, region, keep, clipped = _classify(mesh, pslg, xy_of_row, seeds, exterior)
-    return _assemble(mesh, pslg, xy, seg, first_row, vertex_of_row, comp, region, keep,
-                     clipped, seeds, exterior)
+    out = _assemble(mesh, pslg, xy, seg, first_row, vertex_of_row, comp, region, keep,
+                    clipped, seeds, exterior)
+    out.edge_segment = np.where(out.edge_segment >= 0, seg_row[out.edge_segment], -1)
+    return out
 
 
 def _as_tolerance(tolerance):
@@ -167,9 +169,8 @@ def _as_tolerance(tolerance):
 
 
 def _vertex_segments(pslg, vertex_of_row):
-    """Segments in vertex indices; zero-length ones dropped with a warning.
-
-    """
+    """Segments in vertex indices, and their input rows; zero-length ones dropped
+    with a warning."""
     seg = vertex_of_row[pslg.segments] if len(pslg.segments) else np.zeros((0, 2), np.int64)
     zero = seg[:, 0] == seg[:, 1]
     if zero.any():
@@ -178,15 +179,7 @@ def _vertex_segments(pslg, vertex_of_row):
             "of rows " + _pslg._list(np.flatnonzero(zero))
         warnings.warn(f"triangulate: skipped {int(zero.sum())} zero-length segment piece(s) "
                       f"{where} (repeated or snapped vertices)", GeotriWarning, stacklevel=3)
-    return np.ascontiguousarray(seg[~zero], dtype=np.int64)
-
-
-def _degenerate(xy):
-    """Fewer than 3 vertices, or all exactly collinear."""
-    if len(xy) < 3:
-        return True
-    far = int(np.argmax(np.abs(xy - xy[0]).sum(axis=1)))
-    return bool((orient2d(xy[0], xy[far], xy) == 0).all())
+    return np.ascontiguousarray(seg[~zero], dtype=np.int64), np.flatnonzero(~zero)
 
 
 def _empty(pslg, xy, first_row, vertex_of_row):
@@ -221,16 +214,10 @@ def _classify(mesh, pslg, xy_of_row, seeds, exterior):
 
 def _triangles_at(mesh, seeds):
     """Every triangle containing a seed (closed: a seed on an edge hits both sides)."""
-    corners = mesh.points[mesh.triangles.reshape(-1, 3)]
-    lo, hi = corners.min(axis=1), corners.max(axis=1)
-    found = []
-    for seed in seeds:
-        near = np.flatnonzero((lo <= seed).all(axis=1) & (hi >= seed).all(axis=1))
-        c = corners[near]
-        inside = ((orient2d(c[:, 0], c[:, 1], seed) >= 0) & (orient2d(c[:, 1], c[:, 2], seed) >= 0)
-                  & (orient2d(c[:, 2], c[:, 0], seed) >= 0))
-        found.append(near[inside])
-    return np.concatenate(found).astype(np.int64)
+    x, y = _xy(mesh.points)
+    sx, sy = _xy(seeds)
+    hit = parity.triangles_at(x, y, mesh.triangles, mesh.halfedges, sx, sy)
+    return np.flatnonzero(hit)
 
 
 def _xy(points):
@@ -331,8 +318,8 @@ def _assemble(mesh, pslg, xy, seg, first_row, vertex_of_row, comp, region, keep,
         fixed=constraint >= 0,
         region=region[comp[kept_t]],
         clipped=clipped,
+        edge_segment=constraint,
     )
-    out._edge_segment = constraint
     out._set_checks(mesh.points[seg], new_id[seg], seeds,
                     _domain_builder(pslg, xy, vertex_of_row, seg, seeds, exterior),
                     snap=mesh.snap)

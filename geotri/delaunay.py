@@ -75,7 +75,7 @@ def _duplicates_of(xy):
     return duplicate_of
 
 
-def _first_rows(duplicate_of):
+def first_rows(duplicate_of):
     """duplicate_of re-pointed so each group of equal points is named by its first row.
 
     The sweep keeps whichever copy it met first, which need not be the
@@ -93,7 +93,7 @@ def _first_rows(duplicate_of):
 def _compact(xy, z, tri, half, duplicate_of):
     """Drop duplicate rows from the vertex list, keeping first occurrences in input order."""
     if (duplicate_of >= 0).any():
-        duplicate_of = _first_rows(duplicate_of)
+        duplicate_of = first_rows(duplicate_of)
         tri = np.where(duplicate_of[tri] >= 0, duplicate_of[tri], tri)
     keep = duplicate_of < 0
     if keep.all():

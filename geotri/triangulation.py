@@ -41,6 +41,13 @@ class Triangulation:
         Whether the edge opposite vertex ``j`` is a constraint.
     segments : (k, 2) int64
         The constraint edges (each once), as vertex pairs.
+    edge_segment : (3m,) int64
+        Per half-edge, the input segment it lies along (-1: not a
+        constraint).  With vertex + segment input, the row of ``segments``;
+        with geometry input, the index of the segment between consecutive
+        coordinates of a line or ring, counted over all geometries in input
+        order (zero-length pieces included).  Overlapping input segments
+        share edges: one of them is named.
     region : (m,) int64
         Per triangle, the input geometry (polygon) containing it; -1 if none
         (always -1 for :func:`geotri.delaunay`).
@@ -50,7 +57,8 @@ class Triangulation:
     """
 
     def __init__(self, points, triangles, halfedges, *, z=None, source_index=None,
-                 vertex_of_input=None, fixed=None, region=None, clipped=False):
+                 vertex_of_input=None, fixed=None, region=None, clipped=False,
+                 edge_segment=None):
         self.points = points
         self.z = z
         self._tri = triangles
@@ -60,6 +68,8 @@ class Triangulation:
         self.vertex_of_input = (np.arange(n, dtype=np.int64) if vertex_of_input is None
                                 else vertex_of_input)
         self._fixed = np.zeros(triangles.size, np.bool_) if fixed is None else fixed
+        self.edge_segment = (np.full(triangles.size, -1, np.int64) if edge_segment is None
+                             else edge_segment)
         self.region = (np.full(triangles.size // 3, -1, np.int64) if region is None
                        else region)
         self.clipped = bool(clipped)

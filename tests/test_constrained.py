@@ -675,3 +675,20 @@ def test_union_of_self_touching_pieces():
     tri = check(quiet([ring, shapely.MultiPoint([(-30, -30), (30, -30), (0, 30)])]))
     assert tri._domain().area == pytest.approx(64.8109488312964)
     assert math.fsum(p.area for p in tri.to_shapely()) == pytest.approx(64.8109488312964)
+
+
+def test_edge_segment_names_the_input_row_despite_dropped_pieces():
+    # Row 1 is zero-length (dropped with a warning): the rows after it keep their numbers.
+    pts = np.array([[0, 0], [4, 0], [4, 4], [0, 4], [4, 0]], float)
+    segs = np.array([[0, 1], [1, 4], [1, 2], [2, 3], [3, 0]])
+    with pytest.warns(geotri.GeotriWarning):
+        tri = geotri.triangulate(pts, segs).validate()
+    named = tri.edge_segment >= 0
+    assert (named == tri._fixed).all()
+    rows = tri.edge_segment[named]
+    assert sorted(set(rows.tolist())) == [0, 2, 3, 4]
+    for e, row in zip(np.flatnonzero(named), rows):
+        a = tri.triangles.flat[e]
+        b = tri.triangles.flat[e - e % 3 + (e + 1) % 3]
+        want = {tri.vertex_of_input[segs[row, 0]], tri.vertex_of_input[segs[row, 1]]}
+        assert {a, b} == want

@@ -13,8 +13,9 @@ connected across unconstrained edges.  So this file:
   crossings of a ray towards +x with the polygon's ring segments
   (``crossing_parity``; the side of the segment by the exact ``orient2d``,
   the half-open rule ``(y1 > py) != (y2 > py)`` for vertices on the ray);
-* locates points in triangles by brute force (``locate_points``: hole
-  seeds are few);
+* finds the triangles holding each hole seed by a walk (``triangles_at``),
+  and locates points by brute force where the mesh may not be convex
+  (``locate_points``, for checks);
 * and checks what ``Triangulation.validate`` needs for clipped results:
   each vertex's star is made of fans that start and end on the boundary
   (``check_fans``), and each input segment is a chain of constrained edges
@@ -28,8 +29,9 @@ import math
 
 import numpy as np
 
-from .halfedge import prev_edge
+from .halfedge import next_edge, prev_edge
 from .jit import kernel
+from .mesh import INSIDE, ON_EDGE, ON_VERTEX, locate
 from .predicates import orient2d
 
 FAN_OK = 0
@@ -142,6 +144,48 @@ def locate_points(x, y, tri, qx, qy, strict):
                 out[i] = t
                 break
     return out
+
+
+@kernel
+def triangles_at(x, y, tri, half, qx, qy):
+    """Mark every triangle containing a query point (closed: on an edge or a
+    vertex, all the triangles there).  The mesh must cover a convex hull,
+    so that a walk reaches every point."""
+    hit = np.zeros(tri.size // 3, np.bool_)
+    count = np.array([tri.size // 3], np.int64)
+    t = 0
+    for i in range(qx.size):
+        kind, e = locate(x, y, tri, half, count, qx[i], qy[i], t)
+        if kind == INSIDE:
+            hit[e] = True
+            t = e
+        elif kind == ON_EDGE:
+            hit[e // 3] = True
+            if half[e] >= 0:
+                hit[half[e] // 3] = True
+            t = e // 3
+        elif kind == ON_VERTEX:
+            mark_star(half, e, hit)
+            t = e // 3
+    return hit
+
+
+@kernel
+def mark_star(half, e, hit):
+    """Mark the triangles around the vertex where half-edge ``e`` starts."""
+    f = e
+    while True:                     # counter-clockwise: e -> twin of its previous edge
+        hit[f // 3] = True
+        f = half[prev_edge(f)]
+        if f == e:
+            return                  # a closed wheel
+        if f < 0:
+            break
+    f = half[e]
+    while f >= 0:                   # clockwise, for a vertex on the hull
+        f = next_edge(f)
+        hit[f // 3] = True
+        f = half[f]
 
 
 @kernel
