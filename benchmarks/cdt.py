@@ -113,6 +113,9 @@ def bench_world(repeat):
         t, tri = timed(lambda: geotri.triangulate(geoms), repeat)
     rows.append(("geotri.triangulate", t, f"{len(tri)} triangles"))
     xy, seg, holes = pslg_of(polys)
+    t, tri = timed(lambda: geotri.triangulate(xy, seg, holes=holes), repeat)
+    rows.append(("geotri.triangulate (PSLG, hole seeds)", t,
+                 f"{len(tri)} triangles (Triangle's input)"))
     try:
         import triangle
         pslg = {"vertices": xy, "segments": seg}

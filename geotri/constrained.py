@@ -301,22 +301,21 @@ def _first_containing(px, py, rings):
 def _assemble(mesh, pslg, xy, seg, first_row, vertex_of_row, comp, region, keep, clipped,
               seeds, exterior):
     """Cut to the kept triangles, drop unused vertices, carry identities."""
-    kept_t = np.flatnonzero(keep[comp])
-    tri, half, constraint = _cut(mesh, kept_t)
+    keep_t = keep[comp]
+    tri, half, constraint, new_id = parity.cut_mesh(mesh.triangles, mesh.halfedges,
+                                                    mesh.edge_constraint, keep_t,
+                                                    len(mesh.points))
+    used = new_id >= 0
     n = len(xy)
-    used = np.zeros(len(mesh.points), bool)
-    used[tri] = True
-    new_id = np.cumsum(used, dtype=np.int64) - 1
-    new_id[~used] = -1
     source = np.concatenate([first_row, np.full(len(mesh.points) - n, -1, np.int64)])
     z = _z(mesh, pslg, seg, first_row, n)
     out = Triangulation(
-        mesh.points[used], new_id[tri], half,
+        mesh.points[used], tri, half,
         z=None if z is None else z[used],
         source_index=source[used],
         vertex_of_input=new_id[vertex_of_row],
         fixed=constraint >= 0,
-        region=region[comp[kept_t]],
+        region=region[comp[keep_t]],
         clipped=clipped,
         edge_segment=constraint,
     )
@@ -324,19 +323,6 @@ def _assemble(mesh, pslg, xy, seg, first_row, vertex_of_row, comp, region, keep,
                     _domain_builder(pslg, xy, vertex_of_row, seg, seeds, exterior),
                     snap=mesh.snap)
     return out
-
-
-def _cut(mesh, kept_t):
-    """Triangle, twin and constraint arrays restricted to ``kept_t``, compacted."""
-    m = len(mesh.triangles) // 3
-    new_t = np.full(m, -1, np.int64)
-    new_t[kept_t] = np.arange(len(kept_t))
-    edges = (3 * kept_t[:, None] + np.arange(3)).ravel()
-    twin = mesh.halfedges[edges]
-    twin_t = np.where(twin >= 0, new_t[twin // 3], -1)
-    half = np.where(twin_t >= 0, 3 * twin_t + twin % 3, -1).astype(np.int64)
-    return (mesh.triangles[edges].astype(np.int64), half,
-            mesh.edge_constraint[edges].astype(np.int64))
 
 
 def _z(mesh, pslg, seg, first_row, n):

@@ -147,6 +147,49 @@ def locate_points(x, y, tri, qx, qy, strict):
 
 
 @kernel
+def cut_mesh(tri, half, constraint, keep, n_vertices):
+    """The kept triangles (``keep`` per triangle), compacted, with the
+    vertices they use renumbered in order.
+
+    Returns (tri, half, constraint, new_id): ``new_id[v]`` is the new number
+    of old vertex v, -1 where no kept triangle uses it; a twin in a removed
+    triangle becomes -1 (a boundary edge).
+    """
+    m = keep.size
+    new_t = np.full(m, -1, np.int64)
+    kept = 0
+    for t in range(m):
+        if keep[t]:
+            new_t[t] = kept
+            kept += 1
+    new_id = np.full(n_vertices, -1, np.int64)
+    for t in range(m):
+        if keep[t]:
+            for j in range(3):
+                new_id[tri[3 * t + j]] = 0
+    nv = 0
+    for v in range(n_vertices):
+        if new_id[v] == 0:
+            new_id[v] = nv
+            nv += 1
+    out_tri = np.empty(3 * kept, np.int64)
+    out_half = np.empty(3 * kept, np.int64)
+    out_constraint = np.empty(3 * kept, np.int64)
+    for t in range(m):
+        u = new_t[t]
+        if u < 0:
+            continue
+        for j in range(3):
+            e, f = 3 * t + j, 3 * u + j
+            out_tri[f] = new_id[tri[e]]
+            out_constraint[f] = constraint[e]
+            twin = half[e]
+            out_half[f] = -1 if twin < 0 or new_t[twin // 3] < 0 else \
+                3 * new_t[twin // 3] + twin % 3
+    return out_tri, out_half, out_constraint, new_id
+
+
+@kernel
 def triangles_at(x, y, tri, half, qx, qy):
     """Mark every triangle containing a query point (closed: on an edge or a
     vertex, all the triangles there).  The mesh must cover a convex hull,
