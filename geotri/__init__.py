@@ -11,12 +11,15 @@ from .errors import (DegenerateInputError, GeotriError, GeotriWarning, InputErro
                      ValidationError)
 from .triangulation import Triangulation
 from .constrained import triangulate
+from .refine import RefinementWarning, refine
 from . import testing
+from . import polygon
+from . import tin
 
 __version__ = "0.1.0"
 
 __all__ = [
     "DegenerateInputError", "DegenerateInputWarning", "GeotriError", "GeotriWarning",
-    "InputError", "Triangulation", "ValidationError", "delaunay", "predicates",
-    "testing", "triangulate",
+    "InputError", "RefinementWarning", "Triangulation", "ValidationError", "delaunay",
+    "polygon", "predicates", "refine", "testing", "tin", "triangulate",
 ]

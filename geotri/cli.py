@@ -26,6 +26,9 @@ import geotri
 from geotri.errors import DegenerateInputError, GeotriError, InputError
 from geotri.io import (as_crs, check_output, driver_for, layer_info, plot_mesh,
                        project_layer, read_points, write_triangles)
+from geotri.io import (LINES, POLYGONS, build_tin_from_inputs, parse_layer_spec,
+                       project_features, read_features, read_tin_inputs, tin_layer_paths,
+                       working_crs, write_2dm, write_contours, write_raster, write_tin)
 
 EXIT_OK = 0
 EXIT_INTERNAL = 1
@@ -34,11 +37,19 @@ EXIT_INTERRUPTED = 130
 
 _EPILOG = """\
 examples:
+  geotri tin sample_data/rhine_basin/elevation_points.gpkg \\
+      --breaklines sample_data/rhine_basin/rivers.gpkg \\
+      --boundary 'sample_data/rhine_basin/boundary.gpkg|layername=basin_outline' \\
+      -o out/tin.gpkg --mesh out/tin.2dm --raster out/dem.tif --cell-size 1000
+  geotri contours points.gpkg --interval 10 -o contours.gpkg
+  geotri raster points.gpkg --cell-size 5 -o dem.tif
+  geotri triangulate sample_data/helsinki/areas.gpkg sample_data/helsinki/roads.gpkg -o cdt.gpkg
   geotri info sample_data/rhine_basin/boundary.gpkg
   geotri delaunay sample_data/rhine_basin/elevation_points.gpkg -o out/mesh.gpkg --png out/mesh.png
   geotri delaunay survey.shp -o mesh.fgb --z-field height --working-crs EPSG:25832
   geotri delaunay local.geojson -o mesh.gpkg --crs EPSG:31467   (input without a CRS)
 
+Layers: PATH, or PATH|layername=NAME|zfield=FIELD (QGIS style).
 Output formats follow the extension: .gpkg, .shp, .geojson, .fgb.
 Run 'geotri COMMAND --help' for the options of one command.
 """
@@ -199,7 +210,313 @@ def _run_info(args):
     return EXIT_OK
 
 
-SUBCOMMANDS = [_add_delaunay, _add_info]
+# --- tin, contours, raster ---------------------------------------------------
+
+_TIN_EPILOG = """\
+Breakline layers with z (3D lines, or |zfield=) are hard: the TIN follows
+their z.  Lines without z are soft: their shape becomes edges, their z comes
+from the surface.  Where breaklines cross, --crossing-z picks the z and the
+command reports crossings whose z differ (a bridge over a river).  Geographic
+inputs are reprojected to the UTM zone of the points (or --working-crs);
+a layer without a CRS needs --crs.
+
+examples:
+  geotri tin points.gpkg --breaklines 'lines.gpkg|layername=roads' -o tin.gpkg
+  geotri tin survey.shp --z-field height --breaklines 'contours.shp|zfield=elev' \\
+      --boundary site.gpkg --holes ponds.gpkg -o tin.gpkg --mesh tin.2dm
+  geotri tin points.gpkg -o tin.gpkg --raster dem.tif --cell-size 10 \\
+      --contours contours.gpkg --interval 5 --png tin.png --overwrite
+"""
+
+
+def _add_tin_inputs(parser):
+    parser.add_argument("input", metavar="POINTS",
+                        help="elevation points (PATH or PATH|layername=L|zfield=F)")
+    _add_layer_options(parser)
+    parser.add_argument("--breaklines", action="append", default=[], metavar="LAYER",
+                        help="breakline layer (repeatable); without z it is soft")
+    parser.add_argument("--soft-breaklines", action="append", default=[], metavar="LAYER",
+                        help="soft breakline layer (repeatable): shape kept, z from the surface")
+    parser.add_argument("--boundary", metavar="LAYER", help="polygon layer clipping the TIN")
+    parser.add_argument("--holes", action="append", default=[], metavar="LAYER",
+                        help="polygon layer of areas to leave out (repeatable)")
+    _add_crs_options(parser)
+    parser.add_argument("--crossing-z", choices=geotri.tin.CROSSING_RULES, default="min",
+                        help="z where hard breaklines cross (default: min)")
+    parser.add_argument("--merge-z", choices=geotri.tin.CROSSING_RULES, default="mean",
+                        help="z where points are merged (default: mean)")
+    parser.add_argument("--z-tolerance", type=float, default=0.0, metavar="DZ",
+                        help="z differences up to this are not reported")
+    parser.add_argument("--tolerance", type=float, default=0.0, metavar="D",
+                        help="merge vertices closer than this (CRS units)")
+    parser.add_argument("--max-edge", type=float, metavar="L",
+                        help="peel hull triangles with a boundary edge longer than this")
+    _add_refine_options(parser)
+    parser.add_argument("--overwrite", action="store_true", help="replace existing outputs")
+    parser.add_argument("--quiet", action="store_true", help="no progress messages")
+
+
+def _add_tin(subparsers):
+    parser = subparsers.add_parser(
+        "tin", help="TIN from elevation points and breaklines",
+        description="Build a TIN from elevation points, breaklines, a boundary and "
+                    "holes; write its triangles, edges and nodes, and optionally a "
+                    ".2dm mesh, a GeoTIFF, contours and a picture.",
+        epilog=_TIN_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    _add_tin_inputs(parser)
+    parser.add_argument("-o", "--output", required=True, metavar="OUTPUT",
+                        help="TIN layers (.gpkg: one file; .shp/.geojson/.fgb: one per layer)")
+    parser.add_argument("--mesh", metavar="MESH", help="also write a .2dm mesh")
+    parser.add_argument("--raster", metavar="TIF", help="also write a GeoTIFF (needs --cell-size)")
+    parser.add_argument("--cell-size", type=float, metavar="C", help="raster cell size")
+    parser.add_argument("--contours", metavar="FILE", help="also write contours (needs --interval)")
+    parser.add_argument("--interval", type=float, metavar="DZ", help="contour interval")
+    parser.add_argument("--png", metavar="PICTURE", help="also save a picture (.png)")
+    parser.set_defaults(run=_run_tin)
+
+
+def _add_contours(subparsers):
+    parser = subparsers.add_parser(
+        "contours", help="contour lines of a TIN",
+        description="Build a TIN (same inputs as 'geotri tin') and write its contour "
+                    "lines (LineStringZ with a 'level' field).",
+        epilog="example:\n  geotri contours points.gpkg --breaklines rivers.gpkg "
+               "--interval 10 -o contours.gpkg",
+        formatter_class=argparse.RawDescriptionHelpFormatter)
+    _add_tin_inputs(parser)
+    parser.add_argument("-o", "--output", required=True, metavar="OUTPUT")
+    group = parser.add_mutually_exclusive_group(required=True)
+    group.add_argument("--interval", type=float, metavar="DZ")
+    group.add_argument("--levels", type=float, nargs="+", metavar="Z")
+    parser.set_defaults(run=_run_contours)
+
+
+def _add_raster(subparsers):
+    parser = subparsers.add_parser(
+        "raster", help="elevation GeoTIFF from a TIN",
+        description="Build a TIN (same inputs as 'geotri tin') and write it as an "
+                    "elevation GeoTIFF (NaN outside the TIN).",
+        epilog="example:\n  geotri raster points.gpkg --cell-size 25 -o dem.tif",
+        formatter_class=argparse.RawDescriptionHelpFormatter)
+    _add_tin_inputs(parser)
+    parser.add_argument("-o", "--output", required=True, metavar="TIF")
+    parser.add_argument("--cell-size", type=float, required=True, metavar="C")
+    parser.set_defaults(run=_run_raster)
+
+
+def _tin_outputs(args):
+    """(kind, path) of every output a TIN command will write, checked first."""
+    outputs = []
+    if args.run is _run_tin:
+        outputs += [("tin", p) for p in tin_layer_paths(args.output)]
+        outputs += [(kind, path) for kind, path in (("mesh", args.mesh), ("raster", args.raster),
+                                                     ("contours", args.contours),
+                                                     ("png", args.png)) if path]
+        if args.raster and args.cell_size is None:
+            raise InputError("--raster needs --cell-size")
+        if args.contours and args.interval is None:
+            raise InputError("--contours needs --interval")
+    elif args.run is _run_contours:
+        outputs.append(("contours", args.output))
+    else:
+        outputs.append(("raster", args.output))
+    inputs = [args.input, *args.breaklines, *args.soft_breaklines, *args.holes] + \
+        ([args.boundary] if args.boundary else [])
+    seen = set()
+    for kind, path in outputs:
+        if os.path.abspath(path) in seen:
+            raise InputError(f"{path} is named as two outputs")
+        seen.add(os.path.abspath(path))
+        for source in inputs:
+            _refuse_to_replace_input(parse_layer_spec(source).path, path)
+        _check_product_target(kind, path, args.overwrite)
+    return outputs
+
+
+def _check_product_target(kind, path, overwrite):
+    suffix = {"mesh": (".2dm",), "raster": (".tif", ".tiff"), "png": (".png",)}.get(kind)
+    if suffix and not path.lower().endswith(suffix):
+        raise InputError(f"{path}: a {kind} output must end in {' or '.join(suffix)}")
+    if kind == "png" and importlib.util.find_spec("matplotlib") is None:
+        raise GeotriError("--png needs matplotlib: pip install 'geotri[plot]'")
+    if suffix:
+        if os.path.exists(path) and not overwrite:
+            raise InputError(f"{path} already exists; pass --overwrite to replace it")
+    else:
+        if os.path.isdir(_folder_of(path)):
+            check_output(path, overwrite)
+        else:
+            driver_for(path)
+
+
+def _build_tin(args):
+    spec = parse_layer_spec(args.input, args.z_field)
+    if args.layer:
+        spec = type(spec)(spec.path, args.layer, spec.z_field)
+    inputs = read_tin_inputs(spec, breaklines=args.breaklines,
+                             soft_breaklines=args.soft_breaklines, boundary=args.boundary,
+                             holes=args.holes, assume_crs=args.crs,
+                             working_crs=args.working_crs)
+    return build_tin_from_inputs(
+        inputs, crossing_z=args.crossing_z, merge_z=args.merge_z,
+        z_tolerance=args.z_tolerance, tolerance=args.tolerance, max_edge=args.max_edge,
+        min_angle=args.min_angle, max_area=args.max_area, max_steiner=args.max_steiner,
+        progress=None if args.quiet else _progress_bar())
+
+
+def _report_conflicts(tin):
+    for what, items in (("breakline crossing(s)", tin.crossings),
+                        ("merged point(s)", tin.merges)):
+        if not items:
+            continue
+        _say(f"note: {len(items)} {what} with different z (z chosen by the rule); first: "
+             + "; ".join(f"({c.x:.2f}, {c.y:.2f}) z {list(c.z_values)} -> {c.z:g}"
+                         for c in items[:3]))
+
+
+def _run_tin(args):
+    started = time.perf_counter()
+    outputs = _tin_outputs(args)
+    tin = _build_tin(args)
+    _report_conflicts(tin)
+    for _, path in outputs:
+        _make_folder_for(path)
+    written = write_tin(args.output, tin, overwrite=args.overwrite)
+    if args.mesh:
+        written.append(write_2dm(args.mesh, tin, overwrite=args.overwrite))
+    if args.raster:
+        written.append(write_raster(args.raster, tin.to_raster(args.cell_size),
+                                    overwrite=args.overwrite))
+    if args.contours:
+        written.append(write_contours(args.contours, tin.contours(interval=args.interval),
+                                      tin.crs, overwrite=args.overwrite))
+    if args.png:
+        written.append(plot_mesh(tin, args.png, title="TIN", overwrite=args.overwrite))
+    print(f"geotri tin: {len(tin.points):,} vertices, {len(tin):,} triangles, "
+          f"{int((tin.edge_kind >= 0).sum() // 2):,} constrained edges in "
+          f"{_crs_label(tin.crs)} -> {', '.join(written)} "
+          f"({time.perf_counter() - started:.1f} s)")
+    return EXIT_OK
+
+
+def _run_contours(args):
+    started = time.perf_counter()
+    _tin_outputs(args)
+    tin = _build_tin(args)
+    _report_conflicts(tin)
+    lines = tin.contours(interval=args.interval, levels=args.levels)
+    _make_folder_for(args.output)
+    write_contours(args.output, lines, tin.crs, overwrite=args.overwrite)
+    print(f"geotri contours: {len(lines.lines):,} lines at {len(np.unique(lines.levels))} "
+          f"levels -> {args.output} ({time.perf_counter() - started:.1f} s)")
+    return EXIT_OK
+
+
+def _run_raster(args):
+    started = time.perf_counter()
+    _tin_outputs(args)
+    tin = _build_tin(args)
+    _report_conflicts(tin)
+    grid = tin.to_raster(args.cell_size)
+    _make_folder_for(args.output)
+    write_raster(args.output, grid, overwrite=args.overwrite)
+    rows, cols = grid.values.shape
+    print(f"geotri raster: {cols} x {rows} cells of {args.cell_size:g} -> {args.output} "
+          f"({time.perf_counter() - started:.1f} s)")
+    return EXIT_OK
+
+
+def _progress_bar():
+    """A progress callback drawing one line on a terminal (nothing otherwise)."""
+    if not sys.stderr.isatty():
+        return None
+
+    def report(fraction, message=""):
+        done = int(30 * min(max(fraction, 0.0), 1.0))
+        sys.stderr.write(f"\r[{'#' * done}{'.' * (30 - done)}] {message[:40]:<40}")
+        if fraction >= 1.0:
+            sys.stderr.write("\n")
+        sys.stderr.flush()
+
+    return report
+
+
+# --- triangulate ------------------------------------------------------------
+
+def _add_triangulate(subparsers):
+    parser = subparsers.add_parser(
+        "triangulate", help="constrained triangulation of polygon and line layers",
+        description="Constrained Delaunay triangulation of polygon and line layers: "
+                    "polygon holes stay holes, crossing lines get a shared vertex.  With "
+                    "polygons only their inside is kept.",
+        epilog="examples:\n  geotri triangulate sample_data/helsinki/areas.gpkg "
+               "sample_data/helsinki/roads.gpkg -o out/cdt.gpkg\n"
+               "  geotri triangulate site.gpkg --min-angle 25 -o mesh.gpkg --png mesh.png",
+        formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("inputs", nargs="+", metavar="LAYER",
+                        help="polygon or line layers (PATH or PATH|layername=L)")
+    parser.add_argument("-o", "--output", required=True, metavar="OUTPUT")
+    _add_crs_options(parser)
+    _add_refine_options(parser)
+    parser.add_argument("--png", metavar="PICTURE")
+    parser.add_argument("--overwrite", action="store_true")
+    parser.set_defaults(run=_run_triangulate)
+
+
+def _run_triangulate(args):
+    started = time.perf_counter()
+    for source in args.inputs:
+        _refuse_to_replace_input(parse_layer_spec(source).path, args.output)
+    _check_vector_target(parse_layer_spec(args.inputs[0]).path, args.output, args.overwrite)
+    if args.png:
+        _check_picture_target(args.inputs[0], args.png, args.overwrite)
+    assumed = as_crs(args.crs, "--crs")
+    layers = []
+    for source in args.inputs:
+        spec = parse_layer_spec(source)
+        layers.append(read_features(spec.path, spec.layer, None, LINES + POLYGONS,
+                                    "inputs"))
+    crs = as_crs(args.working_crs, "--working-crs")
+    if crs is None:
+        first = layers[0]
+        import shapely
+        crs = working_crs(first.crs if first.crs is not None else assumed,
+                          shapely.get_coordinates(first.geometries),
+                          name=f"{first.path}, layer '{first.name}'")
+    moved = [project_features(layer, crs, assumed) for layer in layers]
+    geoms = np.concatenate([layer.geometries for layer in moved])
+    refine = {k: v for k, v in (("min_angle", args.min_angle), ("max_area", args.max_area),
+                                ("max_steiner", args.max_steiner)) if v is not None}
+    tri = geotri.triangulate(geoms, **refine)
+    _require_triangles(tri, args.inputs[0])
+    _write_outputs(args, tri, crs, title="constrained triangulation")
+    print(f"geotri triangulate: {len(tri.points):,} vertices, {len(tri):,} triangles in "
+          f"{_crs_label(crs)} -> {args.output}{_png_note(args)} "
+          f"({time.perf_counter() - started:.1f} s)")
+    return EXIT_OK
+
+
+def _add_refine_options(parser):
+    parser.add_argument("--min-angle", type=float, metavar="DEG",
+                        help="refine: no triangle angle below DEG (up to about 33)")
+    parser.add_argument("--max-area", type=float, metavar="A",
+                        help="refine: no triangle area above A (working CRS units squared)")
+    parser.add_argument("--max-steiner", type=int, metavar="N",
+                        help="refine: add at most N Steiner points (default: 10 per vertex "
+                             "+ 10,000)")
+
+
+def _add_qgis_install(subparsers):
+    from . import qgis_install
+    parser = subparsers.add_parser(
+        "qgis-install", help="install the QGIS Processing plugin into a QGIS profile",
+        description=qgis_install.__doc__.split("\n")[0])
+    qgis_install.add_arguments(parser)
+    parser.set_defaults(run=qgis_install.run)
+
+
+SUBCOMMANDS = [_add_tin, _add_triangulate, _add_delaunay, _add_contours, _add_raster,
+               _add_info, _add_qgis_install]
 
 
 # --- shared options and helpers ---------------------------------------------

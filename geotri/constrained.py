@@ -24,7 +24,7 @@ from ._cdt import constrained_mesh, distinct_delaunay
 from ._kernels import parity
 from .delaunay import DegenerateInputWarning
 from .errors import GeotriWarning, InputError
-from .predicates import orient2d
+from .refine import refine
 from .triangulation import Triangulation
 
 __all__ = ["triangulate"]
@@ -33,6 +33,7 @@ EXTERIOR_MODES = ("auto", "keep", "remove")
 
 
 def triangulate(source, segments=None, *, holes=None, exterior="auto", tolerance=0.0,
+                min_angle=None, max_area=None, max_steiner=None, conforming=False,
                 progress=None):
     """Constrained Delaunay triangulation of polygons, lines and points.
 
@@ -66,8 +67,13 @@ def triangulate(source, segments=None, *, holes=None, exterior="auto", tolerance
         in input order, each vertex joins the nearest earlier cluster centre
         within ``tolerance`` or starts a new cluster.  Exact duplicates
         are always merged.
+    min_angle, max_area, max_steiner, conforming : optional
+        Refine the result into a quality mesh with :func:`geotri.refine`
+        (see there); without them the CDT has no Steiner points except at
+        crossings.
     progress : callable(fraction, message), optional
-        Called between bounded steps of the constraint insertion.
+        Called between bounded steps of the constraint insertion (and of
+        the refinement).
 
     Returns
     -------
@@ -154,8 +160,12 @@ def triangulate(source, segments=None, *, holes=None, exterior="auto", tolerance
     comp, region, keep, clipped = _classify(mesh, pslg, xy_of_row, seeds, exterior)
     out = _assemble(mesh, pslg, xy, seg, first_row, vertex_of_row, comp, region, keep,
                     clipped, seeds, exterior)
-    out.edge_segment = np.where(out.edge_segment >= 0, seg_row[out.edge_segment], -1)
-    return out
+    if len(seg_row):
+        out.edge_segment = np.where(out.edge_segment >= 0, seg_row[out.edge_segment], -1)
+    if min_angle is None and max_area is None and not conforming:
+        return out
+    return refine(out, min_angle=min_angle, max_area=max_area, max_steiner=max_steiner,
+                  conforming=conforming, progress=progress)
 
 
 def _as_tolerance(tolerance):

@@ -78,6 +78,10 @@ class Triangulation:
         self._hole_seeds = None       # (h, 2)
         self._domain = None           # callable -> expected domain (shapely)
         self._snap = 0.0              # distance within which crossings were snapped
+        self.steiner_count = 0        # set by geotri.refine
+        self.refinement_complete = True
+        self.unrefined = np.zeros(0, np.int64)
+        self.unrefined_reason = np.zeros(0, dtype=object)
 
     def _set_checks(self, segment_xy, segment_vertices, hole_seeds, domain, snap=0.0):
         """Remember what the input asked for, so that ``validate`` can check it.
@@ -90,6 +94,36 @@ class Triangulation:
         self._input_vertices = segment_vertices
         self._hole_seeds = hole_seeds
         self._domain = domain
+
+    def _copy_checks(self, other):
+        """Check against what ``other`` (the unrefined input) was asked for."""
+        self._set_checks(other._input_segments, other._input_vertices, other._hole_seeds,
+                         other._domain, other._snap)
+
+    @property
+    def areas(self):
+        """Area of each triangle (m,)."""
+        c = self.points[self.triangles]
+        d1, d2 = c[:, 1] - c[:, 0], c[:, 2] - c[:, 0]
+        return 0.5 * (d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0])
+
+    @property
+    def min_angles(self):
+        """Smallest angle of each triangle, in degrees (m,).
+
+        >>> import geotri
+        >>> geotri.delaunay([[0, 0], [1, 0], [0, 1]]).min_angles.round(6).tolist()
+        [45.0]
+        """
+        c = self.points[self.triangles]
+        sides = np.stack([c[:, 2] - c[:, 1], c[:, 0] - c[:, 2], c[:, 1] - c[:, 0]], axis=1)
+        length = np.linalg.norm(sides, axis=2)
+        # The angle at corner j lies between the sides that do not face it.
+        cos = np.stack([-(sides[:, 1] * sides[:, 2]).sum(1) / (length[:, 1] * length[:, 2]),
+                        -(sides[:, 2] * sides[:, 0]).sum(1) / (length[:, 2] * length[:, 0]),
+                        -(sides[:, 0] * sides[:, 1]).sum(1) / (length[:, 0] * length[:, 1])],
+                       axis=1)
+        return np.degrees(np.arccos(np.clip(cos, -1, 1))).min(axis=1)
 
     @property
     def triangles(self):
@@ -162,7 +196,9 @@ class Triangulation:
         if tri.size == 0:
             return self
         if convex_hull is None:
-            convex_hull = not self.clipped
+            # Steiner points on hull edges are rounded: the hull is then only
+            # convex up to that rounding.
+            convex_hull = not self.clipped and self.steiner_count == 0
         _raise(self, *checks.check_topology(tri, half, fixed, n))
         _raise(self, *checks.check_orientation(x, y, tri))
         if delaunay:

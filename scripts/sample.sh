@@ -1,12 +1,12 @@
 #!/usr/bin/env bash
-# Triangulate the Rhine sample points and draw the mesh: the quickest way to
+# Build the Rhine sample TIN and its products: the quickest way to
 # see geotri work end to end on a fresh machine.
 #
 #   bash scripts/sample.sh        (from any folder)
 #
 # Makes .venv (with the system's site-packages) if it is missing, installs
 # geotri into it in editable mode with the plotting extra, then writes
-# out/sample/delaunay.gpkg and out/sample/delaunay.png.
+# the TIN products listed at the end into out/sample/.
 set -euo pipefail
 
 repo_root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -20,12 +20,26 @@ fi
 echo "sample.sh: installing geotri into .venv (pip install -e '.[plot]')"
 .venv/bin/python -m pip install --quiet --quiet --disable-pip-version-check -e '.[plot]'
 
-# The points are EPSG:4326 (degrees); geotri reprojects them to their UTM
-# zone (EPSG:32632) before triangulating. The first run also compiles the
-# numba kernels (about half a minute); later runs reuse the cache.
-.venv/bin/geotri delaunay sample_data/rhine_basin/elevation_points.gpkg \
-    -o out/sample/delaunay.gpkg --png out/sample/delaunay.png --overwrite
+# The main job: a TIN of the Rhine elevation points with the rivers as
+# breaklines, clipped to the basin outline.  The layers are EPSG:4326
+# (degrees); geotri reprojects them to their UTM zone (EPSG:32632) before
+# triangulating.  The rivers have no z, so they are soft breaklines: their
+# shape becomes TIN edges, their z comes from the points.  There are no
+# roads for this area in the sample data (see sample_data/README.md); a
+# roads layer would be one more --breaklines.  The first run also compiles
+# the numba kernels (about a minute); later runs reuse the cache.
+mkdir -p out/sample
+.venv/bin/geotri tin sample_data/rhine_basin/elevation_points.gpkg \
+    --breaklines sample_data/rhine_basin/rivers.gpkg \
+    --boundary 'sample_data/rhine_basin/boundary.gpkg|layername=basin_outline' \
+    -o out/sample/tin.gpkg --mesh out/sample/tin.2dm \
+    --raster out/sample/dem.tif --cell-size 1000 \
+    --contours out/sample/contours.gpkg --interval 250 \
+    --png out/sample/tin.png --overwrite
 
 echo "sample.sh: outputs"
-echo "  triangles: $repo_root/out/sample/delaunay.gpkg (layer 'triangles')"
-echo "  picture:   $repo_root/out/sample/delaunay.png"
+echo "  TIN layers: $repo_root/out/sample/tin.gpkg (triangles, edges, nodes)"
+echo "  mesh:       $repo_root/out/sample/tin.2dm (open in QGIS as a mesh layer; CRS EPSG:32632)"
+echo "  raster:     $repo_root/out/sample/dem.tif (1 km cells)"
+echo "  contours:   $repo_root/out/sample/contours.gpkg (every 250 m)"
+echo "  picture:    $repo_root/out/sample/tin.png"

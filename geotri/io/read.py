@@ -17,7 +17,12 @@ import pyproj
 
 from geotri.errors import GeotriWarning, InputError
 
-__all__ = ["PointLayer", "LayerInfo", "read_points", "layer_info"]
+__all__ = ["PointLayer", "LayerInfo", "FeatureLayer", "read_points", "read_features",
+           "layer_info", "LINES", "POLYGONS"]
+
+#: Geometry types accepted for breaklines and for boundaries/holes.
+LINES = ("LineString", "MultiLineString")
+POLYGONS = ("Polygon", "MultiPolygon")
 
 # How many feature ids a message lists before it says "and N more".
 _MAX_IDS_SHOWN = 10
@@ -56,6 +61,49 @@ class PointLayer:
     def with_coordinates(self, xy, crs):
         """Return a copy with new coordinates in another CRS (same z and fids)."""
         return PointLayer(xy, self.z, crs, self.fid, self.name, self.path)
+
+
+@dataclass(frozen=True, eq=False)
+class FeatureLayer:
+    """Line or polygon features read from one layer of a vector file.
+
+    Attributes
+    ----------
+    geometries : ndarray of shapely geometries (object), shape (n,)
+        In the layer's CRS, with z where the file has it.
+    fid : ndarray of int64, shape (n,)
+    z : ndarray of float64, shape (n,), or None
+        One value per feature from the requested z field.
+    crs : pyproj.CRS or None
+    name, path : str
+    """
+
+    geometries: np.ndarray
+    fid: np.ndarray
+    z: np.ndarray | None
+    crs: pyproj.CRS | None
+    name: str
+    path: str
+
+    def __len__(self):
+        return len(self.geometries)
+
+    @property
+    def has_z(self):
+        """Whether every feature has a z (a field, or 3D geometry)."""
+        import shapely
+
+        return self.z is not None or bool(shapely.has_z(self.geometries).all())
+
+    def with_geometries(self, geometries, crs):
+        """Return a copy with new geometries in another CRS (same ids and z)."""
+        return FeatureLayer(geometries, self.fid, self.z, crs, self.name, self.path)
+
+    def to_tin_layer(self):
+        """The :class:`geotri.tin.Layer` of these features (for ``build_tin``)."""
+        from geotri.tin import Layer
+
+        return Layer(self.geometries, fid=self.fid, name=self.name, z=self.z)
 
 
 @dataclass(frozen=True)
@@ -119,6 +167,89 @@ def read_points(path, layer=None, z_field=None):
         crs = _crs_of(src)
     _check_finite(xy, z, fid, where)
     return PointLayer(xy, z, crs, fid, name, path)
+
+
+def read_features(path, layer=None, z_field=None, kinds=LINES, role="lines"):
+    """Read the line or polygon features of one layer of a vector file.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+    layer : str or int, optional
+        Layer name (or index); may be omitted when the file has one layer.
+    z_field : str, optional
+        Numeric attribute giving each feature one z (a contour's elevation).
+    kinds : sequence of str
+        Allowed geometry types (``LINES`` or ``POLYGONS``).
+    role : str
+        What the layer is for, in error messages ("breaklines", "boundary").
+
+    Returns
+    -------
+    FeatureLayer
+
+    Raises
+    ------
+    geotri.errors.InputError
+        Missing or unreadable file, unknown layer, a feature of another
+        geometry type, an empty layer, non-finite coordinates, a bad or null
+        z field; the message names file, layer and feature.
+
+    Examples
+    --------
+    >>> rivers = read_features("sample_data/rhine_basin/rivers.gpkg", role="breaklines")
+    >>> len(rivers), rivers.crs.to_epsg(), rivers.has_z
+    (64, 4326, False)
+    """
+    import shapely
+    from shapely.geometry import shape
+
+    path = os.fspath(path)
+    name = _resolve_layer(path, layer)
+    where = f"{path}, layer '{name}'"
+    geoms, fids, z_values, null_fids = [], [], [], []
+    with _open(path, name) as src:
+        if z_field is not None:
+            _check_z_field(src.schema, z_field, where)
+        try:
+            for feature in src:
+                fid = int(feature.id)
+                geometry = feature.geometry
+                if geometry is None:
+                    null_fids.append(fid)
+                    continue
+                if geometry.type not in kinds:
+                    raise InputError(f"{where}, feature {fid}: geometry is {geometry.type}; "
+                                     f"{role} must be {' or '.join(kinds)}")
+                geom = shape(geometry)
+                if geom.is_empty:
+                    null_fids.append(fid)
+                    continue
+                geoms.append(geom)
+                fids.append(fid)
+                if z_field is not None:
+                    z_values.append(_field_z(feature, z_field, fid, where))
+        except fiona.errors.FionaError as exc:
+            raise InputError(f"{where}: cannot read its features: {exc}") from None
+        crs = _crs_of(src)
+    _warn_skipped(null_fids, where)
+    if not geoms:
+        detail = f"all {len(null_fids)} features have no geometry" if null_fids \
+            else "it has no features"
+        raise InputError(f"{where}: no {role} to read ({detail})")
+    array = np.empty(len(geoms), dtype=object)
+    array[:] = geoms
+    fid = np.asarray(fids, dtype=np.int64)
+    coords, owner = shapely.get_coordinates(array, return_index=True)
+    bad = ~np.isfinite(coords).all(axis=1)
+    if bad.any():
+        raise InputError(f"{where}, feature {int(fid[owner[np.flatnonzero(bad)[0]]])}: "
+                         "coordinates NaN or infinite")
+    z = np.asarray(z_values, dtype=np.float64) if z_field is not None else None
+    if z is not None and not np.isfinite(z).all():
+        raise InputError(f"{where}, feature {int(fid[np.flatnonzero(~np.isfinite(z))[0]])}: "
+                         f"z field '{z_field}' is not finite")
+    return FeatureLayer(array, fid, z, crs, name, path)
 
 
 def layer_info(path):

@@ -14,7 +14,8 @@ import pyproj
 
 from geotri.errors import GeotriWarning, InputError
 
-__all__ = ["as_crs", "working_crs", "reproject", "project_layer"]
+__all__ = ["as_crs", "working_crs", "reproject", "project_layer", "project_features",
+           "reproject_geometries"]
 
 # Past this longitude span one UTM zone stretches distances noticeably
 # (about 1 % at 9 degrees from the central meridian on the equator).
@@ -183,6 +184,66 @@ def project_layer(layer, working=None, assume_crs=None):
                          "triangulate in a CRS measured in metres or feet")
     xy = reproject(layer.xy, src, dst, fid=layer.fid, name=name)
     return layer.with_coordinates(xy, dst)
+
+
+def project_features(layer, working, assume_crs=None):
+    """Move a :class:`~geotri.io.read.FeatureLayer` into the working CRS.
+
+    Parameters
+    ----------
+    layer : FeatureLayer
+    working : CRS-like
+        The projected CRS to move to (usually that of the points layer).
+    assume_crs : CRS-like, optional
+        CRS of a layer whose file declares none.
+
+    Returns
+    -------
+    FeatureLayer
+        Same features, ids and z; x and y transformed by one
+        ``Transformer(always_xy=True)`` over all coordinates at once.
+
+    Examples
+    --------
+    >>> from geotri.io.read import read_features
+    >>> rivers = read_features("sample_data/rhine_basin/rivers.gpkg")
+    >>> project_features(rivers, "EPSG:32632").crs.to_epsg()
+    32632
+    """
+    name = f"{layer.path}, layer '{layer.name}'"
+    src = _source_crs(layer.crs, as_crs(assume_crs, "assumed CRS"), name)
+    dst = as_crs(working, "working CRS")
+    if not dst.is_projected:
+        raise InputError(f"working CRS '{dst.name}' is not projected; "
+                         "triangulate in a CRS measured in metres or feet")
+    moved = reproject_geometries(layer.geometries, src, dst, name=name)
+    return layer.with_geometries(moved, dst)
+
+
+def reproject_geometries(geometries, src_crs, dst_crs, *, name="the input"):
+    """Transform shapely geometries (x and y; z kept) from one CRS to another.
+
+    Examples
+    --------
+    >>> import shapely
+    >>> g = reproject_geometries([shapely.Point(9, 0, 5)], "EPSG:4326", "EPSG:32632")
+    >>> [round(c, 3) for c in g[0].coords[0]]
+    [500000.0, 0.0, 5.0]
+    """
+    import shapely
+
+    geoms = np.empty(len(geometries), dtype=object)
+    geoms[:] = list(geometries)
+    src, dst = as_crs(src_crs), as_crs(dst_crs)
+    if src == dst:
+        return geoms
+
+    def move(coords):
+        out = coords.copy()
+        out[:, :2] = reproject(coords[:, :2], src, dst, name=name)
+        return out
+
+    return shapely.transform(geoms, move, include_z=True)
 
 
 def _source_crs(declared, assumed, name):

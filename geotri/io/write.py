@@ -19,7 +19,11 @@ from geotri.errors import GeotriError, InputError
 from geotri.io.reproject import as_crs
 
 __all__ = ["write_triangles", "write_points", "driver_for", "check_output",
-           "atomic_path"]
+           "atomic_path", "write_tin", "write_2dm", "write_raster", "write_contours",
+           "tin_layer_paths", "MULTI_LAYER_DRIVERS"]
+
+# Drivers that hold several layers in one file; the others get one file per layer.
+MULTI_LAYER_DRIVERS = ("GPKG",)
 
 DRIVERS_BY_EXTENSION = {
     ".gpkg": "GPKG",
@@ -343,3 +347,272 @@ def _remove_stale_parts(target, stem, parts, keep):
             continue
         if name[len(stem):].lower() in parts:
             os.remove(os.path.join(target, name))
+
+
+# --- TINs ---------------------------------------------------------------------
+
+def write_tin(path, tin, crs=None, driver=None, overwrite=False,
+              layers=("triangles", "edges", "nodes")):
+    """Write a TIN's triangles, edges and nodes as three layers.
+
+    * ``triangles``: PolygonZ with ``id``, ``area``, ``slope`` (degrees),
+      ``aspect`` (degrees clockwise from north; NaN flat), ``min_angle``
+      (degrees) and ``region`` (boundary feature id, -1 none).
+    * ``edges``: LineStringZ, each edge once, with ``breakline`` (1 on a
+      hard or soft breakline, else 0), ``kind`` ("breakline", "soft
+      breakline", "boundary" or ""), ``layer`` and ``src_fid`` of the line.
+    * ``nodes``: PointZ with ``id``, ``kind`` ("point", "breakline", ...,
+      "crossing", "steiner"), ``layer``, ``src_fid`` (-1 for made vertices)
+      and ``src_row``.
+
+    A GeoPackage gets all three layers in one file; for one-layer formats
+    (.shp, .geojson, .fgb) each goes to its own file,
+    ``<stem>_<layer><ext>`` (see :func:`tin_layer_paths`).  Written
+    atomically (temporary file, then rename), through pyogrio's vectorised
+    writer: millions of features in seconds, where record-by-record
+    writing takes minutes.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+    tin : geotri.tin.Tin
+    crs : CRS-like, optional
+        CRS of the TIN's coordinates; defaults to ``tin.crs``.
+    driver, overwrite
+        As for :func:`write_triangles`.
+    layers : sequence of str
+        Which of the three layers to write.
+
+    Returns
+    -------
+    list of str
+        The files written.
+
+    Examples
+    --------
+    >>> from geotri.tin import build_tin
+    >>> tin = build_tin([[0, 0, 1], [10, 0, 2], [0, 10, 3]])
+    >>> write_tin("out/tiny_tin.gpkg", tin, "EPSG:32632", overwrite=True)
+    ['out/tiny_tin.gpkg']
+    """
+    crs = getattr(tin, "crs", None) if crs is None else crs
+    makers = {"triangles": _tin_triangle_layer, "edges": _tin_edge_layer,
+              "nodes": _tin_node_layer}
+    unknown = [name for name in layers if name not in makers]
+    if unknown:
+        raise InputError(f"write_tin: unknown layer(s) {unknown}; choose from {list(makers)}")
+    path = os.fspath(path)
+    driver = driver_for(path, driver)
+    targets = tin_layer_paths(path, layers, driver)
+    for target in targets:
+        check_output(target, overwrite, driver)
+    if driver in MULTI_LAYER_DRIVERS:
+        groups = [(path, list(layers))]
+    else:
+        groups = [(target, [name]) for target, name in zip(targets, layers)]
+    for target, names in groups:
+        _write_arrays(target, [(name,) + makers[name](tin) for name in names], crs, driver,
+                      overwrite)
+    return targets
+
+
+def tin_layer_paths(path, layers=("triangles", "edges", "nodes"), driver=None):
+    """The files :func:`write_tin` writes for ``path``.
+
+    Examples
+    --------
+    >>> tin_layer_paths("out/tin.shp")
+    ['out/tin_triangles.shp', 'out/tin_edges.shp', 'out/tin_nodes.shp']
+    >>> tin_layer_paths("out/tin.gpkg")
+    ['out/tin.gpkg']
+    """
+    path = os.fspath(path)
+    if driver_for(path, driver) in MULTI_LAYER_DRIVERS:
+        return [path]
+    stem, ext = os.path.splitext(path)
+    return [f"{stem}_{name}{ext}" for name in layers]
+
+
+def _tin_triangle_layer(tin):
+    """(geometry type, shapely geometries, fields) of the triangles layer."""
+    import shapely
+
+    vertices = _vertex_coordinates(tin)
+    triangles = np.asarray(tin.triangles, dtype=np.int64)
+    rings = shapely.polygons(vertices[np.concatenate([triangles, triangles[:, :1]], axis=1)])
+    fields = {"id": np.arange(len(triangles), dtype=np.int64),
+              "area": _triangle_areas(vertices, triangles),
+              "slope": np.asarray(tin.slope, np.float64),
+              "aspect": np.asarray(tin.aspect, np.float64),
+              "min_angle": _min_angles_degrees(vertices, triangles),
+              "region": np.asarray(tin.region, np.int64)}
+    return "Polygon Z", rings, fields
+
+
+_EDGE_KIND_NAMES = np.array(["", "breakline", "soft breakline", "boundary"], dtype=object)
+_VERTEX_KIND_NAMES = np.array(["point", "breakline", "soft breakline", "boundary",
+                               "crossing", "steiner"], dtype=object)
+
+
+def _layer_names(tin, index):
+    names = np.array(list(tin.layers) + [""], dtype=object)
+    return names[np.where(np.asarray(index) >= 0, index, len(names) - 1)]
+
+
+def _tin_edge_layer(tin):
+    import shapely
+
+    vertices = _vertex_coordinates(tin)
+    half = np.asarray(tin.halfedges)
+    once = np.flatnonzero(half < np.arange(half.size))        # each edge once
+    tri = np.asarray(tin.triangles, dtype=np.int64).ravel()
+    ends = np.stack([tri[once], tri[once - once % 3 + (once % 3 + 1) % 3]], axis=1)
+    kind = np.asarray(tin.edge_kind)[once].astype(np.int64)
+    fields = {"breakline": ((kind == 1) | (kind == 2)).astype(np.int64),
+              "kind": _EDGE_KIND_NAMES[np.maximum(kind, 0)],
+              "layer": _layer_names(tin, np.asarray(tin.edge_layer)[once]),
+              "src_fid": np.asarray(tin.edge_fid, np.int64)[once]}
+    return "LineString Z", shapely.linestrings(vertices[ends]), fields
+
+
+def _tin_node_layer(tin):
+    import shapely
+
+    vertices = _vertex_coordinates(tin)
+    fields = {"id": np.arange(len(vertices), dtype=np.int64),
+              "kind": _VERTEX_KIND_NAMES[np.asarray(tin.vertex_kind, np.int64)],
+              "layer": _layer_names(tin, tin.vertex_layer),
+              "src_fid": np.asarray(tin.vertex_fid, np.int64),
+              "src_row": np.asarray(tin.source_index, np.int64)}
+    return "Point Z", shapely.points(vertices), fields
+
+
+def _write_arrays(path, specs, crs, driver, overwrite):
+    """Write layers ``[(name, geometry type, geometries, fields)]`` into one
+    file, atomically, with pyogrio's vectorised writer."""
+    import shapely
+    try:
+        from pyogrio.raw import write as write_raw
+        from pyogrio.errors import DataSourceError, DataLayerError
+    except ImportError:
+        raise GeotriError("writing TINs needs pyogrio: pip install pyogrio") from None
+    parts = SHAPEFILE_PARTS if driver == "ESRI Shapefile" else ()
+    crs_text = _crs_text(crs)
+    try:
+        with atomic_path(path, overwrite, parts) as tmp:
+            for k, (name, geometry_type, geoms, fields) in enumerate(specs):
+                write_raw(tmp, shapely.to_wkb(geoms, output_dimension=3),
+                          list(fields.values()), list(fields), layer=name, driver=driver,
+                          crs=crs_text, geometry_type=geometry_type,
+                          promote_to_multi=False, append=False)
+    except (DataSourceError, DataLayerError, OSError) as exc:
+        raise GeotriError(f"cannot write {path}: {exc}") from exc
+    return path
+
+
+def write_contours(path, contours, crs, layer="contours", driver=None, overwrite=False):
+    """Write contour lines (:meth:`geotri.tin.Tin.contours`) as LineStringZ
+    features with the attribute ``level``.
+
+    Examples
+    --------
+    >>> from geotri.tin import build_tin
+    >>> tin = build_tin([[0, 0, 0], [4, 0, 4], [0, 4, 0], [4, 4, 4]])
+    >>> write_contours("out/contours.gpkg", tin.contours(interval=1), "EPSG:32632",
+    ...                overwrite=True)
+    'out/contours.gpkg'
+    """
+    import shapely
+
+    schema = {"geometry": "3D LineString", "properties": {"level": "float"}}
+    coords = [shapely.get_coordinates(g, include_z=True).tolist() for g in contours.lines]
+    records = [{"geometry": {"type": "LineString", "coordinates": c},
+                "properties": {"level": float(v)}}
+               for c, v in zip(coords, np.asarray(contours.levels).tolist())]
+    chunks = (records[i:i + _CHUNK] for i in range(0, len(records), _CHUNK))
+    return _write_layer(path, schema, crs, layer, driver, overwrite, chunks)
+
+
+def write_2dm(path, tin, overwrite=False):
+    """Write a TIN as a 2DM mesh file (``MESH2D``; QGIS opens it as a mesh layer).
+
+    Nodes are ``ND id x y z`` (1-based), triangles ``E3T id n1 n2 n3 region``
+    with counter-clockwise nodes; ``region`` is the material id (region + 1,
+    0 for none).  2DM stores no CRS: QGIS asks for one, or write the TIN
+    layers next to it.
+
+    Examples
+    --------
+    >>> from geotri.tin import build_tin
+    >>> tin = build_tin([[0, 0, 1], [1, 0, 2], [1, 1, 3], [0, 1, 4]])
+    >>> write_2dm("out/tiny.2dm", tin, overwrite=True)
+    'out/tiny.2dm'
+    """
+    path = os.fspath(path)
+    if not path.lower().endswith(".2dm"):
+        raise InputError(f"{path}: a 2DM mesh file must end in .2dm")
+    points = np.asarray(tin.points, dtype=np.float64)
+    z = np.zeros(len(points)) if tin.z is None else np.asarray(tin.z, dtype=np.float64)
+    triangles = np.asarray(tin.triangles, dtype=np.int64)
+    material = np.maximum(np.asarray(tin.region, dtype=np.int64) + 1, 0)
+    try:
+        with atomic_path(path, overwrite) as tmp:
+            with open(tmp, "w", encoding="ascii") as out:
+                out.write("MESH2D\n")
+                nodes = np.column_stack([np.arange(1, len(points) + 1), points, z])
+                # repr-exact coordinates (17 significant digits): a mesh
+                # read back has exactly the TIN's vertices.
+                np.savetxt(out, nodes, fmt=["ND %d", "%.17g", "%.17g", "%.17g"])
+                cells = np.column_stack([np.arange(1, len(triangles) + 1), triangles + 1,
+                                         material])
+                np.savetxt(out, cells, fmt="E3T %d %d %d %d %d")
+    except OSError as exc:
+        raise GeotriError(f"cannot write {path}: {exc}") from exc
+    return path
+
+
+def write_raster(path, raster, crs=None, overwrite=False, dtype="float32"):
+    """Write an elevation grid (:meth:`geotri.tin.Tin.to_raster`) as a GeoTIFF.
+
+    NaN cells are nodata (the nodata value is NaN); the CRS is
+    ``raster.crs`` unless `crs` is given.  Needs rasterio.
+
+    Examples
+    --------
+    >>> from geotri.tin import build_tin
+    >>> tin = build_tin([[0, 0, 0], [4, 0, 4], [0, 4, 0], [4, 4, 4]])
+    >>> write_raster("out/dem.tif", tin.to_raster(1.0), "EPSG:32632", overwrite=True)
+    'out/dem.tif'
+    """
+    path = os.fspath(path)
+    if not path.lower().endswith((".tif", ".tiff")):
+        raise InputError(f"{path}: the raster must be a GeoTIFF (.tif)")
+    rasterio = _rasterio()
+    from rasterio.transform import Affine
+
+    crs = raster.crs if crs is None else crs
+    values = np.asarray(raster.values, dtype=dtype)
+    rows, cols = values.shape
+    transform = Affine(raster.cell_size, 0.0, raster.x0, 0.0, -raster.cell_size, raster.y0)
+    profile = {"driver": "GTiff", "width": cols, "height": rows, "count": 1,
+               "dtype": values.dtype.name, "nodata": float("nan"), "transform": transform,
+               "crs": None if crs is None else _crs_text(crs), "compress": "deflate"}
+    if rows >= 256 and cols >= 256:
+        profile.update(tiled=True, blockxsize=256, blockysize=256)
+    try:
+        with atomic_path(path, overwrite) as tmp:
+            with rasterio.open(tmp, "w", **profile) as dst:
+                dst.write(values, 1)
+    except (rasterio.errors.RasterioError, OSError) as exc:
+        raise GeotriError(f"cannot write {path}: {exc}") from exc
+    return path
+
+
+def _rasterio():
+    # Imported on use: only raster output needs it.
+    try:
+        import rasterio
+        import rasterio.errors
+    except ImportError:
+        raise GeotriError("raster output needs rasterio: pip install rasterio") from None
+    return rasterio

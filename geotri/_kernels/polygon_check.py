@@ -1,0 +1,278 @@
+"""The polygon door in one compiled pass: numbering, orientation and the exact
+validity check of every ring at once.
+
+``prepare_rings(coords, ring_len)`` takes the concatenated input rings
+(``ring_len`` rows each, a closing vertex allowed) and returns the input
+vertices ``xy`` (closing vertices removed), the kernel's numbering
+(``order``, ``ring_start``; consecutive repeats dropped, outer ring
+counter-clockwise, holes clockwise), and a status code with details for the
+error message (see ``OK`` ... ``NESTED``).
+
+Validity (the contract of :mod:`geotri.polygon`): no two ring edges share a
+point except consecutive edges of one ring at their common vertex (which
+must not fold back along each other).  That single condition means every
+ring is simple and the rings are pairwise disjoint.  It is checked with a
+uniform grid hash over all edges of all rings: each edge is listed in every
+cell its bounding box covers, and each pair sharing a cell is tested once,
+in the lowest-leftmost cell of their bounding-box overlap.  Cell numbers
+come from one monotone float formula, so two segments that touch always
+share a cell; the tests themselves are exact (``orient2d``).  Then each
+hole's first vertex must lie inside the outer ring and outside every other
+hole (exact crossing-number test; the rings are disjoint, so one vertex
+decides).  Expected O(N) for rings of comparable edge lengths; the grid is
+coarsened when long edges would make the cell lists too big.
+"""
+import math
+
+import numpy as np
+
+from .jit import kernel
+from .polygon_common import segments_cross_inside, segments_touch
+from .predicates import orient2d
+
+OK, NOT_FINITE, FEW, NOT_SIMPLE, TOUCH, OUTSIDE, NESTED = 0, 1, 2, 3, 4, 5, 6
+
+
+@kernel
+def _crossing_point(ax, ay, bx, by, cx, cy, dx, dy):
+    """A point where touching segments ab and cd meet (for messages; floats)."""
+    for px, py in ((cx, cy), (dx, dy)):
+        if orient2d(ax, ay, bx, by, px, py) == 0 and min(ax, bx) <= px <= max(ax, bx) \
+                and min(ay, by) <= py <= max(ay, by):
+            return px, py
+    for px, py in ((ax, ay), (bx, by)):
+        if orient2d(cx, cy, dx, dy, px, py) == 0 and min(cx, dx) <= px <= max(cx, dx) \
+                and min(cy, dy) <= py <= max(cy, dy):
+            return px, py
+    den = (bx - ax) * (dy - cy) - (by - ay) * (dx - cx)
+    if den == 0:
+        return ax, ay
+    t = ((cx - ax) * (dy - cy) - (cy - ay) * (dx - cx)) / den
+    return ax + t * (bx - ax), ay + t * (by - ay)
+
+
+@kernel
+def _inside_ring(x, y, lo, hi, px, py):
+    """Exact crossing-number test: p strictly inside ring lo..hi (p not on it)."""
+    inside = False
+    for i in range(lo, hi):
+        j = i + 1 if i + 1 < hi else lo
+        if (y[i] > py) != (y[j] > py):
+            s = orient2d(x[i], y[i], x[j], y[j], px, py)
+            if (y[i] < y[j]) == (s > 0):
+                inside = not inside
+    return inside
+
+
+@kernel
+def _cells(lo, hi, origin, scale, count):
+    a = int((lo - origin) * scale)
+    b = int((hi - origin) * scale)
+    return min(max(a, 0), count - 1), min(max(b, 0), count - 1)
+
+
+@kernel
+def first_conflict(x, y, ring_start):
+    """First pair of ring edges violating the contract: (edge a, edge b) or (-1, -1).
+
+    Edge e runs from vertex e to its ring successor.
+    """
+    n = len(x)
+    nxt = np.empty(n, np.int64)
+    ring = np.empty(n, np.int64)
+    for r in range(len(ring_start) - 1):
+        for v in range(ring_start[r], ring_start[r + 1]):
+            nxt[v] = v + 1 if v + 1 < ring_start[r + 1] else ring_start[r]
+            ring[v] = r
+    # Consecutive edges (v - 1, v) and (v, v + 1): they may only share v.
+    for r in range(len(ring_start) - 1):
+        for v in range(ring_start[r], ring_start[r + 1]):
+            p = v - 1 if v > ring_start[r] else ring_start[r + 1] - 1
+            q = nxt[v]
+            if segments_cross_inside(x[p], y[p], x[v], y[v], x[v], y[v], x[q], y[q]):
+                return min(p, v), max(p, v)
+    bx0 = np.empty(n)
+    bx1 = np.empty(n)
+    by0 = np.empty(n)
+    by1 = np.empty(n)
+    for e in range(n):
+        f = nxt[e]
+        bx0[e], bx1[e] = min(x[e], x[f]), max(x[e], x[f])
+        by0[e], by1[e] = min(y[e], y[f]), max(y[e], y[f])
+    x0, x1, y0, y1 = x.min(), x.max(), y.min(), y.max()
+    w, h = x1 - x0, y1 - y0
+    target = max(2 * n, 1)
+    if not (w > 0) and not (h > 0):
+        gx, gy = 1, 1
+    elif not (h > 0):
+        gx, gy = target, 1
+    elif not (w > 0):
+        gx, gy = 1, target
+    else:
+        gx = min(max(int(math.sqrt(target * w / h)), 1), target)
+        gy = min(max(target // gx, 1), target)
+    ex0 = np.empty(n, np.int64)
+    ex1 = np.empty(n, np.int64)
+    ey0 = np.empty(n, np.int64)
+    ey1 = np.empty(n, np.int64)
+    while True:
+        sx = gx / w if w > 0 else 0.0
+        sy = gy / h if h > 0 else 0.0
+        total = 0
+        for e in range(n):
+            f = nxt[e]
+            ex0[e], ex1[e] = _cells(bx0[e], bx1[e], x0, sx, gx)
+            ey0[e], ey1[e] = _cells(by0[e], by1[e], y0, sy, gy)
+            total += (ex1[e] - ex0[e] + 1) * (ey1[e] - ey0[e] + 1)
+        if total <= 8 * n + 64 or (gx == 1 and gy == 1):
+            break
+        gx = max(gx // 2, 1)
+        gy = max(gy // 2, 1)
+    start = np.zeros(gx * gy + 1, np.int64)
+    for e in range(n):
+        for cy in range(ey0[e], ey1[e] + 1):
+            for cx in range(ex0[e], ex1[e] + 1):
+                start[cy * gx + cx + 1] += 1
+    for c in range(gx * gy):
+        start[c + 1] += start[c]
+    fill = start[:-1].copy()
+    item = np.empty(total, np.int64)
+    for e in range(n):
+        for cy in range(ey0[e], ey1[e] + 1):
+            for cx in range(ex0[e], ex1[e] + 1):
+                c = cy * gx + cx
+                item[fill[c]] = e
+                fill[c] += 1
+    for c in range(gx * gy):
+        cx, cy = c % gx, c // gx
+        for i in range(start[c], start[c + 1]):
+            a = item[i]
+            an = nxt[a]
+            for k in range(i + 1, start[c + 1]):
+                b = item[k]
+                if bx1[a] < bx0[b] or bx1[b] < bx0[a] or by1[a] < by0[b] or by1[b] < by0[a]:
+                    continue
+                bn = nxt[b]
+                if an == b or bn == a:
+                    continue            # consecutive: checked above
+                if max(ex0[a], ex0[b]) != cx or max(ey0[a], ey0[b]) != cy:
+                    continue            # tested in another cell
+                if segments_touch(x[a], y[a], x[an], y[an], x[b], y[b], x[bn], y[bn]):
+                    return min(a, b), max(a, b)
+    return -1, -1
+
+
+@kernel
+def prepare_rings(coords, ring_len, strip):
+    """The door (module docstring): (xy, order, ring_start, kx, ky, code, info, where).
+
+    ``strip``: drop each ring's last row if it repeats the first (a closing
+    vertex).  ``info`` two ring (or row) numbers, ``where`` a point, for the
+    message.
+    """
+    r = len(ring_len)
+    total = 0
+    for k in range(r):
+        total += ring_len[k]
+    xy = np.empty((total, 2))
+    in_start = np.zeros(r + 1, np.int64)
+    m = 0
+    src = 0
+    for k in range(r):
+        L = ring_len[k]
+        if strip and L > 1 and coords[src, 0] == coords[src + L - 1, 0] \
+                and coords[src, 1] == coords[src + L - 1, 1]:
+            keep = L - 1
+        else:
+            keep = L
+        for i in range(keep):
+            xy[m + i, 0] = coords[src + i, 0]
+            xy[m + i, 1] = coords[src + i, 1]
+        m += keep
+        in_start[k + 1] = m
+        src += L
+    xy = xy[:m]
+    info = np.zeros(2, np.int64)
+    where = np.zeros(2)
+    order = np.empty(m, np.int64)
+    ring_start = np.zeros(r + 1, np.int64)
+    kx = np.empty(0)
+    ky = np.empty(0)
+    for k in range(r):
+        for i in range(in_start[k], in_start[k + 1]):
+            if not (np.isfinite(xy[i, 0]) and np.isfinite(xy[i, 1])):
+                info[0], info[1] = k, i - in_start[k]
+                where[0], where[1] = xy[i, 0], xy[i, 1]
+                return xy, order[:0], ring_start, kx, ky, NOT_FINITE, info, where
+    count = 0
+    for k in range(r):
+        lo, hi = in_start[k], in_start[k + 1]
+        first = count
+        for i in range(lo, hi):
+            if i == lo or xy[i, 0] != xy[i - 1, 0] or xy[i, 1] != xy[i - 1, 1]:
+                order[count] = i
+                count += 1
+        # the last vertices may repeat the first (a second closing vertex)
+        while count - first > 1 and xy[order[count - 1], 0] == xy[order[first], 0] \
+                and xy[order[count - 1], 1] == xy[order[first], 1]:
+            count -= 1
+        if count - first < 3:
+            info[0], info[1] = k, count - first
+            return xy, order[:0], ring_start, kx, ky, FEW, info, where
+        ring_start[k + 1] = count
+    order = order[:count]
+    kx = np.empty(count)
+    ky = np.empty(count)
+    for v in range(count):
+        kx[v] = xy[order[v], 0]
+        ky[v] = xy[order[v], 1]
+    vring = np.empty(count, np.int64)
+    for k in range(r):
+        vring[ring_start[k]:ring_start[k + 1]] = k
+    a, b = first_conflict(kx, ky, ring_start)
+    if a >= 0:
+        ra, rb = vring[a], vring[b]
+        an = a + 1 if a + 1 < ring_start[ra + 1] else ring_start[ra]
+        bn = b + 1 if b + 1 < ring_start[rb + 1] else ring_start[rb]
+        where[0], where[1] = _crossing_point(kx[a], ky[a], kx[an], ky[an],
+                                             kx[b], ky[b], kx[bn], ky[bn])
+        info[0], info[1] = ra, rb
+        code = NOT_SIMPLE if ra == rb else TOUCH
+        return xy, order, ring_start, kx, ky, code, info, where
+    # Holes inside the outer ring, and not inside one another.
+    lox = np.empty(r)
+    hix = np.empty(r)
+    loy = np.empty(r)
+    hiy = np.empty(r)
+    for k in range(r):
+        s, e = ring_start[k], ring_start[k + 1]
+        lox[k], hix[k] = kx[s:e].min(), kx[s:e].max()
+        loy[k], hiy[k] = ky[s:e].min(), ky[s:e].max()
+    for k in range(1, r):
+        px, py = kx[ring_start[k]], ky[ring_start[k]]
+        if not _inside_ring(kx, ky, ring_start[0], ring_start[1], px, py):
+            info[0], info[1] = k, 0
+            where[0], where[1] = px, py
+            return xy, order, ring_start, kx, ky, OUTSIDE, info, where
+        for j in range(1, r):
+            if j == k or px < lox[j] or px > hix[j] or py < loy[j] or py > hiy[j]:
+                continue
+            if _inside_ring(kx, ky, ring_start[j], ring_start[j + 1], px, py):
+                info[0], info[1] = k, j
+                where[0], where[1] = px, py
+                return xy, order, ring_start, kx, ky, NESTED, info, where
+    # Orientation at each ring's lowest-leftmost vertex (nonzero: simple ring).
+    for k in range(r):
+        s, e = ring_start[k], ring_start[k + 1]
+        best = s
+        for v in range(s + 1, e):
+            if ky[v] < ky[best] or (ky[v] == ky[best] and kx[v] < kx[best]):
+                best = v
+        p = best - 1 if best > s else e - 1
+        q = best + 1 if best + 1 < e else s
+        ccw = orient2d(kx[p], ky[p], kx[best], ky[best], kx[q], ky[q]) > 0
+        if ccw != (k == 0):
+            order[s:e] = order[s:e][::-1].copy()
+            kx[s:e] = kx[s:e][::-1].copy()
+            ky[s:e] = ky[s:e][::-1].copy()
+    return xy, order, ring_start, kx, ky, OK, info, where

@@ -1,0 +1,618 @@
+"""Ruppert's Delaunay refinement, with off-centres, on a constrained mesh.
+
+The mesh is constrained Delaunay and stays so: every new vertex goes in by
+splitting its triangle or edge and legalising (``mesh.py``).  *Segments*
+are the constrained edges and the boundary edges (a convex hull edge that
+no constraint covers is a segment too, as in Triangle's ``-c``).
+
+1. A segment is *encroached* when the apex of a triangle beside it lies
+   inside its diametral circle (sees it at more than 90 degrees).  Encroached
+   segments are split first, from a stack: at the midpoint, or, when
+   exactly one end is an input vertex, at the power of two nearest half the
+   length measured from that end (Ruppert's concentric shells: subsegments
+   around a small input angle then end at equal distances from its apex).
+2. A triangle is *bad* when its smallest angle is below the bound or its
+   area above the bound of its region.  Bad triangles are taken worst
+   first from a heap.  The new vertex is the circumcentre, or Üngör's
+   off-centre when that is closer to the shortest edge: the point on the
+   edge's bisector that makes a triangle with it whose angle is just above
+   the bound.
+3. Before a vertex p goes in, its Bowyer-Watson cavity (the triangles
+   whose circumcircle holds it, without crossing segments) is found; if p
+   encroaches a segment on its rim, or the way to p crosses a segment, p
+   is rejected and those segments are split instead (Ruppert's rule).
+4. A triangle whose small angle is forced by the input is left alone
+   (Shewchuk's rule from Triangle, after Miller-Pav-Walkington): the angle
+   sits between two segments at a vertex, or the shortest edge joins two
+   shell vertices on segments from one input vertex, at equal distances.
+
+Every operation is local; the kernel stops after a number of steps so the
+caller can report progress, grow arrays or stop at the Steiner budget.
+Changed triangles are exactly the star of the new vertex, so the star is
+where the heap, the segment stack and the vertex-to-edge map are updated.
+"""
+import math
+
+import numpy as np
+
+from .delaunay_sweep import circumcentre
+from .halfedge import next_edge, prev_edge
+from .jit import kernel, noalloc
+from .mesh import INSIDE, ON_EDGE, ON_VERTEX, classify_in_triangle, insert_in_triangle, \
+    split_edge
+from .predicates import incircle, orient2d
+
+# insert_points results
+FINISHED, NEED_ROOM, BUDGET_SPENT, STEINER_LIMIT = 0, 1, 2, 3
+# triangle_status results
+GOOD, BAD, PROTECTED, TOO_SMALL = 0, 1, 2, 3
+# walk_to results beyond mesh.INSIDE / ON_EDGE / ON_VERTEX
+BLOCKED, LOST = 4, 5
+SHELL_RTOL = 1e-3   # "equal distances" of two shell vertices from their apex
+
+
+@noalloc
+def is_segment(half, fixed, e):
+    return fixed[e] != 0 or half[e] < 0
+
+
+@noalloc
+def encroaches(ax, ay, bx, by, vx, vy, enc_cos):
+    """Whether v sees segment a-b at an angle whose cosine is below enc_cos.
+
+    enc_cos = 0: v strictly inside the diametral circle; -cos(2 theta): inside
+    the diametral lens of a minimum angle theta (Shewchuk), which spares
+    segments that a vertex sees at an angle the bound still allows.
+    """
+    dot = (ax - vx) * (bx - vx) + (ay - vy) * (by - vy)
+    if dot >= 0.0:
+        return False
+    if enc_cos == 0.0:
+        return True
+    return dot < enc_cos * math.sqrt(((ax - vx) ** 2 + (ay - vy) ** 2)
+                                     * ((bx - vx) ** 2 + (by - vy) ** 2))
+
+
+@noalloc
+def sees_at_obtuse(x, y, a, b, v, enc_cos):
+    return encroaches(x[a], y[a], x[b], y[b], x[v], y[v], enc_cos)
+
+
+@noalloc
+def needs_split(x, y, tri, half, e, conforming, enc_cos):
+    """Segment e is encroached by an apex (or, conforming: not locally Delaunay)."""
+    a, b = tri[e], tri[next_edge(e)]
+    c = tri[prev_edge(e)]
+    f = half[e]
+    d = tri[prev_edge(f)] if f >= 0 else -1
+    if sees_at_obtuse(x, y, a, b, c, enc_cos) or (d >= 0 and sees_at_obtuse(x, y, a, b, d,
+                                                                              enc_cos)):
+        return True
+    if conforming and d >= 0:
+        return incircle(x[a], y[a], x[b], y[b], x[c], y[c], x[d], y[d]) > 0
+    return False
+
+
+@noalloc
+def length2(x, y, a, b):
+    return (x[a] - x[b]) ** 2 + (y[a] - y[b]) ** 2
+
+
+@noalloc
+def smallest_angle(x, y, tri, t):
+    """(corner j of the smallest angle, its cosine, twice the area)."""
+    a, b, c = tri[3 * t], tri[3 * t + 1], tri[3 * t + 2]
+    lab, lbc, lca = length2(x, y, a, b), length2(x, y, b, c), length2(x, y, c, a)
+    area2 = (x[b] - x[a]) * (y[c] - y[a]) - (y[b] - y[a]) * (x[c] - x[a])
+    # The smallest angle is opposite the shortest edge.
+    if lbc <= lab and lbc <= lca:
+        j, opp, s1, s2 = 0, lbc, lab, lca
+    elif lca <= lab:
+        j, opp, s1, s2 = 1, lca, lab, lbc
+    else:
+        j, opp, s1, s2 = 2, lab, lbc, lca
+    cos = (s1 + s2 - opp) / (2.0 * math.sqrt(s1 * s2)) if s1 > 0 and s2 > 0 else 1.0
+    return j, cos, area2
+
+
+@noalloc
+def triangle_status(x, y, tri, half, fixed, root, region, t, cos_bound, region_area,
+                    n_input, min_len2):
+    """(GOOD / BAD / PROTECTED / TOO_SMALL, heap key: lower is worse)."""
+    j, cos, area2 = smallest_angle(x, y, tri, t)
+    area_bad = 0.5 * area2 > region_area[region[t] + 1]
+    angle_bad = cos > cos_bound
+    if not (area_bad or angle_bad):
+        return GOOD, 0.0
+    e = 3 * t + j
+    p, q = tri[next_edge(e)], tri[prev_edge(e)]
+    if length2(x, y, p, q) < min_len2:
+        return TOO_SMALL, 0.0
+    if not area_bad and input_angle(x, y, tri, half, fixed, root, e, n_input, cos_bound):
+        return PROTECTED, 0.0
+    if angle_bad:
+        return BAD, -cos
+    return BAD, region_area[region[t] + 1] / (0.5 * area2)
+
+
+@noalloc
+def input_angle(x, y, tri, half, fixed, root, e, n_input, cos_bound):
+    """Whether the small angle at the corner where e starts is forced by the input.
+
+    Either both triangle edges at that corner are segments, or the opposite
+    (shortest) edge joins two vertices on two segments from one input
+    vertex, at equal distances from it, and those segments meet at an angle
+    below the bound.
+    """
+    if is_segment(half, fixed, e) and is_segment(half, fixed, prev_edge(e)):
+        return True
+    p, q = tri[next_edge(e)], tri[prev_edge(e)]
+    if p < n_input or q < n_input:
+        return False
+    for i in range(2):
+        w = root[p, i]
+        if w >= 0 and (root[q, 0] == w or root[q, 1] == w):
+            dp = math.sqrt(length2(x, y, w, p))
+            dq = math.sqrt(length2(x, y, w, q))
+            if abs(dp - dq) > SHELL_RTOL * max(dp, dq):
+                continue
+            # ... and only when the segments themselves meet at a small angle
+            cos_w = ((x[p] - x[w]) * (x[q] - x[w]) + (y[p] - y[w]) * (y[q] - y[w])) / (dp * dq)
+            if cos_w > cos_bound:
+                return True
+    return False
+
+
+# --- the heap of bad triangles -------------------------------------------------
+
+@noalloc
+def heap_push(heap_key, heap_tri, heap_n, key, t, tri):
+    """Push triangle t (with its corners, to detect it going stale); False if full."""
+    i = heap_n[0]
+    if i >= heap_key.size:
+        return False
+    heap_n[0] = i + 1
+    while i > 0:
+        parent = (i - 1) // 2
+        if heap_key[parent] <= key:
+            break
+        heap_key[i] = heap_key[parent]
+        for k in range(4):
+            heap_tri[i, k] = heap_tri[parent, k]
+        i = parent
+    heap_key[i] = key
+    heap_tri[i, 0] = t
+    for k in range(3):
+        heap_tri[i, k + 1] = tri[3 * t + k]
+    return True
+
+
+@noalloc
+def heap_pop(heap_key, heap_tri, heap_n, tri):
+    """The worst triangle still alive (-1 if none is left)."""
+    while heap_n[0] > 0:
+        t = heap_tri[0, 0]
+        alive = (tri[3 * t] == heap_tri[0, 1] and tri[3 * t + 1] == heap_tri[0, 2]
+                 and tri[3 * t + 2] == heap_tri[0, 3])
+        n = heap_n[0] - 1
+        heap_n[0] = n
+        key = heap_key[n]
+        i = 0
+        while True:
+            child = 2 * i + 1
+            if child >= n:
+                break
+            if child + 1 < n and heap_key[child + 1] < heap_key[child]:
+                child += 1
+            if heap_key[child] >= key:
+                break
+            heap_key[i] = heap_key[child]
+            for k in range(4):
+                heap_tri[i, k] = heap_tri[child, k]
+            i = child
+        heap_key[i] = key
+        for k in range(4):
+            heap_tri[i, k] = heap_tri[n, k]
+        if alive:
+            return t
+    return -1
+
+
+# --- finding things --------------------------------------------------------------
+
+@noalloc
+def find_edge(tri, half, vert_edge, a, b):
+    """A half-edge joining a and b (either direction); -1 if there is none."""
+    h = vert_edge[a]
+    if h < 0 or tri[h] != a:
+        return -1
+    f = h
+    while True:                     # counter-clockwise around a
+        if tri[next_edge(f)] == b:
+            return f
+        g = prev_edge(f)
+        if tri[g] == b:
+            return g
+        f = half[g]
+        if f == h:
+            return -1               # a closed wheel without b
+        if f < 0:
+            break
+    f = half[h]
+    while f >= 0:                   # clockwise, when a is on the boundary
+        f = next_edge(f)
+        if tri[next_edge(f)] == b:
+            return f
+        if tri[prev_edge(f)] == b:
+            return prev_edge(f)
+        f = half[f]
+    return -1
+
+
+@noalloc
+def walk_to(x, y, tri, half, fixed, t, px, py):
+    """Walk from the centroid of t towards p, never across a segment.
+
+    Returns (INSIDE, triangle), (ON_EDGE, half-edge), (ON_VERTEX, half-edge),
+    (BLOCKED, the segment half-edge in the way) or (LOST, -1).
+    """
+    a, b, c = tri[3 * t], tri[3 * t + 1], tri[3 * t + 2]
+    sx = (x[a] + x[b] + x[c]) / 3.0
+    sy = (y[a] + y[b] + y[c]) / 3.0
+    for _ in range(tri.size + 16):
+        kind, index = classify_in_triangle(x, y, tri, px, py, t)
+        if kind >= 0:
+            return kind, index
+        exit_edge = -1
+        for k in range(3):
+            e = 3 * t + k
+            u, w = tri[e], tri[next_edge(e)]
+            if orient2d(x[u], y[u], x[w], y[w], px, py) >= 0:
+                continue
+            if exit_edge < 0:
+                exit_edge = e           # p is beyond this edge
+            ou = orient2d(sx, sy, px, py, x[u], y[u])
+            ow = orient2d(sx, sy, px, py, x[w], y[w])
+            if (ou <= 0 <= ow) or (ow <= 0 <= ou):   # the line towards p passes here
+                exit_edge = e
+                break
+        if exit_edge < 0:
+            return LOST, -1
+        if is_segment(half, fixed, exit_edge):
+            return BLOCKED, exit_edge
+        t = half[exit_edge] // 3
+    return LOST, -1
+
+
+# --- inserting vertices ------------------------------------------------------------
+
+@noalloc
+def after_insert(x, y, tri, half, fixed, root, region, vert_edge, p, t, heap_key, heap_tri,
+                 heap_n, seg_queue, seg_n, cos_bound, region_area, n_input, min_len2,
+                 conforming, enc_cos):
+    """Update the map, the heap and the segment stack over the star of new vertex p.
+
+    ``t`` is a triangle at p.  Returns False if the heap or the stack ran full.
+    """
+    h = 3 * t
+    while tri[h] != p:
+        h += 1
+    ok = True
+    f = h
+    while True:                 # counter-clockwise around p
+        ok &= visit_star_triangle(x, y, tri, half, fixed, root, region, vert_edge, f // 3,
+                                  heap_key, heap_tri, heap_n, seg_queue, seg_n, cos_bound,
+                                  region_area, n_input, min_len2, conforming, enc_cos)
+        f = half[prev_edge(f)]
+        if f < 0 or f == h:
+            break
+    if f < 0:
+        f = half[h]
+        while f >= 0:           # clockwise, for p on the boundary
+            f = next_edge(f)
+            ok &= visit_star_triangle(x, y, tri, half, fixed, root, region, vert_edge, f // 3,
+                                      heap_key, heap_tri, heap_n, seg_queue, seg_n,
+                                      cos_bound, region_area, n_input, min_len2, conforming, enc_cos)
+            f = half[f]
+    return ok
+
+
+@noalloc
+def visit_star_triangle(x, y, tri, half, fixed, root, region, vert_edge, s, heap_key,
+                        heap_tri, heap_n, seg_queue, seg_n, cos_bound, region_area, n_input,
+                        min_len2, conforming, enc_cos):
+    ok = True
+    for k in range(3):
+        e = 3 * s + k
+        vert_edge[tri[e]] = e
+        if is_segment(half, fixed, e) and needs_split(x, y, tri, half, e, conforming, enc_cos):
+            ok &= push_segment(seg_queue, seg_n, tri[e], tri[next_edge(e)], 0)
+    status, key = triangle_status(x, y, tri, half, fixed, root, region, s, cos_bound,
+                                  region_area, n_input, min_len2)
+    if status == BAD:
+        ok &= heap_push(heap_key, heap_tri, heap_n, key, s, tri)
+    return ok
+
+
+@noalloc
+def push_segment(seg_queue, seg_n, a, b, forced):
+    """Queue segment a-b: to split if still encroached, or (forced) anyway,
+    because a rejected vertex encroached it."""
+    i = seg_n[0]
+    if i >= seg_queue.shape[0]:
+        return False
+    seg_queue[i, 0] = a
+    seg_queue[i, 1] = b
+    seg_queue[i, 2] = forced
+    seg_n[0] = i + 1
+    return True
+
+
+@noalloc
+def split_fraction(x, y, a, b, n_input):
+    """Where to split segment a-b, as a fraction from a (see the module notes)."""
+    a_in, b_in = a < n_input, b < n_input
+    if a_in == b_in:
+        return 0.5
+    length = math.sqrt(length2(x, y, a, b))
+    shell = 2.0 ** round(math.log2(0.5 * length))
+    return shell / length if a_in else 1.0 - shell / length
+
+
+@noalloc
+def fits_on_edge(x, y, tri, half, e, px, py):
+    """Whether p splits edge e into triangles that all stay counter-clockwise."""
+    a, b = tri[e], tri[next_edge(e)]
+    c = tri[prev_edge(e)]
+    if not (orient2d(x[a], y[a], px, py, x[c], y[c]) > 0
+            and orient2d(px, py, x[b], y[b], x[c], y[c]) > 0):
+        return False
+    f = half[e]
+    if f >= 0:
+        d = tri[prev_edge(f)]
+        return (orient2d(x[b], y[b], px, py, x[d], y[d]) > 0
+                and orient2d(px, py, x[a], y[a], x[d], y[d]) > 0)
+    return True
+
+
+@noalloc
+def split_point(x, y, tri, half, e, n_input, min_len2):
+    """(fraction from the start of e, x, y) of the vertex splitting segment e;
+    fraction -1 if e is too short or no point on it fits (rounding)."""
+    a, b = tri[e], tri[next_edge(e)]
+    if length2(x, y, a, b) < min_len2:
+        return -1.0, 0.0, 0.0
+    frac = split_fraction(x, y, a, b, n_input)
+    for _ in range(2):
+        px = x[a] + frac * (x[b] - x[a])
+        py = y[a] + frac * (y[b] - y[a])
+        if fits_on_edge(x, y, tri, half, e, px, py):
+            return frac, px, py
+        frac = 0.5
+    return -1.0, 0.0, 0.0
+
+
+@noalloc
+def split_segment(x, y, z, tri, half, fixed, hull_tri, count, nv, root, region, e,
+                  n_input, stack):
+    """Put a new vertex on segment e; returns it, or -1 if e cannot be split."""
+    frac, px, py = split_point(x, y, tri, half, e, n_input, 0.0)
+    if frac < 0:
+        return -1
+    a, b = tri[e], tri[next_edge(e)]
+    p = nv[0]
+    nv[0] = p + 1
+    x[p], y[p] = px, py
+    z[p] = z[a] + frac * (z[b] - z[a])
+    if a < n_input and b < n_input:
+        root[p, 0], root[p, 1] = a, b
+    elif a < n_input:
+        root[p, 0], root[p, 1] = root[b, 0], root[b, 1]
+    else:
+        root[p, 0], root[p, 1] = root[a, 0], root[a, 1]
+    t_e, f = e // 3, half[e]
+    first_new = count[0]
+    split_edge(x, y, tri, half, fixed, hull_tri, count, e, p, stack)
+    region[first_new] = region[t_e]
+    if f >= 0:
+        region[first_new + 1] = region[f // 3]
+    return p
+
+
+@noalloc
+def rim_encroached(x, y, tri, half, fixed, kind, index, px, py, mark, stamp, cavity,
+                   seg_queue, seg_n, n_input, min_len2, enc_cos):
+    """Push the segments on the rim of p's cavity that p encroaches.
+
+    Returns the number pushed (-1 if the stack ran full).
+    """
+    top = 0
+    if kind == INSIDE:
+        cavity[0] = index
+        top = 1
+    else:
+        cavity[0] = index // 3
+        top = 1
+        if half[index] >= 0:
+            cavity[1] = half[index] // 3
+            top = 2
+    for i in range(top):
+        mark[cavity[i]] = stamp
+    pushed = 0
+    while top > 0:
+        top -= 1
+        t = cavity[top]
+        for k in range(3):
+            e = 3 * t + k
+            a, b = tri[e], tri[next_edge(e)]
+            if is_segment(half, fixed, e):
+                if (encroaches(x[a], y[a], x[b], y[b], px, py, enc_cos)
+                        and split_point(x, y, tri, half, e, n_input, min_len2)[0] >= 0):
+                    if not push_segment(seg_queue, seg_n, a, b, 1):
+                        return -1
+                    pushed += 1
+                continue
+            u = half[e] // 3
+            if mark[u] == stamp:
+                continue
+            ua, ub, uc = tri[3 * u], tri[3 * u + 1], tri[3 * u + 2]
+            if incircle(x[ua], y[ua], x[ub], y[ub], x[uc], y[uc], px, py) > 0:
+                mark[u] = stamp
+                cavity[top] = u
+                top += 1
+    return pushed
+
+
+@noalloc
+def insertion_point(x, y, tri, t, cos_bound, off_factor):
+    """Üngör's off-centre of t, or its circumcentre when that is nearer."""
+    j, cos, _ = smallest_angle(x, y, tri, t)
+    e = 3 * t + j
+    p, q = tri[next_edge(e)], tri[prev_edge(e)]
+    a, b, c = tri[3 * t], tri[3 * t + 1], tri[3 * t + 2]
+    cx, cy = circumcentre(x[a], y[a], x[b], y[b], x[c], y[c])
+    if cos <= cos_bound or off_factor <= 0.0:
+        return cx, cy                       # only the area is bad: circumcentre
+    mx, my = 0.5 * (x[p] + x[q]), 0.5 * (y[p] + y[q])
+    dist = math.sqrt((cx - mx) ** 2 + (cy - my) ** 2)
+    reach = off_factor * math.sqrt(length2(x, y, p, q))
+    if dist <= reach or dist == 0.0:
+        return cx, cy
+    return mx + (cx - mx) * (reach / dist), my + (cy - my) * (reach / dist)
+
+
+@noalloc
+def interpolate_z(x, y, z, tri, t, px, py):
+    """z at p from the plane of triangle t."""
+    a, b, c = tri[3 * t], tri[3 * t + 1], tri[3 * t + 2]
+    wa = (x[b] - px) * (y[c] - py) - (y[b] - py) * (x[c] - px)
+    wb = (x[c] - px) * (y[a] - py) - (y[c] - py) * (x[a] - px)
+    wc = (x[a] - px) * (y[b] - py) - (y[a] - py) * (x[b] - px)
+    total = wa + wb + wc
+    if total == 0.0:
+        return z[a]
+    return (wa * z[a] + wb * z[b] + wc * z[c]) / total
+
+
+@noalloc
+def insert_interior(x, y, z, tri, half, fixed, hull_tri, count, nv, region, kind, index,
+                    px, py, stack):
+    """Insert p found by walk_to (INSIDE a triangle or ON a non-segment edge).
+
+    Returns (p, a triangle at p)."""
+    p = nv[0]
+    nv[0] = p + 1
+    x[p], y[p] = px, py
+    first_new = count[0]
+    if kind == INSIDE:
+        z[p] = interpolate_z(x, y, z, tri, index, px, py)
+        insert_in_triangle(x, y, tri, half, fixed, hull_tri, count, index, p, stack)
+        region[first_new] = region[index]
+        region[first_new + 1] = region[index]
+        return p, index
+    z[p] = interpolate_z(x, y, z, tri, index // 3, px, py)
+    t_e, t_f = index // 3, half[index] // 3
+    split_edge(x, y, tri, half, fixed, hull_tri, count, index, p, stack)
+    region[first_new] = region[t_e]
+    region[first_new + 1] = region[t_f]
+    return p, t_e
+
+
+# --- the driver ----------------------------------------------------------------------
+
+@kernel
+def rescan(x, y, tri, half, fixed, root, region, count, vert_edge, heap_key, heap_tri, heap_n,
+           seg_queue, seg_n, cos_bound, region_area, n_input, min_len2, conforming, enc_cos):
+    """Fill the heap, the segment stack and the vertex map from scratch."""
+    heap_n[0] = 0
+    seg_n[0] = 0
+    ok = True
+    for t in range(count[0]):
+        ok &= visit_star_triangle(x, y, tri, half, fixed, root, region, vert_edge, t,
+                                  heap_key, heap_tri, heap_n, seg_queue, seg_n, cos_bound,
+                                  region_area, n_input, min_len2, conforming, enc_cos)
+    return ok
+
+
+@kernel
+def refine_steps(x, y, z, tri, half, fixed, hull_tri, count, nv, root, region, vert_edge,
+                 heap_key, heap_tri, heap_n, seg_queue, seg_n, mark, stamp, cavity, stack,
+                 cos_bound, off_factor, region_area, n_input, min_len2, conforming,
+                 enc_cos, steiner_left, budget):
+    """Refine until done, ``budget`` steps, the Steiner limit, or full arrays.
+
+    Returns (status, Steiner points added).  NEED_ROOM: grow the arrays; if
+    the heap or stack ran full, the caller must also ``rescan``.
+    """
+    added = 0
+    for _ in range(budget):
+        if added >= steiner_left:
+            return STEINER_LIMIT, added
+        if nv[0] + 2 > x.size or 3 * (count[0] + 4) > tri.size:
+            return NEED_ROOM, added
+        if seg_n[0] > 0:
+            seg_n[0] -= 1
+            i = seg_n[0]
+            e = find_edge(tri, half, vert_edge, seg_queue[i, 0], seg_queue[i, 1])
+            if (e < 0 or not is_segment(half, fixed, e)
+                    or length2(x, y, tri[e], tri[next_edge(e)]) < min_len2
+                    or not (seg_queue[i, 2] or needs_split(x, y, tri, half, e, conforming, enc_cos))):
+                continue
+            p = split_segment(x, y, z, tri, half, fixed, hull_tri, count, nv, root, region, e,
+                              n_input, stack)
+            if p < 0:
+                continue
+            added += 1
+            if not after_insert(x, y, tri, half, fixed, root, region, vert_edge, p, e // 3,
+                                heap_key, heap_tri, heap_n, seg_queue, seg_n, cos_bound,
+                                region_area, n_input, min_len2, conforming, enc_cos):
+                return NEED_ROOM, added
+            continue
+        t = heap_pop(heap_key, heap_tri, heap_n, tri)
+        if t < 0:
+            return FINISHED, added
+        status, key = triangle_status(x, y, tri, half, fixed, root, region, t, cos_bound,
+                                      region_area, n_input, min_len2)
+        if status != BAD:
+            continue
+        px, py = insertion_point(x, y, tri, t, cos_bound, off_factor)
+        kind, index = walk_to(x, y, tri, half, fixed, t, px, py)
+        if kind == LOST or kind == ON_VERTEX:
+            continue
+        if kind == BLOCKED or (kind == ON_EDGE and is_segment(half, fixed, index)):
+            if split_point(x, y, tri, half, index, n_input, min_len2)[0] < 0:
+                continue                # nothing finer is possible here
+            a, b = tri[index], tri[next_edge(index)]
+            if not (push_segment(seg_queue, seg_n, a, b, 1)
+                    and heap_push(heap_key, heap_tri, heap_n, key, t, tri)):
+                return NEED_ROOM, added
+            continue
+        stamp[0] += 1
+        pushed = rim_encroached(x, y, tri, half, fixed, kind, index, px, py, mark, stamp[0],
+                                cavity, seg_queue, seg_n, n_input, min_len2, enc_cos)
+        if pushed < 0:
+            return NEED_ROOM, added
+        if pushed > 0:
+            if not heap_push(heap_key, heap_tri, heap_n, key, t, tri):
+                return NEED_ROOM, added
+            continue
+        p, at = insert_interior(x, y, z, tri, half, fixed, hull_tri, count, nv, region, kind,
+                                index, px, py, stack)
+        added += 1
+        if not after_insert(x, y, tri, half, fixed, root, region, vert_edge, p, at,
+                            heap_key, heap_tri, heap_n, seg_queue, seg_n, cos_bound,
+                            region_area, n_input, min_len2, conforming, enc_cos):
+            return NEED_ROOM, added
+    return BUDGET_SPENT, added
+
+
+@kernel
+def classify_triangles(x, y, tri, half, fixed, root, region, cos_bound, region_area,
+                       n_input, min_len2):
+    """triangle_status of every triangle (for the final report)."""
+    m = tri.size // 3
+    out = np.empty(m, np.int64)
+    for t in range(m):
+        out[t], _ = triangle_status(x, y, tri, half, fixed, root, region, t, cos_bound,
+                                    region_area, n_input, min_len2)
+    return out

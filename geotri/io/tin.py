@@ -1,0 +1,167 @@
+"""Build a TIN from files: read each layer, move it to one working CRS, build.
+
+Layers are named by a path, optionally with QGIS-style options:
+``rivers.gpkg|layername=rivers|zfield=elev``.  The points layer decides the
+working CRS (its own if projected, else the UTM zone of its centre) unless
+one is given; every other layer is reprojected into it with its own
+transformer.  Nothing is triangulated in degrees.
+"""
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+
+import numpy as np
+import shapely
+
+from geotri.errors import InputError
+from geotri.io.read import LINES, POLYGONS, read_features, read_points
+from geotri.io.reproject import as_crs, project_features, project_layer
+from geotri.tin import Layer, build_tin
+
+__all__ = ["LayerSpec", "TinInputs", "parse_layer_spec", "read_tin_inputs",
+           "build_tin_from_files", "build_tin_from_inputs"]
+
+_OPTIONS = ("layername", "zfield")
+
+
+@dataclass(frozen=True)
+class LayerSpec:
+    """A layer of a file: path, layer name (optional), z field (optional)."""
+
+    path: str
+    layer: str | None = None
+    z_field: str | None = None
+
+
+def parse_layer_spec(text, z_field=None):
+    """Parse ``path[|layername=L][|zfield=F]`` into a :class:`LayerSpec`.
+
+    Examples
+    --------
+    >>> parse_layer_spec("sample_data/rhine_basin/boundary.gpkg|layername=basin_outline")
+    LayerSpec(path='sample_data/rhine_basin/boundary.gpkg', layer='basin_outline', z_field=None)
+    """
+    if isinstance(text, LayerSpec):
+        return text
+    path, *options = os.fspath(text).split("|")
+    values = {}
+    for option in options:
+        key, sep, value = option.partition("=")
+        if not sep or key not in _OPTIONS or not value:
+            raise InputError(f"{text}: cannot read the option '{option}'; write "
+                             "PATH|layername=NAME|zfield=FIELD")
+        values[key] = value
+    return LayerSpec(path, values.get("layername"), values.get("zfield", z_field))
+
+
+def _specs(value):
+    if value is None:
+        return []
+    if isinstance(value, (str, os.PathLike, LayerSpec)):
+        return [parse_layer_spec(value)]
+    return [parse_layer_spec(v) for v in value]
+
+
+@dataclass(frozen=True)
+class TinInputs:
+    """All layers of a TIN, read and moved into the working CRS."""
+
+    points: object            # PointLayer
+    breaklines: list          # [geotri.tin.Layer] with z
+    soft_breaklines: list     # [geotri.tin.Layer]
+    boundary: list
+    holes: list
+    crs: object               # the working CRS
+
+
+def read_tin_inputs(points, *, z_field=None, breaklines=(), soft_breaklines=(), boundary=None,
+                    holes=(), assume_crs=None, working_crs=None):
+    """Read and reproject every layer of a TIN (see :func:`build_tin_from_files`).
+
+    Breakline layers with z (3D geometries or a ``zfield``) are hard; those
+    without are soft.
+    """
+    assumed = as_crs(assume_crs, "--crs")
+    point_spec = parse_layer_spec(points, z_field)
+    raw = read_points(point_spec.path, point_spec.layer, point_spec.z_field)
+    if raw.z is None:
+        raise InputError(f"{raw.path}, layer '{raw.name}': the points have no z (2D "
+                         "geometries) and no z field was given (--z-field / zfield=)")
+    projected = project_layer(raw, working=as_crs(working_crs, "--working-crs"),
+                              assume_crs=assumed)
+    crs = projected.crs
+
+    def lines(specs):
+        for spec in _specs(specs):
+            layer = read_features(spec.path, spec.layer, spec.z_field, LINES, "breaklines")
+            yield project_features(layer, crs, assumed)
+
+    hard, soft = [], []
+    for layer in lines(breaklines):
+        (hard if layer.has_z else soft).append(layer.to_tin_layer())
+    soft.extend(layer.to_tin_layer() for layer in lines(soft_breaklines))
+    areas = {}
+    for role, value in (("boundary", boundary), ("holes", holes)):
+        areas[role] = [project_features(read_features(s.path, s.layer, None, POLYGONS, role),
+                                        crs, assumed).to_tin_layer() for s in _specs(value)]
+    return TinInputs(projected, hard, soft, areas["boundary"], areas["holes"], crs)
+
+
+def build_tin_from_files(points, *, z_field=None, breaklines=(), soft_breaklines=(),
+                         boundary=None, holes=(), assume_crs=None, working_crs=None,
+                         **options):
+    """Build a TIN from vector files.
+
+    Parameters
+    ----------
+    points : str, path or LayerSpec
+        Elevation points (PointZ, or z from ``z_field`` / ``|zfield=``).
+    z_field : str, optional
+        z field of the points layer.
+    breaklines, soft_breaklines : path(s) or LayerSpec(s)
+        Line layers.  A breakline layer without z (2D lines and no zfield)
+        is a soft breakline.
+    boundary, holes : path(s) or LayerSpec(s), optional
+        Polygon layers: the TIN's outline, and areas to leave out.
+    assume_crs : CRS-like, optional
+        CRS of layers whose files declare none (otherwise such a layer is
+        an error).
+    working_crs : CRS-like, optional
+        Projected CRS to build in; default: the points layer's CRS if it is
+        projected, else its UTM zone.
+    **options
+        Passed to :func:`geotri.tin.build_tin` (crossing_z, tolerance,
+        max_edge, min_angle, ...).
+
+    Returns
+    -------
+    geotri.tin.Tin
+        With ``crs`` set to the working CRS and ``vertex_fid`` holding the
+        files' feature ids.
+
+    Examples
+    --------
+    >>> tin = build_tin_from_files(
+    ...     "sample_data/rhine_basin/elevation_points.gpkg",
+    ...     soft_breaklines="sample_data/rhine_basin/rivers.gpkg",
+    ...     boundary="sample_data/rhine_basin/boundary.gpkg|layername=basin_outline")
+    >>> tin.crs.to_epsg(), tin.layers[:2]
+    (32632, ['elevation_points', 'rivers'])
+    """
+    inputs = read_tin_inputs(points, z_field=z_field, breaklines=breaklines,
+                             soft_breaklines=soft_breaklines, boundary=boundary, holes=holes,
+                             assume_crs=assume_crs, working_crs=working_crs)
+    return build_tin_from_inputs(inputs, **options)
+
+
+def build_tin_from_inputs(inputs, **options):
+    """:func:`geotri.tin.build_tin` on layers read by :func:`read_tin_inputs`."""
+    pts = inputs.points
+    point_layer = Layer(shapely.points(np.column_stack([pts.xy, pts.z])), fid=pts.fid,
+                        name=pts.name)
+    tin = build_tin(point_layer, breaklines=inputs.breaklines,
+                    soft_breaklines=inputs.soft_breaklines,
+                    boundary=inputs.boundary or None, holes=inputs.holes, **options)
+    tin.crs = inputs.crs
+    return tin

@@ -1,0 +1,637 @@
+"""Classic polygon-triangulation algorithms, exact and validated.
+
+Every function takes a polygon as a shapely ``Polygon`` or an ``(n, 2)``
+array of its exterior ring (with ``holes=[array, ...]``).  Vertices are
+numbered in input order: the exterior ring, then each hole, the closing
+vertex not repeated (:func:`vertices` returns them in that numbering).
+Triangles are ``(m, 3)`` int64 rows of those numbers, counter-clockwise,
+with ``m = n + 2h - 2`` (``n`` vertices, ``h`` holes).  A vertex repeating
+its predecessor is merged into it (its number does not appear, and ``n``
+counts distinct consecutive vertices).
+
+Supported input: simple rings (no self-intersection or self-touching), holes
+inside the exterior and rings pairwise disjoint (no touching points).
+Collinear runs are fine.  Anything else raises :class:`geotri.InputError`.
+
+>>> import geotri
+>>> square = [(0, 0), (2, 0), (2, 2), (0, 2)]
+>>> geotri.polygon.triangulate(square, method="earclip").tolist()
+[[3, 0, 1], [1, 2, 3]]
+>>> geotri.polygon.count_triangulations([(0, 0), (2, 0), (3, 1), (2, 2), (0, 2)])
+5
+
+Methods of :func:`triangulate` (papers and complexity in
+``docs/polygon_algorithms.md``): ``"earclip"``, ``"monotone"``,
+``"diagonal"``, ``"graham"``, ``"fan"``, ``"optimal"``,
+``"greedy"``, ``"delaunay"``.
+"""
+import math
+from typing import NamedTuple
+
+import numpy as np
+import shapely
+
+from ._kernels import earclip as _earclip
+from ._kernels import diagonal as _diagonal
+from ._kernels import fan as _fan
+from ._kernels import graham as _graham
+from ._kernels import greedy as _greedy
+from ._kernels import monotone as _monotone
+from ._kernels import mwt as _mwt
+from ._kernels import polygon_check as _check
+from ._kernels import polygon_common as _common
+from .errors import DegenerateInputError, GeotriError, InputError
+
+__all__ = ["METHODS", "Quality", "count_triangulations", "dual_tree", "flip", "generations",
+           "greedy_points", "improve", "quality", "triangulate", "vertices"]
+
+METHODS = ("earclip", "monotone", "diagonal", "graham", "fan", "optimal",
+           "greedy", "delaunay")
+OBJECTIVES = ("weight", "max_min_angle", "min_max_angle")
+
+
+# ---------------------------------------------------------------- the door
+
+
+class _Polygon(NamedTuple):
+    """A checked polygon: input-numbered vertices, and the kernel's view.
+
+    ``xy`` (N, 2) are all input vertices in input numbering; ``order`` the
+    input numbers of the kernel's vertices (outer ring counter-clockwise,
+    then each hole clockwise, consecutive repeats dropped); ``ring_start``
+    the kernel's ring offsets; ``x``, ``y`` the kernel vertices' coordinates.
+    """
+    xy: np.ndarray
+    order: np.ndarray
+    ring_start: np.ndarray
+    holes: int
+    x: np.ndarray
+    y: np.ndarray
+
+
+def _rings_of(polygon, holes):
+    """The rings of the input as float64 arrays (closing vertex removed)."""
+    if isinstance(polygon, shapely.Polygon):
+        if holes is not None:
+            raise InputError("holes: give them inside the shapely Polygon, not separately")
+        if polygon.is_empty:
+            raise InputError("polygon: empty")
+        rings = [polygon.exterior, *polygon.interiors]
+        return [np.asarray(r.coords, np.float64)[:-1, :2] for r in rings]
+    if isinstance(polygon, shapely.geometry.base.BaseGeometry):
+        raise InputError(f"polygon: expected a Polygon, got a {polygon.geom_type}")
+    rings = [polygon] + list(holes or [])
+    out = []
+    for k, ring in enumerate(rings):
+        name = "exterior" if k == 0 else f"hole {k - 1}"
+        try:
+            arr = np.array(ring, dtype=np.float64)
+        except (TypeError, ValueError) as exc:
+            raise InputError(f"{name}: not an array of numbers ({exc})") from None
+        if arr.ndim != 2 or arr.shape[1] not in (2, 3):
+            raise InputError(f"{name}: expected shape (n, 2), got {arr.shape}")
+        if len(arr) > 1 and np.array_equal(arr[0], arr[-1]):
+            arr = arr[:-1]
+        out.append(arr[:, :2])
+    return out
+
+
+def _ring_name(k):
+    return "exterior" if k == 0 else f"hole {k - 1}"
+
+
+def _coords_of(polygon, holes):
+    """Concatenated ring coordinates, rows per ring, whether closing vertices
+    may be stripped (shapely rings: always closed; arrays: already stripped)."""
+    if isinstance(polygon, shapely.Polygon) and holes is None and not polygon.is_empty:
+        coords = shapely.get_coordinates(polygon)
+        if shapely.get_num_interior_rings(polygon) == 0:
+            return coords, np.array([len(coords)], np.int64), True
+        lens = shapely.get_num_coordinates([polygon.exterior, *polygon.interiors])
+        return coords, lens.astype(np.int64), True
+    rings = _rings_of(polygon, holes)
+    lens = np.array([len(r) for r in rings], np.int64)
+    coords = np.concatenate(rings) if rings else np.empty((0, 2))
+    return np.ascontiguousarray(coords, np.float64), lens, False
+
+
+def prepare(polygon, holes=None, *, allow_holes=True):
+    """Check a polygon and build the kernel's view (see :class:`_Polygon`).
+
+    One compiled pass (:mod:`geotri._kernels.polygon_check`): numbering,
+    orientation, and the exact check of the contract over all rings at once.
+    """
+    coords, lens, strip = _coords_of(polygon, holes)
+    if not allow_holes and len(lens) > 1:
+        raise InputError(f"polygon has {len(lens) - 1} hole(s): this method supports "
+                         "polygons without holes only")
+    xy, order, ring_start, x, y, code, info, where = _check.prepare_rings(coords, lens, strip)
+    if code != _check.OK:
+        _raise_door(code, info, where, xy, ring_start)
+    return _Polygon(xy, order, ring_start, len(lens) - 1, x, y)
+
+
+def _raise_door(code, info, where, xy, ring_start):
+    a, b = int(info[0]), int(info[1])
+    at = (float(where[0]), float(where[1]))
+    if code == _check.NOT_FINITE:
+        raise InputError(f"{_ring_name(a)}: row {b} is not finite ({list(at)}); rings "
+                         "must hold finite numbers")
+    if code == _check.FEW:
+        raise InputError(f"{_ring_name(a)}: fewer than 3 distinct vertices ({b})")
+    if code == _check.NOT_SIMPLE:
+        raise InputError(f"{_ring_name(a)} is not simple (it crosses or touches itself "
+                         f"near {at})")
+    if code == _check.TOUCH:
+        raise InputError(f"{_ring_name(a)} and {_ring_name(b)} touch at {at}: "
+                         "rings must be pairwise disjoint")
+    if code == _check.OUTSIDE:
+        raise InputError(f"polygon is not valid: {_ring_name(a)} is not inside the "
+                         f"exterior (its vertex {at})")
+    raise InputError(f"polygon is not valid: {_ring_name(a)} lies inside {_ring_name(b)} "
+                     f"(its vertex {at}): holes must not be nested")
+
+
+def vertices(polygon, holes=None):
+    """All vertices (N, 2) in input numbering (exterior, then holes; no closing vertex).
+
+    >>> vertices([(0, 0), (1, 0), (0, 1), (0, 0)]).tolist()
+    [[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]]
+    """
+    return np.ascontiguousarray(np.concatenate(_rings_of(polygon, holes)))
+
+
+def _to_input(poly, tri):
+    """Kernel-vertex triangles -> input numbers, counter-clockwise."""
+    return poly.order[np.asarray(tri, np.int64)].reshape(-1, 3)
+
+
+# ---------------------------------------------------------------- triangulate
+
+
+def triangulate(polygon, method="earclip", *, holes=None, **options):
+    """Triangulate a polygon with one of the classic algorithms.
+
+    Parameters
+    ----------
+    polygon : shapely.Polygon or array (n, 2)
+        The polygon, or its exterior ring (closing vertex optional).
+    method : str
+        One of :data:`METHODS`:
+
+        ``"earclip"``  ear clipping, holes by bridges, O(n r) (r reflex vertices);
+        ``"monotone"`` plane sweep into y-monotone pieces + stack triangulation;
+        ``"diagonal"`` recursive diagonal insertion, O(n^2), no holes;
+        ``"graham"``   Kong-Everett-Toussaint Graham-scan ear cutting;
+        ``"fan"``      fan from a kernel vertex (``apex=`` option), star-shaped only;
+        ``"optimal"``  dynamic programming, O(n^3), no holes; ``objective=``
+                       ``"weight"`` (minimum total diagonal length, the default),
+                       ``"max_min_angle"`` or ``"min_max_angle"``;
+        ``"greedy"``   shortest compatible diagonal first;
+        ``"delaunay"`` the constrained Delaunay triangulation (:func:`geotri.triangulate`).
+    holes : sequence of arrays, optional
+        Hole rings, with an array ``polygon``.
+
+    Returns
+    -------
+    (m, 3) int64 array of vertex numbers, counter-clockwise, m = n + 2h - 2.
+
+    Raises
+    ------
+    InputError
+        Malformed or unsupported polygon, unknown method or option.
+
+    Examples
+    --------
+    >>> L = [(0, 0), (2, 0), (2, 1), (1, 1), (1, 2), (0, 2)]
+    >>> len(triangulate(L, "monotone"))
+    4
+    >>> triangulate(L, "optimal", objective="weight").tolist()
+    [[0, 3, 5], [3, 4, 5], [0, 1, 3], [1, 2, 3]]
+    """
+    if method not in METHODS:
+        raise InputError(f"method: unknown {method!r}; expected one of {', '.join(METHODS)}")
+    run = _METHOD_RUNNERS[method]
+    poly = prepare(polygon, holes, allow_holes=method not in _NO_HOLES)
+    return run(poly, **options)
+
+
+def _no_options(method, options):
+    if options:
+        raise InputError(f"method {method!r} takes no option {sorted(options)}")
+
+
+def _kernel_failed(method):
+    return GeotriError(f"{method}: the kernel found no triangulation (please report this "
+                       "polygon: its checks passed, so this is a bug)")
+
+
+def _run_earclip(poly, **options):
+    _no_options("earclip", options)
+    tri, ok = _earclip.triangulate(poly.x, poly.y, poly.ring_start)
+    if not ok:
+        raise _kernel_failed("earclip")
+    return _to_input(poly, tri)
+
+
+def _run_monotone(poly, **options):
+    _no_options("monotone", options)
+    tri, ok = _monotone.triangulate(poly.x, poly.y, poly.ring_start)
+    if not ok:
+        raise _kernel_failed("monotone")
+    return _to_input(poly, tri)
+
+
+def _run_optimal(poly, objective="weight", **options):
+    _no_options("optimal", options)
+    if objective not in OBJECTIVES:
+        raise InputError(f"objective: unknown {objective!r}; expected one of "
+                         f"{', '.join(OBJECTIVES)}")
+    x, y = poly.x, poly.y
+    nxt, prv = _common.ring_links(poly.ring_start)
+    valid = _common.diagonal_matrix(x, y, nxt, prv)
+    tri, _, ok = _mwt.optimal(x, y, valid, OBJECTIVES.index(objective))
+    if not ok:
+        raise _kernel_failed("optimal")
+    return _to_input(poly, tri)
+
+
+def _greedy_triangles(x, y, ring_start):
+    """Greedy triangulation of kernel rings: (triangles, diagonals)."""
+    n, h = len(x), len(ring_start) - 2
+    nxt, prv = _common.ring_links(ring_start)
+    pairs = _greedy.sort_pairs(x, y, _greedy.valid_pairs(_common.diagonal_matrix(x, y, nxt, prv)))
+    kept, _ = _greedy.greedy_edges(x, y, pairs, n + 3 * h - 3)
+    face_start, face_vertex = _common.faces_of(x, y, nxt, kept)
+    if len(kept) != n + 3 * h - 3 or not (np.diff(face_start) == 3).all():
+        raise _kernel_failed("greedy")
+    return face_vertex.reshape(-1, 3), kept
+
+
+def _run_greedy(poly, **options):
+    _no_options("greedy", options)
+    tri, _ = _greedy_triangles(poly.x, poly.y, poly.ring_start)
+    return _to_input(poly, tri)
+
+
+def _run_delaunay(poly, **options):
+    _no_options("delaunay", options)
+    from .constrained import triangulate as cdt
+    rings = [poly.xy[poly.order[a:b]] for a, b in zip(poly.ring_start[:-1], poly.ring_start[1:])]
+    tri = cdt(shapely.Polygon(rings[0], rings[1:]))
+    if (tri.source_index < 0).any():
+        raise _kernel_failed("delaunay")
+    kernel_xy = poly.xy[poly.order]
+    number = {tuple(p): poly.order[i] for i, p in enumerate(kernel_xy.tolist())}
+    try:
+        vertex = np.array([number[tuple(p)] for p in tri.points.tolist()], np.int64)
+    except KeyError:
+        raise _kernel_failed("delaunay") from None
+    return _inside_only(vertex[tri.triangles], poly)
+
+
+def _inside_only(tri, poly):
+    """Drop triangles outside the polygon (a guard, see below).
+
+    geotri.triangulate classifies regions at one representative point, which
+    can misplace slivers thinner than rounding (poly2tri's kzer-za.dat: two
+    triangles of area 5e-13 outside a nearly flat vertex).  Here the rings
+    are exact: a triangle using a ring edge backwards is outside, and so is
+    everything reachable from it without crossing a ring edge.
+    """
+    ring = {}
+    for a, b in zip(poly.ring_start[:-1], poly.ring_start[1:]):
+        idx = poly.order[a:b].tolist()
+        ring.update({(u, v): True for u, v in zip(idx, idx[1:] + idx[:1])})
+    owner = {}
+    for t, row in enumerate(tri.tolist()):
+        for k in range(3):
+            owner.setdefault(frozenset((row[k], row[k - 2])), []).append(t)
+    todo = [t for t, row in enumerate(tri.tolist())
+            if any((row[k], row[k - 1]) in ring for k in range(3))]
+    outside = set(todo)
+    while todo:
+        row = tri[todo.pop()].tolist()
+        for k in range(3):
+            a, b = row[k - 1], row[k]
+            if (a, b) in ring or (b, a) in ring:
+                continue
+            for u in owner[frozenset((a, b))]:
+                if u not in outside:
+                    outside.add(u)
+                    todo.append(u)
+    keep = np.ones(len(tri), bool)
+    keep[list(outside)] = False
+    return tri[keep]
+
+
+def _run_graham(poly, **options):
+    _no_options("graham", options)
+    tri, ok = _graham.triangulate(poly.x, poly.y, poly.ring_start)
+    if not ok:
+        raise _kernel_failed("graham")
+    return _to_input(poly, tri)
+
+
+def _run_fan(poly, apex=None, **options):
+    _no_options("fan", options)
+    x, y = poly.x, poly.y
+    if apex is None:
+        v = _fan.find_apex(x, y)
+        if v < 0:
+            raise InputError("fan: the polygon is not star-shaped from any of its vertices "
+                             "(no vertex sees all the others); use another method")
+    else:
+        where = np.flatnonzero(poly.order == int(apex))
+        if len(where) == 0:
+            raise InputError(f"apex: {apex} is not a vertex number of this polygon")
+        v = int(where[0])
+        if not _fan.is_apex(x, y, v):
+            raise InputError(f"apex: vertex {apex} does not see the whole polygon")
+    return _to_input(poly, _fan.fan(len(x), v))
+
+
+def _run_diagonal(poly, **options):
+    _no_options("diagonal", options)
+    tri, ok = _diagonal.triangulate(poly.x, poly.y)
+    if not ok:
+        raise _kernel_failed("diagonal")
+    return _to_input(poly, tri)
+
+
+_METHOD_RUNNERS = {"earclip": _run_earclip, "monotone": _run_monotone, "diagonal": _run_diagonal,
+                   "graham": _run_graham, "fan": _run_fan, "optimal": _run_optimal, "greedy": _run_greedy, "delaunay": _run_delaunay}
+_NO_HOLES = {"diagonal", "fan", "optimal"}
+
+
+# ---------------------------------------------------------------- point sets
+
+
+def _points(points):
+    from ._validate import as_points
+    xy, _ = as_points(points)
+    if len(np.unique(xy, axis=0)) != len(xy):
+        raise InputError("points: duplicate points (merge them first)")
+    if len(xy) < 3:
+        raise DegenerateInputError(f"points: {len(xy)} point(s); a triangulation needs 3")
+    return np.ascontiguousarray(xy[:, 0]), np.ascontiguousarray(xy[:, 1])
+
+
+def _greedy_point_edges(x, y):
+    pairs = _greedy.sort_pairs(x, y, _greedy.all_pairs(len(x)))
+    hull = _greedy.hull_point_count(x, y)
+    if hull == len(x) and _all_collinear(x, y):
+        raise DegenerateInputError("points: all collinear, no triangle")
+    kept, where = _greedy.greedy_edges(x, y, pairs, 3 * len(x) - 3 - hull)
+    return pairs, kept, where
+
+
+def _all_collinear(x, y):
+    from .predicates import orient2d
+    xy = np.c_[x, y]
+    return not (orient2d(xy[:1], xy[1:2], xy) != 0).any()
+
+
+def greedy_points(points):
+    """Greedy triangulation of a point set: shortest compatible edge first.
+
+    Parameters
+    ----------
+    points : array (n, 2)
+        Distinct points, not all collinear.
+
+    Returns
+    -------
+    (m, 3) int64 counter-clockwise triangles, m = 2n - 2 - k (k points on
+    the convex hull boundary).
+
+    >>> greedy_points([(0, 0), (3, 0), (3, 1), (0, 1)]).tolist()
+    [[0, 1, 2], [0, 2, 3]]
+    """
+    x, y = _points(points)
+    _, kept, _ = _greedy_point_edges(x, y)
+    return _common.bounded_triangles(x, y, kept)
+
+
+def generations(points):
+    """Rounds of the parallel greedy triangulation of a point set.
+
+    In each round every candidate edge (point pair) that is shorter than all
+    the remaining candidates it crosses is selected, and candidates crossing
+    a selected edge are dropped.  Returns the round (1, 2, ...) of each
+    greedy edge, in the order of :func:`greedy_points`' edges by length;
+    ``generations(p).max()`` is the number of rounds.
+
+    >>> int(generations([(0, 0), (4, 0), (4, 1), (0, 1)]).max())
+    1
+    """
+    x, y = _points(points)
+    pairs, _, where = _greedy_point_edges(x, y)
+    return _greedy.generations(x, y, pairs, where)
+
+
+# ---------------------------------------------------------------- structure
+
+
+def count_triangulations(polygon, holes=None):
+    """Number of triangulations of a simple polygon without holes (exact integer).
+
+    Dynamic programming over valid diagonals (the DP of ``"optimal"``, with
+    sums instead of minima); exact Python integers, O(n^3) steps: meant for
+    polygons up to a few hundred vertices.
+
+    >>> [count_triangulations([(math.cos(t), math.sin(t))
+    ...   for t in np.linspace(0, 6.28, n, endpoint=False)]) for n in range(3, 8)]
+    [1, 2, 5, 14, 42]
+    """
+    poly = prepare(polygon, holes, allow_holes=False)
+    x, y = poly.x, poly.y
+    nxt, prv = _common.ring_links(poly.ring_start)
+    valid = _common.diagonal_matrix(x, y, nxt, prv)
+    n = len(x)
+    closes = valid.copy()
+    closes[0, n - 1] = True
+    for i in range(n - 1):
+        closes[i, i + 1] = True
+    count = {}
+    for gap in range(1, n):
+        for i in range(n - gap):
+            j = i + gap
+            if gap == 1:
+                count[i, j] = 1
+                continue
+            if not (valid[i, j] or (i == 0 and j == n - 1)):
+                continue
+            ks = np.flatnonzero(closes[i, i + 1:j] & closes[i + 1:j, j]) + i + 1
+            count[i, j] = sum(count.get((i, int(k)), 0) * count.get((int(k), j), 0) for k in ks)
+    return int(count.get((0, n - 1), 0))
+
+
+def dual_tree(triangles):
+    """Pairs (k, 2) of triangles sharing an edge, sorted (the dual graph).
+
+    For a polygon without holes it is a tree (k = m - 1); each hole adds a
+    cycle.
+
+    >>> dual_tree([[0, 1, 2], [0, 2, 3], [0, 3, 4]]).tolist()
+    [[0, 1], [1, 2]]
+    """
+    tri = np.asarray(triangles, np.int64)
+    owner = {}
+    pairs = []
+    for t, row in enumerate(tri.tolist()):
+        for k in range(3):
+            e = (min(row[k], row[k - 2]), max(row[k], row[k - 2]))
+            if e in owner:
+                pairs.append((owner.pop(e), t))
+            else:
+                owner[e] = t
+    return np.array(sorted(pairs), np.int64).reshape(-1, 2)
+
+
+def _xy_of(points):
+    """Vertex coordinates of a polygon, or an (n, 2) array as it is."""
+    if isinstance(points, np.ndarray) and points.ndim == 2:
+        return np.asarray(points, np.float64)
+    return vertices(points)
+
+
+def flip(points, triangles, edge):
+    """Flip a diagonal: the two triangles on it become the two on the other diagonal.
+
+    ``points`` is the polygon (or its vertex array, see :func:`vertices`);
+    ``edge`` a pair of vertex numbers.  The quadrilateral must be strictly
+    convex (else the flip would leave the polygon or fold).
+
+    >>> flip([(0, 0), (1, 0), (1, 1), (0, 1)], [[0, 1, 2], [0, 2, 3]], (0, 2)).tolist()
+    [[1, 2, 3], [3, 0, 1]]
+    """
+    xy = _xy_of(points)
+    tri = np.array(triangles, np.int64)
+    a, b = int(edge[0]), int(edge[1])
+    sides = _triangles_on(tri, a, b)
+    if len(sides) != 2:
+        raise InputError(f"edge {(a, b)}: in {len(sides)} triangle(s), a diagonal is in 2")
+    (t, c), (u, d) = sides
+    if not _convex_quad(xy, a, c, b, d):
+        raise InputError(f"edge {(a, b)}: its quadrilateral is not strictly convex")
+    p, q = _oriented(xy, c, d, b), _oriented(xy, d, c, a)
+    tri[t], tri[u] = p, q
+    return tri
+
+
+def _triangles_on(tri, a, b):
+    """[(triangle, opposite vertex)] of the triangles having edge ab."""
+    out = []
+    for t, row in enumerate(tri.tolist()):
+        if a in row and b in row:
+            out.append((t, next(v for v in row if v != a and v != b)))
+    return out
+
+
+def _orient(xy, a, b, c):
+    from .predicates import orient2d
+    return float(orient2d(xy[a], xy[b], xy[c]))
+
+
+def _oriented(xy, a, b, c):
+    return [a, b, c] if _orient(xy, a, b, c) > 0 else [a, c, b]
+
+
+def _convex_quad(xy, a, c, b, d):
+    """Whether a, c, b, d (in some rotation sense) is strictly convex."""
+    s = [_orient(xy, p, q, r) for p, q, r in ((a, c, b), (c, b, d), (b, d, a), (d, a, c))]
+    return all(v > 0 for v in s) or all(v < 0 for v in s)
+
+
+def improve(polygon, triangles, objective="weight", *, max_flips=100_000):
+    """Flip diagonals while a flip improves the objective locally.
+
+    ``"weight"``: flip when the other diagonal is strictly shorter (the total
+    weight decreases, so this ends); ``"max_min_angle"``: flip when the two
+    new triangles have a strictly larger smallest angle (Lawson's flips,
+    ending at the constrained Delaunay triangulation).  Returns new
+    triangles; the input is not modified.
+
+    >>> improve([(0, 0), (4, 0), (4, 1), (0, 1)], [[0, 1, 3], [1, 2, 3]]).tolist()
+    [[0, 1, 3], [1, 2, 3]]
+    """
+    if objective not in ("weight", "max_min_angle"):
+        raise InputError(f"objective: expected 'weight' or 'max_min_angle', got {objective!r}")
+    xy = _xy_of(polygon)
+    tri = np.array(triangles, np.int64)
+    for _ in range(max_flips):
+        edge = _improving_flip(xy, tri, objective)
+        if edge is None:
+            return tri
+        tri = flip(xy, tri, edge)
+    return tri
+
+
+def _improving_flip(xy, tri, objective):
+    owner = {}
+    for t, row in enumerate(tri.tolist()):
+        for k in range(3):
+            a, b = row[k], row[(k + 1) % 3]
+            owner.setdefault((min(a, b), max(a, b)), []).append((t, row[(k + 2) % 3]))
+    for (a, b), sides in owner.items():
+        if len(sides) != 2:
+            continue
+        c, d = sides[0][1], sides[1][1]
+        if not _convex_quad(xy, a, c, b, d):
+            continue
+        if objective == "weight":
+            better = np.hypot(*(xy[c] - xy[d])) < np.hypot(*(xy[a] - xy[b]))
+        else:
+            old = min(_min_angle(xy, a, b, c), _min_angle(xy, a, b, d))
+            new = min(_min_angle(xy, c, d, a), _min_angle(xy, c, d, b))
+            better = new > old
+        if better:
+            return a, b
+    return None
+
+
+def _min_angle(xy, a, b, c):
+    return float(quality(xy, [[a, b, c]] if _orient(xy, a, b, c) > 0 else [[a, c, b]])
+                 .min_angle[0])
+
+
+class Quality(NamedTuple):
+    """Quality summary of a triangulation (angles in degrees)."""
+    min_angle: np.ndarray        #: (m,) smallest angle of each triangle
+    max_angle: np.ndarray        #: (m,) largest angle of each triangle
+    aspect_ratio: np.ndarray     #: (m,) longest edge / (2 sqrt(3) inradius), 1 = equilateral
+    mean_min_angle: float        #: average of ``min_angle`` (Lamot & Zalik's measure)
+    smallest_angle: float        #: min of ``min_angle``
+    largest_angle: float         #: max of ``max_angle``
+    total_weight: float          #: total length of all distinct edges
+    diagonal_weight: float       #: total length of edges shared by two triangles
+
+
+def quality(points, triangles):
+    """Angles, aspect ratios and edge weights of a triangulation.
+
+    >>> q = quality([(0, 0), (1, 0), (0, 1)], [[0, 1, 2]])
+    >>> round(q.mean_min_angle, 6), round(q.largest_angle, 6)
+    (45.0, 90.0)
+    """
+    xy = _xy_of(points)
+    tri = np.asarray(triangles, np.int64).reshape(-1, 3)
+    p = xy[tri]                                         # (m, 3, 2)
+    side = np.linalg.norm(p[:, [1, 2, 0]] - p[:, [2, 0, 1]], axis=2)   # side opposite k
+    u = p[:, [1, 2, 0]] - p
+    v = p[:, [2, 0, 1]] - p
+    cross = np.abs(u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0])
+    dot = (u * v).sum(axis=2)
+    angles = np.degrees(np.arctan2(cross, dot))
+    area = 0.5 * cross[:, 0]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        aspect = side.max(axis=1) * side.sum(axis=1) / (4 * math.sqrt(3) * area)
+    edges = np.sort(np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]]), axis=1)
+    uniq, counts = np.unique(edges, axis=0, return_counts=True)
+    length = np.linalg.norm(xy[uniq[:, 0]] - xy[uniq[:, 1]], axis=1)
+    mins, maxs = angles.min(axis=1), angles.max(axis=1)
+    return Quality(mins, maxs, aspect, float(mins.mean()) if len(tri) else math.nan,
+                   float(mins.min(initial=math.inf)), float(maxs.max(initial=-math.inf)),
+                   float(length.sum()), float(length[counts == 2].sum()))
+

@@ -1,0 +1,313 @@
+"""Quality meshes: Ruppert's Delaunay refinement with off-centres.
+
+``refine`` takes a triangulation (usually from :func:`geotri.triangulate`)
+and adds Steiner points until no triangle has an angle below ``min_angle``
+or an area above ``max_area``, keeping every constraint (as a chain of
+subsegments), every hole and every region.  The algorithm is in
+``geotri/_kernels/ruppert.py``.
+"""
+import math
+import numbers
+import warnings
+
+import numpy as np
+
+from ._kernels import ruppert
+from ._kernels.mesh import new_stack
+from .errors import GeotriWarning, InputError
+from .triangulation import Triangulation
+
+__all__ = ["refine", "RefinementWarning"]
+
+STEPS = 20_000         # kernel steps between progress reports
+SAFE_ANGLE = 33.9      # above this, refinement may not terminate before the budget
+MAX_ANGLE = 60.0
+# A segment or edge shorter than this, relative to the coordinates' magnitude,
+# is not split: float64 cannot place a vertex on it reliably.
+RESOLUTION = 64 * np.finfo(float).eps
+OFF_CENTRE_MARGIN = 0.95   # off-centres a little closer than the bound needs
+
+
+class RefinementWarning(GeotriWarning):
+    """Refinement stopped at its Steiner budget, or left triangles it could not fix."""
+
+
+REASONS = {ruppert.BAD: "budget", ruppert.PROTECTED: "small input angle",
+           ruppert.TOO_SMALL: "resolution"}
+
+
+def refine(tri, *, min_angle=None, max_area=None, max_steiner=None, conforming=False,
+           progress=None):
+    """Refine a triangulation into a quality mesh (Ruppert, with off-centres).
+
+    Parameters
+    ----------
+    tri : Triangulation
+        From :func:`geotri.triangulate` or :func:`geotri.delaunay`; it is not
+        changed.  Its boundary edges count as segments.
+    min_angle : float, optional
+        Degrees, below 60: no triangle may have a smaller angle, except
+        where the input forces one (two segments meeting at a smaller
+        angle).  Termination is guaranteed up to 20.7 degrees and usual up
+        to about 33; above ``SAFE_ANGLE`` a warning says the budget decides.
+    max_area : float, mapping or array, optional
+        An upper bound of triangle area: one number for every triangle, a
+        mapping ``{region: bound}``, or an array indexed by region (the
+        input geometry of each triangle, ``tri.region``); triangles in
+        regions without a bound (and region -1 unless the mapping names it)
+        have none.
+    max_steiner : int, optional
+        A hard limit on the Steiner points added.  Default: ``10 * n +
+        10_000`` for n vertices, plus four times the domain area over the
+        smallest area bound.  When reached, the result has
+        ``refinement_complete = False`` and a :class:`RefinementWarning`.
+    conforming : bool
+        Also split every constraint subsegment that is not a Delaunay edge,
+        so the result is a conforming Delaunay triangulation (alone, it adds
+        Steiner points only on segments).
+    progress : callable(fraction, message), optional
+        Called between bounded steps; the fraction is that of the budget used.
+
+    Returns
+    -------
+    Triangulation
+        A new triangulation; the old vertices keep their indices, Steiner
+        points follow.  Extra attributes: ``steiner_count``,
+        ``refinement_complete``, ``unrefined`` (indices of triangles still
+        breaking a bound) and ``unrefined_reason`` (for each of them:
+        ``"small input angle"``, ``"resolution"`` (too small for float64)
+        or ``"budget"``).  A Steiner point on a segment takes z linearly
+        along it; an interior one takes z from the triangle it falls in.
+
+    Examples
+    --------
+    >>> import shapely, geotri
+    >>> square = shapely.box(0, 0, 10, 10)
+    >>> mesh = geotri.refine(geotri.triangulate(square), min_angle=30, max_area=2)
+    >>> bool(mesh.refinement_complete), mesh.steiner_count > 50
+    (True, True)
+    >>> bool((mesh.min_angles >= 30).all())
+    True
+    """
+    if not isinstance(tri, Triangulation):
+        raise InputError(f"refine: expected a geotri.Triangulation, got {type(tri).__name__}")
+    cos_bound, off_factor = _angle_bound(min_angle)
+    region_area = _area_bounds(max_area, tri.region)
+    if min_angle is None and max_area is None and not conforming:
+        raise InputError("refine: give min_angle, max_area or conforming=True")
+    n = len(tri.points)
+    budget = _budget(max_steiner, n, tri, region_area)
+    state = _State(tri)
+    scale = float(np.abs(tri.points).max()) if n else 0.0
+    min_len2 = (RESOLUTION * scale) ** 2
+    enc_cos = _lens(min_angle)
+    params = (cos_bound, off_factor, region_area, n, min_len2, bool(conforming), enc_cos)
+    added, status = 0, ruppert.BUDGET_SPENT
+    needs_rescan = True
+    while True:
+        if needs_rescan:
+            if not ruppert.rescan(*state.scan_arrays(), cos_bound, region_area, n, min_len2,
+                                  bool(conforming), enc_cos):
+                state.grow(queues=True)
+                continue
+            needs_rescan = False
+        status, step_added = ruppert.refine_steps(*state.arrays(), *params,
+                                                  budget - added, STEPS)
+        added += step_added
+        if status == ruppert.FINISHED or status == ruppert.STEINER_LIMIT:
+            break
+        if status == ruppert.NEED_ROOM:
+            full = state.queues_full()
+            state.grow(queues=full)
+            needs_rescan = full
+        if progress is not None:
+            progress(min(1.0, added / max(budget, 1)), "refining")
+    return _result(tri, state, added, status, params)
+
+
+def _angle_bound(min_angle):
+    """(cosine of the bound, off-centre distance per shortest-edge length)."""
+    if min_angle is None:
+        return 2.0, 0.0          # cos > 2 never: no angle bound
+    try:
+        theta = float(min_angle)
+    except (TypeError, ValueError):
+        raise InputError(f"min_angle: expected degrees, got {min_angle!r}") from None
+    if not (0.0 < theta < MAX_ANGLE):
+        raise InputError(f"min_angle: expected 0 < min_angle < {MAX_ANGLE:g} degrees, "
+                         f"got {min_angle!r}")
+    if theta > SAFE_ANGLE:
+        warnings.warn(f"refine: min_angle {theta:g} is above {SAFE_ANGLE:g} degrees; "
+                      "refinement may only stop at max_steiner", RefinementWarning,
+                      stacklevel=3)
+    half = math.radians(theta) / 2
+    # The isosceles triangle on the shortest edge with apex angle theta has
+    # its apex at 0.5 * cot(theta / 2) edge lengths from the edge.
+    return math.cos(math.radians(theta)), OFF_CENTRE_MARGIN * 0.5 / math.tan(half)
+
+
+def _lens(min_angle):
+    """Cosine below which a vertex encroaches a segment (see ruppert.encroaches):
+    Shewchuk's diametral lens for angle bounds up to 45 degrees, else the
+    diametral circle."""
+    if min_angle is None or float(min_angle) >= 45.0:
+        return 0.0
+    return -math.cos(2 * math.radians(float(min_angle)))
+
+
+def _area_bounds(max_area, region):
+    """Area bound per region + 1 (index 0: region -1), inf where unbounded."""
+    n_regions = int(region.max()) + 1 if region.size else 0
+    bounds = np.full(n_regions + 1, np.inf)
+    if max_area is None:
+        return bounds
+    if isinstance(max_area, numbers.Real):
+        bounds[:] = _positive_area(max_area, "max_area")
+        return bounds
+    if isinstance(max_area, dict):
+        for key, value in max_area.items():
+            if not isinstance(key, numbers.Integral) or not -1 <= key < n_regions:
+                raise InputError(f"max_area: region {key!r} is not a region of this "
+                                 f"triangulation (-1 .. {n_regions - 1})")
+            bounds[int(key) + 1] = _positive_area(value, f"max_area[{key!r}]")
+        return bounds
+    values = np.asarray(max_area, dtype=float).ravel()
+    if len(values) < n_regions:
+        raise InputError(f"max_area: {len(values)} bounds for {n_regions} regions")
+    for r in range(n_regions):
+        bounds[r + 1] = _positive_area(values[r], f"max_area[{r}]")
+    return bounds
+
+
+def _positive_area(value, name):
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise InputError(f"{name}: expected an area, got {value!r}") from None
+    if not (v > 0):
+        raise InputError(f"{name}: expected an area > 0 (or inf), got {value!r}")
+    return v
+
+
+def _budget(max_steiner, n, tri, region_area):
+    if max_steiner is not None:
+        if not isinstance(max_steiner, numbers.Integral) or max_steiner < 0:
+            raise InputError(f"max_steiner: expected an integer >= 0, got {max_steiner!r}")
+        return int(max_steiner)
+    budget = 10 * n + 10_000
+    smallest = region_area.min()
+    if np.isfinite(smallest):
+        corners = tri.points[tri.triangles]
+        d1, d2 = corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]
+        area = 0.5 * np.abs(d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]).sum()
+        budget += int(min(4 * area / smallest, 1e9))
+    return budget
+
+
+class _State:
+    """The growable mesh arrays the kernel works on."""
+
+    def __init__(self, tri):
+        n, m3 = len(tri.points), tri._tri.size
+        cap_v = 2 * n + 64
+        cap_t = 2 * cap_v
+        self.x = _padded(tri.points[:, 0], cap_v)
+        self.y = _padded(tri.points[:, 1], cap_v)
+        z = tri.z if tri.z is not None else np.full(n, np.nan)
+        self.z = _padded(np.asarray(z, float), cap_v)
+        self.tri = _padded(tri._tri, 3 * cap_t)
+        self.half = _padded(tri.halfedges, 3 * cap_t)
+        self.fixed = _padded(np.where(tri._fixed, np.maximum(tri.edge_segment, 0) + 1, 0),
+                             3 * cap_t)
+        self.hull_tri = np.full(cap_v, -1, np.int64)
+        self.count = np.array([m3 // 3], np.int64)
+        self.nv = np.array([n], np.int64)
+        self.root = np.full((cap_v, 2), -1, np.int64)
+        self.region = _padded(tri.region, cap_t)
+        self.vert_edge = np.full(cap_v, -1, np.int64)
+        self.heap_key = np.empty(cap_t)
+        self.heap_tri = np.empty((cap_t, 4), np.int64)
+        self.heap_n = np.zeros(1, np.int64)
+        self.seg_queue = np.empty((cap_t, 3), np.int64)
+        self.seg_n = np.zeros(1, np.int64)
+        self.mark = np.zeros(cap_t, np.int64)
+        self.stamp = np.zeros(1, np.int64)
+        self.cavity = np.empty(cap_t, np.int64)
+        self.stack = new_stack(cap_v)
+
+    def arrays(self):
+        return (self.x, self.y, self.z, self.tri, self.half, self.fixed, self.hull_tri,
+                self.count, self.nv, self.root, self.region, self.vert_edge, self.heap_key,
+                self.heap_tri, self.heap_n, self.seg_queue, self.seg_n, self.mark,
+                self.stamp, self.cavity, self.stack)
+
+    def scan_arrays(self):
+        return (self.x, self.y, self.tri, self.half, self.fixed, self.root, self.region,
+                self.count, self.vert_edge, self.heap_key, self.heap_tri, self.heap_n,
+                self.seg_queue, self.seg_n)
+
+    def queues_full(self):
+        return (self.heap_n[0] >= len(self.heap_key) - 1
+                or self.seg_n[0] >= len(self.seg_queue) - 1)
+
+    def grow(self, queues):
+        cap_v = 2 * len(self.x)
+        cap_t = 2 * cap_v
+        for name in ("x", "y", "z", "vert_edge"):
+            setattr(self, name, _padded(getattr(self, name), cap_v, -1))
+        self.hull_tri = _padded(self.hull_tri, cap_v, -1)
+        self.root = _padded(self.root, cap_v, -1)
+        for name in ("tri", "half", "fixed"):
+            setattr(self, name, _padded(getattr(self, name), 3 * cap_t))
+        self.region = _padded(self.region, cap_t)
+        self.mark = _padded(self.mark, cap_t)
+        self.cavity = np.empty(cap_t, np.int64)
+        self.stack = new_stack(cap_v)
+        if queues:
+            size = 2 * len(self.heap_key)
+            self.heap_key = np.empty(size)
+            self.heap_tri = np.empty((size, 4), np.int64)
+            self.seg_queue = np.empty((size, 3), np.int64)
+
+
+def _padded(a, size, fill=0):
+    out = np.full((size,) + a.shape[1:], fill, a.dtype)
+    out[:len(a)] = a[:size]
+    return out
+
+
+def _result(tri, state, added, status, params):
+    cos_bound, _, region_area, n, min_len2, _, _ = params
+    nv, m3 = int(state.nv[0]), 3 * int(state.count[0])
+    points = np.stack([state.x[:nv], state.y[:nv]], axis=1)
+    triangles = state.tri[:m3].copy()
+    half = state.half[:m3].copy()
+    fixed = state.fixed[:m3]
+    out = Triangulation(
+        points, triangles, half,
+        z=None if tri.z is None else state.z[:nv].copy(),
+        source_index=np.concatenate([tri.source_index, np.full(nv - n, -1, np.int64)]),
+        vertex_of_input=tri.vertex_of_input,
+        fixed=fixed > 0,
+        region=state.region[:m3 // 3].copy(),
+        clipped=tri.clipped,
+        edge_segment=np.where(fixed > 0, fixed - 1, -1),
+    )
+    out._copy_checks(tri)
+    out.steiner_count = added
+    out.refinement_complete = status == ruppert.FINISHED
+    x, y = np.ascontiguousarray(points[:, 0]), np.ascontiguousarray(points[:, 1])
+    kinds = ruppert.classify_triangles(x, y, triangles, half, fixed, state.root[:nv],
+                                       out.region, cos_bound, region_area, n, min_len2)
+    out.unrefined = np.flatnonzero(kinds != ruppert.GOOD)
+    # A bad triangle left when the work ran out is the budget's; left when
+    # the work was finished, the kernel could not place a vertex for it.
+    reasons = dict(REASONS)
+    if out.refinement_complete:
+        reasons[ruppert.BAD] = "resolution"
+    out.unrefined_reason = np.array([reasons[k] for k in kinds[out.unrefined]], dtype=object)
+    if not out.refinement_complete:
+        warnings.warn(f"refine: stopped at the Steiner budget ({added} points); "
+                      f"{len(out.unrefined)} triangles still break a bound "
+                      "(see .unrefined)", RefinementWarning, stacklevel=3)
+    return out

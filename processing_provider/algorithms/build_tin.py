@@ -1,0 +1,201 @@
+"""geotri:buildtin — points + breaklines to a TIN and its products (geotri.tin.build_tin)."""
+import math
+
+import numpy as np
+from qgis.core import (QgsProcessing, QgsProcessingException, QgsProcessingOutputNumber,
+                       QgsProcessingParameterFeatureSink, QgsProcessingParameterFileDestination,
+                       QgsProcessingParameterRasterDestination, QgsWkbTypes)
+
+from .. import bridge
+from . import tin_inputs
+from .base import GeotriAlgorithm, Phases, refinement_keywords
+
+TRIANGLE_FIELDS = [("tri_id", "int"), ("fid_a", "int"), ("fid_b", "int"), ("fid_c", "int"),
+                   ("area", "double"), ("slope", "double"), ("aspect", "double"),
+                   ("min_angle", "double")]
+EDGE_FIELDS = [("edge_id", "int"), ("kind", "string"), ("layer", "string"), ("src_fid", "int")]
+NODE_FIELDS = [("node_id", "int"), ("kind", "string"), ("layer", "string"), ("src_fid", "int"),
+               ("z", "double")]
+CONTOUR_FIELDS = [("contour_id", "int"), ("level", "double")]
+
+
+class BuildTinAlgorithm(GeotriAlgorithm):
+    NAME = "buildtin"
+    DISPLAY = "Build TIN"
+    HELP = (
+        "A triangulated irregular network from elevation points and breaklines "
+        "(geotri.tin.build_tin): breaklines are kept as edges (crossings get a shared "
+        "vertex), the boundary's outside and the holes are removed.\n\n" + tin_inputs.HELP +
+        "<b>MIN_ANGLE</b>, <b>MAX_AREA</b>, <b>MAX_STEINER</b> (optional): quality "
+        "refinement; empty means none.\n"
+        "<b>WORKING_CRS</b> (optional): projected CRS of the TIN; default the points' CRS, "
+        "or its UTM zone when in degrees. Every output is in it.\n"
+        "<b>OUTPUT</b>: PolygonZ triangles with tri_id, fid_a/fid_b/fid_c (source feature "
+        "id of each corner, -1 for made vertices), area, slope and aspect (degrees), "
+        "min_angle.\n"
+        "<b>EDGES</b> (optional): LineStringZ edges with kind (breakline, soft breakline, "
+        "boundary or empty), layer and src_fid of the line they follow.\n"
+        "<b>NODES</b> (optional): PointZ vertices with kind, layer, src_fid and z.\n"
+        "<b>MESH</b> (optional): a .2dm mesh file (it stores no CRS: set it on the mesh "
+        "layer to WORKING_CRS).\n"
+        "<b>RASTER</b> (optional): a GeoTIFF of the TIN's elevation, cell size "
+        "<b>CELL_SIZE</b> (default: the mean point spacing).\n"
+        "<b>CONTOURS</b> (optional): LineStringZ contour lines every "
+        "<b>CONTOUR_INTERVAL</b> (default: a round tenth of the z range).")
+
+    def initAlgorithm(self, config=None):
+        tin_inputs.add_parameters(self)
+        self.add_optional_number("MIN_ANGLE", "Minimum angle, degrees (optional refinement)")
+        self.add_optional_number("MAX_AREA", "Maximum triangle area (optional refinement)")
+        self.add_optional_number("MAX_STEINER", "Maximum number of Steiner points (optional)",
+                                 integer=True)
+        self.add_working_crs()
+        self.addParameter(QgsProcessingParameterFeatureSink(
+            "OUTPUT", "TIN triangles", QgsProcessing.TypeVectorPolygon))
+        for name, text, kind in (("EDGES", "TIN edges", QgsProcessing.TypeVectorLine),
+                                 ("NODES", "TIN nodes", QgsProcessing.TypeVectorPoint)):
+            self.addParameter(QgsProcessingParameterFeatureSink(
+                name, text, kind, optional=True, createByDefault=False))
+        self.addParameter(QgsProcessingParameterFileDestination(
+            "MESH", "2DM mesh", "2DM mesh (*.2dm)", optional=True, createByDefault=False))
+        self.addParameter(QgsProcessingParameterRasterDestination(
+            "RASTER", "Elevation raster", optional=True, createByDefault=False))
+        self.add_optional_number("CELL_SIZE", "Raster cell size (optional)")
+        self.addParameter(QgsProcessingParameterFeatureSink(
+            "CONTOURS", "Contours", QgsProcessing.TypeVectorLine, optional=True,
+            createByDefault=False))
+        self.add_optional_number("CONTOUR_INTERVAL", "Contour interval (optional)")
+        for name, text in (("TRIANGLES", "Number of triangles"), ("VERTICES", "Number of vertices"),
+                           ("CROSSINGS", "Breakline crossings with different z")):
+            self.addOutput(QgsProcessingOutputNumber(name, text))
+
+    def compute(self, geotri, parameters, context, feedback):
+        from geotri import tin as tinmod
+
+        refine = refinement_keywords({
+            "min_angle": self.optional_number(parameters, "MIN_ANGLE", context),
+            "max_area": self.optional_number(parameters, "MAX_AREA", context),
+            "max_steiner": self.optional_number(parameters, "MAX_STEINER", context, True),
+        })
+        phases = Phases(feedback, [2, 6, 2, 1, 1, 2, 2])
+        _, crs, kwargs = tin_inputs.read(self, geotri, parameters, context, feedback,
+                                         phases.callback(0))
+        phases.done(0)
+        tin = tinmod.build_tin(progress=phases.callback(1), **kwargs, **refine)
+        phases.done(1)
+        for c in tin.crossings[:20]:
+            feedback.pushWarning(f"breaklines cross at ({c.x:.3f}, {c.y:.3f}) with different z "
+                                 f"{c.z_values} (layers {c.layers}, features {c.fids}); "
+                                 f"used z={c.z:g}")
+        t = tin.triangles
+        results = {"TRIANGLES": len(t), "VERTICES": len(tin.points),
+                   "CROSSINGS": len(tin.crossings)}
+        results["OUTPUT"] = self.write_triangles(parameters, context, feedback, crs, tin,
+                                                 phases.callback(2))
+        phases.done(2)
+        results.update(self.write_edges_nodes(parameters, context, feedback, crs, tin))
+        phases.done(3)
+        mesh = self.parameterAsFileOutput(parameters, "MESH", context)
+        if mesh:
+            results["MESH"] = bridge.write_2dm(mesh, tin.points, tin.z, t,
+                                               np.maximum(tin.region + 1, 0))
+        phases.done(4)
+        raster = self.parameterAsOutputLayer(parameters, "RASTER", context)
+        if raster:
+            cell = self.optional_number(parameters, "CELL_SIZE", context) or \
+                default_cell_size(tin)
+            feedback.pushInfo(f"Raster cell size {cell:g}")
+            results["RASTER"] = bridge.write_geotiff(raster, tin.to_raster(cell), crs)
+        phases.done(5)
+        contours = self.write_contours(parameters, context, feedback, crs, tin)
+        if contours:
+            results["CONTOURS"] = contours
+        phases.done(6)
+        feedback.pushInfo(f"TIN: {len(t)} triangles, {len(tin.points)} vertices")
+        return results
+
+    def write_triangles(self, parameters, context, feedback, crs, tin, progress):
+        sink, dest = self.parameterAsSink(parameters, "OUTPUT", context,
+                                          bridge.make_fields(TRIANGLE_FIELDS),
+                                          QgsWkbTypes.PolygonZ, crs)
+        if sink is None:
+            raise QgsProcessingException(self.invalidSinkError(parameters, "OUTPUT"))
+        t = tin.triangles
+        corner = tin.vertex_fid[t]
+        area, angle = bridge.triangle_areas_and_angles(tin.points, t)
+        aspect = np.where(np.isnan(tin.aspect), None, tin.aspect).tolist()
+        rows = bridge.rows_of(np.arange(len(t)), corner[:, 0], corner[:, 1], corner[:, 2],
+                              area, tin.slope, aspect, angle)
+        bridge.write_wkb(sink, bridge.polygon_wkb(tin.points, tin.z, t), rows, feedback,
+                         progress)
+        return dest
+
+    def write_edges_nodes(self, parameters, context, feedback, crs, tin):
+        import shapely
+        out = {}
+        names = list(tin.layers)
+
+        def layer_name(i):
+            return names[i] if i >= 0 else ""
+
+        sink, dest = self.parameterAsSink(parameters, "EDGES", context,
+                                          bridge.make_fields(EDGE_FIELDS),
+                                          QgsWkbTypes.LineStringZ, crs)
+        if sink is not None:
+            tri = tin.triangles.ravel()
+            # Each edge once: the half-edge whose twin has a smaller index, or none.
+            e = np.flatnonzero(tin.halfedges < np.arange(tin.halfedges.size))
+            ends = np.stack([tri[e], tri[e - e % 3 + (e + 1) % 3]], axis=1)
+            xyz = np.concatenate([tin.points[ends], tin.z[ends][..., None]], axis=2)
+            kind = [kind_name(k) for k in tin.edge_kind[e].tolist()]
+            rows = bridge.rows_of(np.arange(len(e)), kind,
+                                  [layer_name(i) for i in tin.edge_layer[e].tolist()],
+                                  tin.edge_fid[e])
+            bridge.write_wkb(sink, bridge.geometries_wkb(shapely.linestrings(xyz)), rows,
+                             feedback)
+            out["EDGES"] = dest
+        sink, dest = self.parameterAsSink(parameters, "NODES", context,
+                                          bridge.make_fields(NODE_FIELDS),
+                                          QgsWkbTypes.PointZ, crs)
+        if sink is not None:
+            pts = shapely.points(np.column_stack([tin.points, tin.z]))
+            kind = [kind_name(k) for k in tin.vertex_kind.tolist()]
+            rows = bridge.rows_of(np.arange(len(pts)), kind,
+                                  [layer_name(i) for i in tin.vertex_layer.tolist()],
+                                  tin.vertex_fid, tin.z)
+            bridge.write_wkb(sink, bridge.geometries_wkb(pts), rows, feedback)
+            out["NODES"] = dest
+        return out
+
+    def write_contours(self, parameters, context, feedback, crs, tin):
+        sink, dest = self.parameterAsSink(parameters, "CONTOURS", context,
+                                          bridge.make_fields(CONTOUR_FIELDS),
+                                          QgsWkbTypes.LineStringZ, crs)
+        if sink is None:
+            return None
+        interval = self.optional_number(parameters, "CONTOUR_INTERVAL", context) or \
+            default_interval(tin.z)
+        feedback.pushInfo(f"Contour interval {interval:g}")
+        c = tin.contours(interval=interval)
+        rows = bridge.rows_of(np.arange(len(c.lines)), c.levels)
+        bridge.write_wkb(sink, bridge.geometries_wkb(c.lines), rows, feedback)
+        return dest
+
+
+def kind_name(k):
+    from geotri.tin import KIND_NAMES
+    return KIND_NAMES[k] if k >= 0 else ""
+
+
+def default_cell_size(tin):
+    """The mean point spacing: the side of a square of the TIN's area per vertex."""
+    return float(math.sqrt(abs(tin.areas.sum()) / max(len(tin.points), 1)))
+
+
+def default_interval(z):
+    """A round number (1, 2 or 5 times a power of ten) near a tenth of the z range."""
+    span = float(np.nanmax(z) - np.nanmin(z))
+    if not span > 0:
+        return 1.0
+    step = 10 ** math.floor(math.log10(span / 10))
+    return next(m * step for m in (1, 2, 5, 10) if m * step >= span / 10 / 1.5)

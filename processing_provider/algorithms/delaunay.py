@@ -1,0 +1,78 @@
+"""geotri:delaunay — points to Delaunay triangles (geotri.delaunay)."""
+import numpy as np
+from qgis.core import (QgsProcessing, QgsProcessingException,
+                       QgsProcessingOutputNumber,
+                       QgsProcessingParameterFeatureSink, QgsProcessingParameterFeatureSource,
+                       QgsProcessingParameterField, QgsWkbTypes)
+
+from .. import bridge
+from .base import GeotriAlgorithm, Phases
+
+FIELDS = [("tri_id", "int"), ("fid_a", "int"), ("fid_b", "int"), ("fid_c", "int"),
+          ("area", "double"), ("min_angle", "double")]
+
+
+class DelaunayAlgorithm(GeotriAlgorithm):
+    NAME = "delaunay"
+    DISPLAY = "Delaunay triangulation"
+    HELP = (
+        "Delaunay triangulation of the points of a layer, with exact predicates "
+        "(geotri.delaunay). Multipoints contribute every part; exact duplicate points "
+        "become one vertex.\n\n"
+        "<b>INPUT</b>: point layer (any CRS).\n"
+        "<b>Z_FIELD</b> (optional): numeric field giving each point's z; otherwise the "
+        "geometry's Z is used when it has one. With z the triangles are PolygonZ.\n"
+        "<b>WORKING_CRS</b> (optional): projected CRS to triangulate in; default the "
+        "layer's CRS, or its UTM zone when the layer is in degrees. Output is in it.\n"
+        "<b>OUTPUT</b>: triangles with tri_id, fid_a/fid_b/fid_c (source feature id of "
+        "each corner), area (CRS units²) and min_angle (degrees).")
+
+    def initAlgorithm(self, config=None):
+        self.addParameter(QgsProcessingParameterFeatureSource(
+            "INPUT", "Points", [QgsProcessing.TypeVectorPoint]))
+        self.addParameter(QgsProcessingParameterField(
+            "Z_FIELD", "Z field (optional)", parentLayerParameterName="INPUT",
+            type=QgsProcessingParameterField.Numeric, optional=True))
+        self.add_working_crs()
+        self.addParameter(QgsProcessingParameterFeatureSink(
+            "OUTPUT", "Triangles", QgsProcessing.TypeVectorPolygon))
+        self.addOutput(QgsProcessingOutputNumber("TRIANGLES", "Number of triangles"))
+        self.addOutput(QgsProcessingOutputNumber("VERTICES", "Number of vertices"))
+
+    def compute(self, geotri, parameters, context, feedback):
+        source = self.source(parameters, "INPUT", context)
+        crs = self.working_crs(parameters, context, feedback, source)
+        phases = Phases(feedback, [2, 5, 3])
+        feats = bridge.read_features(source, crs, context, feedback, "INPUT",
+                                     phases.callback(0))
+        z_field = self.parameterAsString(parameters, "Z_FIELD", context)
+        z_values = None
+        if z_field:
+            values = bridge.field_values(source, z_field, "INPUT")
+            z_values = bridge.z_from_field(feats, values, z_field)
+        xy, z, fid = bridge.points_of(feats, z_values)
+        if len(xy) < 3:
+            raise QgsProcessingException(f"INPUT: {len(xy)} point(s); a triangulation "
+                                         "needs at least 3")
+        feedback.pushInfo(f"Triangulating {len(xy)} points in {crs.authid()}")
+        phases.done(0)
+        tri = geotri.delaunay(xy if z is None else np.column_stack([xy, z]))
+        phases.done(1)
+        if len(tri) == 0:
+            raise QgsProcessingException("INPUT: no triangles: the points are all "
+                                         "collinear or fewer than 3 are distinct")
+        wkb_type = QgsWkbTypes.Polygon if tri.z is None else QgsWkbTypes.PolygonZ
+        sink, dest = self.parameterAsSink(parameters, "OUTPUT", context,
+                                          bridge.make_fields(FIELDS), wkb_type, crs)
+        if sink is None:
+            raise QgsProcessingException(self.invalidSinkError(parameters, "OUTPUT"))
+        t = tri.triangles
+        corner_fid = bridge.vertex_fids(fid, tri.source_index)[t]
+        area, angle = bridge.triangle_areas_and_angles(tri.points, t)
+        rows = bridge.rows_of(np.arange(len(t)), corner_fid[:, 0], corner_fid[:, 1],
+                              corner_fid[:, 2], area, angle)
+        bridge.write_wkb(sink, bridge.polygon_wkb(tri.points, tri.z, t), rows, feedback,
+                         phases.callback(2))
+        phases.done(2)
+        feedback.pushInfo(f"{len(t)} triangles, {len(tri.points)} vertices")
+        return {"OUTPUT": dest, "TRIANGLES": len(t), "VERTICES": len(tri.points)}

@@ -1,0 +1,79 @@
+"""Reading the inputs buildtin and tininterpolation share into geotri.tin.Layer objects."""
+from qgis.core import (QgsProcessing, QgsProcessingException, QgsProcessingParameterEnum,
+                       QgsProcessingParameterFeatureSource, QgsProcessingParameterField,
+                       QgsProcessingParameterMultipleLayers)
+
+from .. import bridge
+
+CROSSING_RULES = ["min", "max", "mean", "first", "last", "error"]
+
+HELP = (
+    "<b>INPUT</b>: elevation points (any CRS); z from Z_FIELD or the geometry's Z.\n"
+    "<b>Z_FIELD</b> (optional): numeric field with each point's elevation.\n"
+    "<b>BREAKLINES</b> (optional): hard breakline layers (LineStringZ: rivers, roads, "
+    "contours); their z is kept along them; a feature without Z acts as a soft one.\n"
+    "<b>SOFT_BREAKLINES</b> (optional): lines kept as edges whose z comes from the "
+    "surface of the points and hard breaklines.\n"
+    "<b>BOUNDARY</b> (optional): polygons; the TIN covers only their inside.\n"
+    "<b>HOLES</b> (optional): polygon layers removed from the TIN (lakes).\n"
+    "<b>CROSSING_Z</b>: z where hard breaklines cross (min, max, mean, first, last, or "
+    "error: fail when they differ).\n")
+
+
+def add_parameters(alg, crossing=True):
+    alg.addParameter(QgsProcessingParameterFeatureSource(
+        "INPUT", "Elevation points", [QgsProcessing.TypeVectorPoint]))
+    alg.addParameter(QgsProcessingParameterField(
+        "Z_FIELD", "Z field (optional; default the geometry's Z)", parentLayerParameterName="INPUT",
+        type=QgsProcessingParameterField.Numeric, optional=True))
+    alg.addParameter(QgsProcessingParameterMultipleLayers(
+        "BREAKLINES", "Hard breaklines (optional)", QgsProcessing.TypeVectorLine, optional=True))
+    alg.addParameter(QgsProcessingParameterMultipleLayers(
+        "SOFT_BREAKLINES", "Soft breaklines (optional)", QgsProcessing.TypeVectorLine,
+        optional=True))
+    alg.addParameter(QgsProcessingParameterFeatureSource(
+        "BOUNDARY", "Boundary polygons (optional)", [QgsProcessing.TypeVectorPolygon],
+        optional=True))
+    alg.addParameter(QgsProcessingParameterMultipleLayers(
+        "HOLES", "Hole polygons (optional)", QgsProcessing.TypeVectorPolygon, optional=True))
+    if crossing:
+        alg.addParameter(QgsProcessingParameterEnum(
+            "CROSSING_Z", "Z where hard breaklines cross", CROSSING_RULES, defaultValue=0))
+
+
+def read(alg, geotri, parameters, context, feedback, progress):
+    """``(source, crs, keywords for geotri.tin.build_tin)`` from the parameters."""
+    from geotri.tin import Layer
+
+    source = alg.source(parameters, "INPUT", context)
+    crs = alg.working_crs(parameters, context, feedback, source)
+    points = bridge.read_features(source, crs, context, feedback, "INPUT", progress)
+    if len(points) == 0:
+        raise QgsProcessingException("INPUT: no point features with a geometry")
+    z = None
+    z_field = alg.parameterAsString(parameters, "Z_FIELD", context)
+    if z_field:
+        z = bridge.z_from_field(points, bridge.field_values(source, z_field, "INPUT"), z_field)
+    elif bridge.points_of(points)[1] is None:
+        raise QgsProcessingException("INPUT: the points have no Z; choose a Z_FIELD or use "
+                                     "PointZ geometries")
+
+    def layers(name):
+        return [Layer(f.geoms, f.fids, f.name)
+                for f in (bridge.read_features(src, crs, context, feedback, f"{name} '{title}'")
+                          for title, src in alg.sources(parameters, name, context))
+                if len(f)]
+
+    kwargs = {"breaklines": layers("BREAKLINES"), "soft_breaklines": layers("SOFT_BREAKLINES"),
+              "holes": layers("HOLES")}
+    boundary = alg.source(parameters, "BOUNDARY", context, required=False)
+    if boundary is not None:
+        b = bridge.read_features(boundary, crs, context, feedback, "BOUNDARY")
+        if len(b) == 0:
+            raise QgsProcessingException("BOUNDARY: no polygon features with a geometry")
+        kwargs["boundary"] = Layer(b.geoms, b.fids, "BOUNDARY")
+    if alg.parameterDefinition("CROSSING_Z") is not None:
+        kwargs["crossing_z"] = CROSSING_RULES[alg.parameterAsEnum(parameters, "CROSSING_Z",
+                                                                  context)]
+    kwargs["points"] = Layer(points.geoms, points.fids, source.sourceName() or "INPUT", z=z)
+    return source, crs, kwargs

@@ -1,0 +1,59 @@
+"""geotri:tininterpolation — points + breaklines to an elevation raster (Tin.to_raster)."""
+import math
+
+from qgis.core import (QgsProcessingException, QgsProcessingParameterExtent,
+                       QgsProcessingParameterNumber, QgsProcessingParameterRasterDestination)
+
+from .. import bridge
+from . import tin_inputs
+from .base import GeotriAlgorithm, Phases
+
+
+class TinInterpolationAlgorithm(GeotriAlgorithm):
+    NAME = "tininterpolation"
+    DISPLAY = "TIN interpolation"
+    HELP = (
+        "Linear interpolation of elevation points and breaklines on a TIN "
+        "(geotri.tin.build_tin, then Tin.to_raster): each cell centre gets the z of the "
+        "triangle it lies in; cells outside the TIN are nodata.\n\n" + tin_inputs.HELP +
+        "<b>CELL_SIZE</b>: cell width and height in WORKING_CRS units.\n"
+        "<b>EXTENT</b> (optional): the raster's extent; default the TIN's extent grown "
+        "to whole cells.\n"
+        "<b>WORKING_CRS</b> (optional): projected CRS of the raster; default the points' "
+        "CRS, or its UTM zone when in degrees.\n"
+        "<b>OUTPUT</b>: the GeoTIFF (float32, nodata -9999).")
+
+    def initAlgorithm(self, config=None):
+        tin_inputs.add_parameters(self)
+        self.addParameter(QgsProcessingParameterNumber(
+            "CELL_SIZE", "Cell size", QgsProcessingParameterNumber.Double, minValue=0.0))
+        self.addParameter(QgsProcessingParameterExtent("EXTENT", "Extent (optional)",
+                                                       optional=True))
+        self.add_working_crs()
+        self.addParameter(QgsProcessingParameterRasterDestination("OUTPUT", "Interpolated"))
+
+    def compute(self, geotri, parameters, context, feedback):
+        from geotri.tin import build_tin
+
+        cell = self.parameterAsDouble(parameters, "CELL_SIZE", context)
+        if not (math.isfinite(cell) and cell > 0):
+            raise QgsProcessingException(f"CELL_SIZE must be > 0, got {cell!r}")
+        phases = Phases(feedback, [2, 5, 3])
+        _, crs, kwargs = tin_inputs.read(self, geotri, parameters, context, feedback,
+                                         phases.callback(0))
+        bounds = None
+        if parameters.get("EXTENT") not in (None, ""):
+            extent = self.parameterAsExtent(parameters, "EXTENT", context, crs)
+            bounds = (extent.xMinimum(), extent.yMinimum(), extent.xMaximum(),
+                      extent.yMaximum())
+        tin = build_tin(progress=phases.callback(1), **kwargs)
+        phases.done(1)
+        raster = tin.to_raster(cell, bounds)
+        if feedback.isCanceled():
+            raise bridge.Canceled()
+        rows, cols = raster.values.shape
+        feedback.pushInfo(f"TIN of {len(tin)} triangles; raster {cols} x {rows} cells")
+        path = self.parameterAsOutputLayer(parameters, "OUTPUT", context)
+        bridge.write_geotiff(path, raster, crs)
+        phases.done(2)
+        return {"OUTPUT": path}

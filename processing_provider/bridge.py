@@ -1,0 +1,376 @@
+"""QGIS features <-> numpy arrays and shapely geometries, and the working CRS.
+
+The only module of the plugin that knows both worlds.  Geometries cross as
+WKB: QGIS writes it in C++, shapely reads a whole layer in one call, so no
+Python loop over vertices runs in either direction.  Reprojection happens
+here, with QgsCoordinateTransform, before geotri sees any coordinate.
+"""
+import importlib
+import math
+import os
+import sys
+
+import numpy as np
+from qgis.core import (QgsApplication, QgsCoordinateReferenceSystem, QgsCoordinateTransform,
+                       QgsFeature, QgsFeatureRequest, QgsFeatureSink, QgsGeometry, QgsPointXY,
+                       QgsProcessingException, QgsWkbTypes)
+
+INSTALL_HINT = (
+    "Install geotri into a Python that QGIS can use (numpy < 2), then tell the plugin "
+    "where it is, for example:\n"
+    "  /usr/bin/python3 -m venv --system-site-packages ~/geotri-venv\n"
+    "  ~/geotri-venv/bin/pip install 'numpy<2' geotri\n"
+    "  ~/geotri-venv/bin/geotri qgis-install\n"
+    "(qgis-install copies this plugin into your QGIS profile and records the venv's "
+    "site-packages in its geotri_site.txt; or set GEOTRI_SITE=<site-packages>.)")
+
+_SITE_FILE = os.path.join(os.path.dirname(__file__), "geotri_site.txt")
+_geotri = None
+_import_error = None
+
+
+class Canceled(Exception):
+    """Raised from inside a geotri progress callback when the user cancels."""
+
+
+# --- importing geotri -----------------------------------------------------------
+
+def _extra_sites():
+    """Folders to put in front of sys.path: GEOTRI_SITE, then geotri_site.txt."""
+    paths = [p for p in os.environ.get("GEOTRI_SITE", "").split(os.pathsep) if p]
+    if os.path.exists(_SITE_FILE):
+        with open(_SITE_FILE, encoding="utf-8") as f:
+            paths += [line.strip() for line in f if line.strip() and not line.startswith("#")]
+    return paths
+
+
+def _add_sites(paths):
+    import site
+    for path in reversed(paths):
+        if os.path.isdir(path) and path not in sys.path:
+            # In front, so the venv's numpy/shapely win over older system copies;
+            # addsitedir then runs its .pth files (editable installs live there).
+            sys.path.insert(0, path)
+            site.addsitedir(path)
+
+
+def geotri_module():
+    """The geotri package, or None (then ``import_error()`` says why)."""
+    global _geotri, _import_error
+    if _geotri is None and _import_error is None:
+        _add_sites(_extra_sites())
+        # site-packages may be read-only: numba's cache goes to the QGIS profile.
+        os.environ.setdefault("NUMBA_CACHE_DIR", os.path.join(
+            QgsApplication.qgisSettingsDirPath(), "geotri", "numba-cache"))
+        # QGIS has already loaded the system GEOS into the process's global symbol
+        # scope; a shapely wheel's own (newer) GEOS would then get its calls
+        # resolved half to the system copy (GEOSException on the first call that
+        # only the newer one has).  RTLD_DEEPBIND makes the wheel's libraries
+        # prefer their own dependencies.
+        flags = sys.getdlopenflags()
+        if hasattr(os, "RTLD_DEEPBIND"):
+            sys.setdlopenflags(flags | os.RTLD_DEEPBIND)
+        try:
+            _geotri = importlib.import_module("geotri")
+            importlib.import_module("geotri.tin")
+        except Exception as exc:   # ImportError, or numba failing on a numpy it cannot use
+            _import_error = f"{type(exc).__name__}: {exc}"
+        finally:
+            sys.setdlopenflags(flags)
+    return _geotri
+
+
+def import_error():
+    """Why geotri cannot be used in this QGIS, with how to fix it; None if it can."""
+    if geotri_module() is not None:
+        return None
+    return f"geotri (or numba, numpy, shapely) cannot be imported: {_import_error}\n{INSTALL_HINT}"
+
+
+def require_geotri():
+    geotri = geotri_module()
+    if geotri is None:
+        raise QgsProcessingException(import_error())
+    return geotri
+
+
+def optional_module(name):
+    """``geotri.<name>`` if this geotri has it, else None (modules still being written)."""
+    try:
+        return importlib.import_module(f"geotri.{name}")
+    except ImportError:
+        return None
+
+
+# --- working CRS ----------------------------------------------------------------
+
+def utm_crs(extent, crs, context):
+    """The UTM zone (UPS near the poles) of the centre of ``extent`` given in ``crs``."""
+    wgs84 = QgsCoordinateReferenceSystem("EPSG:4326")
+    to_wgs = QgsCoordinateTransform(crs, wgs84, context.transformContext())
+    centre = to_wgs.transform(QgsPointXY(extent.center()))
+    lon, lat = centre.x(), centre.y()
+    if lat > 84:
+        return QgsCoordinateReferenceSystem("EPSG:5041")
+    if lat < -80:
+        return QgsCoordinateReferenceSystem("EPSG:5042")
+    zone = min(int(math.floor((lon + 180) / 6)) + 1, 60)
+    return QgsCoordinateReferenceSystem(f"EPSG:{(32600 if lat >= 0 else 32700) + zone}")
+
+
+def working_crs(requested, first_source, context, feedback):
+    """The projected CRS to triangulate in.
+
+    ``requested`` (the WORKING_CRS parameter) when valid; else the first layer's
+    CRS when projected, or its UTM zone when geographic: triangle quality and
+    areas only mean something when the axes are lengths.
+    """
+    if requested is not None and requested.isValid():
+        if requested.isGeographic():
+            raise QgsProcessingException(
+                f"WORKING_CRS {requested.authid() or requested.description()} is geographic "
+                "(degrees); choose a projected CRS, or leave it empty for the UTM zone")
+        return requested
+    crs = first_source.sourceCrs()
+    if not crs.isValid():
+        raise QgsProcessingException(
+            "the input layer has no valid CRS: set one on the layer or pass WORKING_CRS")
+    if not crs.isGeographic():
+        return crs
+    extent = first_source.sourceExtent()
+    if extent.isEmpty() and extent.width() == 0 and extent.height() == 0 and extent.isNull():
+        raise QgsProcessingException("the input layer is empty")
+    utm = utm_crs(extent, crs, context)
+    feedback.pushInfo(f"Working CRS: {utm.authid()} ({utm.description()}), the UTM zone of "
+                      f"the input, which is in degrees ({crs.authid()})")
+    return utm
+
+
+# --- reading --------------------------------------------------------------------
+
+class Features:
+    """The geometries of one layer in the working CRS, as shapely, with feature ids."""
+
+    def __init__(self, geoms, fids, name):
+        self.geoms, self.fids, self.name = geoms, fids, name
+
+    def __len__(self):
+        return len(self.geoms)
+
+
+def read_features(source, crs, context, feedback, name, progress=None):
+    """Every non-empty geometry of ``source``, reprojected to ``crs``.
+
+    Null and empty geometries are skipped and reported with their feature ids;
+    invalid ones are dropped or fail as the context's invalid-feature setting
+    says (QgsProcessingFeatureSource applies it while iterating).
+    """
+    import shapely
+
+    xform = QgsCoordinateTransform(source.sourceCrs(), crs, context.transformContext())
+    total = max(source.featureCount(), 1)
+    wkbs, fids, skipped = [], [], []
+    request = QgsFeatureRequest().setFlags(QgsFeatureRequest.NoFlags)
+    for i, feature in enumerate(source.getFeatures(request)):
+        if feedback.isCanceled():
+            raise Canceled()
+        geom = feature.geometry()
+        if geom.isNull() or geom.isEmpty():
+            skipped.append(feature.id())
+            continue
+        geom = QgsGeometry(geom)
+        if geom.transform(xform) != 0:
+            raise QgsProcessingException(
+                f"{name}: feature {feature.id()} cannot be reprojected to {crs.authid()}")
+        wkbs.append(bytes(geom.asWkb()))
+        fids.append(feature.id())
+        if progress is not None and i % 1000 == 0:
+            progress(i / total)
+    if skipped:
+        feedback.pushWarning(f"{name}: skipped {len(skipped)} feature(s) with no geometry: "
+                             f"ids {_ids(skipped)}")
+    geoms = shapely.from_wkb(np.array(wkbs, dtype=object)) if wkbs else np.empty(0, object)
+    return Features(geoms, np.array(fids, dtype=np.int64), name)
+
+
+def points_of(features, z_field_values=None):
+    """(xy (n,2), z (n,) or None, fid (n,)) of all vertices of point features.
+
+    Z comes from ``z_field_values`` (one per feature) when given, else from the
+    geometry; None when no geometry has Z.
+    """
+    import shapely
+
+    coords, index = shapely.get_coordinates(features.geoms, include_z=True, return_index=True)
+    xy = np.ascontiguousarray(coords[:, :2])
+    if z_field_values is not None:
+        z = np.asarray(z_field_values, dtype=np.float64)[index]
+    else:
+        z = coords[:, 2]
+        z = None if np.isnan(z).all() else z
+    return xy, z, features.fids[index]
+
+
+def field_values(source, field, name):
+    """The numeric ``field`` of every feature with a geometry, keyed by feature id."""
+    idx = source.fields().lookupField(field)
+    if idx < 0:
+        raise QgsProcessingException(f"{name}: no field named {field!r}")
+    values = {}
+    request = QgsFeatureRequest().setSubsetOfAttributes([idx])
+    for feature in source.getFeatures(request):
+        v = feature.attribute(idx)
+        try:
+            values[feature.id()] = float(v)
+        except (TypeError, ValueError):
+            values[feature.id()] = math.nan
+    return values
+
+
+def z_from_field(features, values, field):
+    """One z per feature from ``values``; a clear error naming features without one."""
+    z = np.array([values.get(int(f), math.nan) for f in features.fids], dtype=np.float64)
+    bad = features.fids[~np.isfinite(z)]
+    if len(bad):
+        raise QgsProcessingException(
+            f"{features.name}: field {field!r} is empty or not a number in "
+            f"{len(bad)} feature(s): ids {_ids(bad)}")
+    return z
+
+
+def _ids(ids, limit=10):
+    ids = [int(i) for i in ids]
+    text = ", ".join(map(str, ids[:limit]))
+    return text + (f" … ({len(ids) - limit} more)" if len(ids) > limit else "")
+
+
+# --- writing --------------------------------------------------------------------
+
+def polygon_wkb(points, z, triangles):
+    """WKB of each triangle as a closed ring, built in one numpy pass.
+
+    Polygon (Z) with one ring of 4 points: byte order, type, ring count,
+    point count, then the coordinates, all little-endian.
+    """
+    m = len(triangles)
+    dims = 2 if z is None else 3
+    corners = triangles[:, [0, 1, 2, 0]]
+    coords = points[corners] if z is None else np.concatenate(
+        [points[corners], z[corners][..., None]], axis=2)
+    head = np.zeros(m, dtype=[("order", "u1"), ("type", "<u4"), ("rings", "<u4"),
+                              ("n", "<u4"), ("xyz", "<f8", (4, dims))])
+    head["order"] = 1
+    head["type"] = QgsWkbTypes.Polygon if z is None else QgsWkbTypes.PolygonZ
+    head["rings"] = 1
+    head["n"] = 4
+    head["xyz"] = coords
+    raw = head.tobytes()
+    size = head.dtype.itemsize
+    return [raw[i * size:(i + 1) * size] for i in range(m)]
+
+
+def write_wkb(sink, wkbs, rows, feedback, progress=None, chunk=5000):
+    """Add one feature per WKB with its attribute row; honours cancel."""
+    if sink is None:
+        return
+    batch = []
+    for i, (wkb, row) in enumerate(zip(wkbs, rows)):
+        geom = QgsGeometry()
+        geom.fromWkb(wkb)
+        f = QgsFeature()
+        f.setGeometry(geom)
+        f.setAttributes(row)
+        batch.append(f)
+        if len(batch) == chunk:
+            _flush(sink, batch, feedback)
+            if progress is not None:
+                progress(i / max(len(wkbs), 1))
+    _flush(sink, batch, feedback)
+
+
+def _flush(sink, batch, feedback):
+    if feedback.isCanceled():
+        raise Canceled()
+    if batch and not sink.addFeatures(batch, QgsFeatureSink.FastInsert):
+        raise QgsProcessingException(f"could not write to the output: {sink.lastError()}")
+    batch.clear()
+
+
+def geometries_wkb(geoms):
+    """WKB of shapely geometries (with z when they have it)."""
+    import shapely
+    return [bytes(w) for w in shapely.to_wkb(geoms, output_dimension=3, byte_order=1)]
+
+
+def triangle_areas_and_angles(points, triangles):
+    """Area and smallest interior angle (degrees) of each triangle."""
+    p = points[triangles]
+    a, b, c = p[:, 0], p[:, 1], p[:, 2]
+    area = 0.5 * ((b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1])
+                  - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0]))
+    angles = []
+    for u, v, w in ((a, b, c), (b, c, a), (c, a, b)):
+        e1, e2 = v - u, w - u
+        cos = (e1 * e2).sum(1) / np.maximum(np.hypot(*e1.T) * np.hypot(*e2.T), 1e-300)
+        angles.append(np.degrees(np.arccos(np.clip(cos, -1, 1))))
+    return area, np.min(angles, axis=0)
+
+
+def vertex_fids(fid_of_row, source_index):
+    """Source feature id of each output vertex; -1 for vertices geotri made."""
+    return np.where(source_index >= 0, fid_of_row[np.maximum(source_index, 0)], -1)
+
+
+def make_fields(spec):
+    """QgsFields from ``[(name, "int" | "double" | "string"), ...]``."""
+    from qgis.core import QgsField, QgsFields
+    from qgis.PyQt.QtCore import QVariant
+    types = {"int": QVariant.LongLong, "double": QVariant.Double, "string": QVariant.String}
+    fields = QgsFields()
+    for name, kind in spec:
+        fields.append(QgsField(name, types[kind]))
+    return fields
+
+
+def rows_of(*columns):
+    """Attribute rows (lists of Python scalars) from equal-length numpy columns."""
+    return [list(r) for r in zip(*(c.tolist() if hasattr(c, "tolist") else c for c in columns))]
+
+
+# --- TIN files ------------------------------------------------------------------
+# Written here with QGIS's own GDAL rather than geotri.io, which needs fiona or
+# rasterio: wheels that bring a second GDAL into the QGIS process.
+
+def write_2dm(path, points, z, triangles, material=None):
+    """A 2DM mesh (1-based ND / E3T lines); QGIS opens it as an mdal mesh layer."""
+    material = np.zeros(len(triangles), np.int64) if material is None else material
+    with open(path, "w", encoding="ascii") as out:
+        out.write("MESH2D\n")
+        # 17 significant digits: the mesh read back has exactly the TIN's vertices.
+        np.savetxt(out, np.column_stack([np.arange(1, len(points) + 1), points, z]),
+                   fmt=["ND %d", "%.17g", "%.17g", "%.17g"])
+        np.savetxt(out, np.column_stack([np.arange(1, len(triangles) + 1), triangles + 1,
+                                         material]), fmt="E3T %d %d %d %d %d")
+    return path
+
+
+NODATA = -9999.0
+
+
+def write_geotiff(path, raster, crs):
+    """A float32 GeoTIFF of a ``geotri.tin.Raster`` (NaN cells become nodata)."""
+    from osgeo import gdal
+    values = np.where(np.isfinite(raster.values), raster.values, NODATA).astype(np.float32)
+    rows, cols = values.shape
+    driver = gdal.GetDriverByName("GTiff")
+    ds = driver.Create(path, cols, rows, 1, gdal.GDT_Float32, ["COMPRESS=DEFLATE"])
+    if ds is None:
+        raise QgsProcessingException(f"cannot create the raster {path}")
+    ds.SetGeoTransform(raster.transform)
+    ds.SetProjection(crs.toWkt())
+    band = ds.GetRasterBand(1)
+    band.SetNoDataValue(NODATA)
+    band.WriteArray(values)
+    ds.FlushCache()
+    ds = None
+    return path

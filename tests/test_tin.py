@@ -1,0 +1,380 @@
+"""geotri.tin.build_tin and the Tin products, against independent oracles."""
+import math
+
+import numpy as np
+import pytest
+import shapely
+
+import geotri
+from geotri.errors import GeotriError, InputError
+from geotri.tin import CROSSING, HARD, SOFT, STEINER, Layer, build_tin
+
+SQUARE = [[0, 0, 0], [10, 0, 0], [10, 10, 0], [0, 10, 0]]
+
+
+def random_points(n=300, seed=0, size=100.0, z=None):
+    rng = np.random.default_rng(seed)
+    xy = rng.random((n, 2)) * size
+    values = rng.random(n) * 50 if z is None else z(xy)
+    return np.column_stack([xy, values])
+
+
+def along(line, count=41):
+    """Points evenly spaced along a shapely line and the line's own z there."""
+    d = np.linspace(0, line.length, count)
+    pts = shapely.line_interpolate_point(line, d)
+    coords = shapely.get_coordinates(line, include_z=True)
+    steps = np.concatenate([[0], np.cumsum(np.hypot(*np.diff(coords[:, :2], axis=0).T))])
+    return shapely.get_coordinates(pts), np.interp(d, steps, coords[:, 2])
+
+
+# --- points ---------------------------------------------------------------------
+
+def test_tin_passes_through_every_point_exactly():
+    pts = random_points(500, seed=1)
+    tin = build_tin(pts).validate()
+    vertex = tin.vertex_of_input[:len(pts)]
+    assert (vertex >= 0).all()
+    assert np.array_equal(tin.z[vertex], pts[:, 2])
+    assert np.array_equal(tin.points[vertex], pts[:, :2])
+    assert np.array_equal(tin.interpolate(pts[:, 0], pts[:, 1]), pts[:, 2])
+
+
+def test_points_keep_layer_and_feature_ids():
+    pts = random_points(50, seed=2)
+    layer = Layer(shapely.points(pts), fid=np.arange(100, 150), name="survey")
+    tin = build_tin(layer).validate()
+    v = tin.vertex_of_input[:50]
+    assert [tin.layers[i] for i in tin.vertex_layer[v]] == ["survey"] * 50
+    assert tin.vertex_fid[v].tolist() == list(range(100, 150))
+
+
+def test_interpolate_is_linear_on_a_plane_and_nan_outside():
+    plane = lambda xy: 2.0 * xy[:, 0] - 0.5 * xy[:, 1] + 7.0  # noqa: E731
+    pts = random_points(200, seed=3, z=plane)
+    tin = build_tin(pts).validate()
+    rng = np.random.default_rng(4)
+    q = rng.random((1000, 2)) * 100
+    inside = shapely.contains_xy(shapely.convex_hull(shapely.multipoints(pts[:, :2])),
+                                 q[:, 0], q[:, 1])
+    got = tin.interpolate(q[:, 0], q[:, 1])
+    assert np.allclose(got[inside], plane(q[inside]), rtol=0, atol=1e-9)
+    assert np.isnan(tin.interpolate(-1.0, 50.0))
+
+
+# --- hard breaklines and crossings --------------------------------------------------
+
+def test_hard_breakline_z_is_the_lines_own_z():
+    pts = random_points(400, seed=5)
+    line = shapely.LineString([(5, 5, 100), (50, 60, 120), (95, 20, 80)])
+    tin = build_tin(pts, breaklines=[line]).validate()
+    q, expected = along(line)
+    assert np.allclose(tin.interpolate(q[:, 0], q[:, 1]), expected, rtol=0, atol=1e-9)
+    on_line = np.flatnonzero(tin.vertex_kind == HARD)
+    assert len(on_line) == 3
+    assert (np.asarray(tin.edge_kind) == HARD).sum() >= 2
+
+
+def test_every_breakline_segment_is_a_chain_of_edges():
+    pts = random_points(300, seed=6)
+    rng = np.random.default_rng(7)
+    lines = [shapely.LineString(np.column_stack([rng.random((4, 2)) * 100, rng.random(4) * 9]))
+             for _ in range(12)]
+    tin = build_tin(pts, breaklines=lines, crossing_z="max").validate()   # validate checks chains
+    edge_len = np.hypot(*np.diff(tin.points[tin.segments], axis=1)[:, 0].T).sum()
+    noded = shapely.union_all(shapely.force_2d(np.array(lines, dtype=object)))
+    assert math.isclose(edge_len, noded.length, rel_tol=1e-9)
+
+
+@pytest.mark.parametrize("rule, expected", [("min", 3.0), ("max", 7.0), ("mean", 5.0),
+                                            ("first", 3.0), ("last", 7.0)])
+def test_crossing_rules(rule, expected):
+    river = shapely.LineString([(0, 5, 3), (10, 5, 3)])
+    bridge = shapely.LineString([(5, 0, 7), (5, 10, 7)])
+    tin = build_tin(SQUARE, breaklines=[river, bridge], crossing_z=rule).validate()
+    made = np.flatnonzero(tin.vertex_kind == CROSSING)
+    assert tin.points[made].tolist() == [[5.0, 5.0]]
+    assert tin.z[made].tolist() == [expected]
+    (crossing,) = tin.crossings
+    assert crossing.z_values == (3.0, 7.0) and crossing.fids == (0, 1)
+    assert crossing.z == expected
+
+
+def test_crossing_error_rule_names_the_features():
+    river = Layer([shapely.LineString([(0, 5, 3), (10, 5, 3)])], fid=[41], name="rivers")
+    road = Layer([shapely.LineString([(5, 0, 7), (5, 10, 7)])], fid=[9], name="roads")
+    with pytest.raises(GeotriError, match=r"rivers' feature 41 z=3 vs layer 'roads' feature 9"):
+        build_tin(SQUARE, breaklines=[river, road], crossing_z="error")
+
+
+def test_crossings_within_z_tolerance_are_not_reported():
+    a = shapely.LineString([(0, 5, 3.0), (10, 5, 3.0)])
+    b = shapely.LineString([(5, 0, 3.05), (5, 10, 3.05)])
+    tin = build_tin(SQUARE, breaklines=[a, b], z_tolerance=0.1, crossing_z="error").validate()
+    assert tin.crossings == []
+    assert tin.z[tin.vertex_kind == CROSSING].tolist() == [3.0]
+
+
+def test_sloped_crossing_z_is_interpolated_along_each_line():
+    a = shapely.LineString([(1, 1, 1), (9, 9, 9)])        # z 4 at (4, 4)
+    b = shapely.LineString([(0, 8, 0), (8, 0, 16)])       # z 8 at (4, 4)
+    tin = build_tin(SQUARE, breaklines=[a, b], crossing_z="mean").validate()
+    (c,) = tin.crossings
+    assert np.allclose(c.z_values, (4.0, 8.0)) and math.isclose(c.z, 6.0)
+
+
+def test_breakline_z_from_a_field_overrides_the_geometry():
+    contour = Layer([shapely.LineString([(1, 2), (9, 2)])], z=[42.0], name="contours")
+    tin = build_tin(SQUARE, breaklines=contour).validate()
+    assert np.array_equal(tin.interpolate([1, 5, 9], [2, 2, 2]), [42.0, 42.0, 42.0])
+
+
+# --- soft breaklines ---------------------------------------------------------------
+
+def test_soft_breakline_vertices_take_the_surface_z():
+    pts = random_points(300, seed=8)
+    soft = shapely.LineString([(10, 10), (40, 80), (90, 30)])
+    tin = build_tin(pts, soft_breaklines=[soft]).validate()
+    plain = build_tin(pts).validate()
+    v = np.flatnonzero(tin.vertex_kind == SOFT)
+    assert len(v) == 3
+    assert np.allclose(tin.z[v], plain.interpolate(tin.points[v, 0], tin.points[v, 1]),
+                       rtol=0, atol=1e-9)
+    # Its shape is kept: constraint edges along it add up to its length.
+    soft_edges = (np.asarray(tin.edge_kind) == SOFT) & (tin.halfedges < np.arange(len(tin.halfedges)))
+    ends = tin.triangles.ravel()
+    e = np.flatnonzero(soft_edges)
+    length = np.hypot(*(tin.points[ends[e]] - tin.points[ends[e - e % 3 + (e % 3 + 1) % 3]]).T).sum()
+    assert math.isclose(length, soft.length, rel_tol=1e-9)
+
+
+def test_a_2d_breakline_is_soft():
+    tin = build_tin(SQUARE, breaklines=[shapely.LineString([(1, 1), (9, 8)])]).validate()
+    assert (tin.vertex_kind == SOFT).sum() == 2
+    assert np.allclose(tin.z, 0.0)
+
+
+def test_hard_line_wins_over_a_soft_one_at_a_crossing():
+    hard = shapely.LineString([(0, 5, 3), (10, 5, 3)])
+    soft = shapely.LineString([(5, 0), (5, 10)])
+    tin = build_tin(SQUARE, breaklines=[hard], soft_breaklines=[soft]).validate()
+    assert tin.z[tin.vertex_kind == CROSSING].tolist() == [3.0]
+    assert tin.crossings == []
+
+
+# --- boundary, holes, max_edge -----------------------------------------------------------
+
+def test_boundary_and_holes_cut_the_domain():
+    pts = random_points(400, seed=9)
+    boundary = shapely.Polygon([(10, 10), (90, 15), (80, 90), (20, 80)])
+    lake = shapely.Point(50, 50).buffer(12, 8)
+    river = shapely.LineString([(0, 50, 5), (100, 52, 5)])       # crosses boundary and lake
+    tin = build_tin(pts, breaklines=[river], boundary=boundary, holes=[lake]).validate()
+    domain = boundary.difference(lake)
+    assert math.isclose(tin.areas.sum(), domain.area, rel_tol=1e-9)
+    centroids = shapely.points(tin.points[tin.triangles].mean(axis=1))
+    assert shapely.within(centroids, domain).all()
+    outside = ~shapely.covers(domain, shapely.points(pts[:, :2]))
+    assert (tin.vertex_of_input[:len(pts)][outside] == -1).all()
+    assert (tin.vertex_of_input[:len(pts)][~outside] >= 0).all()
+    inside_river = shapely.intersection(river, domain)
+    q, expected = along(shapely.LineString(shapely.get_coordinates(
+        shapely.get_parts(inside_river)[0], include_z=True)), 20)
+    assert np.allclose(tin.interpolate(q[:, 0], q[:, 1]), 5.0, atol=1e-9)
+
+
+def test_holes_without_a_boundary():
+    pts = random_points(300, seed=10)
+    hole = shapely.box(30, 30, 60, 60)
+    tin = build_tin(pts, holes=hole).validate()
+    hull = shapely.convex_hull(shapely.multipoints(pts[:, :2]))
+    assert math.isclose(tin.areas.sum(), hull.difference(hole).area, rel_tol=1e-9)
+
+
+def test_region_names_the_boundary_feature():
+    left, right = shapely.box(0, 0, 5, 10), shapely.box(5, 0, 10, 10)
+    tin = build_tin(SQUARE + [[5, 5, 1]], boundary=Layer([left, right], fid=[7, 8])).validate()
+    west = tin.points[tin.triangles].mean(axis=1)[:, 0] < 5
+    assert set(tin.region[west].tolist()) == {7} and set(tin.region[~west].tolist()) == {8}
+
+
+def test_max_edge_peels_the_notch_of_a_u_shape():
+    grid = np.array([(x, y) for x in range(11) for y in range(11)
+                     if not (3 <= x <= 7 and y >= 3)], float)
+    pts = np.column_stack([grid, grid[:, 0]])
+    full = build_tin(pts).validate()
+    tin = build_tin(pts, max_edge=1.5).validate()
+    u_shape = shapely.box(0, 0, 10, 10).difference(shapely.box(2, 2, 8, 10))
+    centroids = shapely.points(tin.points[tin.triangles].mean(axis=1))
+    kept_notch = tin.areas[~shapely.within(centroids, u_shape)].sum()
+    # The notch is gone except where the chi-shape rule stops: a triangle
+    # whose third vertex is already on the boundary stays (a simple outline).
+    assert full.areas.sum() == 100 and kept_notch <= 2.0
+    assert math.isclose(tin.areas.sum() - kept_notch, u_shape.area, rel_tol=1e-12)
+    assert len(tin.points) == len(pts)          # no vertex lost
+    assert_chi_stopping_rule(tin, 1.5)
+
+
+def assert_chi_stopping_rule(tin, max_edge):
+    """Each long open boundary edge has its opposite vertex on the boundary."""
+    tri = tin.triangles.ravel()
+    boundary = np.flatnonzero(tin.halfedges < 0)
+    nxt = boundary - boundary % 3 + (boundary % 3 + 1) % 3
+    prv = boundary - boundary % 3 + (boundary % 3 + 2) % 3
+    on_boundary = np.zeros(len(tin.points), bool)
+    on_boundary[tri[boundary]] = True
+    length = np.hypot(*(tin.points[tri[nxt]] - tin.points[tri[boundary]]).T)
+    long_open = (length > max_edge) & ~tin._fixed[boundary]
+    assert on_boundary[tri[prv[long_open]]].all()
+
+
+# --- merging -----------------------------------------------------------------------
+
+def test_merged_points_with_different_z_are_reported():
+    pts = SQUARE + [[5, 5, 10.0], [5.001, 5, 20.0]]
+    tin = build_tin(pts, tolerance=0.01).validate()
+    assert len(tin.points) == 5
+    (conflict,) = tin.merges
+    assert conflict.z_values == (10.0, 20.0) and conflict.z == 15.0
+    assert tin.z[conflict.vertex] == 15.0
+    assert tin.vertex_of_input[4] == tin.vertex_of_input[5]
+    with pytest.raises(GeotriError, match="merged points with different z"):
+        build_tin(pts, tolerance=0.01, merge_z="error")
+
+
+def test_point_on_a_breakline_vertex_follows_merge_rule():
+    pts = SQUARE + [[5, 5, 1.0]]
+    line = shapely.LineString([(2, 5, 3), (5, 5, 3), (8, 5, 3)])
+    tin = build_tin(pts, breaklines=[line], merge_z="max").validate()
+    (conflict,) = tin.merges
+    assert conflict.z_values == (1.0, 3.0) and tin.z[conflict.vertex] == 3.0
+
+
+# --- products ------------------------------------------------------------------------
+
+def test_slope_and_aspect_of_a_plane():
+    a, b = 0.3, -0.4                        # rises to the east, falls to the north
+    pts = random_points(100, seed=11, z=lambda xy: a * xy[:, 0] + b * xy[:, 1])
+    tin = build_tin(pts).validate()
+    assert np.allclose(tin.slope, math.degrees(math.atan(math.hypot(a, b))))
+    # Down-slope points west-north-west: (-a, -b) = (-0.3, +0.4).
+    assert np.allclose(tin.aspect, math.degrees(math.atan2(-a, -b)) % 360)
+
+
+def test_volume_against_a_plane_is_exact():
+    width, height, a, c, ref = 100.0, 50.0, 0.2, -3.0, 4.0   # z = a x + c
+    rng = np.random.default_rng(12)
+    xy = np.vstack([[[0, 0], [width, 0], [width, height], [0, height]],
+                    rng.random((300, 2)) * [width, height]])
+    tin = build_tin(np.column_stack([xy, a * xy[:, 0] + c])).validate()
+    x0 = (ref - c) / a                        # where the plane crosses the reference
+    cut = height * a * (width - x0) ** 2 / 2
+    fill = height * a * x0 ** 2 / 2
+    got = tin.volume(ref)
+    assert math.isclose(got.cut, cut, rel_tol=1e-11)
+    assert math.isclose(got.fill, fill, rel_tol=1e-11)
+    assert math.isclose(got.net, height * ((a * width ** 2 / 2 + c * width) - ref * width),
+                        rel_tol=1e-11)
+
+
+def test_contours_of_a_cone_are_single_closed_rings_on_the_surface():
+    rng = np.random.default_rng(13)
+    angle = np.linspace(0, 2 * np.pi, 64, endpoint=False)
+    rim = np.column_stack([50 + 45 * np.cos(angle), 50 + 45 * np.sin(angle)])
+    xy = np.vstack([[[50, 50]], rim, 50 + (rng.random((600, 2)) - 0.5) * 60])
+    z = np.hypot(xy[:, 0] - 50, xy[:, 1] - 50)
+    tin = build_tin(np.column_stack([xy, z])).validate()
+    result = tin.contours(levels=[10, 20, 30])
+    assert sorted(result.levels.tolist()) == [10.0, 20.0, 30.0]
+    for line, level in zip(result.lines, result.levels):
+        coords = shapely.get_coordinates(line, include_z=True)
+        assert line.is_ring
+        assert (coords[:, 2] == level).all()
+        assert np.allclose(tin.interpolate(coords[:, 0], coords[:, 1]), level, atol=1e-9)
+        # Higher ground on the left: a ring around a peak... here a pit, so clockwise.
+        assert not shapely.LinearRing(coords[:, :2]).is_ccw
+
+
+def test_contours_by_interval_stay_within_the_z_range():
+    pts = random_points(200, seed=14)
+    c = build_tin(pts).contours(interval=10, base=5)
+    assert set(c.levels.tolist()) <= {5.0, 15.0, 25.0, 35.0, 45.0}
+    assert len(c.lines) > 0
+    with pytest.raises(InputError):
+        build_tin(pts).contours()
+
+
+def test_raster_agrees_with_interpolate():
+    pts = random_points(300, seed=15)
+    tin = build_tin(pts).validate()
+    grid = tin.to_raster(7.0)
+    cx, cy = grid.cell_centres()
+    assert np.array_equal(grid.values, tin.interpolate(cx, cy), equal_nan=True)
+    assert np.isnan(grid.values).any() and (~np.isnan(grid.values)).sum() > 100
+    assert grid.x0 <= pts[:, 0].min() and grid.y0 >= pts[:, 1].max()
+
+
+# --- bad input -----------------------------------------------------------------------
+
+def test_points_without_z_are_an_error():
+    with pytest.raises(InputError, match="no z"):
+        build_tin([[0, 0], [1, 0], [0, 1]])
+
+
+def test_wrong_geometry_type_names_layer_and_feature():
+    bad = Layer([shapely.LineString([(0, 0, 1), (1, 1, 1)]), shapely.box(0, 0, 1, 1)],
+                fid=[3, 4], name="roads")
+    with pytest.raises(InputError, match="layer 'roads', feature 4: geometry is Polygon"):
+        build_tin(SQUARE, breaklines=bad)
+
+
+def test_unknown_rule_and_negative_tolerance():
+    with pytest.raises(InputError, match="crossing_z"):
+        build_tin(SQUARE, crossing_z="median")
+    with pytest.raises(InputError, match="tolerance"):
+        build_tin(SQUARE, tolerance=-1)
+
+
+def test_collinear_points_raise():
+    with pytest.warns(geotri.DegenerateInputWarning):
+        with pytest.raises(geotri.DegenerateInputError):
+            build_tin([[0, 0, 1], [1, 1, 2], [2, 2, 3]])
+
+
+def test_refined_tin_meets_the_angle_and_keeps_points_and_planes():
+    plane = lambda xy: 0.5 * xy[:, 0] - 0.25 * xy[:, 1] + 7   # noqa: E731
+    pts = random_points(80, seed=16, z=plane)
+    ridge = shapely.LineString([(5, 50, plane(np.array([[5, 50]]))[0]),
+                                (95, 50, plane(np.array([[95, 50]]))[0])])
+    tin = build_tin(pts, breaklines=[ridge], min_angle=28).validate()
+    assert tin.refinement_complete and tin.steiner_count > 0
+    # Independent angle check: no triangle below the bound except protected ones.
+    low = np.flatnonzero(tin.min_angles < 28 - 1e-9)
+    assert set(low) <= set(tin.unrefined[tin.unrefined_reason == "small input angle"])
+    steiner = tin.vertex_kind == STEINER
+    assert steiner.sum() == tin.steiner_count
+    assert (tin.vertex_fid[steiner] == -1).all()
+    # On a plane every vertex, input or Steiner, lies on the plane.
+    np.testing.assert_allclose(tin.z, plane(tin.points), rtol=0, atol=1e-9)
+    # Input points keep their exact z.
+    v = tin.vertex_of_input[:80]
+    assert (tin.z[v] == pts[:, 2]).all()
+    # The breakline is still a chain of edges of kind HARD.
+    assert (tin.edge_kind[tin.edge_segment >= 0] == HARD).all()
+
+
+def test_refined_tin_honours_the_area_bound_and_budget():
+    pts = random_points(60, seed=3)
+    tin = build_tin(pts, max_area=20.0).validate()
+    assert tin.areas.max() <= 20.0
+    with pytest.warns(geotri.RefinementWarning):
+        small = build_tin(pts, max_area=1.0, max_steiner=25).validate()
+    assert small.steiner_count == 25 and not small.refinement_complete
+
+def test_inputs_are_not_modified():
+    pts = random_points(100, seed=17)
+    before = pts.copy()
+    line = shapely.LineString([(5, 5, 1), (95, 95, 2)])
+    build_tin(pts, breaklines=[line], tolerance=0.5).validate()
+    assert np.array_equal(pts, before)
+    assert line.wkt == "LINESTRING Z (5 5 1, 95 95 2)"
