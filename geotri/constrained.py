@@ -209,6 +209,10 @@ def _classify(mesh, pslg, xy_of_row, seeds, exterior):
     has_polygons = len(pslg.part_feature) > 0
     region = _component_regions(x, y, mesh.triangles, comp, count, pslg, xy_of_row) \
         if has_polygons else np.full(count, -1, np.int64)
+    # A component reaching an unconstrained hull edge touches the unbounded
+    # face without crossing a ring: outside every polygon, whatever rounding
+    # did to its representative point (a sliver at a nearly flat vertex).
+    region[_touches_open_hull(mesh, comp, count)] = -1
     if exterior == "keep":
         keep = np.ones(count, bool)
     elif has_polygons:

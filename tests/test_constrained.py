@@ -184,9 +184,14 @@ def test_poly2tri_fixture(path):
     gt.assert_covers(tri, even_odd(poly), rtol=1e-9)
     slots, _ = ring_slots(poly)
     b = int((tri.halfedges < 0).sum())
-    if poly.is_valid and len(tri.points) == b + len(steiner) == slots + len(steiner):
-        # n ring vertices, h holes, s interior Steiner points: n + 2h - 2 + 2s.
-        assert len(tri) == slots + 2 * len(poly.interiors) - 2 + 2 * len(steiner)
+    if poly.is_valid:
+        # The rings are exactly the boundary (no sliver outside, e.g. at a
+        # nearly flat vertex of kzer-za) ...
+        assert b == slots
+        if len(tri.points) == slots + len(steiner):
+            # ... and with n ring vertices, h holes, s interior Steiner
+            # points there are n + 2h - 2 + 2s triangles.
+            assert len(tri) == slots + 2 * len(poly.interiors) - 2 + 2 * len(steiner)
 
 
 def test_fixture_files_have_licences():

@@ -520,7 +520,7 @@ def insert_interior(x, y, z, tri, half, fixed, hull_tri, count, nv, region, kind
 
 # --- the driver ----------------------------------------------------------------------
 
-@kernel
+@noalloc
 def rescan(x, y, tri, half, fixed, root, region, count, vert_edge, heap_key, heap_tri, heap_n,
            seg_queue, seg_n, cos_bound, region_area, n_input, min_len2, conforming, enc_cos):
     """Fill the heap, the segment stack and the vertex map from scratch."""
@@ -534,7 +534,7 @@ def rescan(x, y, tri, half, fixed, root, region, count, vert_edge, heap_key, hea
     return ok
 
 
-@kernel
+@noalloc
 def refine_steps(x, y, z, tri, half, fixed, hull_tri, count, nv, root, region, vert_edge,
                  heap_key, heap_tri, heap_n, seg_queue, seg_n, mark, stamp, cavity, stack,
                  cos_bound, off_factor, region_area, n_input, min_len2, conforming,
