@@ -1,7 +1,7 @@
 """Polygon-triangulation algorithms: geotri's methods side by side, and the
 published comparisons reproduced (results go to docs/polygon_algorithms.md).
 
-1. mapbox_earcut vs geotri "earclip", "monotone", "graham" on QGIS's world
+1. mapbox_earcut vs geotri "earclip", "seidel", "monotone", "graham" on QGIS's world
    map countries (EPSG:6933, as benchmarks/cdt.py loads them) and on the
    earcut fixtures: median time of several runs, ratio, triangle counts,
    average minimum angle.
@@ -35,7 +35,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 sys.path.insert(0, str(Path(__file__).parent.parent / "tests"))
 from cdt import load_countries, polygons_of  # noqa: E402
 
-FAST = ["diagonal", "earclip", "graham", "monotone", "delaunay"]
+FAST = ["diagonal", "earclip", "graham", "seidel", "monotone", "delaunay"]
 
 
 def timed(fn, repeat):
@@ -85,7 +85,7 @@ def rings_of(poly):
     return [np.asarray(r.coords)[:-1] for r in [poly.exterior, *poly.interiors]]
 
 
-def bench_layer(title, polys, repeat, methods=("earclip", "monotone", "graham")):
+def bench_layer(title, polys, repeat, methods=("earclip", "seidel", "monotone", "graham")):
     polys, skipped = supported_parts(polys)
     n = sum(len(np.concatenate(rings_of(p))) for p in polys)
     print(f"\n{title}: {len(polys)} polygons, {n} vertices"

@@ -140,14 +140,14 @@ class _State:
         self.n = n
         self.nv = np.array([n], np.int64)
         self.count = np.array([tri0.size // 3], np.int64)
-        self.x = _padded(xy[:, 0], n + room)
-        self.y = _padded(xy[:, 1], n + room)
+        self.x = padded(xy[:, 0], n + room)
+        self.y = padded(xy[:, 1], n + room)
         cap_t = 2 * (n + room)
-        self.tri = _padded(tri0, 3 * cap_t)
-        self.half = _padded(half0, 3 * cap_t)
+        self.tri = padded(tri0, 3 * cap_t)
+        self.half = padded(half0, 3 * cap_t)
         self.fixed = np.zeros(3 * cap_t, np.int64)
         self.hull_tri = np.full(n + room, -1, np.int64)
-        self.vert_edge = _padded(cdt.vertex_edges(tri0, n), n + room, fill=-1)
+        self.vert_edge = padded(cdt.vertex_edges(tri0, n), n + room, fill=-1)
         self.created = np.full((room, 2), -1, np.int64)
         self.workspace = cdt.new_workspace(len(self.x), cap_t)
         self.stamp = np.zeros(1, np.int64)
@@ -158,13 +158,13 @@ class _State:
 
     def grow(self):
         nv_cap = 2 * len(self.x)
-        self.x = _padded(self.x, nv_cap)
-        self.y = _padded(self.y, nv_cap)
-        self.hull_tri = _padded(self.hull_tri, nv_cap, fill=-1)
-        self.vert_edge = _padded(self.vert_edge, nv_cap, fill=-1)
-        self.created = _padded(self.created, nv_cap - self.n, fill=-1)
+        self.x = padded(self.x, nv_cap)
+        self.y = padded(self.y, nv_cap)
+        self.hull_tri = padded(self.hull_tri, nv_cap, fill=-1)
+        self.vert_edge = padded(self.vert_edge, nv_cap, fill=-1)
+        self.created = padded(self.created, nv_cap - self.n, fill=-1)
         for name in ("tri", "half", "fixed"):
-            setattr(self, name, _padded(getattr(self, name), 6 * nv_cap))
+            setattr(self, name, padded(getattr(self, name), 6 * nv_cap))
         self.workspace = cdt.new_workspace(nv_cap, 2 * nv_cap)
 
     def result(self, snap):
@@ -174,7 +174,7 @@ class _State:
                        self.fixed[:m3] - 1, self.created[:nv - self.n].copy(), snap)
 
 
-def _padded(a, size, fill=0):
+def padded(a, size, fill=0):
     """a copied into a new array of ``size`` rows (extra rows = fill)."""
     out = np.full((size,) + a.shape[1:], fill, a.dtype)
     out[:len(a)] = a[:size]

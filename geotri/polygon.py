@@ -21,7 +21,7 @@ Collinear runs are fine.  Anything else raises :class:`geotri.InputError`.
 5
 
 Methods of :func:`triangulate` (papers and complexity in
-``docs/polygon_algorithms.md``): ``"earclip"``, ``"monotone"``,
+``docs/polygon_algorithms.md``): ``"earclip"``, ``"monotone"``, ``"seidel"``,
 ``"diagonal"``, ``"graham"``, ``"fan"``, ``"optimal"``,
 ``"greedy"``, ``"delaunay"``.
 """
@@ -40,12 +40,13 @@ from ._kernels import monotone as _monotone
 from ._kernels import mwt as _mwt
 from ._kernels import polygon_check as _check
 from ._kernels import polygon_common as _common
+from ._kernels import seidel as _seidel
 from .errors import DegenerateInputError, GeotriError, InputError
 
 __all__ = ["METHODS", "Quality", "count_triangulations", "dual_tree", "flip", "generations",
            "greedy_points", "improve", "quality", "triangulate", "vertices"]
 
-METHODS = ("earclip", "monotone", "diagonal", "graham", "fan", "optimal",
+METHODS = ("earclip", "monotone", "seidel", "diagonal", "graham", "fan", "optimal",
            "greedy", "delaunay")
 OBJECTIVES = ("weight", "max_min_angle", "min_max_angle")
 
@@ -181,6 +182,8 @@ def triangulate(polygon, method="earclip", *, holes=None, **options):
 
         ``"earclip"``  ear clipping, holes by bridges, O(n r) (r reflex vertices);
         ``"monotone"`` plane sweep into y-monotone pieces + stack triangulation;
+        ``"seidel"``   Seidel's randomized trapezoidation (``seed=`` option, default 0:
+                       the random insertion order), then monotone pieces;
         ``"diagonal"`` recursive diagonal insertion, O(n^2), no holes;
         ``"graham"``   Kong-Everett-Toussaint Graham-scan ear cutting;
         ``"fan"``      fan from a kernel vertex (``apex=`` option), star-shaped only;
@@ -209,6 +212,16 @@ def triangulate(polygon, method="earclip", *, holes=None, **options):
     >>> triangulate(L, "optimal", objective="weight").tolist()
     [[0, 3, 5], [3, 4, 5], [0, 1, 3], [1, 2, 3]]
     """
+    if method == "earclip" and not options:
+        # The common case in one compiled call: the door and the clipping.
+        coords, lens, strip = _coords_of(polygon, holes)
+        code, info, where, xy, ring_start, tri, ok = _earclip.triangulate_rings(coords, lens,
+                                                                                strip)
+        if code != _check.OK:
+            _raise_door(code, info, where, xy, ring_start)
+        if not ok:
+            raise _kernel_failed("earclip")
+        return tri
     if method not in METHODS:
         raise InputError(f"method: unknown {method!r}; expected one of {', '.join(METHODS)}")
     run = _METHOD_RUNNERS[method]
@@ -239,6 +252,19 @@ def _run_monotone(poly, **options):
     tri, ok = _monotone.triangulate(poly.x, poly.y, poly.ring_start)
     if not ok:
         raise _kernel_failed("monotone")
+    return _to_input(poly, tri)
+
+
+def _run_seidel(poly, seed=0, **options):
+    _no_options("seidel", options)
+    try:
+        rng = np.random.default_rng(seed)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"seed: {exc}") from None
+    order = rng.permutation(len(poly.x)).astype(np.int64)
+    tri, ok = _seidel.triangulate(poly.x, poly.y, poly.ring_start, order)
+    if not ok:
+        raise _kernel_failed("seidel")
     return _to_input(poly, tri)
 
 
@@ -359,7 +385,7 @@ def _run_diagonal(poly, **options):
     return _to_input(poly, tri)
 
 
-_METHOD_RUNNERS = {"earclip": _run_earclip, "monotone": _run_monotone, "diagonal": _run_diagonal,
+_METHOD_RUNNERS = {"earclip": _run_earclip, "monotone": _run_monotone, "seidel": _run_seidel, "diagonal": _run_diagonal,
                    "graham": _run_graham, "fan": _run_fan, "optimal": _run_optimal, "greedy": _run_greedy, "delaunay": _run_delaunay}
 _NO_HOLES = {"diagonal", "fan", "optimal"}
 

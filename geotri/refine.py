@@ -12,6 +12,7 @@ import warnings
 
 import numpy as np
 
+from ._cdt import padded
 from ._kernels import ruppert
 from ._kernels.mesh import new_stack
 from .errors import GeotriWarning, InputError
@@ -211,19 +212,19 @@ class _State:
         n, m3 = len(tri.points), tri._tri.size
         cap_v = 2 * n + 64
         cap_t = 2 * cap_v
-        self.x = _padded(tri.points[:, 0], cap_v)
-        self.y = _padded(tri.points[:, 1], cap_v)
+        self.x = padded(tri.points[:, 0], cap_v)
+        self.y = padded(tri.points[:, 1], cap_v)
         z = tri.z if tri.z is not None else np.full(n, np.nan)
-        self.z = _padded(np.asarray(z, float), cap_v)
-        self.tri = _padded(tri._tri, 3 * cap_t)
-        self.half = _padded(tri.halfedges, 3 * cap_t)
-        self.fixed = _padded(np.where(tri._fixed, np.maximum(tri.edge_segment, 0) + 1, 0),
+        self.z = padded(np.asarray(z, float), cap_v)
+        self.tri = padded(tri._tri, 3 * cap_t)
+        self.half = padded(tri.halfedges, 3 * cap_t)
+        self.fixed = padded(np.where(tri._fixed, np.maximum(tri.edge_segment, 0) + 1, 0),
                              3 * cap_t)
         self.hull_tri = np.full(cap_v, -1, np.int64)
         self.count = np.array([m3 // 3], np.int64)
         self.nv = np.array([n], np.int64)
         self.root = np.full((cap_v, 2), -1, np.int64)
-        self.region = _padded(tri.region, cap_t)
+        self.region = padded(tri.region, cap_t)
         self.vert_edge = np.full(cap_v, -1, np.int64)
         self.heap_key = np.empty(cap_t)
         self.heap_tri = np.empty((cap_t, 4), np.int64)
@@ -254,13 +255,13 @@ class _State:
         cap_v = 2 * len(self.x)
         cap_t = 2 * cap_v
         for name in ("x", "y", "z", "vert_edge"):
-            setattr(self, name, _padded(getattr(self, name), cap_v, -1))
-        self.hull_tri = _padded(self.hull_tri, cap_v, -1)
-        self.root = _padded(self.root, cap_v, -1)
+            setattr(self, name, padded(getattr(self, name), cap_v, -1))
+        self.hull_tri = padded(self.hull_tri, cap_v, -1)
+        self.root = padded(self.root, cap_v, -1)
         for name in ("tri", "half", "fixed"):
-            setattr(self, name, _padded(getattr(self, name), 3 * cap_t))
-        self.region = _padded(self.region, cap_t)
-        self.mark = _padded(self.mark, cap_t)
+            setattr(self, name, padded(getattr(self, name), 3 * cap_t))
+        self.region = padded(self.region, cap_t)
+        self.mark = padded(self.mark, cap_t)
         self.cavity = np.empty(cap_t, np.int64)
         self.stack = new_stack(cap_v)
         if queues:
@@ -268,12 +269,6 @@ class _State:
             self.heap_key = np.empty(size)
             self.heap_tri = np.empty((size, 4), np.int64)
             self.seg_queue = np.empty((size, 3), np.int64)
-
-
-def _padded(a, size, fill=0):
-    out = np.full((size,) + a.shape[1:], fill, a.dtype)
-    out[:len(a)] = a[:size]
-    return out
 
 
 def _result(tri, state, added, status, params):

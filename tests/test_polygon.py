@@ -20,7 +20,7 @@ from test_polygon_support import (EARCUT, EXPECTED, POLY2TRI, as_shapely, assert
                                   earcut_polygon, grid_polygon, insert_collinear,
                                   poly2tri_polygon, polygon_with_holes, random_polygon)
 
-HOLES_OK = ["earclip", "monotone", "graham", "greedy", "delaunay"]
+HOLES_OK = ["earclip", "monotone", "seidel", "graham", "greedy", "delaunay"]
 NO_HOLES = ["optimal", "diagonal"]          # "fan" too, tested on star-shaped polygons only
 ALL = HOLES_OK + NO_HOLES
 
@@ -91,7 +91,7 @@ def test_poly2tri_fixture(path, method):
 
 
 @pytest.mark.parametrize("name", ["dude", "hilbert", "issue35", "eberly-6"])
-@pytest.mark.parametrize("method", ["earclip", "monotone"])
+@pytest.mark.parametrize("method", ["earclip", "monotone", "seidel"])
 @pytest.mark.parametrize("quarter", [1, 2, 3])
 def test_exact_quarter_turns(name, method, quarter):
     # Exact rotations keep every horizontal/vertical tie: the sweep's
@@ -442,6 +442,46 @@ def test_improve_angles_reaches_delaunay():
     assert_triangulates(hull, tri)
     assert {frozenset(t) for t in tri.tolist()} == {frozenset(t) for t in
                                                     run(hull, "delaunay").tolist()}
+
+
+def test_seidel_any_insertion_order():
+    # Seidel's map does not depend on the random order; the triangulation
+    # must be exact for every order (seeds), with and without holes.
+    rng = np.random.default_rng(11)
+    polys = [random_polygon(rng, 60), grid_polygon(rng, 50), polygon_with_holes(rng, 80, 5),
+             earcut_polygon("dude"), earcut_polygon("hilbert")]
+    for poly in polys:
+        for seed in range(6):
+            assert_triangulates(poly, gp.triangulate(poly, "seidel", seed=seed))
+    with pytest.raises(geotri.InputError, match="seed"):
+        gp.triangulate(polys[0], "seidel", seed="x")
+
+
+def test_door_checks_all_rings_at_once():
+    # The compiled door: crossings and touches anywhere, found exactly.
+    outer = [(0, 0), (10, 0), (10, 10), (0, 10)]
+    cases = {
+        "touch": [[(2, 2), (4, 2), (4, 4)], [(4, 4), (6, 4), (6, 6)]],      # two holes share a vertex
+        "touch ": [[(2, 2), (4, 2), (3, 4)], [(3, 3), (8, 3), (8, 5)]],    # holes cross
+        "not simple": [[(2, 2), (4, 4), (4, 2), (2, 4)]],                   # bow-tie hole
+        "nested": [[(1, 1), (9, 1), (9, 9), (1, 9)], [(4, 4), (5, 4), (5, 5)]],
+        "not inside": [[(20, 20), (21, 20), (21, 21)]],
+    }
+    for message, holes in cases.items():
+        with pytest.raises(geotri.InputError, match=message.strip()):
+            gp.triangulate(np.array(outer, float), "earclip", holes=holes)
+        with pytest.raises(geotri.InputError, match=message.strip()):
+            gp.prepare(np.array(outer, float), holes=holes)
+    # a vertex on another ring's edge (T-touch), and a collinear fold-back
+    with pytest.raises(geotri.InputError, match="touch"):
+        gp.triangulate(outer, holes=[[(0, 5), (3, 4), (3, 6)]])
+    with pytest.raises(geotri.InputError, match="not simple"):
+        gp.triangulate([(0, 0), (4, 0), (2, 0), (2, 2)])
+    # long edges next to many short ones (the grid is coarsened)
+    t = np.linspace(0, np.pi, 2000)
+    arc = np.c_[np.cos(t), np.sin(t)]
+    run(arc, "earclip")
+    assert_triangulates(arc, gp.triangulate(arc, "seidel"))
 
 
 # ====================================================================== errors

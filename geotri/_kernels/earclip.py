@@ -9,14 +9,20 @@ Clipping" for the hole bridges):
    of the ring built so far that sees it -- checked exactly: open cones at
    both ends and no ring edge or earlier bridge touching PM.  The bridge
    duplicates M and P, giving one weakly simple ring;
-2. a vertex b with neighbours a, c is an ear when it is strictly convex,
-   the diagonal ac is inside the open cones at a and c, and no reflex or
-   flat vertex lies in the closed triangle abc (a vertex inside implies a
-   reflex one inside, so only the reflex list is scanned).  Copies of a
-   triangle corner (bridge duplicates) are skipped; the cone tests keep the
-   ear inside the corner's own wedge.
-3. ears are cut walking forward from the last cut; reflex vertices that
-   become convex leave the reflex list (clipping only shrinks angles).
+2. a vertex b with neighbours a, c is an ear when it is strictly convex
+   and no reflex or flat vertex lies in the closed triangle abc (a vertex
+   inside implies a reflex one inside, so only reflex vertices are looked
+   at).  The candidates come from a uniform grid of the reflex vertices
+   (about two cells per reflex vertex over the bounding box; only the cells
+   under the triangle's bounding box are scanned; vertices that became
+   convex are dropped from a cell when it is scanned).  At bridge ends
+   (copied vertices) the diagonal ac must also lie inside the open cones at
+   a and c, and copies of a triangle corner are skipped;
+3. ears are cut walking forward from the last cut, except that a corner
+   that has just become convex is tested next (long straight runs are then
+   cut as a fan instead of one vertex per turn round the ring); reflex
+   vertices that become convex leave the grid (clipping only shrinks
+   angles).
 
 Assumes simple, disjoint rings (outer CCW, holes CW).  O(n r) time with r
 reflex vertices (O(n^2) worst), O(n) space.  Returns -1 (no ear found in a
@@ -25,6 +31,7 @@ full turn) instead of looping if the assumptions are broken.
 import numpy as np
 
 from .jit import kernel
+from .polygon_check import prepare_rings
 from .polygon_common import edge_touches_segment, in_cone, ring_links, segments_cross_inside
 from .predicates import orient2d
 
@@ -221,7 +228,7 @@ def reflex_grid(nx, ny, nxt, prv):
             count += 1
     x0, x1, y0, y1 = nx.min(), nx.max(), ny.min(), ny.max()
     w, h = x1 - x0, y1 - y0
-    target = max(count, 1)
+    target = max(2 * count, 1)
     if not (w > 0) or not (h > 0):
         gx = target if w > 0 else 1
         gy = target if (h > 0 and not (w > 0)) else 1
@@ -251,12 +258,19 @@ def reflex_grid(nx, ny, nxt, prv):
 
 
 @kernel
-def is_ear_grid(nx, ny, nxt, prv, is_reflex, start, live, item, geometry, b):
-    """The ear test at node b (module docstring), reflex candidates from the grid."""
+def is_ear_grid(nx, ny, nxt, prv, twin, is_reflex, start, live, item, geometry, b):
+    """The ear test at node b (module docstring), reflex candidates from the grid.
+
+    The cone tests at a and c matter only where the ring touches itself, at
+    the bridge ends (``twin``); elsewhere a convex corner whose closed
+    triangle holds no other reflex or flat vertex is an ear.
+    """
     a, c = prv[b], nxt[b]
     if _orient_nodes(nx, ny, a, b, c) <= 0:
         return False
-    if not in_cone(nx, ny, prv[a], a, b, c) or not in_cone(nx, ny, b, c, nxt[c], a):
+    if twin[a] and not in_cone(nx, ny, prv[a], a, b, c):
+        return False
+    if twin[c] and not in_cone(nx, ny, b, c, nxt[c], a):
         return False
     gx, gy, x0, y0, sx, sy = geometry
     lox = min(nx[a], nx[b], nx[c])
@@ -292,8 +306,10 @@ def is_ear_grid(nx, ny, nxt, prv, is_reflex, start, live, item, geometry, b):
 
 
 @kernel
-def clip(nx, ny, nxt, prv, start, size, out):
+def clip(nx, ny, nxt, prv, twin, start, size, out):
     """Clip ears of the ring through ``start`` (``size`` nodes) into out (rows of nodes).
+
+    ``twin[v]``: node v has a copy (a bridge end).
 
     Returns the number of triangles written, or -1 if no ear was found in a
     full turn (broken assumptions).
@@ -304,7 +320,7 @@ def clip(nx, ny, nxt, prv, start, size, out):
     ear = start
     stop = ear
     while remaining > 3:
-        if is_ear_grid(nx, ny, nxt, prv, is_reflex, cstart, live, item, geometry, ear):
+        if is_ear_grid(nx, ny, nxt, prv, twin, is_reflex, cstart, live, item, geometry, ear):
             a, c = prv[ear], nxt[ear]
             out[m, 0], out[m, 1], out[m, 2] = a, ear, c
             m += 1
@@ -349,7 +365,11 @@ def triangulate(x, y, ring_start):
     if start < 0:
         return out[:0], False
     nx, ny = node_coords(x, y, node_vert)
-    m = clip(nx, ny, nxt, prv, start, size, out)
+    twin = np.zeros(size, np.bool_)
+    for v in range(len(x), size):
+        twin[v] = True
+        twin[node_vert[v]] = True
+    m = clip(nx, ny, nxt, prv, twin, start, size, out)
     if m < 0:
         return out[:0], False
     tri = np.empty((m, 3), np.int64)
@@ -357,3 +377,20 @@ def triangulate(x, y, ring_start):
         for k in range(3):
             tri[t, k] = node_vert[out[t, k]]
     return tri, True
+
+
+@kernel
+def triangulate_rings(coords, ring_len, strip):
+    """The door and ear clipping in one call (the public fast path).
+
+    Returns (code, info, where, xy, ring_start, triangles in input numbers,
+    ok); see ``polygon_check.prepare_rings`` for the first five.
+    """
+    xy, order, ring_start, kx, ky, code, info, where = prepare_rings(coords, ring_len, strip)
+    if code != 0:
+        return code, info, where, xy, ring_start, np.empty((0, 3), np.int64), False
+    tri, ok = triangulate(kx, ky, ring_start)
+    for t in range(len(tri)):
+        for k in range(3):
+            tri[t, k] = order[tri[t, k]]
+    return code, info, where, xy, ring_start, tri, ok

@@ -1,0 +1,254 @@
+"""Seidel's randomized incremental trapezoidation, then monotone pieces.
+
+R. Seidel, "A simple and fast incremental randomized algorithm for
+computing trapezoidal decompositions and for triangulating polygons",
+Computational Geometry 1 (1991) 51-64:
+
+1. the ring edges are inserted in random order into a trapezoidal map
+   with a search structure (a DAG of point nodes, "is the query before or
+   after this vertex in the sweep", and segment nodes, "is the query
+   segment east or west of this edge");
+2. every trapezoid inside the polygon whose two defining vertices (the
+   ones on its top and bottom lines) are not the ends of one of its two
+   side edges gets the diagonal between them; the pieces are monotone;
+3. each piece is triangulated by the linear-time stack method
+   (``monotone.triangulate_pieces``).  Holes need nothing special: their
+   edges are simply inserted too.
+
+Frame: the map is the textbook one (de Berg et al., ch. 6) turned by a
+quarter: the sweep order (``monotone.below``: larger y first, ties smaller
+x, a symbolic rotation so no two vertices share a "height") plays the role
+of x, and east plays the role of "above" (a rotation keeps orient2d's
+sign: point v is east of edge s iff ``orient(first(s), last(s), v) > 0``).
+Every decision is such an exact sign or an exact comparison.
+
+Simplification (stated in docs/polygon_algorithms.md): the trapezoids
+crossed by a new segment are found by one DAG query each (from the wall
+point where the segment leaves the previous one) instead of neighbour
+pointers, and the log* phases of the paper (re-locating the remaining
+endpoints by walking the polygon) are not used: expected O(n log n) time,
+O(n) expected space.
+"""
+import numpy as np
+
+from .jit import kernel
+from .monotone import below, triangulate_pieces
+from .polygon_common import orient, ring_links
+
+LEAF, POINT, SEGMENT = 0, 1, 2
+
+
+@kernel
+def _before(x, y, p, q):
+    """Whether vertex p comes before q in the sweep (the map's "left of")."""
+    return below(x, y, q, p)
+
+
+@kernel
+def _segment_east(x, y, first, last, s, t):
+    """Whether segment s lies east of segment t over their common sweep range
+    (they do not cross; they may share an endpoint)."""
+    p, q = first[s], last[s]
+    a, b = first[t], last[t]
+    if a == p:
+        return orient(x, y, a, b, q) > 0
+    if b == q:
+        return orient(x, y, a, b, p) > 0
+    if _before(x, y, a, p) and _before(x, y, p, b):
+        return orient(x, y, a, b, p) > 0
+    if _before(x, y, a, q) and _before(x, y, q, b):
+        return orient(x, y, a, b, q) > 0
+    # t lies within the range of s: s is east of t iff t's end is west of s.
+    return orient(x, y, p, q, a) < 0
+
+
+@kernel
+def _locate(x, y, first, last, kind, key, child0, child1, s, ref):
+    """The trapezoid holding the point of segment s just after vertex ref
+    in the sweep (ref = the segment's first vertex, or a wall vertex)."""
+    node = 0
+    while kind[node] != LEAF:
+        if kind[node] == POINT:
+            v = key[node]
+            if v == ref or _before(x, y, v, ref):
+                node = child1[node]
+            else:
+                node = child0[node]
+        else:
+            if _segment_east(x, y, first, last, s, key[node]):
+                node = child0[node]
+            else:
+                node = child1[node]
+    return key[node]
+
+
+@kernel
+def _grow(a, size):
+    out = np.empty(size, a.dtype)
+    out[:len(a)] = a
+    return out
+
+
+@kernel
+def trapezoids(x, y, ring_start, order):
+    """Trapezoidal map of the ring edges inserted in ``order``.
+
+    Returns (east, west, lo, hi, first, last): trapezoid t lies between edge
+    west[t] and edge east[t] (-1: unbounded), from the horizontal line
+    (symbolically tilted) through vertex hi[t] down to the one through
+    lo[t] (-1: unbounded).  Edge e runs from vertex e to its ring
+    successor; first[e], last[e] are its ends in sweep order.
+    """
+    n = len(x)
+    nxt, _ = ring_links(ring_start)
+    first = np.empty(n, np.int64)
+    last = np.empty(n, np.int64)
+    for e in range(n):
+        if _before(x, y, e, nxt[e]):
+            first[e], last[e] = e, nxt[e]
+        else:
+            first[e], last[e] = nxt[e], e
+    cap_t = 3 * n + 4
+    east = np.full(cap_t, -1, np.int64)     # the textbook's "top" segment
+    west = np.full(cap_t, -1, np.int64)     # its "bottom" segment
+    hi = np.full(cap_t, -1, np.int64)       # its left point
+    lo = np.full(cap_t, -1, np.int64)       # its right point
+    leaf = np.zeros(cap_t, np.int64)
+    cap = 8 * n + 16
+    kind = np.zeros(cap, np.int64)
+    key = np.zeros(cap, np.int64)
+    child0 = np.zeros(cap, np.int64)        # point: before; segment: east
+    child1 = np.zeros(cap, np.int64)        # point: after;  segment: west
+    nodes = 1
+    traps = 1
+    crossed = np.empty(cap_t, np.int64)
+    c_east = np.empty(cap_t, np.int64)
+    c_west = np.empty(cap_t, np.int64)
+    c_hi = np.empty(cap_t, np.int64)
+    c_lo = np.empty(cap_t, np.int64)
+    c_leaf = np.empty(cap_t, np.int64)
+    up = np.empty(cap_t, np.int64)
+    down = np.empty(cap_t, np.int64)
+    for s in order:
+        p, q = first[s], last[s]
+        # 1. the trapezoids crossed by s, in sweep order
+        k = 0
+        d = _locate(x, y, first, last, kind, key, child0, child1, s, p)
+        while True:
+            crossed[k] = d
+            c_east[k], c_west[k], c_hi[k], c_lo[k] = east[d], west[d], hi[d], lo[d]
+            c_leaf[k] = leaf[d]
+            k += 1
+            r = lo[d]
+            if r < 0 or r == q or _before(x, y, q, r):
+                break
+            d = _locate(x, y, first, last, kind, key, child0, child1, s, r)
+        if nodes + 3 * k + 8 > cap:
+            cap = 2 * cap + 3 * k + 8
+            kind = _grow(kind, cap)
+            key = _grow(key, cap)
+            child0 = _grow(child0, cap)
+            child1 = _grow(child1, cap)
+        # 2. new trapezoids: the old ids are reused, at most 3 fresh ones
+        # pieces east of s (merged while the wall vertex lies west of s)
+        # and west of s (merged while it lies east)
+        pieces = 0
+        cur_e = -1
+        cur_w = -1
+        for i in range(k):
+            w = c_hi[i]
+            if i == 0 or orient(x, y, p, q, w) > 0:
+                if i > 0:
+                    lo[cur_e] = w
+                cur_e = crossed[pieces] if pieces < k else traps
+                if pieces >= k:
+                    traps += 1
+                pieces += 1
+                east[cur_e], west[cur_e], hi[cur_e] = c_east[i], s, (p if i == 0 else w)
+            up[i] = cur_e
+            if i == 0 or orient(x, y, p, q, w) < 0:
+                if i > 0:
+                    lo[cur_w] = w
+                cur_w = crossed[pieces] if pieces < k else traps
+                if pieces >= k:
+                    traps += 1
+                pieces += 1
+                east[cur_w], west[cur_w], hi[cur_w] = s, c_west[i], (p if i == 0 else w)
+            down[i] = cur_w
+        lo[cur_e] = q
+        lo[cur_w] = q
+        tA = -1
+        if c_hi[0] != p:
+            tA = traps
+            traps += 1
+            east[tA], west[tA], hi[tA], lo[tA] = c_east[0], c_west[0], c_hi[0], p
+        tB = -1
+        if c_lo[k - 1] != q:
+            tB = traps
+            traps += 1
+            east[tB], west[tB], hi[tB], lo[tB] = c_east[k - 1], c_west[k - 1], q, c_lo[k - 1]
+        # 3. leaves for the new trapezoids
+        for i in range(k):
+            for t in (up[i], down[i]):
+                if i == 0 or (t != up[i - 1] and t != down[i - 1]):
+                    kind[nodes], key[nodes] = LEAF, t
+                    leaf[t] = nodes
+                    nodes += 1
+        for t in (tA, tB):
+            if t >= 0:
+                kind[nodes], key[nodes] = LEAF, t
+                leaf[t] = nodes
+                nodes += 1
+        # 4. the old leaves become inner nodes (their parents keep pointing here)
+        for i in range(k):
+            node = c_leaf[i]
+            seg = node
+            if i == 0 and tA >= 0:
+                kind[node], key[node], child0[node] = POINT, p, leaf[tA]
+                child1[node] = nodes
+                seg = nodes
+                nodes += 1
+            if i == k - 1 and tB >= 0:
+                kind[seg], key[seg], child1[seg] = POINT, q, leaf[tB]
+                child0[seg] = nodes
+                seg = nodes
+                nodes += 1
+            kind[seg], key[seg] = SEGMENT, s
+            child0[seg], child1[seg] = leaf[up[i]], leaf[down[i]]
+    return (east[:traps].copy(), west[:traps].copy(), lo[:traps].copy(), hi[:traps].copy(),
+            first, last)
+
+
+@kernel
+def diagonals(x, y, ring_start, order):
+    """Diagonals splitting the polygon into monotone pieces (step 2)."""
+    n = len(x)
+    east, west, lo, hi, first, last = trapezoids(x, y, ring_start, order)
+    diag = np.empty((len(east), 2), np.int64)
+    nd = 0
+    for t in range(len(east)):
+        e, w = east[t], west[t]
+        # Inside: the interior is on the left of edge v -> nxt(v), which for
+        # an edge walked in sweep order (first = v) is its east side.
+        if w < 0 or e < 0 or first[w] != w:
+            continue
+        a, b = hi[t], lo[t]
+        if (first[e] == a and last[e] == b) or (first[w] == a and last[w] == b):
+            continue
+        diag[nd, 0], diag[nd, 1] = a, b
+        nd += 1
+    return diag[:nd].copy()
+
+
+@kernel
+def triangulate(x, y, ring_start, order):
+    """Seidel triangulation: ((m, 3) rows, ok); ``order`` the edge insertion order."""
+    n = len(x)
+    h = len(ring_start) - 2
+    nxt, _ = ring_links(ring_start)
+    diag = diagonals(x, y, ring_start, order)
+    out = np.empty((2 * n + 2 * h, 3), np.int64)
+    m = triangulate_pieces(x, y, nxt, diag, out)
+    if m != n + 2 * h - 2:
+        return out[:0].copy(), False
+    return out[:m].copy(), True
