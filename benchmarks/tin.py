@@ -6,8 +6,9 @@
 1. geotri at scale: ``--points`` random points with z and ``--segments``
    breakline segments (polylines of 10 segments with z, crossing each other),
    in EPSG:32632, through ``geotri.tin.build_tin`` and ``geotri.io.write_tin``
-   into a GeoPackage (triangles, edges, nodes).  Reports the median build and
-   write times.
+   into a GeoPackage (triangles, edges, nodes).  Prints a table of median
+   wall-clock and CPU times: the build, each layer written alone, the whole
+   GeoPackage, and the total.
 2. geotri against ``native:tinmeshcreation`` run by ``qgis_process.bin`` on
    ``--qgis-points`` points and proportionally many breakline segments, both
    read from the same GeoPackage files (QGIS writes a 2DM mesh).  Reports
@@ -70,28 +71,44 @@ def write_inputs(folder, points, lines):
 
 
 def timed(function, repeat):
-    times, result = [], None
+    """Median wall-clock and median process CPU time of `repeat` runs, and the result.
+
+    On a shared machine the wall clock includes waiting for a core; the CPU
+    time (all threads of this process, GDAL's R-tree thread included) does not.
+    """
+    times, cpu, result = [], [], None
     for _ in range(repeat):
-        started = time.perf_counter()
+        started, started_cpu = time.perf_counter(), time.process_time()
         result = function()
         times.append(time.perf_counter() - started)
-    return statistics.median(times), result
+        cpu.append(time.process_time() - started_cpu)
+    return statistics.median(times), statistics.median(cpu), result
 
 
 def geotri_at_scale(n_points, n_segments, repeat, folder):
     points, lines = synthetic(n_points, n_segments)
     layer = Layer([shapely.LineString(c) for c in lines], name="breaklines")
     build_tin(points[:1000], breaklines=Layer(layer.geometries[:2]))   # compile first
-    build_time, tin = timed(lambda: build_tin(points, breaklines=layer), repeat)
+    build_time, build_cpu, tin = timed(lambda: build_tin(points, breaklines=layer), repeat)
     out = os.path.join(folder, "tin.gpkg")
-    triangles_time, _ = timed(lambda: write_tin(out, tin, CRS, overwrite=True,
-                                                layers=("triangles",)), repeat)
-    print(f"geotri: write the triangles layer alone {triangles_time:.2f} s")
-    write_time, _ = timed(lambda: write_tin(out, tin, CRS, overwrite=True), repeat)
+    rows = [("build_tin", f"{len(tin):,} triangles", build_time, build_cpu)]
+    half = np.asarray(tin.halfedges)
+    counts = {"triangles": len(tin), "edges": int((half < np.arange(half.size)).sum()),
+              "nodes": len(tin.points)}
+    for name in ("triangles", "edges", "nodes"):
+        wall, cpu, _ = timed(lambda: write_tin(out, tin, CRS, overwrite=True, layers=(name,)),
+                             repeat)
+        rows.append((f"write {name} alone", f"{counts[name]:,} features", wall, cpu))
+    write_time, write_cpu, _ = timed(lambda: write_tin(out, tin, CRS, overwrite=True), repeat)
+    rows.append(("write GeoPackage, 3 layers", f"{os.path.getsize(out) / 2**20:,.0f} MiB",
+                 write_time, write_cpu))
+    rows.append(("total (build + 3 layers)", "", build_time + write_time, build_cpu + write_cpu))
     print(f"geotri, {n_points:,} points + {sum(len(c) - 1 for c in lines):,} breakline "
-          f"segments: build {build_time:.2f} s, write GeoPackage (3 layers, "
-          f"{len(tin):,} triangles) {write_time:.2f} s, total {build_time + write_time:.2f} s "
-          f"(median of {repeat}); {len(tin.crossings):,} crossings with different z")
+          f"segments; median of {repeat} (wall clock; CPU time of this process); "
+          f"{len(tin.crossings):,} crossings with different z")
+    print(f"  {'step':28s} {'size':>20s} {'wall s':>8s} {'CPU s':>8s}")
+    for step, size, wall, cpu in rows:
+        print(f"  {step:28s} {size:>20s} {wall:8.2f} {cpu:8.2f}")
 
 
 def mesh_edges_2dm(path):
@@ -176,7 +193,7 @@ def against_qgis(n_points, repeat, folder):
         write_2dm(our_mesh, tin, overwrite=True)
 
     run_geotri()                   # compile outside the timing
-    geotri_time, _ = timed(run_geotri, repeat)
+    geotri_time, _, _ = timed(run_geotri, repeat)
     ours = honoured_segments(*mesh_edges_2dm(our_mesh), lines)
     theirs = honoured_segments(*mesh_edges_2dm(qgis_mesh), lines)
     print(f"QGIS native:tinmeshcreation vs geotri, {n_points:,} points + {ours[1]:,} "

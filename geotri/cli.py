@@ -502,7 +502,7 @@ def _add_refine_options(parser):
     parser.add_argument("--max-area", type=float, metavar="A",
                         help="refine: no triangle area above A (working CRS units squared)")
     parser.add_argument("--max-steiner", type=int, metavar="N",
-                        help="refine: add at most N Steiner points (default: 10 per vertex "
+                        help="refine: add at most N Steiner points (default: 20 per vertex "
                              "+ 10,000)")
 
 

@@ -58,7 +58,7 @@ def refine(tri, *, min_angle=None, max_area=None, max_steiner=None, conforming=F
         regions without a bound (and region -1 unless the mapping names it)
         have none.
     max_steiner : int, optional
-        A hard limit on the Steiner points added.  Default: ``10 * n +
+        A hard limit on the Steiner points added.  Default: ``20 * n +
         10_000`` for n vertices, plus four times the domain area over the
         smallest area bound.  When reached, the result has
         ``refinement_complete = False`` and a :class:`RefinementWarning`.
@@ -101,7 +101,9 @@ def refine(tri, *, min_angle=None, max_area=None, max_steiner=None, conforming=F
     state = _State(tri)
     scale = float(np.abs(tri.points).max()) if n else 0.0
     min_len2 = (RESOLUTION * scale) ** 2
-    enc_cos = _lens(min_angle)
+    # Conforming alone splits only segments that are not Delaunay edges.
+    quality = min_angle is not None or max_area is not None
+    enc_cos = _lens(min_angle) if quality else -1.0
     params = (cos_bound, off_factor, region_area, n, min_len2, bool(conforming), enc_cos)
     added, status = 0, ruppert.BUDGET_SPENT
     needs_rescan = True
@@ -172,7 +174,11 @@ def _area_bounds(max_area, region):
                                  f"triangulation (-1 .. {n_regions - 1})")
             bounds[int(key) + 1] = _positive_area(value, f"max_area[{key!r}]")
         return bounds
-    values = np.asarray(max_area, dtype=float).ravel()
+    try:
+        values = np.asarray(max_area, dtype=float).ravel()
+    except (TypeError, ValueError):
+        raise InputError(f"max_area: expected an area, a mapping {{region: area}} or an "
+                         f"array of areas, got {max_area!r}") from None
     if len(values) < n_regions:
         raise InputError(f"max_area: {len(values)} bounds for {n_regions} regions")
     for r in range(n_regions):
@@ -195,7 +201,7 @@ def _budget(max_steiner, n, tri, region_area):
         if not isinstance(max_steiner, numbers.Integral) or max_steiner < 0:
             raise InputError(f"max_steiner: expected an integer >= 0, got {max_steiner!r}")
         return int(max_steiner)
-    budget = 10 * n + 10_000
+    budget = 20 * n + 10_000
     smallest = region_area.min()
     if np.isfinite(smallest):
         corners = tri.points[tri.triangles]
@@ -203,6 +209,35 @@ def _budget(max_steiner, n, tri, region_area):
         area = 0.5 * np.abs(d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]).sum()
         budget += int(min(4 * area / smallest, 1e9))
     return budget
+
+
+def smallest_segment_angles(tri):
+    """Per vertex: the smallest angle (millidegrees, rounded down) between two
+    segments (constraints or boundary edges) meeting there; -1 for none."""
+    n = len(tri.points)
+    e = np.flatnonzero(tri._fixed | (tri.halfedges < 0))
+    start = tri._tri[e]
+    end = tri._tri[e - e % 3 + (e % 3 + 1) % 3]
+    # Each segment once from each end (an interior one has two half-edges).
+    pairs = np.unique(np.concatenate([np.stack([start, end], 1), np.stack([end, start], 1)]),
+                      axis=0)
+    if len(pairs) == 0:
+        return np.full(n, -1, np.int64)
+    d = tri.points[pairs[:, 1]] - tri.points[pairs[:, 0]]
+    heading = np.arctan2(d[:, 1], d[:, 0])
+    order = np.lexsort((heading, pairs[:, 0]))
+    v, heading = pairs[order, 0], heading[order]
+    gap = np.diff(heading, append=np.nan)
+    first = np.r_[True, v[1:] != v[:-1]]
+    last = np.r_[v[1:] != v[:-1], True]
+    # The gap from a vertex's last heading round to its first one.
+    first_heading = heading[np.flatnonzero(first)][np.cumsum(first) - 1]
+    gap = np.where(last, first_heading + 2 * np.pi - heading, gap)
+    many = np.bincount(v, minlength=n)[v] >= 2
+    smallest = np.full(n, np.inf)
+    np.minimum.at(smallest, v[many], gap[many])
+    return np.where(np.isfinite(smallest), np.floor(np.degrees(smallest) * 1000), -1) \
+        .astype(np.int64)
 
 
 class _State:
@@ -223,24 +258,28 @@ class _State:
         self.hull_tri = np.full(cap_v, -1, np.int64)
         self.count = np.array([m3 // 3], np.int64)
         self.nv = np.array([n], np.int64)
-        self.root = np.full((cap_v, 2), -1, np.int64)
+        # Per vertex: the input segment ends of a Steiner point on a segment;
+        # for input vertices, column 2 the smallest angle between segments there.
+        self.root = np.full((cap_v, 3), -1, np.int64)
+        self.root[:n, 2] = smallest_segment_angles(tri)
         self.region = padded(tri.region, cap_t)
         self.vert_edge = np.full(cap_v, -1, np.int64)
         self.heap_key = np.empty(cap_t)
         self.heap_tri = np.empty((cap_t, 4), np.int64)
         self.heap_n = np.zeros(1, np.int64)
-        self.seg_queue = np.empty((cap_t, 3), np.int64)
+        self.seg_queue = np.empty((cap_t, 4), np.int64)
         self.seg_n = np.zeros(1, np.int64)
         self.mark = np.zeros(cap_t, np.int64)
         self.stamp = np.zeros(1, np.int64)
         self.cavity = np.empty(cap_t, np.int64)
         self.stack = new_stack(cap_v)
+        self.given_up = np.full((cap_t, 3), -1, np.int64)
 
     def arrays(self):
         return (self.x, self.y, self.z, self.tri, self.half, self.fixed, self.hull_tri,
                 self.count, self.nv, self.root, self.region, self.vert_edge, self.heap_key,
                 self.heap_tri, self.heap_n, self.seg_queue, self.seg_n, self.mark,
-                self.stamp, self.cavity, self.stack)
+                self.stamp, self.cavity, self.stack, self.given_up)
 
     def scan_arrays(self):
         return (self.x, self.y, self.tri, self.half, self.fixed, self.root, self.region,
@@ -262,13 +301,14 @@ class _State:
             setattr(self, name, padded(getattr(self, name), 3 * cap_t))
         self.region = padded(self.region, cap_t)
         self.mark = padded(self.mark, cap_t)
+        self.given_up = padded(self.given_up, cap_t, -1)
         self.cavity = np.empty(cap_t, np.int64)
         self.stack = new_stack(cap_v)
         if queues:
             size = 2 * len(self.heap_key)
             self.heap_key = np.empty(size)
             self.heap_tri = np.empty((size, 4), np.int64)
-            self.seg_queue = np.empty((size, 3), np.int64)
+            self.seg_queue = np.empty((size, 4), np.int64)
 
 
 def _result(tri, state, added, status, params):
@@ -293,7 +333,8 @@ def _result(tri, state, added, status, params):
     out.refinement_complete = status == ruppert.FINISHED
     x, y = np.ascontiguousarray(points[:, 0]), np.ascontiguousarray(points[:, 1])
     kinds = ruppert.classify_triangles(x, y, triangles, half, fixed, state.root[:nv],
-                                       out.region, cos_bound, region_area, n, min_len2)
+                                       out.region, state.given_up, cos_bound, region_area, n,
+                                       min_len2)
     out.unrefined = np.flatnonzero(kinds != ruppert.GOOD)
     # A bad triangle left when the work ran out is the budget's; left when
     # the work was finished, the kernel could not place a vertex for it.

@@ -167,7 +167,9 @@ class Triangulation:
         constraint flags symmetric); every triangle strictly
         counter-clockwise by the exact ``orient2d``; every unconstrained
         interior edge locally Delaunay by the exact ``incircle`` (if
-        ``delaunay``); every vertex used.  Then, for a triangulation of the
+        ``delaunay``; except an edge whose flip would restore a segment
+        that a Steiner point splits: the point is off the segment only by
+        its rounding); every vertex used.  Then, for a triangulation of the
         convex hull (``convex_hull``; by default: unless ``clipped``): the
         boundary one closed convex cycle and the Euler count
         ``m == 2n - 2 - h`` for h boundary edges.  For a clipped one
@@ -202,7 +204,8 @@ class Triangulation:
         _raise(self, *checks.check_topology(tri, half, fixed, n))
         _raise(self, *checks.check_orientation(x, y, tri))
         if delaunay:
-            _raise(self, *checks.check_locally_delaunay(x, y, tri, half, fixed))
+            _raise(self, *checks.check_locally_delaunay(x, y, tri, half, fixed,
+                                                        self.edge_segment))
         if not convex_hull:
             self._check_clipped(x, y, n)
             return self

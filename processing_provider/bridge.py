@@ -9,11 +9,12 @@ import importlib
 import math
 import os
 import sys
+from itertools import islice
 
 import numpy as np
 from qgis.core import (QgsApplication, QgsCoordinateReferenceSystem, QgsCoordinateTransform,
-                       QgsFeature, QgsFeatureRequest, QgsFeatureSink, QgsGeometry, QgsPointXY,
-                       QgsProcessingException, QgsWkbTypes)
+                       QgsCsException, QgsFeature, QgsFeatureRequest, QgsFeatureSink,
+                       QgsGeometry, QgsPointXY, QgsProcessingException, QgsWkbTypes)
 
 INSTALL_HINT = (
     "Install geotri into a Python that QGIS can use (numpy < 2), then tell the plugin "
@@ -158,39 +159,65 @@ class Features:
         return len(self.geoms)
 
 
-def read_features(source, crs, context, feedback, name, progress=None):
+def read_features(source, crs, context, feedback, name, progress=None, chunk=5000):
     """Every non-empty geometry of ``source``, reprojected to ``crs``.
 
     Null and empty geometries are skipped and reported with their feature ids;
     invalid ones are dropped or fail as the context's invalid-feature setting
-    says (QgsProcessingFeatureSource applies it while iterating).
+    says (QgsProcessingFeatureSource applies it while iterating).  Features
+    come in chunks with no attributes; in the usual case (the layer already
+    in ``crs``) each one costs two calls, and shapely parses the whole
+    layer's WKB at once.
     """
     import shapely
 
     xform = QgsCoordinateTransform(source.sourceCrs(), crs, context.transformContext())
+    same_crs = xform.isShortCircuited()
     total = max(source.featureCount(), 1)
-    wkbs, fids, skipped = [], [], []
-    request = QgsFeatureRequest().setFlags(QgsFeatureRequest.NoFlags)
-    for i, feature in enumerate(source.getFeatures(request)):
+    request = QgsFeatureRequest().setFlags(QgsFeatureRequest.NoFlags).setNoAttributes()
+    features = source.getFeatures(request)
+    fids, wkbs, failed = [], [], []
+
+    def reprojected(feature):
+        geom = feature.geometry()
+        if geom.isNull():
+            return b""
+        try:
+            ok = geom.transform(xform) == 0
+        except QgsCsException:
+            ok = False
+        if not ok:
+            failed.append(feature.id())
+            return b""
+        return geom.asWkb().data()
+
+    while True:
         if feedback.isCanceled():
             raise Canceled()
-        geom = feature.geometry()
-        if geom.isNull() or geom.isEmpty():
-            skipped.append(feature.id())
-            continue
-        geom = QgsGeometry(geom)
-        if geom.transform(xform) != 0:
-            raise QgsProcessingException(
-                f"{name}: feature {feature.id()} cannot be reprojected to {crs.authid()}")
-        wkbs.append(bytes(geom.asWkb()))
-        fids.append(feature.id())
-        if progress is not None and i % 1000 == 0:
-            progress(i / total)
-    if skipped:
+        batch = list(islice(features, chunk))
+        if not batch:
+            break
+        fids += [f.id() for f in batch]
+        wkbs += ([f.geometry().asWkb().data() for f in batch] if same_crs
+                 else [reprojected(f) for f in batch])
+        if progress is not None:
+            progress(len(fids) / total)
+    if failed:
+        raise QgsProcessingException(
+            f"{name}: {len(failed)} feature(s) cannot be reprojected to {crs.authid()}: "
+            f"ids {_ids(failed)}")
+    fids = np.array(fids, dtype=np.int64)
+    present = np.array([len(w) > 0 for w in wkbs], dtype=bool)
+    geoms = np.empty(len(wkbs), dtype=object)
+    if present.any():
+        geoms[present] = shapely.from_wkb(np.array(wkbs, dtype=object)[present])
+    keep = present.copy()
+    keep[present] = ~shapely.is_empty(geoms[present])
+    if not keep.all():
+        skipped = fids[~keep]
         feedback.pushWarning(f"{name}: skipped {len(skipped)} feature(s) with no geometry: "
                              f"ids {_ids(skipped)}")
-    geoms = shapely.from_wkb(np.array(wkbs, dtype=object)) if wkbs else np.empty(0, object)
-    return Features(geoms, np.array(fids, dtype=np.int64), name)
+    return Features(geoms[keep], fids[keep], name)
 
 
 def points_of(features, z_field_values=None):
@@ -245,55 +272,130 @@ def _ids(ids, limit=10):
 
 
 # --- writing --------------------------------------------------------------------
+# Output geometries are made as WKB by numpy: one fixed-size record per feature
+# (a triangle's ring, an edge's two points, a node), so a whole chunk of
+# features is one MultiPolygon/MultiLineString/MultiPoint WKB that QGIS parses
+# in one call and splits with asGeometryCollection().  Attributes are one
+# object table (Python scalars, None for NaN) whose rows go to setAttributes.
+# What is left per feature is QgsFeature(), setGeometry and setAttributes.
 
-def polygon_wkb(points, z, triangles):
-    """WKB of each triangle as a closed ring, built in one numpy pass.
+class Records:
+    """Fixed-size WKB records of single-part geometries of one type."""
 
-    Polygon (Z) with one ring of 4 points: byte order, type, ring count,
-    point count, then the coordinates, all little-endian.
-    """
-    m = len(triangles)
+    def __init__(self, array, wkb_type):
+        self.array, self.wkb_type = array, wkb_type
+
+    def __len__(self):
+        return len(self.array)
+
+    def geometries(self, start, stop):
+        """QgsGeometry of records ``start:stop``, parsed by QGIS in one call."""
+        part = self.array[start:stop]
+        multi = QgsWkbTypes.multiType(self.wkb_type)
+        head = np.zeros(1, dtype=[("order", "u1"), ("type", "<u4"), ("n", "<u4")])
+        head["order"], head["type"], head["n"] = 1, int(multi), len(part)
+        geom = QgsGeometry()
+        geom.fromWkb(head.tobytes() + part.tobytes())
+        return geom.asGeometryCollection()
+
+    def wkb(self, i):
+        """The WKB of record ``i`` (tests and debugging)."""
+        return self.array[i:i + 1].tobytes()
+
+
+def _records(kind_2d, kind_3d, coords, z, count_fields):
+    """Records of ``coords`` (m, k, 2) (and ``z`` (m, k)) with the given count fields."""
     dims = 2 if z is None else 3
-    corners = triangles[:, [0, 1, 2, 0]]
-    coords = points[corners] if z is None else np.concatenate(
-        [points[corners], z[corners][..., None]], axis=2)
-    head = np.zeros(m, dtype=[("order", "u1"), ("type", "<u4"), ("rings", "<u4"),
-                              ("n", "<u4"), ("xyz", "<f8", (4, dims))])
-    head["order"] = 1
-    head["type"] = QgsWkbTypes.Polygon if z is None else QgsWkbTypes.PolygonZ
-    head["rings"] = 1
-    head["n"] = 4
-    head["xyz"] = coords
-    raw = head.tobytes()
-    size = head.dtype.itemsize
-    return [raw[i * size:(i + 1) * size] for i in range(m)]
+    m, k = coords.shape[:2]
+    fields = [("order", "u1"), ("type", "<u4")] + [(f, "<u4") for f in count_fields]
+    fields.append(("xyz", "<f8", (k, dims)))
+    rec = np.zeros(m, dtype=fields)
+    rec["order"] = 1
+    wkb_type = kind_2d if z is None else kind_3d
+    rec["type"] = int(wkb_type)
+    for f in count_fields:
+        rec[f] = 1 if f == "rings" else k
+    rec["xyz"] = coords if z is None else np.concatenate([coords, z[..., None]], axis=2)
+    return Records(rec, wkb_type)
 
 
-def write_wkb(sink, wkbs, rows, feedback, progress=None, chunk=5000):
-    """Add one feature per WKB with its attribute row; honours cancel."""
+def triangle_records(points, z, triangles):
+    """Each triangle as a Polygon(Z) with one closed ring of 4 points."""
+    corners = np.asarray(triangles)[:, [0, 1, 2, 0]]
+    return _records(QgsWkbTypes.Polygon, QgsWkbTypes.PolygonZ, points[corners],
+                    None if z is None else z[corners], ("rings", "n"))
+
+
+def segment_records(points, z, ends):
+    """Each vertex pair ``ends`` (m, 2) as a two-point LineString(Z)."""
+    return _records(QgsWkbTypes.LineString, QgsWkbTypes.LineStringZ, points[ends],
+                    None if z is None else z[ends], ("n",))
+
+
+def point_records(points, z):
+    """Each vertex as a Point(Z)."""
+    dims = 2 if z is None else 3
+    rec = np.zeros(len(points), dtype=[("order", "u1"), ("type", "<u4"),
+                                       ("xyz", "<f8", (dims,))])
+    rec["order"] = 1
+    wkb_type = QgsWkbTypes.Point if z is None else QgsWkbTypes.PointZ
+    rec["type"] = int(wkb_type)
+    rec["xyz"] = points if z is None else np.column_stack([points, z])
+    return Records(rec, wkb_type)
+
+
+def attribute_table(*columns):
+    """An (m, k) object array of Python scalars from equal-length columns.
+
+    Numeric numpy columns become Python ints/floats in one assignment each;
+    NaN becomes None (a NULL attribute).  Lists (of strings) are taken as is.
+    """
+    m = len(columns[0]) if columns else 0
+    table = np.empty((m, len(columns)), dtype=object)
+    for j, col in enumerate(columns):
+        col = np.asarray(col) if not isinstance(col, np.ndarray) else col
+        table[:, j] = col
+        if col.dtype.kind == "f":
+            nan = np.isnan(col)
+            if nan.any():
+                table[nan, j] = None
+    return table
+
+
+def write_features(sink, geometries, table, feedback, progress=None, chunk=10000):
+    """Add one feature per geometry with its attribute row; honours cancel.
+
+    ``geometries`` is :class:`Records` or a list of WKB bytes (geometries of
+    varying size, such as contour lines); ``table`` an :func:`attribute_table`.
+    """
     if sink is None:
         return
-    batch = []
-    for i, (wkb, row) in enumerate(zip(wkbs, rows)):
-        geom = QgsGeometry()
-        geom.fromWkb(wkb)
-        f = QgsFeature()
-        f.setGeometry(geom)
-        f.setAttributes(row)
-        batch.append(f)
-        if len(batch) == chunk:
-            _flush(sink, batch, feedback)
-            if progress is not None:
-                progress(i / max(len(wkbs), 1))
-    _flush(sink, batch, feedback)
+    total = len(geometries)
+    for start in range(0, total, chunk):
+        if feedback.isCanceled():
+            raise Canceled()
+        stop = min(start + chunk, total)
+        if isinstance(geometries, Records):
+            geoms = geometries.geometries(start, stop)
+        else:
+            geoms = [_from_wkb(w) for w in geometries[start:stop]]
+        batch = []
+        append = batch.append
+        for geom, row in zip(geoms, table[start:stop].tolist()):
+            f = QgsFeature()
+            f.setGeometry(geom)
+            f.setAttributes(row)
+            append(f)
+        if not sink.addFeatures(batch, QgsFeatureSink.FastInsert):
+            raise QgsProcessingException(f"could not write to the output: {sink.lastError()}")
+        if progress is not None:
+            progress(stop / total)
 
 
-def _flush(sink, batch, feedback):
-    if feedback.isCanceled():
-        raise Canceled()
-    if batch and not sink.addFeatures(batch, QgsFeatureSink.FastInsert):
-        raise QgsProcessingException(f"could not write to the output: {sink.lastError()}")
-    batch.clear()
+def _from_wkb(wkb):
+    geom = QgsGeometry()
+    geom.fromWkb(wkb)
+    return geom
 
 
 def geometries_wkb(geoms):
@@ -332,25 +434,29 @@ def make_fields(spec):
     return fields
 
 
-def rows_of(*columns):
-    """Attribute rows (lists of Python scalars) from equal-length numpy columns."""
-    return [list(r) for r in zip(*(c.tolist() if hasattr(c, "tolist") else c for c in columns))]
-
-
 # --- TIN files ------------------------------------------------------------------
 # Written here with QGIS's own GDAL rather than geotri.io, which needs fiona or
 # rasterio: wheels that bring a second GDAL into the QGIS process.
 
 def write_2dm(path, points, z, triangles, material=None):
-    """A 2DM mesh (1-based ND / E3T lines); QGIS opens it as an mdal mesh layer."""
-    material = np.zeros(len(triangles), np.int64) if material is None else material
+    """A 2DM mesh (1-based ND / E3T lines); QGIS opens it as an mdal mesh layer.
+
+    Formatted with one ``%`` over all nodes and one over all faces (three
+    times faster than ``np.savetxt``, which formats row by row).
+    """
+    n, m = len(points), len(triangles)
+    material = np.zeros(m, np.int64) if material is None else np.asarray(material, np.int64)
+    nodes = np.empty((n, 4), dtype=object)
+    nodes[:, 0] = np.arange(1, n + 1)
+    nodes[:, 1:3] = points
+    nodes[:, 3] = z
+    faces = np.column_stack([np.arange(1, m + 1), np.asarray(triangles, np.int64) + 1,
+                             material])
     with open(path, "w", encoding="ascii") as out:
         out.write("MESH2D\n")
         # 17 significant digits: the mesh read back has exactly the TIN's vertices.
-        np.savetxt(out, np.column_stack([np.arange(1, len(points) + 1), points, z]),
-                   fmt=["ND %d", "%.17g", "%.17g", "%.17g"])
-        np.savetxt(out, np.column_stack([np.arange(1, len(triangles) + 1), triangles + 1,
-                                         material]), fmt="E3T %d %d %d %d %d")
+        out.write(("ND %d %.17g %.17g %.17g\n" * n) % tuple(nodes.ravel().tolist()))
+        out.write(("E3T %d %d %d %d %d\n" * m) % tuple(faces.ravel().tolist()))
     return path
 
 

@@ -10,6 +10,7 @@ import pyproj
 import pytest
 import shapely
 
+from geotri.errors import InputError
 from geotri.cli import main
 from geotri.io import build_tin_from_files, write_2dm, write_raster, write_tin
 
@@ -279,3 +280,233 @@ def test_the_sample_tin_with_rivers_and_boundary(tmp_path):
         z_in = sorted(f.geometry.coordinates[2] for f in src)
     z_out = sorted(f.geometry.coordinates[2] for f in nodes if f.properties["kind"] == "point")
     assert z_out == z_in
+
+
+# --- write_tin: every layer read back and compared with the TIN's arrays ---------------
+
+EDGE_KINDS = ["", "breakline", "soft breakline", "boundary"]
+VERTEX_KINDS = ["point", "breakline", "soft breakline", "boundary", "crossing", "steiner"]
+TIN_FORMATS = {".gpkg": "GPKG", ".shp": "ESRI Shapefile", ".geojson": "GeoJSON",
+               ".fgb": "FlatGeobuf"}
+
+
+@pytest.fixture(params=["arrow", "raw"])
+def writer(request, monkeypatch):
+    """write_tin through pyogrio.write_arrow (pyarrow) and through pyogrio.raw.write."""
+    import geotri.io.write as write_module
+    if request.param == "arrow":
+        pytest.importorskip("pyarrow")
+        assert write_module._arrow() is not None
+    else:
+        monkeypatch.setattr(write_module, "_arrow", lambda: None)
+    return request.param
+
+
+@pytest.fixture
+def clipped_tin(files):
+    """Hard breaklines, a crossing and a boundary: every edge and vertex kind but steiner."""
+    tin = build_tin_from_files(files["points"], breaklines=files["lines"],
+                               boundary=files["boundary"]).validate()
+    assert {1, 3} <= set(np.asarray(tin.edge_kind).tolist())
+    return tin
+
+
+def tin_edges(tin):
+    """{(i, j) with i < j: half-edge} for every edge of the TIN, from its triangles."""
+    tri = np.asarray(tin.triangles)
+    edges = {}
+    for h in range(3 * len(tri)):
+        a, b = tri[h // 3, h % 3], tri[h // 3, (h % 3 + 1) % 3]
+        edges.setdefault((min(a, b), max(a, b)), h)
+    return edges
+
+
+def check_tin_layers(tin, paths, exact=True):
+    """Read the written layers back with fiona and compare them with the TIN."""
+    # A .dbf cannot tell an empty string from a null one: fiona reads None.
+    text = (lambda v: "" if v is None else v) if paths["edges"][0].endswith(".shp") else \
+        (lambda v: v)
+    vertices = np.column_stack([tin.points, tin.z])
+    close = (lambda a, b: np.array_equal(a, b)) if exact else \
+        (lambda a, b: np.allclose(a, b, rtol=0, atol=1e-6))
+    layer_names = list(tin.layers)
+    # triangles
+    triangles, crs = read_layer(*paths["triangles"])
+    assert crs.to_epsg() == 32632 and len(triangles) == len(tin)
+    ids = np.array([f.properties["id"] for f in triangles])
+    assert sorted(ids.tolist()) == list(range(len(tin)))
+    rings = np.array([f.geometry.coordinates[0] for f in triangles])    # (m, 4, 3)
+    assert rings.shape == (len(tin), 4, 3)
+    expected = vertices[np.asarray(tin.triangles)[ids]]
+    if paths["triangles"][0].endswith(".shp"):
+        # shapefiles store outer rings clockwise: compare vertex sets
+        assert close(np.sort(rings[:, :3], axis=1), np.sort(expected, axis=1))
+    else:
+        assert close(rings[:, :3], expected)
+    assert np.array_equal(rings[:, 3], rings[:, 0])
+    a, b, c = expected[:, 0, :2], expected[:, 1, :2], expected[:, 2, :2]
+    area = 0.5 * ((b - a)[:, 0] * (c - a)[:, 1] - (b - a)[:, 1] * (c - a)[:, 0])
+    prop = {k: np.array([f.properties[k] for f in triangles], dtype=float)
+            for k in ("area", "slope", "aspect", "min_angle", "region")}
+    assert np.allclose(prop["area"], area, rtol=1e-12) and (area > 0).all()
+    assert np.allclose(prop["slope"], np.asarray(tin.slope)[ids], rtol=1e-12, equal_nan=True)
+    assert np.allclose(prop["aspect"], np.asarray(tin.aspect)[ids], rtol=1e-12, equal_nan=True)
+    assert np.array_equal(prop["region"], np.asarray(tin.region)[ids])
+    sides = [np.linalg.norm(q - p, axis=1) for p, q in ((b, c), (c, a), (a, b))]
+    cosines = [(sides[(k + 1) % 3] ** 2 + sides[(k + 2) % 3] ** 2 - sides[k] ** 2)
+               / (2 * sides[(k + 1) % 3] * sides[(k + 2) % 3]) for k in range(3)]
+    min_angle = np.degrees(np.arccos(np.clip(np.max(cosines, axis=0), -1, 1)))
+    assert np.allclose(prop["min_angle"], min_angle, atol=1e-6)
+    # edges: each edge of the TIN exactly once, with its kind, layer and feature id
+    edges, crs = read_layer(*paths["edges"])
+    assert crs.to_epsg() == 32632
+    expected_edges = tin_edges(tin)
+    assert len(edges) == len(expected_edges)
+    lines = np.array([f.geometry.coordinates for f in edges])          # (e, 2, 3)
+    index = {tuple(v): k for k, v in enumerate(vertices.tolist())}
+    seen = set()
+    for f, line in zip(edges, lines):
+        if exact:
+            i, j = index[tuple(line[0])], index[tuple(line[1])]
+        else:
+            i, j = (int(np.argmin(np.abs(vertices - p).sum(axis=1))) for p in line)
+            assert close(vertices[[i, j]], line)
+        key = (min(i, j), max(i, j))
+        assert key in expected_edges and key not in seen
+        seen.add(key)
+        h = expected_edges[key]
+        kind = int(tin.edge_kind[h])
+        props = f.properties
+        assert props["breakline"] == int(kind in (1, 2))
+        assert text(props["kind"]) == EDGE_KINDS[max(kind, 0)]
+        assert text(props["layer"]) == (layer_names[tin.edge_layer[h]] if tin.edge_layer[h] >= 0 else "")
+        assert props["src_fid"] == tin.edge_fid[h]
+    assert sum(f.properties["breakline"] for f in edges) > 0
+    # nodes
+    nodes, crs = read_layer(*paths["nodes"])
+    assert crs.to_epsg() == 32632 and len(nodes) == len(vertices)
+    order = np.array([f.properties["id"] for f in nodes])
+    assert sorted(order.tolist()) == list(range(len(vertices)))
+    assert close(np.array([f.geometry.coordinates for f in nodes]), vertices[order])
+    assert [text(f.properties["kind"]) for f in nodes] == \
+        [VERTEX_KINDS[k] for k in np.asarray(tin.vertex_kind)[order]]
+    assert [text(f.properties["layer"]) for f in nodes] == \
+        [layer_names[k] if k >= 0 else "" for k in np.asarray(tin.vertex_layer)[order]]
+    assert [f.properties["src_fid"] for f in nodes] == np.asarray(tin.vertex_fid)[order].tolist()
+    assert [f.properties["src_row"] for f in nodes] == \
+        np.asarray(tin.source_index)[order].tolist()
+
+
+def test_write_tin_geopackage_round_trip(clipped_tin, files, writer):
+    import sqlite3
+
+    path = files["out"] / "tin.gpkg"
+    assert write_tin(path, clipped_tin) == [os.fspath(path)]
+    assert fiona.listlayers(path) == ["triangles", "edges", "nodes"]
+    assert sorted(os.listdir(files["out"])) == ["tin.gpkg"]
+    check_tin_layers(clipped_tin, {name: (os.fspath(path), name)
+                                   for name in ("triangles", "edges", "nodes")})
+    with fiona.open(path, layer="triangles") as src:
+        assert src.schema["geometry"] == "3D Polygon"
+    with fiona.open(path, layer="edges") as src:
+        assert src.schema["geometry"] == "3D LineString"
+        assert list(src.schema["properties"]) == ["breakline", "kind", "layer", "src_fid"]
+    with fiona.open(path, layer="nodes") as src:
+        assert src.schema["geometry"] == "3D Point"
+    # An R-tree spatial index per layer, holding every feature.
+    con = sqlite3.connect(path)
+    try:
+        indexed = {t for (t,) in con.execute(
+            "SELECT table_name FROM gpkg_extensions WHERE extension_name = 'gpkg_rtree_index'")}
+        assert indexed == {"triangles", "edges", "nodes"}
+        for name, count in (("triangles", len(clipped_tin)), ("nodes", len(clipped_tin.points))):
+            assert con.execute(f"SELECT count(*) FROM rtree_{name}_geom").fetchone()[0] == count
+        # a fresh, complete file: no journal left behind, integrity intact
+        assert con.execute("PRAGMA integrity_check").fetchone()[0] == "ok"
+    finally:
+        con.close()
+
+
+@pytest.mark.parametrize("ext", [".shp", ".geojson", ".fgb"])
+def test_write_tin_one_file_per_layer(clipped_tin, files, writer, ext):
+    path = files["out"] / f"tin{ext}"
+    written = write_tin(path, clipped_tin)
+    assert written == [os.fspath(files["out"] / f"tin_{n}{ext}")
+                       for n in ("triangles", "edges", "nodes")]
+    check_tin_layers(clipped_tin, {name: (p, None) for name, p in
+                                   zip(("triangles", "edges", "nodes"), written)},
+                     exact=ext != ".geojson")
+
+
+def test_write_tin_restores_gdal_config(clipped_tin, files):
+    import pyogrio
+
+    pyogrio.set_gdal_config_options({"OGR_SQLITE_SYNCHRONOUS": "FULL"})
+    try:
+        write_tin(files["out"] / "tin.gpkg", clipped_tin)
+        assert pyogrio.get_gdal_config_option("OGR_SQLITE_SYNCHRONOUS") == "FULL"
+    finally:
+        pyogrio.set_gdal_config_options({"OGR_SQLITE_SYNCHRONOUS": None})
+    write_tin(files["out"] / "tin2.gpkg", clipped_tin)
+    assert pyogrio.get_gdal_config_option("OGR_SQLITE_SYNCHRONOUS") is None
+
+
+@pytest.mark.parametrize("existing", [False, True])
+@pytest.mark.parametrize("ext", [".gpkg", ".shp"])
+def test_write_tin_failure_leaves_nothing_behind(clipped_tin, files, writer, monkeypatch,
+                                                 ext, existing):
+    import pyogrio
+    import pyogrio.raw
+
+    out = files["out"]
+    if existing:
+        write_tin(out / f"tin{ext}", clipped_tin, layers=("nodes",))
+    before = {name: (out / name).read_bytes() for name in os.listdir(out)}
+    target, name = (pyogrio, "write_arrow") if writer == "arrow" else (pyogrio.raw, "write")
+    real = getattr(target, name)
+    calls = []
+
+    def write_then_fail(*args, **kwargs):
+        calls.append(kwargs["layer"])
+        real(*args, **kwargs)            # the first layers are complete ...
+        if len(calls) == 2:
+            raise RuntimeError("disk on fire")     # ... then the second one fails
+
+    monkeypatch.setattr(target, name, write_then_fail)
+    with pytest.raises(RuntimeError, match="disk on fire"):
+        write_tin(out / f"tin{ext}", clipped_tin, overwrite=True)
+    assert calls == ["triangles", "edges"]
+    assert {name: (out / name).read_bytes() for name in os.listdir(out)} == before
+
+
+def test_write_tin_needs_overwrite_and_keeps_the_old_file(clipped_tin, files):
+    path = files["out"] / "tin.gpkg"
+    write_tin(path, clipped_tin, layers=("nodes",))
+    before = path.read_bytes()
+    with pytest.raises(InputError, match="already exists"):
+        write_tin(path, clipped_tin)
+    assert path.read_bytes() == before
+    write_tin(path, clipped_tin, overwrite=True)
+    assert fiona.listlayers(path) == ["triangles", "edges", "nodes"]
+    assert sorted(os.listdir(files["out"])) == ["tin.gpkg"]
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_wkb_columns_are_byte_identical_to_geos_iso_wkb(dim):
+    from geotri.io.write import _WKB_LINESTRING, _WKB_POINT, _WKB_POLYGON, _Wkb
+
+    rng = np.random.default_rng(dim)
+    pts = rng.normal(size=(50, dim)) * 1e5
+    pts[0] = 0.0            # zero coordinates: trailing zero bytes must survive
+    rings = np.concatenate([pts.reshape(-1, 1, dim)[:48].reshape(16, 3, dim),
+                            pts.reshape(-1, 1, dim)[:48].reshape(16, 3, dim)[:, :1]], axis=1)
+    cases = [(pts[:, None, :], _WKB_POINT, shapely.points(pts)),
+             (pts[:48].reshape(24, 2, dim), _WKB_LINESTRING,
+              shapely.linestrings(pts[:48].reshape(24, 2, dim))),
+             (rings, _WKB_POLYGON, shapely.polygons(rings))]
+    for coords, kind, geoms in cases:
+        ours = _Wkb(coords, kind)
+        expected = shapely.to_wkb(geoms, flavor="iso", output_dimension=dim, byte_order=1)
+        assert ours.to_numpy().tolist() == expected.tolist()
+        pa = pytest.importorskip("pyarrow")
+        assert ours.to_arrow(pa).to_pylist() == expected.tolist()

@@ -51,8 +51,14 @@ def check_orientation(x, y, tri):
 
 
 @njit(cache=True)
-def check_locally_delaunay(x, y, tri, half, fixed):
-    """Every unconstrained interior edge passes the exact incircle test."""
+def check_locally_delaunay(x, y, tri, half, fixed, segment):
+    """Every unconstrained interior edge passes the exact incircle test.
+
+    Exempt: an edge from a vertex p where one input segment continues on
+    both sides (``segment``: the input segment of each constrained
+    half-edge).  Its flip would be the segment itself; p, a Steiner point
+    rounded a few ulps off the segment, is only not on it by rounding.
+    """
     for e in range(tri.size):
         h = half[e]
         if h < e or fixed[e]:
@@ -60,9 +66,23 @@ def check_locally_delaunay(x, y, tri, half, fixed):
         t = e - e % 3
         a, b, c = tri[t], tri[t + 1], tri[t + 2]
         d = tri[next_edge(next_edge(h))]
-        if incircle(x[a], y[a], x[b], y[b], x[c], y[c], x[d], y[d]) > 0:
+        if incircle(x[a], y[a], x[b], y[b], x[c], y[c], x[d], y[d]) > 0 \
+                and not splits_one_segment(half, fixed, segment, e):
             return NOT_DELAUNAY, e
     return OK, -1
+
+
+@njit(cache=True)
+def splits_one_segment(half, fixed, segment, e):
+    """Whether an end of edge e has the same segment on both of e's sides."""
+    h = half[e]
+    before_e, after_e = e + 2 if e % 3 == 0 else e - 1, e - 2 if e % 3 == 2 else e + 1
+    before_h, after_h = h + 2 if h % 3 == 0 else h - 1, h - 2 if h % 3 == 2 else h + 1
+    # At the start of e: the edge into it in e's triangle and out of it in h's.
+    for f, g in ((before_e, after_h), (after_e, before_h)):
+        if fixed[f] and fixed[g] and segment[f] >= 0 and segment[f] == segment[g]:
+            return True
+    return False
 
 
 @njit(cache=True)

@@ -22,9 +22,11 @@ no constraint covers is a segment too, as in Triangle's ``-c``).
    encroaches a segment on its rim, or the way to p crosses a segment, p
    is rejected and those segments are split instead (Ruppert's rule).
 4. A triangle whose small angle is forced by the input is left alone
-   (Shewchuk's rule from Triangle, after Miller-Pav-Walkington): the angle
-   sits between two segments at a vertex, or the shortest edge joins two
-   shell vertices on segments from one input vertex, at equal distances.
+   (Shewchuk's rules, after Miller-Pav-Walkington): the angle sits between
+   two segments at a vertex, or the shortest edge joins two shell vertices
+   on segments from one input vertex, at equal distances; or its vertex
+   would encroach a subsegment near a small input angle that is already
+   shorter than twice its shortest edge (the "terminator").
 
 Every operation is local; the kernel stops after a number of steps so the
 caller can report progress, grow arrays or stop at the Steiner budget.
@@ -60,7 +62,7 @@ def is_segment(half, fixed, e):
 def encroaches(ax, ay, bx, by, vx, vy, enc_cos):
     """Whether v sees segment a-b at an angle whose cosine is below enc_cos.
 
-    enc_cos = 0: v strictly inside the diametral circle; -cos(2 theta): inside
+    enc_cos = 0: v strictly inside the diametral circle; -1: never; -cos(2 theta): inside
     the diametral lens of a minimum angle theta (Shewchuk), which spares
     segments that a vertex sees at an angle the bound still allows.
     """
@@ -79,15 +81,21 @@ def sees_at_obtuse(x, y, a, b, v, enc_cos):
 
 
 @noalloc
-def needs_split(x, y, tri, half, e, conforming, enc_cos):
-    """Segment e is encroached by an apex (or, conforming: not locally Delaunay)."""
+def needs_split(x, y, tri, half, root, e, n_input, conforming, enc_cos):
+    """Segment e is encroached by an apex (or, conforming: not locally Delaunay).
+
+    An apex on another segment of the same small-angle cluster does not
+    count: splitting for it would only make that segment encroach back,
+    forever (the concentric shells have done what can be done there).
+    """
     a, b = tri[e], tri[next_edge(e)]
     c = tri[prev_edge(e)]
     f = half[e]
     d = tri[prev_edge(f)] if f >= 0 else -1
-    if sees_at_obtuse(x, y, a, b, c, enc_cos) or (d >= 0 and sees_at_obtuse(x, y, a, b, d,
-                                                                              enc_cos)):
-        return True
+    for v in (c, d):
+        if (v >= 0 and sees_at_obtuse(x, y, a, b, v, enc_cos)
+                and not cluster_mates(root, n_input, v, a, b)):
+            return True
     if conforming and d >= 0:
         return incircle(x[a], y[a], x[b], y[b], x[c], y[c], x[d], y[d]) > 0
     return False
@@ -96,6 +104,18 @@ def needs_split(x, y, tri, half, e, conforming, enc_cos):
 @noalloc
 def length2(x, y, a, b):
     return (x[a] - x[b]) ** 2 + (y[a] - y[b]) ** 2
+
+
+@noalloc
+def area_is_bad(x, y, tri, region, region_area, t):
+    _, _, area2 = smallest_angle(x, y, tri, t)
+    return 0.5 * area2 > region_area[region[t] + 1]
+
+
+@noalloc
+def shortest_edge2(x, y, tri, t):
+    a, b, c = tri[3 * t], tri[3 * t + 1], tri[3 * t + 2]
+    return min(length2(x, y, a, b), length2(x, y, b, c), length2(x, y, c, a))
 
 
 @noalloc
@@ -149,6 +169,10 @@ def input_angle(x, y, tri, half, fixed, root, e, n_input, cos_bound):
     p, q = tri[next_edge(e)], tri[prev_edge(e)]
     if p < n_input or q < n_input:
         return False
+    same = ((root[p, 0] == root[q, 0] and root[p, 1] == root[q, 1])
+            or (root[p, 0] == root[q, 1] and root[p, 1] == root[q, 0]))
+    if same:
+        return False                # p and q on one segment: no angle between them
     for i in range(2):
         w = root[p, i]
         if w >= 0 and (root[q, 0] == w or root[q, 1] == w):
@@ -221,8 +245,17 @@ def heap_pop(heap_key, heap_tri, heap_n, tri):
 # --- finding things --------------------------------------------------------------
 
 @noalloc
-def find_edge(tri, half, vert_edge, a, b):
-    """A half-edge joining a and b (either direction); -1 if there is none."""
+def find_edge(tri, half, vert_edge, a, b, hint):
+    """A half-edge joining a and b (either direction); -1 if there is none.
+
+    ``hint`` is where it was last seen; else a walk around a (which misses
+    it where a is a pinch vertex with two separate fans, and the hint is
+    stale).
+    """
+    if hint >= 0 and hint < tri.size:
+        u, w = tri[hint], tri[next_edge(hint)]
+        if (u == a and w == b) or (u == b and w == a):
+            return hint
     h = vert_edge[a]
     if h < 0 or tri[h] != a:
         return -1
@@ -325,8 +358,9 @@ def visit_star_triangle(x, y, tri, half, fixed, root, region, vert_edge, s, heap
     for k in range(3):
         e = 3 * s + k
         vert_edge[tri[e]] = e
-        if is_segment(half, fixed, e) and needs_split(x, y, tri, half, e, conforming, enc_cos):
-            ok &= push_segment(seg_queue, seg_n, tri[e], tri[next_edge(e)], 0)
+        if is_segment(half, fixed, e) and needs_split(x, y, tri, half, root, e, n_input,
+                                                      conforming, enc_cos):
+            ok &= push_segment(seg_queue, seg_n, e, tri[e], tri[next_edge(e)], 0)
     status, key = triangle_status(x, y, tri, half, fixed, root, region, s, cos_bound,
                                   region_area, n_input, min_len2)
     if status == BAD:
@@ -335,15 +369,16 @@ def visit_star_triangle(x, y, tri, half, fixed, root, region, vert_edge, s, heap
 
 
 @noalloc
-def push_segment(seg_queue, seg_n, a, b, forced):
-    """Queue segment a-b: to split if still encroached, or (forced) anyway,
-    because a rejected vertex encroached it."""
+def push_segment(seg_queue, seg_n, e, a, b, forced):
+    """Queue segment a-b (now half-edge e): to split if still encroached, or
+    (forced) anyway, because a rejected vertex encroached it."""
     i = seg_n[0]
     if i >= seg_queue.shape[0]:
         return False
     seg_queue[i, 0] = a
     seg_queue[i, 1] = b
     seg_queue[i, 2] = forced
+    seg_queue[i, 3] = e
     seg_n[0] = i + 1
     return True
 
@@ -393,6 +428,74 @@ def split_point(x, y, tri, half, e, n_input, min_len2):
 
 
 @noalloc
+def is_apex(root, w, below):
+    """Whether input vertex w is where segments meet at less than ``below``
+    millidegrees (``root[w, 2]``: the smallest angle there, set by the
+    caller; -1 for none)."""
+    return w >= 0 and 0 <= root[w, 2] < below
+
+
+CLUSTER_ANGLE = 60_000   # millidegrees: segments closer than this encroach each other
+
+
+@noalloc
+def in_cluster(tri, root, e, n_input, below):
+    """Whether segment e lies on an input segment from an apex of segments
+    meeting below ``below``."""
+    for v in (tri[e], tri[next_edge(e)]):
+        if v < n_input:
+            if is_apex(root, v, below):
+                return True
+        elif is_apex(root, root[v, 0], below) or is_apex(root, root[v, 1], below):
+            return True
+    return False
+
+
+@noalloc
+def cluster_mates(root, n_input, v, a, b):
+    """Whether Steiner vertex v lies on a segment sharing a small-angle apex
+    with the segment that a-b is part of."""
+    if v < n_input:
+        return False
+    for w in (root[v, 0], root[v, 1]):
+        if not is_apex(root, w, CLUSTER_ANGLE):
+            continue
+        for u in (a, b):
+            if u == w or (u >= n_input and (root[u, 0] == w or root[u, 1] == w)):
+                return True
+    return False
+
+
+@noalloc
+def worth_splitting(x, y, tri, half, root, e, n_input, min_len2, rmin2, bound_mdeg):
+    """Split segment e for a rejected vertex of a bad triangle with shortest
+    edge sqrt(rmin2)?  Not when it cannot be split, nor (Shewchuk's
+    terminator) when it lies in a small-angle cluster and the new vertex
+    would be nearer its neighbours than that edge: the triangle is then
+    skinny because of the input angle.  Returns 1 (split), 0 (too short to
+    split), -1 (spared by the terminator)."""
+    if split_point(x, y, tri, half, e, n_input, min_len2)[0] < 0:
+        return 0
+    if 0.25 * length2(x, y, tri[e], tri[next_edge(e)]) < rmin2 and in_cluster(
+            tri, root, e, n_input, bound_mdeg):
+        return -1
+    return 1
+
+
+@noalloc
+def give_up(given_up, tri, t):
+    """Remember that bad triangle t (as these corners) is left to the input angle."""
+    for k in range(3):
+        given_up[t, k] = tri[3 * t + k]
+
+
+@noalloc
+def was_given_up(given_up, tri, t):
+    return (given_up[t, 0] == tri[3 * t] and given_up[t, 1] == tri[3 * t + 1]
+            and given_up[t, 2] == tri[3 * t + 2])
+
+
+@noalloc
 def split_segment(x, y, z, tri, half, fixed, hull_tri, count, nv, root, region, e,
                   n_input, stack):
     """Put a new vertex on segment e; returns it, or -1 if e cannot be split."""
@@ -420,11 +523,12 @@ def split_segment(x, y, z, tri, half, fixed, hull_tri, count, nv, root, region, 
 
 
 @noalloc
-def rim_encroached(x, y, tri, half, fixed, kind, index, px, py, mark, stamp, cavity,
-                   seg_queue, seg_n, n_input, min_len2, enc_cos):
+def rim_encroached(x, y, tri, half, fixed, root, kind, index, px, py, mark, stamp,
+                   cavity, seg_queue, seg_n, n_input, min_len2, enc_cos, rmin2, bound_mdeg):
     """Push the segments on the rim of p's cavity that p encroaches.
 
-    Returns the number pushed (-1 if the stack ran full).
+    Returns (pushed, spared): how many were pushed (-1 if the stack ran
+    full) and how many the terminator spared (see ``worth_splitting``).
     """
     top = 0
     if kind == INSIDE:
@@ -438,7 +542,7 @@ def rim_encroached(x, y, tri, half, fixed, kind, index, px, py, mark, stamp, cav
             top = 2
     for i in range(top):
         mark[cavity[i]] = stamp
-    pushed = 0
+    pushed, spared = 0, 0
     while top > 0:
         top -= 1
         t = cavity[top]
@@ -446,11 +550,15 @@ def rim_encroached(x, y, tri, half, fixed, kind, index, px, py, mark, stamp, cav
             e = 3 * t + k
             a, b = tri[e], tri[next_edge(e)]
             if is_segment(half, fixed, e):
-                if (encroaches(x[a], y[a], x[b], y[b], px, py, enc_cos)
-                        and split_point(x, y, tri, half, e, n_input, min_len2)[0] >= 0):
-                    if not push_segment(seg_queue, seg_n, a, b, 1):
-                        return -1
-                    pushed += 1
+                if encroaches(x[a], y[a], x[b], y[b], px, py, enc_cos):
+                    worth = worth_splitting(x, y, tri, half, root, e, n_input, min_len2,
+                                            rmin2, bound_mdeg)
+                    if worth < 0:
+                        spared += 1
+                    elif worth > 0:
+                        if not push_segment(seg_queue, seg_n, e, a, b, 1):
+                            return -1, spared
+                        pushed += 1
                 continue
             u = half[e] // 3
             if mark[u] == stamp:
@@ -460,7 +568,7 @@ def rim_encroached(x, y, tri, half, fixed, kind, index, px, py, mark, stamp, cav
                 mark[u] = stamp
                 cavity[top] = u
                 top += 1
-    return pushed
+    return pushed, spared
 
 
 @noalloc
@@ -537,6 +645,7 @@ def rescan(x, y, tri, half, fixed, root, region, count, vert_edge, heap_key, hea
 @noalloc
 def refine_steps(x, y, z, tri, half, fixed, hull_tri, count, nv, root, region, vert_edge,
                  heap_key, heap_tri, heap_n, seg_queue, seg_n, mark, stamp, cavity, stack,
+                 given_up,
                  cos_bound, off_factor, region_area, n_input, min_len2, conforming,
                  enc_cos, steiner_left, budget):
     """Refine until done, ``budget`` steps, the Steiner limit, or full arrays.
@@ -544,20 +653,24 @@ def refine_steps(x, y, z, tri, half, fixed, hull_tri, count, nv, root, region, v
     Returns (status, Steiner points added).  NEED_ROOM: grow the arrays; if
     the heap or stack ran full, the caller must also ``rescan``.
     """
+    # The terminator looks at apexes of input angles below the bound.
+    bound_mdeg = 1000.0 * math.degrees(math.acos(cos_bound)) if cos_bound <= 1.0 else 0.0
     added = 0
     for _ in range(budget):
-        if added >= steiner_left:
-            return STEINER_LIMIT, added
         if nv[0] + 2 > x.size or 3 * (count[0] + 4) > tri.size:
             return NEED_ROOM, added
         if seg_n[0] > 0:
             seg_n[0] -= 1
             i = seg_n[0]
-            e = find_edge(tri, half, vert_edge, seg_queue[i, 0], seg_queue[i, 1])
+            e = find_edge(tri, half, vert_edge, seg_queue[i, 0], seg_queue[i, 1],
+                          seg_queue[i, 3])
             if (e < 0 or not is_segment(half, fixed, e)
                     or length2(x, y, tri[e], tri[next_edge(e)]) < min_len2
-                    or not (seg_queue[i, 2] or needs_split(x, y, tri, half, e, conforming, enc_cos))):
+                    or not (seg_queue[i, 2] or needs_split(x, y, tri, half, root, e, n_input,
+                                                           conforming, enc_cos))):
                 continue
+            if added >= steiner_left:
+                return STEINER_LIMIT, added
             p = split_segment(x, y, z, tri, half, fixed, hull_tri, count, nv, root, region, e,
                               n_input, stack)
             if p < 0:
@@ -579,23 +692,44 @@ def refine_steps(x, y, z, tri, half, fixed, hull_tri, count, nv, root, region, v
         kind, index = walk_to(x, y, tri, half, fixed, t, px, py)
         if kind == LOST or kind == ON_VERTEX:
             continue
+        # The terminator spares segments only for triangles bad by angle alone.
+        rmin2 = 0.0 if area_is_bad(x, y, tri, region, region_area, t) else \
+            shortest_edge2(x, y, tri, t)
         if kind == BLOCKED or (kind == ON_EDGE and is_segment(half, fixed, index)):
-            if split_point(x, y, tri, half, index, n_input, min_len2)[0] < 0:
-                continue                # nothing finer is possible here
-            a, b = tri[index], tri[next_edge(index)]
-            if not (push_segment(seg_queue, seg_n, a, b, 1)
+            worth = worth_splitting(x, y, tri, half, root, index, n_input, min_len2, rmin2,
+                                    bound_mdeg)
+            if worth < 0:
+                give_up(given_up, tri, t)
+            if worth <= 0:
+                continue                # nothing finer is possible or useful here
+            if added >= steiner_left:
+                return STEINER_LIMIT, added
+            p = split_segment(x, y, z, tri, half, fixed, hull_tri, count, nv, root, region,
+                              index, n_input, stack)
+            if p < 0:
+                continue
+            added += 1
+            if not (after_insert(x, y, tri, half, fixed, root, region, vert_edge, p,
+                                 index // 3, heap_key, heap_tri, heap_n, seg_queue, seg_n,
+                                 cos_bound, region_area, n_input, min_len2, conforming, enc_cos)
                     and heap_push(heap_key, heap_tri, heap_n, key, t, tri)):
                 return NEED_ROOM, added
             continue
         stamp[0] += 1
-        pushed = rim_encroached(x, y, tri, half, fixed, kind, index, px, py, mark, stamp[0],
-                                cavity, seg_queue, seg_n, n_input, min_len2, enc_cos)
+        pushed, spared = rim_encroached(x, y, tri, half, fixed, root, kind, index, px, py,
+                                        mark, stamp[0], cavity, seg_queue, seg_n, n_input,
+                                        min_len2, enc_cos, rmin2, bound_mdeg)
         if pushed < 0:
             return NEED_ROOM, added
         if pushed > 0:
             if not heap_push(heap_key, heap_tri, heap_n, key, t, tri):
                 return NEED_ROOM, added
             continue
+        if spared > 0:
+            give_up(given_up, tri, t)
+            continue
+        if added >= steiner_left:
+            return STEINER_LIMIT, added
         p, at = insert_interior(x, y, z, tri, half, fixed, hull_tri, count, nv, region, kind,
                                 index, px, py, stack)
         added += 1
@@ -607,12 +741,15 @@ def refine_steps(x, y, z, tri, half, fixed, hull_tri, count, nv, root, region, v
 
 
 @kernel
-def classify_triangles(x, y, tri, half, fixed, root, region, cos_bound, region_area,
+def classify_triangles(x, y, tri, half, fixed, root, region, given_up, cos_bound, region_area,
                        n_input, min_len2):
-    """triangle_status of every triangle (for the final report)."""
+    """triangle_status of every triangle (for the final report); a bad one
+    the terminator gave up on counts as protected by its input angle."""
     m = tri.size // 3
     out = np.empty(m, np.int64)
     for t in range(m):
         out[t], _ = triangle_status(x, y, tri, half, fixed, root, region, t, cos_bound,
                                     region_area, n_input, min_len2)
+        if out[t] == BAD and was_given_up(given_up, tri, t):
+            out[t] = PROTECTED
     return out

@@ -8,6 +8,7 @@ a failed run, and nothing is left behind when writing fails.
 from __future__ import annotations
 
 import contextlib
+import functools
 import os
 import shutil
 import tempfile
@@ -368,9 +369,12 @@ def write_tin(path, tin, crs=None, driver=None, overwrite=False,
     A GeoPackage gets all three layers in one file; for one-layer formats
     (.shp, .geojson, .fgb) each goes to its own file,
     ``<stem>_<layer><ext>`` (see :func:`tin_layer_paths`).  Written
-    atomically (temporary file, then rename), through pyogrio's vectorised
-    writer: millions of features in seconds, where record-by-record
-    writing takes minutes.
+    atomically: every file goes to a temporary file first and all are
+    renamed into place only when all are complete (a failure leaves none of
+    them).  Geometries are built as WKB in one numpy pass and each layer is
+    handed to GDAL as one Arrow table (``pyogrio.write_arrow``; without
+    pyarrow, ``pyogrio.raw.write``); a GeoPackage gets an R-tree index.
+    The ``breakline`` flag is a 16-bit integer.
 
     Parameters
     ----------
@@ -410,9 +414,10 @@ def write_tin(path, tin, crs=None, driver=None, overwrite=False,
         groups = [(path, list(layers))]
     else:
         groups = [(target, [name]) for target, name in zip(targets, layers)]
-    for target, names in groups:
-        _write_arrays(target, [(name,) + makers[name](tin) for name in names], crs, driver,
-                      overwrite)
+    vertices = _vertex_coordinates(tin)
+    _write_arrays([(target, [(name, functools.partial(makers[name], tin, vertices))
+                             for name in names]) for target, names in groups],
+                  crs, driver, overwrite)
     return targets
 
 
@@ -433,81 +438,198 @@ def tin_layer_paths(path, layers=("triangles", "edges", "nodes"), driver=None):
     return [f"{stem}_{name}{ext}" for name in layers]
 
 
-def _tin_triangle_layer(tin):
-    """(geometry type, shapely geometries, fields) of the triangles layer."""
-    import shapely
-
-    vertices = _vertex_coordinates(tin)
+def _tin_triangle_layer(tin, vertices):
+    """(geometry type, geometry column, fields) of the triangles layer."""
     triangles = np.asarray(tin.triangles, dtype=np.int64)
-    rings = shapely.polygons(vertices[np.concatenate([triangles, triangles[:, :1]], axis=1)])
+    rings = vertices[np.concatenate([triangles, triangles[:, :1]], axis=1)]
     fields = {"id": np.arange(len(triangles), dtype=np.int64),
               "area": _triangle_areas(vertices, triangles),
               "slope": np.asarray(tin.slope, np.float64),
               "aspect": np.asarray(tin.aspect, np.float64),
               "min_angle": _min_angles_degrees(vertices, triangles),
               "region": np.asarray(tin.region, np.int64)}
-    return "Polygon Z", rings, fields
+    return _geometry_type("Polygon", vertices), _Wkb(rings, _WKB_POLYGON), fields
 
 
-_EDGE_KIND_NAMES = np.array(["", "breakline", "soft breakline", "boundary"], dtype=object)
-_VERTEX_KIND_NAMES = np.array(["point", "breakline", "soft breakline", "boundary",
-                               "crossing", "steiner"], dtype=object)
+_EDGE_KIND_NAMES = ("", "breakline", "soft breakline", "boundary")
+_VERTEX_KIND_NAMES = ("point", "breakline", "soft breakline", "boundary",
+                      "crossing", "steiner")
 
 
-def _layer_names(tin, index):
-    names = np.array(list(tin.layers) + [""], dtype=object)
-    return names[np.where(np.asarray(index) >= 0, index, len(names) - 1)]
+class _Strings:
+    """A string column as codes into a short list of names (code -1: "").
+
+    Millions of edges share a handful of layer names: they are handed to
+    the writer as a dictionary (Arrow) or one object array made by a single
+    fancy index, never built string by string.
+    """
+
+    def __init__(self, codes, names):
+        self.names = [str(n) for n in names]
+        codes = np.asarray(codes, dtype=np.int64)
+        self.codes = np.where(codes >= 0, codes, len(self.names)).astype(np.int32)
+
+    def to_numpy(self):
+        return np.array(self.names + [""], dtype=object)[self.codes]
+
+    def to_arrow(self, pa):
+        return pa.DictionaryArray.from_arrays(
+            pa.array(self.codes), pa.array(self.names + [""], pa.string())).dictionary_decode()
 
 
-def _tin_edge_layer(tin):
-    import shapely
-
-    vertices = _vertex_coordinates(tin)
+def _tin_edge_layer(tin, vertices):
+    """Each edge once, with only its flag, kind, source layer and feature id."""
     half = np.asarray(tin.halfedges)
     once = np.flatnonzero(half < np.arange(half.size))        # each edge once
     tri = np.asarray(tin.triangles, dtype=np.int64).ravel()
     ends = np.stack([tri[once], tri[once - once % 3 + (once % 3 + 1) % 3]], axis=1)
     kind = np.asarray(tin.edge_kind)[once].astype(np.int64)
-    fields = {"breakline": ((kind == 1) | (kind == 2)).astype(np.int64),
-              "kind": _EDGE_KIND_NAMES[np.maximum(kind, 0)],
-              "layer": _layer_names(tin, np.asarray(tin.edge_layer)[once]),
+    fields = {"breakline": ((kind == 1) | (kind == 2)).astype(np.int16),
+              "kind": _Strings(np.maximum(kind, 0), _EDGE_KIND_NAMES),
+              "layer": _Strings(np.asarray(tin.edge_layer)[once], tin.layers),
               "src_fid": np.asarray(tin.edge_fid, np.int64)[once]}
-    return "LineString Z", shapely.linestrings(vertices[ends]), fields
+    return _geometry_type("LineString", vertices), _Wkb(vertices[ends], _WKB_LINESTRING), fields
 
 
-def _tin_node_layer(tin):
-    import shapely
-
-    vertices = _vertex_coordinates(tin)
+def _tin_node_layer(tin, vertices):
     fields = {"id": np.arange(len(vertices), dtype=np.int64),
-              "kind": _VERTEX_KIND_NAMES[np.asarray(tin.vertex_kind, np.int64)],
-              "layer": _layer_names(tin, tin.vertex_layer),
+              "kind": _Strings(np.asarray(tin.vertex_kind, np.int64), _VERTEX_KIND_NAMES),
+              "layer": _Strings(tin.vertex_layer, tin.layers),
               "src_fid": np.asarray(tin.vertex_fid, np.int64),
               "src_row": np.asarray(tin.source_index, np.int64)}
-    return "Point Z", shapely.points(vertices), fields
+    return (_geometry_type("Point", vertices), _Wkb(vertices[:, None, :], _WKB_POINT),
+            fields)
 
 
-def _write_arrays(path, specs, crs, driver, overwrite):
-    """Write layers ``[(name, geometry type, geometries, fields)]`` into one
-    file, atomically, with pyogrio's vectorised writer."""
-    import shapely
+def _geometry_type(name, vertices):
+    return f"{name} Z" if vertices.shape[1] == 3 else name
+
+
+# ISO WKB geometry type codes (+1000 for Z).
+_WKB_POINT, _WKB_LINESTRING, _WKB_POLYGON = 1, 2, 3
+
+
+class _Wkb:
+    """Little-endian ISO WKB of n simple geometries, built in one numpy pass.
+
+    `coords` is (n, k, d): one point (k = 1), a k-point line string, or a
+    polygon with one closed k-point ring; d is 2 or 3.  Every geometry has
+    the same byte size, so the whole column is one packed record array
+    (header fields and coordinates) whose bytes are the concatenated WKB.
+    """
+
+    def __init__(self, coords, kind):
+        coords = np.asarray(coords, dtype=np.float64)
+        n, k, d = coords.shape
+        header = [("order", "u1"), ("type", "<u4")]
+        if kind == _WKB_POLYGON:
+            header.append(("rings", "<u4"))
+        if kind != _WKB_POINT:
+            header.append(("count", "<u4"))
+        shape = (d,) if kind == _WKB_POINT else (k, d)
+        dtype = np.dtype(header + [("xyz", "<f8", shape)])     # packed, no padding
+        records = np.empty(n, dtype)
+        records["order"] = 1
+        records["type"] = kind + (1000 if d == 3 else 0)
+        if kind == _WKB_POLYGON:
+            records["rings"] = 1
+        if kind != _WKB_POINT:
+            records["count"] = k
+        records["xyz"] = coords.reshape((n,) + shape)
+        self.size = dtype.itemsize
+        self.count = n
+        self.data = records.view(np.uint8)
+
+    def to_numpy(self):
+        """Object array of one ``bytes`` per geometry (pyogrio.raw.write)."""
+        return np.frombuffer(self.data, dtype=f"V{self.size}").astype(object)
+
+    def to_arrow(self, pa):
+        total = self.count * self.size
+        large = total > np.iinfo(np.int32).max
+        offsets = np.arange(self.count + 1, dtype=np.int64 if large else np.int32) * self.size
+        return pa.Array.from_buffers(pa.large_binary() if large else pa.binary(), self.count,
+                                     [None, pa.py_buffer(offsets), pa.py_buffer(self.data)])
+
+
+# For the temporary file only: it is renamed into place when complete and
+# deleted on any failure, so skipping SQLite's fsyncs cannot cost a file
+# anyone sees.
+_TEMPORARY_FILE_CONFIG = {"OGR_SQLITE_SYNCHRONOUS": "OFF"}
+
+
+@contextlib.contextmanager
+def _gdal_config(options):
+    import pyogrio
+
+    before = {key: pyogrio.get_gdal_config_option(key) for key in options}
+    pyogrio.set_gdal_config_options(options)
     try:
+        yield
+    finally:
+        pyogrio.set_gdal_config_options(before)
+
+
+def _arrow():
+    """pyarrow, or None: without it the layers go through pyogrio.raw.write."""
+    try:
+        import pyarrow
+        from pyogrio import write_arrow  # noqa: F401  (pyogrio >= 0.8, GDAL >= 3.8)
+    except ImportError:
+        return None
+    return pyarrow
+
+
+def _write_arrays(files, crs, driver, overwrite):
+    """Write ``[(path, [(layer name, maker)])]``: all files or none.
+
+    ``maker()`` returns ``(geometry type, _Wkb, fields)``; each layer is made
+    just before it is written, so only one layer's arrays are in memory at a
+    time.  With pyarrow, each layer goes to GDAL as one Arrow table through
+    ``pyogrio.write_arrow`` (GDAL's columnar write: no per-feature Python);
+    without it, through ``pyogrio.raw.write``.  Either way in one transaction
+    per layer; a GeoPackage (and a FlatGeobuf) gets its spatial index.
+
+    Every file is written to its own temporary folder; only when all of them
+    are complete are they renamed into place, so a failure in the last
+    layer of a shapefile TIN leaves none of its files behind.
+    """
+    try:
+        import pyogrio
+        import pyogrio.errors
         from pyogrio.raw import write as write_raw
-        from pyogrio.errors import DataSourceError, DataLayerError
     except ImportError:
         raise GeotriError("writing TINs needs pyogrio: pip install pyogrio") from None
+    pa = _arrow()
     parts = SHAPEFILE_PARTS if driver == "ESRI Shapefile" else ()
     crs_text = _crs_text(crs)
+    layer_options = {"SPATIAL_INDEX": "YES"} if driver in ("GPKG", "FlatGeobuf") else None
+    current = files[0][0]
     try:
-        with atomic_path(path, overwrite, parts) as tmp:
-            for k, (name, geometry_type, geoms, fields) in enumerate(specs):
-                write_raw(tmp, shapely.to_wkb(geoms, output_dimension=3),
-                          list(fields.values()), list(fields), layer=name, driver=driver,
-                          crs=crs_text, geometry_type=geometry_type,
-                          promote_to_multi=False, append=False)
-    except (DataSourceError, DataLayerError, OSError) as exc:
-        raise GeotriError(f"cannot write {path}: {exc}") from exc
-    return path
+        with contextlib.ExitStack() as stack:
+            temporary = [stack.enter_context(atomic_path(path, overwrite, parts))
+                         for path, _ in files]
+            stack.enter_context(_gdal_config(_TEMPORARY_FILE_CONFIG))
+            for tmp, (current, specs) in zip(temporary, files):
+                for name, maker in specs:
+                    geometry_type, wkb, fields = maker()
+                    if pa is not None:
+                        columns = {key: value.to_arrow(pa) if isinstance(value, _Strings)
+                                   else pa.array(value) for key, value in fields.items()}
+                        columns["geometry"] = wkb.to_arrow(pa)
+                        pyogrio.write_arrow(pa.table(columns), tmp, layer=name,
+                                            driver=driver, geometry_name="geometry",
+                                            geometry_type=geometry_type, crs=crs_text,
+                                            layer_options=layer_options)
+                    else:
+                        values = [v.to_numpy() if isinstance(v, _Strings) else v
+                                  for v in fields.values()]
+                        write_raw(tmp, wkb.to_numpy(), values, list(fields), layer=name,
+                                  driver=driver, crs=crs_text, geometry_type=geometry_type,
+                                  promote_to_multi=False, layer_options=layer_options)
+                    del wkb, fields
+    except (pyogrio.errors.DataSourceError, pyogrio.errors.DataLayerError, OSError) as exc:
+        raise GeotriError(f"cannot write {current}: {exc}") from exc
 
 
 def write_contours(path, contours, crs, layer="contours", driver=None, overwrite=False):

@@ -123,20 +123,19 @@ class BuildTinAlgorithm(GeotriAlgorithm):
         t = tin.triangles
         corner = tin.vertex_fid[t]
         area, angle = bridge.triangle_areas_and_angles(tin.points, t)
-        aspect = np.where(np.isnan(tin.aspect), None, tin.aspect).tolist()
-        rows = bridge.rows_of(np.arange(len(t)), corner[:, 0], corner[:, 1], corner[:, 2],
-                              area, tin.slope, aspect, angle)
-        bridge.write_wkb(sink, bridge.polygon_wkb(tin.points, tin.z, t), rows, feedback,
-                         progress)
+        table = bridge.attribute_table(np.arange(len(t)), corner[:, 0], corner[:, 1],
+                                       corner[:, 2], area, tin.slope, tin.aspect, angle)
+        bridge.write_features(sink, bridge.triangle_records(tin.points, tin.z, t), table,
+                              feedback, progress)
         return dest
 
     def write_edges_nodes(self, parameters, context, feedback, crs, tin):
-        import shapely
+        """EDGES and NODES, each made only when its sink was asked for."""
+        from geotri.tin import KIND_NAMES
         out = {}
-        names = list(tin.layers)
-
-        def layer_name(i):
-            return names[i] if i >= 0 else ""
+        # Index -1 (no kind, no layer) picks the trailing "".
+        kinds = np.array(list(KIND_NAMES) + [""], dtype=object)
+        layers = np.array(list(tin.layers) + [""], dtype=object)
 
         sink, dest = self.parameterAsSink(parameters, "EDGES", context,
                                           bridge.make_fields(EDGE_FIELDS),
@@ -146,24 +145,20 @@ class BuildTinAlgorithm(GeotriAlgorithm):
             # Each edge once: the half-edge whose twin has a smaller index, or none.
             e = np.flatnonzero(tin.halfedges < np.arange(tin.halfedges.size))
             ends = np.stack([tri[e], tri[e - e % 3 + (e + 1) % 3]], axis=1)
-            xyz = np.concatenate([tin.points[ends], tin.z[ends][..., None]], axis=2)
-            kind = [kind_name(k) for k in tin.edge_kind[e].tolist()]
-            rows = bridge.rows_of(np.arange(len(e)), kind,
-                                  [layer_name(i) for i in tin.edge_layer[e].tolist()],
-                                  tin.edge_fid[e])
-            bridge.write_wkb(sink, bridge.geometries_wkb(shapely.linestrings(xyz)), rows,
-                             feedback)
+            table = bridge.attribute_table(np.arange(len(e)), kinds[tin.edge_kind[e]],
+                                           layers[tin.edge_layer[e]], tin.edge_fid[e])
+            bridge.write_features(sink, bridge.segment_records(tin.points, tin.z, ends),
+                                  table, feedback)
             out["EDGES"] = dest
         sink, dest = self.parameterAsSink(parameters, "NODES", context,
                                           bridge.make_fields(NODE_FIELDS),
                                           QgsWkbTypes.PointZ, crs)
         if sink is not None:
-            pts = shapely.points(np.column_stack([tin.points, tin.z]))
-            kind = [kind_name(k) for k in tin.vertex_kind.tolist()]
-            rows = bridge.rows_of(np.arange(len(pts)), kind,
-                                  [layer_name(i) for i in tin.vertex_layer.tolist()],
-                                  tin.vertex_fid, tin.z)
-            bridge.write_wkb(sink, bridge.geometries_wkb(pts), rows, feedback)
+            n = len(tin.points)
+            table = bridge.attribute_table(np.arange(n), kinds[tin.vertex_kind],
+                                           layers[tin.vertex_layer], tin.vertex_fid, tin.z)
+            bridge.write_features(sink, bridge.point_records(tin.points, tin.z), table,
+                                  feedback)
             out["NODES"] = dest
         return out
 
@@ -177,14 +172,9 @@ class BuildTinAlgorithm(GeotriAlgorithm):
             default_interval(tin.z)
         feedback.pushInfo(f"Contour interval {interval:g}")
         c = tin.contours(interval=interval)
-        rows = bridge.rows_of(np.arange(len(c.lines)), c.levels)
-        bridge.write_wkb(sink, bridge.geometries_wkb(c.lines), rows, feedback)
+        table = bridge.attribute_table(np.arange(len(c.lines)), np.asarray(c.levels, float))
+        bridge.write_features(sink, bridge.geometries_wkb(c.lines), table, feedback)
         return dest
-
-
-def kind_name(k):
-    from geotri.tin import KIND_NAMES
-    return KIND_NAMES[k] if k >= 0 else ""
 
 
 def default_cell_size(tin):

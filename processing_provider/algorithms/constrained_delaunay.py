@@ -81,9 +81,9 @@ class ConstrainedDelaunayAlgorithm(GeotriAlgorithm):
         region_fid = np.where((tri.region >= 0) & (tri.region < len(polygons)),
                               polygons.fids[np.clip(tri.region, 0, len(polygons) - 1)], -1)
         area, angle = bridge.triangle_areas_and_angles(tri.points, t)
-        rows = bridge.rows_of(np.arange(len(t)), region_fid, area, angle)
-        bridge.write_wkb(sink, bridge.polygon_wkb(tri.points, tri.z, t), rows, feedback,
-                         phases.callback(3))
+        table = bridge.attribute_table(np.arange(len(t)), region_fid, area, angle)
+        bridge.write_features(sink, bridge.triangle_records(tri.points, tri.z, t), table,
+                              feedback, phases.callback(3))
         phases.done(3)
         feedback.pushInfo(f"{len(t)} triangles, {len(tri.points)} vertices")
         return {"OUTPUT": dest, "TRIANGLES": len(t), "VERTICES": len(tri.points)}

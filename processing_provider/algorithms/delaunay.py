@@ -69,10 +69,10 @@ class DelaunayAlgorithm(GeotriAlgorithm):
         t = tri.triangles
         corner_fid = bridge.vertex_fids(fid, tri.source_index)[t]
         area, angle = bridge.triangle_areas_and_angles(tri.points, t)
-        rows = bridge.rows_of(np.arange(len(t)), corner_fid[:, 0], corner_fid[:, 1],
-                              corner_fid[:, 2], area, angle)
-        bridge.write_wkb(sink, bridge.polygon_wkb(tri.points, tri.z, t), rows, feedback,
-                         phases.callback(2))
+        table = bridge.attribute_table(np.arange(len(t)), corner_fid[:, 0], corner_fid[:, 1],
+                                       corner_fid[:, 2], area, angle)
+        bridge.write_features(sink, bridge.triangle_records(tri.points, tri.z, t), table,
+                              feedback, phases.callback(2))
         phases.done(2)
         feedback.pushInfo(f"{len(t)} triangles, {len(tri.points)} vertices")
         return {"OUTPUT": dest, "TRIANGLES": len(t), "VERTICES": len(tri.points)}

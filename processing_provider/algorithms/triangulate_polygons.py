@@ -56,7 +56,8 @@ class TriangulatePolygonsAlgorithm(GeotriAlgorithm):
         if sink is None:
             raise QgsProcessingException(self.invalidSinkError(parameters, "OUTPUT"))
         progress = phases.callback(1)
-        total = 0
+        # All parts' vertices and triangles, written at the end in one pass.
+        xys, tris, fids, parts, offset = [], [], [], [], 0
         for i, (geom, fid) in enumerate(zip(feats.geoms, feats.fids.tolist())):
             progress(i / max(len(feats), 1))
             for part, poly in enumerate(shapely.get_parts(geom)):
@@ -68,11 +69,20 @@ class TriangulatePolygonsAlgorithm(GeotriAlgorithm):
                 except geotri.GeotriError as exc:
                     raise QgsProcessingException(f"INPUT feature {fid}: {exc}") from None
                 xy = polygon.vertices(poly)
-                area, angle = bridge.triangle_areas_and_angles(xy, tri)
-                rows = bridge.rows_of(np.arange(total, total + len(tri)),
-                                      np.full(len(tri), fid), np.full(len(tri), part),
-                                      area, angle)
-                bridge.write_wkb(sink, bridge.polygon_wkb(xy, None, tri), rows, feedback)
-                total += len(tri)
+                xys.append(xy)
+                tris.append(np.asarray(tri, dtype=np.int64).reshape(-1, 3) + offset)
+                fids.append(np.full(len(tri), fid, dtype=np.int64))
+                parts.append(np.full(len(tri), part, dtype=np.int64))
+                offset += len(xy)
+        phases.done(1)
+        xy = np.concatenate(xys) if xys else np.zeros((0, 2))
+        tri = np.concatenate(tris) if tris else np.zeros((0, 3), np.int64)
+        total = len(tri)
+        if total:
+            area, angle = bridge.triangle_areas_and_angles(xy, tri)
+            table = bridge.attribute_table(np.arange(total), np.concatenate(fids),
+                                           np.concatenate(parts), area, angle)
+            bridge.write_features(sink, bridge.triangle_records(xy, None, tri), table,
+                                  feedback, phases.callback(2))
         phases.done(2)
         return {"OUTPUT": dest, "TRIANGLES": total}
