@@ -215,12 +215,14 @@ def smallest_segment_angles(tri):
     """Per vertex: the smallest angle (millidegrees, rounded down) between two
     segments (constraints or boundary edges) meeting there; -1 for none."""
     n = len(tri.points)
-    e = np.flatnonzero(tri._fixed | (tri.halfedges < 0))
+    boundary = tri.halfedges < 0
+    e = np.flatnonzero(tri._fixed | boundary)
     start = tri._tri[e]
     end = tri._tri[e - e % 3 + (e % 3 + 1) % 3]
-    # Each segment once from each end (an interior one has two half-edges).
-    pairs = np.unique(np.concatenate([np.stack([start, end], 1), np.stack([end, start], 1)]),
-                      axis=0)
+    # Each segment once from each end: an interior one has two half-edges, a
+    # boundary one is added reversed.
+    back = boundary[e]
+    pairs = np.concatenate([np.stack([start, end], 1), np.stack([end[back], start[back]], 1)])
     if len(pairs) == 0:
         return np.full(n, -1, np.int64)
     d = tri.points[pairs[:, 1]] - tri.points[pairs[:, 0]]
