@@ -35,7 +35,7 @@ install_qgis() {  # the Debian packages the QGIS tests run in
 
 install_qgis
 echo "test.sh: setting up .venv (numpy 2) and .venv-np1 (numpy 1.26)"
-make_venv .venv -e '.[test,bench]'
+make_venv .venv 'numpy>=2' -e '.[test,bench]'   # numpy 2 even where the system has numpy 1
 make_venv .venv-np1 'numpy<2' 'pyarrow<22' -e '.[test,bench]'
 
 echo "test.sh: [1/3] test suite, numpy $(.venv/bin/python -c 'import numpy; print(numpy.__version__)')"
