@@ -53,3 +53,20 @@ def qgis_app(plugins_dir):
     QgsApplication.processingRegistry().removeProvider(
         QgsApplication.processingRegistry().providerById("geotri"))
     app.exitQgis()
+
+
+def pytest_sessionfinish(session, exitstatus):
+    session.config.geotri_exit_status = int(exitstatus)
+
+
+def pytest_unconfigure(config):
+    """Leave with pytest's status before the interpreter tears QGIS down.
+
+    QGIS 3.22 (PyQt5) can crash with a segmentation fault while Python frees
+    its remaining Qt objects after ``exitQgis`` — after every test has
+    passed and the summary is printed — which would turn a green run red.
+    """
+    if ENABLED and hasattr(config, "geotri_exit_status"):
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(config.geotri_exit_status)
