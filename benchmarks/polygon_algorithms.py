@@ -19,9 +19,7 @@ unit circle.
 Run: ``.venv/bin/python benchmarks/polygon_algorithms.py [--quick]``.
 """
 import argparse
-import statistics
 import sys
-import time
 import warnings
 from pathlib import Path
 
@@ -33,18 +31,9 @@ from geotri import polygon as gp
 
 sys.path.insert(0, str(Path(__file__).parent))
 sys.path.insert(0, str(Path(__file__).parent.parent / "tests"))
-from cdt import load_countries, polygons_of  # noqa: E402
+from cdt import load_countries, polygons_of, timed  # noqa: E402
 
 FAST = ["diagonal", "earclip", "graham", "seidel", "monotone", "delaunay"]
-
-
-def timed(fn, repeat):
-    times, out = [], None
-    for _ in range(repeat):
-        start = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times), out
 
 
 def concave(rng, n):

@@ -17,9 +17,7 @@ the bound, and the median time of 3 runs:
 Run: ``.venv/bin/python benchmarks/refine.py [--quick]``.
 """
 import argparse
-import statistics
 import sys
-import time
 import warnings
 from pathlib import Path
 
@@ -28,17 +26,11 @@ import shapely
 
 import geotri
 
+sys.path.insert(0, str(Path(__file__).parent))
+from cdt import timed  # noqa: E402  (the benchmarks' shared timing)
+
 WORLD_MAP = Path("/usr/share/qgis/resources/data/world_map.gpkg")
 COUNTRIES = ("Norway", "Chile", "Indonesia")
-
-
-def timed(fn, repeat):
-    times, out = [], None
-    for _ in range(repeat):
-        start = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times), out
 
 
 def min_angles(points, triangles):
@@ -69,7 +61,6 @@ def load_country(name):
 
 
 def pslg_of(geom):
-    sys.path.insert(0, str(Path(__file__).parent))
     from cdt import pslg_of as polygons_pslg
     parts = shapely.get_parts(geom)
     return polygons_pslg(parts[shapely.get_type_id(parts) == 3])
