@@ -61,15 +61,22 @@ def earcut_triangles(rings):
 
 
 def supported_parts(polys):
-    """Polygon parts inside geotri.polygon's contract (simple, disjoint rings)."""
-    keep, skipped = [], 0
+    """Polygon parts inside geotri.polygon's contract (valid OGC polygons),
+    the ones among them with disjoint rings, and how many were skipped."""
+    keep, disjoint, skipped = [], [], 0
     for poly in polys:
         try:
-            gp.prepare(poly)
-            keep.append(poly)
+            gp.triangulate(poly, "earclip")
         except geotri.InputError:
             skipped += 1
-    return keep, skipped
+            continue
+        keep.append(poly)
+        try:
+            gp.prepare(poly)
+        except geotri.InputError:
+            continue                    # rings touch
+        disjoint.append(poly)
+    return keep, disjoint, skipped
 
 
 def rings_of(poly):
@@ -77,18 +84,18 @@ def rings_of(poly):
 
 
 def bench_layer(title, polys, repeat, methods=("earclip", "seidel", "monotone", "graham")):
-    polys, skipped = supported_parts(polys)
+    polys, disjoint, skipped = supported_parts(polys)
     n = sum(len(np.concatenate(rings_of(p))) for p in polys)
-    print(f"\n{title}: {len(polys)} polygons, {n} vertices"
-          + (f" ({skipped} outside the contract skipped: touching rings etc.)" if skipped else ""))
+    print(f"\n{title}: {len(polys)} polygons ({len(polys) - len(disjoint)} with touching "
+          f"rings), {n} vertices" + (f" ({skipped} invalid ones skipped)" if skipped else ""))
     rings = [rings_of(p) for p in polys]
     t_ref, ref = timed(lambda: [earcut_triangles(r) for r in rings], repeat)
     ref_angle = np.mean([mean_min_angle(np.concatenate(r), t) for r, t in zip(rings, ref) if len(t)])
     print(f"  {'method':12s} {'median s':>9s} {'x earcut':>9s} {'triangles':>10s} "
           f"{'avg min angle':>14s}")
     print(f"  {'earcut':12s} {t_ref:9.3f} {1:9.2f} {sum(map(len, ref)):10d} {ref_angle:14.2f}")
-    t_door, _ = timed(lambda: [gp.prepare(p) for p in polys], repeat)
-    print(f"  {'(input checks only)':12s} {t_door:9.3f} {t_door / t_ref:9.2f}")
+    t_door, _ = timed(lambda: [gp.prepare(p) for p in disjoint], repeat)
+    print(f"  {'(input checks, disjoint rings only)':12s} {t_door:9.3f}")
     for method in methods:
         t, out = timed(lambda: [gp.triangulate(p, method) for p in polys], repeat)
         angle = np.mean([mean_min_angle(gp.vertices(p), tri) for p, tri in zip(polys, out)])

@@ -10,8 +10,17 @@ its predecessor is merged into it (its number does not appear, and ``n``
 counts distinct consecutive vertices).
 
 Supported input: simple rings (no self-intersection or self-touching), holes
-inside the exterior and rings pairwise disjoint (no touching points).
-Collinear runs are fine.  Anything else raises :class:`geotri.InputError`.
+inside the exterior, and rings that are disjoint or touch one another at
+single points -- any valid OGC polygon: a hole may touch the exterior or
+another hole, at a shared vertex or with a vertex on the other's edge, while
+the interior stays connected.  Collinear runs are fine.  Anything else
+raises :class:`geotri.InputError`.
+
+Where rings touch, the vertices at that point are one mesh vertex (the
+triangles use the lowest of their numbers) and an edge holding another
+ring's vertex is split there; then ``m = 2V - B + 2h - 2`` (``V`` distinct
+points, ``B`` ring edges after splitting): two triangles fewer for each
+shared vertex, one for each vertex on an edge.
 
 >>> import geotri
 >>> square = [(0, 0), (2, 0), (2, 2), (0, 2)]
@@ -43,7 +52,9 @@ from ._kernels import polygon_check as _check
 from ._kernels import polygon_common as _common
 from ._kernels import pseudo as _pseudo
 from ._kernels import seidel as _seidel
+from . import _touching
 from .errors import DegenerateInputError, GeotriError, InputError
+from .predicates import orient2d
 
 __all__ = ["METHODS", "Quality", "count_triangulations", "dual_tree", "flip", "generations",
            "greedy_points", "improve", "pseudo_triangulate", "quality", "triangulate", "vertices"]
@@ -130,13 +141,22 @@ def prepare(polygon, holes=None, *, allow_holes=True):
                          "polygons without holes only")
     xy, order, ring_start, x, y, code, info, where = _check.prepare_rings(coords, lens, strip)
     if code != _check.OK:
-        _raise_door(code, info, where, xy, ring_start)
+        _raise_door(code, info, where, (x, y, order, ring_start))
     return _Polygon(xy, order, ring_start, len(lens) - 1, x, y)
 
 
-def _raise_door(code, info, where, xy, ring_start):
+class _RingsTouch(InputError):
+    """Rings touch (or cross): :func:`triangulate` can take the touching ones."""
+
+    def __init__(self, message, rings):
+        super().__init__(message)
+        self.rings = rings
+
+
+def _raise_door(code, info, where, rings):
     a, b = int(info[0]), int(info[1])
     at = (float(where[0]), float(where[1]))
+    kx, ky, order, ring_start = rings
     if code == _check.NOT_FINITE:
         raise InputError(f"{_ring_name(a)}: row {b} is not finite ({list(at)}); rings "
                          "must hold finite numbers")
@@ -146,8 +166,8 @@ def _raise_door(code, info, where, xy, ring_start):
         raise InputError(f"{_ring_name(a)} is not simple (it crosses or touches itself "
                          f"near {at})")
     if code == _check.TOUCH:
-        raise InputError(f"{_ring_name(a)} and {_ring_name(b)} touch at {at}: "
-                         "rings must be pairwise disjoint")
+        raise _RingsTouch(f"{_ring_name(a)} and {_ring_name(b)} touch or cross at {at}: "
+                          "this function needs pairwise disjoint rings", (kx, ky, order, ring_start))
     if code == _check.OUTSIDE:
         raise InputError(f"polygon is not valid: {_ring_name(a)} is not inside the "
                          f"exterior (its vertex {at})")
@@ -199,7 +219,8 @@ def triangulate(polygon, method="earclip", *, holes=None, **options):
 
     Returns
     -------
-    (m, 3) int64 array of vertex numbers, counter-clockwise, m = n + 2h - 2.
+    (m, 3) int64 array of vertex numbers, counter-clockwise, m = n + 2h - 2
+    (fewer where rings touch: see the module docstring).
 
     Raises
     ------
@@ -213,14 +234,19 @@ def triangulate(polygon, method="earclip", *, holes=None, **options):
     4
     >>> triangulate(L, "optimal", objective="weight").tolist()
     [[0, 3, 5], [3, 4, 5], [0, 1, 3], [1, 2, 3]]
+    >>> corner = shapely.Polygon([(0, 0), (4, 0), (4, 4), (0, 4)], [[(4, 4), (2, 3), (3, 2)]])
+    >>> len(triangulate(corner, "seidel"))      # the hole touches vertex 2: 7 + 2 - 2 - 2
+    5
     """
-    if method in _ONE_CALL:
-        return _one_call(method, polygon, holes, **options)
     if method not in METHODS:
         raise InputError(f"method: unknown {method!r}; expected one of {', '.join(METHODS)}")
-    run = _METHOD_RUNNERS[method]
-    poly = prepare(polygon, holes, allow_holes=method not in _NO_HOLES)
-    return run(poly, **options)
+    try:
+        if method in _ONE_CALL:
+            return _one_call(method, polygon, holes, **options)
+        poly = prepare(polygon, holes, allow_holes=method not in _NO_HOLES)
+    except _RingsTouch as touch:
+        return _triangulate_touching(method, polygon, holes, touch.rings, **options)
+    return _METHOD_RUNNERS[method](poly, **options)
 
 
 def _no_options(method, options):
@@ -290,9 +316,14 @@ def _run_greedy(poly, **options):
 
 def _run_delaunay(poly, **options):
     _no_options("delaunay", options)
-    from .constrained import triangulate as cdt
     rings = [poly.xy[poly.order[a:b]] for a, b in zip(poly.ring_start[:-1], poly.ring_start[1:])]
-    tri = cdt(shapely.Polygon(rings[0], rings[1:]))
+    return _delaunay(poly, shapely.Polygon(rings[0], rings[1:]))
+
+
+def _delaunay(poly, source):
+    """The CDT of the shapely polygon ``source``, in ``poly``'s numbers."""
+    from .constrained import triangulate as cdt
+    tri = cdt(source)
     if (tri.source_index < 0).any():
         raise _kernel_failed("delaunay")
     kernel_xy = poly.xy[poly.order]
@@ -339,6 +370,60 @@ def _inside_only(tri, poly):
     return tri[keep]
 
 
+def _run_ring_kernel(method, poly, **options):
+    """earclip, monotone or seidel on a checked polygon (the touching path)."""
+    extra = ()
+    if method == "seidel":
+        extra = (_seidel.random_order(len(poly.x), _seed(options.pop("seed", 0))),)
+    _no_options(method, options)
+    tri, ok = _RING_KERNELS[method].triangulate(poly.x, poly.y, poly.ring_start, *extra)
+    if not ok:
+        raise _kernel_failed(method)
+    return _to_input(poly, tri)
+
+
+def _triangulate_touching(method, polygon, holes, rings, **options):
+    """Rings touching at points (valid OGC): moved apart by a tiny eps, then
+    triangulated and checked exactly (see :mod:`geotri._touching`)."""
+    lay = _touching.layout(*rings)
+    xy = vertices(polygon, holes)
+    h = len(lay.ring_start) - 2
+    if method == "delaunay":
+        _no_options(method, options)
+        poly = _Polygon(xy, lay.number, lay.ring_start, h, lay.x, lay.y)
+        given = _rings_of(polygon, holes)
+        tri = _delaunay(poly, shapely.Polygon(given[0], given[1:]))
+        if _touching_ok(tri, lay, xy):
+            return tri
+        raise _kernel_failed(method)
+    lens = np.diff(lay.ring_start)
+    for eps in lay.epsilons():
+        _, order, ring_start, x, y, code, _, where = \
+            _check.prepare_rings(lay.coords(eps), lens, False)
+        if code != _check.OK:
+            continue            # eps too big here: a moved copy met something
+        poly = _Polygon(xy, lay.number[order], ring_start, h, x, y)
+        if method in _RING_KERNELS:
+            tri = _run_ring_kernel(method, poly, **options)
+        else:
+            tri = _METHOD_RUNNERS[method](poly, **options)
+        tri = _touching.unflatten(tri, xy)
+        if tri is not None and _touching_ok(tri, lay, xy):
+            return tri
+    if code in (_check.OUTSIDE, _check.NESTED):
+        raise InputError(f"polygon is not valid: a hole is outside the exterior or inside "
+                         f"another hole (its vertex {(float(where[0]), float(where[1]))})")
+    raise GeotriError(f"{method}: could not separate the rings where they touch (please "
+                      "report this polygon)")
+
+
+def _touching_ok(tri, lay, xy):
+    """The exact check of a triangulation found on the moved rings."""
+    if len(tri) != lay.expected_count():
+        return False
+    return bool((orient2d(xy[tri[:, 0]], xy[tri[:, 1]], xy[tri[:, 2]]) > 0).all())
+
+
 def _run_graham(poly, **options):
     _no_options("graham", options)
     tri, ok = _graham.triangulate(poly.x, poly.y, poly.ring_start)
@@ -373,6 +458,7 @@ def _run_diagonal(poly, **options):
     return _to_input(poly, tri)
 
 
+_RING_KERNELS = {"earclip": _earclip, "monotone": _monotone, "seidel": _seidel}
 _ONE_CALL = {"earclip": _earclip.triangulate_rings, "monotone": _monotone.triangulate_rings,
              "seidel": _seidel.triangulate_rings}
 _METHOD_RUNNERS = {"diagonal": _run_diagonal, "graham": _run_graham, "fan": _run_fan,
@@ -632,7 +718,6 @@ def _triangles_on(tri, a, b):
 
 
 def _orient(xy, a, b, c):
-    from .predicates import orient2d
     return float(orient2d(xy[a], xy[b], xy[c]))
 
 

@@ -36,14 +36,25 @@ EARCUT_FEWER = {
 }
 EARCUT_FEWER_BY = {"earcut": 10, "eberly-6": 1, "issue52": 1, "filtered-bridge-jhl": 3,
                    "issue34": 1, "issue35": 2}
+# Where rings touch, earcut leaves T-junctions (a vertex inside another
+# triangle's edge), one triangle fewer each; counted with mapbox_earcut.
+EARCUT_T_JUNCTIONS = {"boxy": 6, "rain": 12, "self-tangent-3": 3, "self-tangent-4": 8,
+                      "touching-holes4": 27, "touching-holes5": 27, "touching-holes6": 12,
+                      "touching4": 1, "water-huge3": 30}
+for _name, _count in EARCUT_T_JUNCTIONS.items():
+    EARCUT_FEWER[_name] = "earcut leaves T-junctions where rings touch"
+    EARCUT_FEWER_BY[_name] = _count
 
 
 def supported(poly):
-    """Independent statement of the input contract: valid, simple rings, disjoint rings."""
+    """Independent statement of the input contract: a valid OGC polygon (GEOS:
+    simple rings, touching one another only at points, connected interior)."""
+    return poly.is_valid
+
+
+def touching(poly):
     rings = [poly.exterior, *poly.interiors]
-    if not poly.is_valid or not all(r.is_simple for r in rings):
-        return False
-    return not any(a.intersects(b) for a, b in itertools.combinations(rings, 2))
+    return any(a.intersects(b) for a, b in itertools.combinations(rings, 2))
 
 
 def run(poly, method, **options):
@@ -64,11 +75,14 @@ def vertex_count(poly):
 def test_earcut_fixture(name, method):
     poly = earcut_polygon(name)
     if not supported(poly):
-        # Self-touching, self-intersecting or touching-ring fixtures: outside
-        # the contract, and said so clearly.
-        with pytest.raises(geotri.InputError, match="simple|valid|touch|fewer than 3"):
+        # Self-touching or self-intersecting rings, disconnected interiors:
+        # outside the contract, and said so clearly.
+        with pytest.raises(geotri.InputError,
+                           match="simple|valid|cross|disconnected|overlap|fewer than 3"):
             gp.triangulate(poly, method)
         return
+    if method == "greedy" and len(shapely.get_coordinates(poly)) > 4000:
+        pytest.skip("O(n^3) diagonal candidates: kept to smaller fixtures in tests")
     tri = run(poly, method)
     if name == "steiner":
         return      # earcut's count includes Steiner points, dropped by the loader
@@ -103,9 +117,11 @@ def test_exact_quarter_turns(name, method, quarter):
 
 
 def test_fixture_polygons_are_mostly_supported():
-    # The test above is not vacuous: it really triangulates most of them.
+    # The test above is not vacuous: it really triangulates most of them,
+    # the 19 with touching rings among them.
     names = [n for n in EXPECTED if supported(earcut_polygon(n))]
-    assert len(names) >= 12
+    assert len(names) >= 31
+    assert sum(touching(earcut_polygon(n)) for n in names) == 19
 
 
 # ====================================================================== random
@@ -461,20 +477,23 @@ def test_door_checks_all_rings_at_once():
     # The compiled door: crossings and touches anywhere, found exactly.
     outer = [(0, 0), (10, 0), (10, 10), (0, 10)]
     cases = {
-        "touch": [[(2, 2), (4, 2), (4, 4)], [(4, 4), (6, 4), (6, 6)]],      # two holes share a vertex
-        "touch ": [[(2, 2), (4, 2), (3, 4)], [(3, 3), (8, 3), (8, 5)]],    # holes cross
+        "cross": [[(2, 2), (4, 2), (3, 4)], [(3, 3), (8, 3), (8, 5)]],     # holes cross
         "not simple": [[(2, 2), (4, 4), (4, 2), (2, 4)]],                   # bow-tie hole
         "nested": [[(1, 1), (9, 1), (9, 9), (1, 9)], [(4, 4), (5, 4), (5, 5)]],
         "not inside": [[(20, 20), (21, 20), (21, 21)]],
     }
     for message, holes in cases.items():
-        with pytest.raises(geotri.InputError, match=message.strip()):
+        with pytest.raises(geotri.InputError, match=message):
             gp.triangulate(np.array(outer, float), "earclip", holes=holes)
-        with pytest.raises(geotri.InputError, match=message.strip()):
+        with pytest.raises(geotri.InputError, match="touch" if message == "cross" else message):
             gp.prepare(np.array(outer, float), holes=holes)
-    # a vertex on another ring's edge (T-touch), and a collinear fold-back
-    with pytest.raises(geotri.InputError, match="touch"):
-        gp.triangulate(outer, holes=[[(0, 5), (3, 4), (3, 6)]])
+    # rings touching at a shared vertex or a vertex on an edge (T-touch):
+    # triangulate takes them, the other functions need disjoint rings
+    for holes in ([[(2, 2), (4, 2), (4, 4)], [(4, 4), (6, 4), (6, 6)]],
+                  [[(0, 5), (3, 4), (3, 6)]]):
+        run(shapely.Polygon(outer, holes), "earclip")
+        with pytest.raises(geotri.InputError, match="touch"):
+            gp.prepare(np.array(outer, float), holes=holes)
     with pytest.raises(geotri.InputError, match="not simple"):
         gp.triangulate([(0, 0), (4, 0), (2, 0), (2, 2)])
     # long edges next to many short ones (the grid is coarsened)
@@ -496,7 +515,9 @@ def test_door_checks_all_rings_at_once():
     ([(0, 0), (2, 2), (2, 0), (0, 2)], "not simple"),
     ([(0, 0), (1, 0), (2, 0)], "simple|valid"),
     (shapely.MultiPolygon([shapely.box(0, 0, 1, 1), shapely.box(2, 0, 3, 1)]), "MultiPolygon"),
-    (shapely.Polygon([(0, 0), (4, 0), (4, 4), (0, 4)], [[(0, 0), (1, 1), (1, 2)]]), "touch"),
+    (shapely.Polygon([(0, 0), (4, 0), (4, 4), (0, 4)], [[(0, 0), (2, 0), (1, 1)]]), "overlap"),
+    (shapely.Polygon([(0, 0), (4, 0), (4, 4), (0, 4)], [[(0, 0), (4, 4), (1, 3)]]),
+     "disconnected"),
     (shapely.Polygon([(0, 0), (4, 0), (4, 4), (0, 4)], [[(5, 5), (6, 5), (6, 6)]]), "valid"),
 ])
 @pytest.mark.parametrize("method", ALL)
@@ -531,3 +552,113 @@ def test_docstring_examples():
     import doctest
     failures, _ = doctest.testmod(gp, raise_on_error=False)
     assert failures == 0
+
+
+# ====================================================================== touching rings
+
+
+def chain_of_holes(k):
+    """A square with k diamond holes in a diagonal chain, each touching the
+    next at a vertex and the first touching the exterior's corner."""
+    outer = [(0, 0), (4 * k + 4, 0), (4 * k + 4, 4 * k + 4), (0, 4 * k + 4)]
+    holes = [[(4 * i, 4 * i), (4 * i + 3, 4 * i + 1), (4 * i + 4, 4 * i + 4), (4 * i + 1, 4 * i + 3)]
+             for i in range(k)]
+    return shapely.Polygon(outer, holes)
+
+
+SQUARE = [(0, 0), (8, 0), (8, 8), (0, 8)]
+TOUCHING = {
+    "corner": shapely.Polygon(SQUARE, [[(8, 8), (5, 6), (6, 5)]]),
+    "on edge": shapely.Polygon(SQUARE, [[(4, 0), (5, 2), (3, 2)]]),
+    "two on one edge": shapely.Polygon(SQUARE, [[(2, 0), (3, 2), (1, 2)], [(5, 0), (6, 2), (4, 2)]]),
+    "holes share a vertex": shapely.Polygon(SQUARE, [[(2, 2), (4, 4), (2, 4)], [(4, 4), (6, 4), (6, 6)]]),
+    "hole vertex on hole edge": shapely.Polygon(SQUARE, [[(2, 2), (6, 2), (4, 4)], [(4, 4), (5, 6), (3, 6)]]),
+    "three rings at a point": shapely.Polygon(SQUARE, [[(0, 0), (3, 1), (2, 2)], [(0, 0), (2, 3), (1, 3)]]),
+    # the exterior's reflex vertex (6, 2) keeps a reflex wedge beside the hole
+    "reflex corner": shapely.Polygon([(0, 0), (6, 0), (6, 2), (10, 2), (10, 8), (0, 8)],
+                                     [[(6, 2), (6.5, 3), (5.5, 3)]]),
+    # collinear runs through the touch points (boxy-like)
+    "collinear runs": shapely.Polygon([(0, 0), (2, 0), (4, 0), (6, 0), (6, 6), (0, 6)],
+                                      [[(2, 0), (2, 2), (1, 2), (1, 1)], [(4, 0), (5, 1), (5, 2), (4, 2)]]),
+    "chain": chain_of_holes(6),
+}
+
+
+@pytest.mark.parametrize("name", sorted(TOUCHING))
+@pytest.mark.parametrize("method", HOLES_OK)
+def test_touching_rings(name, method):
+    poly = TOUCHING[name]
+    assert poly.is_valid and touching(poly)
+    tri = run(poly, method)
+    assert len(tri) < vertex_count(poly) + 2 * len(poly.interiors) - 2
+
+
+@pytest.mark.parametrize("name", ["corner", "three rings at a point", "chain"])
+@pytest.mark.parametrize("quarter", [1, 2, 3])
+def test_touching_rings_turned_and_as_arrays(name, quarter):
+    poly = TOUCHING[name]
+    for _ in range(quarter):
+        poly = shapely.transform(poly, lambda c: np.c_[-c[:, 1], c[:, 0]])
+    rings = [np.asarray(r.coords) for r in [poly.exterior, *poly.interiors]]
+    for method in ["earclip", "monotone", "seidel"]:
+        tri = gp.triangulate(rings[0], method, holes=rings[1:])
+        assert_triangulates(rings[0], tri, holes=rings[1:])
+
+
+def test_touching_rings_share_the_lowest_number():
+    poly = TOUCHING["holes share a vertex"]       # (4, 4) is vertex 5 and vertex 7
+    for method in HOLES_OK:
+        used = set(run(poly, method).ravel().tolist())
+        assert 5 in used and 7 not in used
+
+
+@pytest.mark.parametrize("holes, message", [
+    ([[(0, 0), (4, 0), (2, 2)]], "overlap"),                       # along the exterior's edge
+    ([[(0, 0), (8, 8), (2, 6)]], "disconnected"),                  # touches it twice
+    ([[(2, 2), (4, 2), (4, 4)], [(4, 4), (6, 4), (6, 6)], [(4, 2), (6, 2), (6, 4)]],
+     "disconnected"),                                              # a loop of three holes
+    ([[(2, 2), (4, 2), (3, 4)], [(3, 2), (5, 3), (4, 4)]], "cross"),
+    ([[(8, 8), (9, 9), (8, 9)]], "valid|overlap"),                 # outside, touching
+    ([[(2, 2), (6, 2), (6, 6), (2, 6)], [(2, 2), (3, 4), (4, 3)]], "valid|overlap"),   # inside a hole
+])
+@pytest.mark.parametrize("method", HOLES_OK)
+def test_touching_rings_that_do_more_than_touch(holes, message, method):
+    assert not shapely.Polygon(SQUARE, holes).is_valid
+    with pytest.raises(geotri.InputError, match=message):
+        gp.triangulate(np.array(SQUARE, float), method, holes=holes)
+
+
+@pytest.mark.parametrize("method", NO_HOLES)
+def test_touching_rings_need_holes_support(method):
+    with pytest.raises(geotri.InputError, match="hole"):
+        gp.triangulate(TOUCHING["corner"], method)
+
+
+def random_touching_polygon(rng, n, holes):
+    """A random star polygon with triangle holes hanging from its vertices,
+    some with a second hole hanging from the first (float coordinates)."""
+    outer = random_polygon(rng, n)
+    rings = []
+    for v in rng.choice(n, size=min(holes, n), replace=False):
+        p = outer[v]
+        for _ in range(rng.integers(1, 3)):
+            perp = np.array([-p[1], p[0]]) * rng.uniform(0.02, 0.06)
+            q1, q2 = p * 0.85 + perp, p * 0.85 - perp
+            rings.append([tuple(p), tuple(q1), tuple(q2)])
+            p = q1 if rng.random() < 0.5 else q2
+    return shapely.Polygon(outer, rings)
+
+
+@pytest.mark.parametrize("method", HOLES_OK)
+def test_random_touching_rings(method):
+    rng = np.random.default_rng(11)
+    done = 0
+    for trial in range(100):
+        poly = random_touching_polygon(rng, int(rng.integers(8, 60)), int(rng.integers(1, 5)))
+        if not poly.is_valid:
+            with pytest.raises(geotri.InputError):
+                gp.triangulate(poly, method)
+            continue
+        run(poly, method)
+        done += 1
+    assert done >= 30

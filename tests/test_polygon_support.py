@@ -75,6 +75,31 @@ def rings_of(poly):
     return xy, out
 
 
+def lowest_numbers(xy, rings):
+    """Rings renumbered so that vertices at one point (where rings touch)
+    all carry the lowest of their numbers."""
+    lowest = {}
+    for v in sorted(v for r in rings for v in r):
+        lowest.setdefault(tuple(xy[v]), v)
+    return [[lowest[tuple(xy[v])] for v in r] for r in rings]
+
+
+def boundary_edges(xy, rings):
+    """Directed ring edges, each split at the ring vertices lying inside it
+    (where one ring touches another's edge), found exactly."""
+    ids = sorted({v for r in rings for v in r})
+    tree = shapely.STRtree(shapely.points(xy[ids]))
+    edges = set()
+    for r in rings:
+        for a, b in zip(r, r[1:] + r[:1]):
+            near = tree.query(shapely.LineString([xy[a], xy[b]]))
+            on = [ids[k] for k in near if ids[k] not in (a, b)
+                  and orient2d(xy[a], xy[b], xy[ids[k]]) == 0]
+            chain = [a] + sorted(on, key=lambda v: abs(xy[v] - xy[a]).sum()) + [b]
+            edges.update(zip(chain, chain[1:]))
+    return edges
+
+
 def as_shapely(polygon, holes=None):
     if isinstance(polygon, shapely.Polygon):
         return polygon
@@ -85,12 +110,15 @@ def assert_triangulates(polygon, tri, holes=None):
     """Raise AssertionError unless ``tri`` is an exact triangulation of the polygon."""
     poly = as_shapely(polygon, holes)
     xy, rings = rings_of(poly)
-    n = sum(len(r) for r in rings)
+    rings = lowest_numbers(xy, rings)
+    ring_edges = boundary_edges(xy, rings)
+    points = {v for r in rings for v in r}
     h = len(rings) - 1
+    expected = 2 * len(points) - len(ring_edges) + 2 * h - 2    # Euler; n + 2h - 2 if disjoint
     tri = np.asarray(tri)
     assert tri.dtype == np.int64 and tri.ndim == 2 and tri.shape[1] == 3, (tri.dtype, tri.shape)
-    assert len(tri) == n + 2 * h - 2, f"{len(tri)} triangles, expected n + 2h - 2 = {n + 2 * h - 2}"
-    used = {v for r in rings for v in r}
+    assert len(tri) == expected, f"{len(tri)} triangles, expected {expected}"
+    used = points
     assert set(tri.ravel().tolist()) <= used, "a triangle uses a dropped or unknown vertex"
     a, b, c = xy[tri[:, 0]], xy[tri[:, 1]], xy[tri[:, 2]]
     o = orient2d(a, b, c)
@@ -99,7 +127,6 @@ def assert_triangulates(polygon, tri, holes=None):
     for t in tri.tolist():
         for k in range(3):
             directed[(t[k], t[(k + 1) % 3])] += 1
-    ring_edges = {(r[i], r[(i + 1) % len(r)]) for r in rings for i in range(len(r))}
     for e in ring_edges:
         assert directed.get(e, 0) == 1, f"ring edge {e} in {directed.get(e, 0)} triangles"
         assert directed.get(e[::-1], 0) == 0, f"ring edge {e} used from outside"

@@ -92,27 +92,35 @@ def bridge_holes(x, y, ring_start):
         tops[k] = _rightmost(x, y, ring_start[k + 1], ring_start[k + 2])
         keys[k] = -x[tops[k]]
     bridges = np.empty((h, 2), np.int64)
+    cand = np.empty(size, np.int64)
+    dist = np.empty(size)
     used = n
     for nb, k in enumerate(np.argsort(keys, kind="mergesort")):
         m = tops[k]
-        # Candidates: nodes of the merged ring at or right of m, nearest first.
-        cand = []
-        dist = []
+        # Candidates: nodes of the merged ring at or right of m, nearest first
+        # (the nearest one nearly always sees m: sort only when it does not).
+        count = 0
         c = 0
         while True:
             v = node_vert[c]
             if x[v] >= x[m]:
-                cand.append(c)
-                dist.append((x[v] - x[m]) ** 2 + (y[v] - y[m]) ** 2)
+                cand[count] = c
+                dist[count] = (x[v] - x[m]) ** 2 + (y[v] - y[m]) ** 2
+                count += 1
             c = nxt[c]
             if c == 0:
                 break
         found = -1
-        for i in np.argsort(np.array(dist), kind="mergesort"):
-            if _bridge_ok(x, y, ring_nxt, ring_prv, node_vert, nxt, prv, bridges, nb,
-                          cand[i], m):
-                found = cand[i]
-                break
+        if count > 0:
+            first = cand[np.argmin(dist[:count])]
+            if _bridge_ok(x, y, ring_nxt, ring_prv, node_vert, nxt, prv, bridges, nb, first, m):
+                found = first
+        if found < 0:
+            for i in np.argsort(dist[:count], kind="mergesort"):
+                if _bridge_ok(x, y, ring_nxt, ring_prv, node_vert, nxt, prv, bridges, nb,
+                              cand[i], m):
+                    found = cand[i]
+                    break
         if found < 0:
             return node_vert, nxt, prv, -1
         bridges[nb, 0] = node_vert[found]

@@ -21,6 +21,10 @@ hole's first vertex must lie inside the outer ring and outside every other
 hole (exact crossing-number test; the rings are disjoint, so one vertex
 decides).  Expected O(N) for rings of comparable edge lengths; the grid is
 coarsened when long edges would make the cell lists too big.
+
+``touch_scan`` is the same scan with the contract relaxed to valid OGC
+polygons, whose rings may touch one another at points (see
+:mod:`geotri._touching`).
 """
 import math
 
@@ -72,25 +76,39 @@ def _cells(lo, hi, origin, scale, count):
 
 
 @kernel
-def first_conflict(x, y, ring_start):
-    """First pair of ring edges violating the contract: (edge a, edge b) or (-1, -1).
-
-    Edge e runs from vertex e to its ring successor.
-    """
-    n = len(x)
+def _links(ring_start):
+    """Ring successor and ring number of every vertex."""
+    n = ring_start[-1]
     nxt = np.empty(n, np.int64)
     ring = np.empty(n, np.int64)
     for r in range(len(ring_start) - 1):
         for v in range(ring_start[r], ring_start[r + 1]):
             nxt[v] = v + 1 if v + 1 < ring_start[r + 1] else ring_start[r]
             ring[v] = r
-    # Consecutive edges (v - 1, v) and (v, v + 1): they may only share v.
+    return nxt, ring
+
+
+@kernel
+def _fold_back(x, y, ring_start, nxt):
+    """Consecutive edges (v - 1, v) and (v, v + 1) may only share v: the
+    first pair that shares more, or (-1, -1)."""
     for r in range(len(ring_start) - 1):
         for v in range(ring_start[r], ring_start[r + 1]):
             p = v - 1 if v > ring_start[r] else ring_start[r + 1] - 1
             q = nxt[v]
             if segments_cross_inside(x[p], y[p], x[v], y[v], x[v], y[v], x[q], y[q]):
                 return min(p, v), max(p, v)
+    return -1, -1
+
+
+@kernel
+def _edge_grid(x, y, nxt):
+    """The uniform grid over all edges (module docstring).
+
+    Returns the grid width, the cell lists (``start``, ``item``), each
+    edge's lowest cell (``ex0``, ``ey0``) and its bounding box.
+    """
+    n = len(x)
     bx0 = np.empty(n)
     bx1 = np.empty(n)
     by0 = np.empty(n)
@@ -120,7 +138,6 @@ def first_conflict(x, y, ring_start):
         sy = gy / h if h > 0 else 0.0
         total = 0
         for e in range(n):
-            f = nxt[e]
             ex0[e], ex1[e] = _cells(bx0[e], bx1[e], x0, sx, gx)
             ey0[e], ey1[e] = _cells(by0[e], by1[e], y0, sy, gy)
             total += (ex1[e] - ex0[e] + 1) * (ey1[e] - ey0[e] + 1)
@@ -143,7 +160,28 @@ def first_conflict(x, y, ring_start):
                 c = cy * gx + cx
                 item[fill[c]] = e
                 fill[c] += 1
-    for c in range(gx * gy):
+    return gx, start, item, ex0, ey0, bx0, bx1, by0, by1
+
+
+@kernel
+def _scan(x, y, ring_start, points_ok):
+    """The grid scan behind :func:`first_conflict` and :func:`touch_scan`.
+
+    Each pair of non-consecutive edges that share a point is tested once.
+    Without ``points_ok`` any such pair is a conflict; with it, edges of
+    two different rings may share one point that is a vertex of one of
+    them (:func:`_point_touch`).  Returns the first conflict (edge a,
+    edge b) or (-1, -1), and ``on_edge[v]``: the edge of another ring whose
+    interior holds vertex v, or -1.
+    """
+    n = len(x)
+    nxt, ring = _links(ring_start)
+    on_edge = np.full(n, -1, np.int64)
+    a, b = _fold_back(x, y, ring_start, nxt)
+    if a >= 0:
+        return a, b, on_edge
+    gx, start, item, ex0, ey0, bx0, bx1, by0, by1 = _edge_grid(x, y, nxt)
+    for c in range(len(start) - 1):
         cx, cy = c % gx, c // gx
         for i in range(start[c], start[c + 1]):
             a = item[i]
@@ -157,9 +195,78 @@ def first_conflict(x, y, ring_start):
                     continue            # consecutive: checked above
                 if max(ex0[a], ex0[b]) != cx or max(ey0[a], ey0[b]) != cy:
                     continue            # tested in another cell
-                if segments_touch(x[a], y[a], x[an], y[an], x[b], y[b], x[bn], y[bn]):
-                    return min(a, b), max(a, b)
-    return -1, -1
+                if not segments_touch(x[a], y[a], x[an], y[an], x[b], y[b], x[bn], y[bn]):
+                    continue
+                if not (points_ok and ring[a] != ring[b]
+                        and _point_touch(x, y, a, an, b, bn, on_edge)):
+                    return min(a, b), max(a, b), on_edge
+    return -1, -1, on_edge
+
+
+@kernel
+def _point_touch(x, y, a, an, b, bn, on_edge):
+    """Touching edges a-an and b-bn meet in one point, a vertex of one of
+    them?  Records a vertex lying inside the other edge in ``on_edge``."""
+    o1 = orient2d(x[a], y[a], x[an], y[an], x[b], y[b])
+    o2 = orient2d(x[a], y[a], x[an], y[an], x[bn], y[bn])
+    if o1 == 0 and o2 == 0:
+        return _collinear_end_to_end(x, y, a, an, b, bn)
+    o3 = orient2d(x[b], y[b], x[bn], y[bn], x[a], y[a])
+    o4 = orient2d(x[b], y[b], x[bn], y[bn], x[an], y[an])
+    if o1 != 0 and o2 != 0 and o3 != 0 and o4 != 0:
+        return False                    # a proper crossing
+    _record(x, y, b, a, an, o1, on_edge)
+    _record(x, y, bn, a, an, o2, on_edge)
+    _record(x, y, a, b, bn, o3, on_edge)
+    _record(x, y, an, b, bn, o4, on_edge)
+    return True
+
+
+@kernel
+def _record(x, y, v, s, sn, side, on_edge):
+    """Vertex v, on the line of the touching edge s-sn (``side`` 0), lies on
+    that edge; inside it unless it is one of its endpoints."""
+    if side == 0 and not _same(x, y, v, s) and not _same(x, y, v, sn):
+        on_edge[v] = s
+
+
+@kernel
+def _same(x, y, u, v):
+    return x[u] == x[v] and y[u] == y[v]
+
+
+@kernel
+def _collinear_end_to_end(x, y, a, an, b, bn):
+    """Collinear touching edges share one endpoint and point away from it."""
+    for s, u in ((a, an), (an, a)):
+        for t, w in ((b, bn), (bn, b)):
+            if _same(x, y, s, t):
+                if x[u] != x[s]:
+                    return (x[u] > x[s]) != (x[w] > x[s])
+                return (y[u] > y[s]) != (y[w] > y[s])
+    return False
+
+
+@kernel
+def first_conflict(x, y, ring_start):
+    """First pair of ring edges violating the contract: (edge a, edge b) or (-1, -1).
+
+    Edge e runs from vertex e to its ring successor.
+    """
+    a, b, _ = _scan(x, y, ring_start, False)
+    return a, b
+
+
+@kernel
+def touch_scan(x, y, ring_start):
+    """The contract relaxed to rings touching at points (valid OGC polygons).
+
+    Returns the first pair of edges that still conflicts (a ring touching
+    itself, two rings crossing or overlapping) or (-1, -1), and ``on_edge``
+    (see :func:`_scan`).  Vertices of different rings at one point are
+    allowed and not listed.
+    """
+    return _scan(x, y, ring_start, True)
 
 
 @kernel
@@ -261,8 +368,15 @@ def prepare_rings(coords, ring_len, strip):
                 info[0], info[1] = k, j
                 where[0], where[1] = px, py
                 return xy, order, ring_start, kx, ky, NESTED, info, where
-    # Orientation at each ring's lowest-leftmost vertex (nonzero: simple ring).
-    for k in range(r):
+    orient_rings(order, kx, ky, ring_start)
+    return xy, order, ring_start, kx, ky, OK, info, where
+
+
+@kernel
+def orient_rings(order, kx, ky, ring_start):
+    """Outer ring counter-clockwise, holes clockwise, in place (``order``
+    too).  Each ring is simple: its lowest-leftmost vertex is convex."""
+    for k in range(len(ring_start) - 1):
         s, e = ring_start[k], ring_start[k + 1]
         best = s
         for v in range(s + 1, e):
@@ -275,7 +389,6 @@ def prepare_rings(coords, ring_len, strip):
             order[s:e] = order[s:e][::-1].copy()
             kx[s:e] = kx[s:e][::-1].copy()
             ky[s:e] = ky[s:e][::-1].copy()
-    return xy, order, ring_start, kx, ky, OK, info, where
 
 
 @kernel
