@@ -438,6 +438,21 @@ def test_triangulatepolygons_counts_and_areas(method):
         assert_triangulates(mine, poly)
 
 
+# A valid OGC polygon whose hole touches the exterior's corner and another hole.
+TOUCHING = ("POLYGON ((0 0, 8 0, 8 8, 0 8, 0 0), (8 8, 5 6, 6 5, 8 8), "
+            "(5 6, 3 5, 4 3, 5 6))")
+
+
+@pytest.mark.parametrize("method", [0, 1, 2, 4, 5])
+def test_triangulatepolygons_touching_rings(method):
+    layer = memory_layer("Polygon", "EPSG:3857", [TOUCHING])
+    res = run("triangulatepolygons", {"INPUT": layer, "METHOD": method, "OUTPUT": "memory:"})
+    tris, _ = shapes(res["OUTPUT"])
+    # 10 ring vertices, 2 holes, 2 shared vertices: 10 + 4 - 2 - 2 * 2
+    assert len(tris) == 8
+    assert_triangulates(tris, shapely.from_wkt(TOUCHING))
+
+
 def test_triangulatepolygons_rejects_holes_for_minimum_weight():
     from qgis.core import QgsProcessingException
     layer = memory_layer("Polygon", "EPSG:3857", [SQUARE_WITH_HOLE])
