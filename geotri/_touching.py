@@ -107,21 +107,17 @@ def _raise_conflict(kx, ky, ring_start, a, b):
 def _insert_on_edges(kx, ky, order, ring_start, on_edge):
     """Occurrences ring by ring, with each vertex lying inside another ring's
     edge inserted into that edge (in order along it)."""
-    on = {}
-    for v in np.flatnonzero(on_edge >= 0).tolist():
-        on.setdefault(int(on_edge[v]), []).append(v)
-    seq, ring = [], []
-    for r in range(len(ring_start) - 1):
-        for u in range(ring_start[r], ring_start[r + 1]):
-            seq.append(u)
-            ring.append(r)
-            if u in on:
-                # exactly on the edge: distance along it orders them exactly
-                ts = sorted(on[u], key=lambda v: abs(kx[v] - kx[u]) + abs(ky[v] - ky[u]))
-                seq.extend(ts)
-                ring.extend([r] * len(ts))
-    seq = np.array(seq, np.int64)
-    return kx[seq], ky[seq], order[seq], np.array(ring, np.int64)
+    nxt, ring = _check._links(ring_start)
+    v = np.flatnonzero(on_edge >= 0)
+    e = on_edge[v]
+    # Exactly on the edge: one coordinate orders them exactly along it
+    # (x unless the edge is vertical), negated where it decreases.
+    dx, dy = kx[nxt[e]] - kx[e], ky[nxt[e]] - ky[e]
+    along = np.where(dx != 0, np.where(dx > 0, kx[v], -kx[v]), np.where(dy > 0, ky[v], -ky[v]))
+    by = np.lexsort((along, e))
+    seq = np.insert(np.arange(len(kx)), e[by] + 1, v[by])
+    ring = np.insert(ring, e[by] + 1, ring[e[by]])
+    return kx[seq], ky[seq], order[seq], ring
 
 
 def _successors(ring):
