@@ -58,7 +58,7 @@ class Layout(NamedTuple):
         return len(self.x) + 2 * (len(self.ring_start) - 2) - 2
 
 
-def _name(k):
+def ring_name(k):
     return "exterior" if k == 0 else f"hole {k - 1}"
 
 
@@ -74,7 +74,7 @@ def layout(kx, ky, order, ring_start):
     if a >= 0:
         _raise_conflict(kx, ky, ring_start, a, b)
     x, y, number, ring = _insert_on_edges(kx, ky, order, ring_start, on_edge)
-    nxt = _successors(ring)
+    nxt, _ = _check._links(np.r_[0, np.cumsum(np.bincount(ring))])
     groups = _touch_points(x, y)
     prv = np.empty_like(nxt)
     prv[nxt] = np.arange(len(nxt))
@@ -99,9 +99,10 @@ def _raise_conflict(kx, ky, ring_start, a, b):
     at = (float(at[0]), float(at[1]))
     ra, rb = int(ring[a]), int(ring[b])
     if ra == rb:
-        raise InputError(f"{_name(ra)} is not simple (it crosses or touches itself near {at})")
-    raise InputError(f"{_name(ra)} and {_name(rb)} cross or overlap near {at}: rings may "
-                     "touch only at single points")
+        raise InputError(f"{ring_name(ra)} is not simple (it crosses or touches itself "
+                         f"near {at})")
+    raise InputError(f"{ring_name(ra)} and {ring_name(rb)} cross or overlap near {at}: rings "
+                     "may touch only at single points")
 
 
 def _insert_on_edges(kx, ky, order, ring_start, on_edge):
@@ -118,16 +119,6 @@ def _insert_on_edges(kx, ky, order, ring_start, on_edge):
     seq = np.insert(np.arange(len(kx)), e[by] + 1, v[by])
     ring = np.insert(ring, e[by] + 1, ring[e[by]])
     return kx[seq], ky[seq], order[seq], ring
-
-
-def _successors(ring):
-    """Successor of each occurrence in its (consecutive, cyclic) ring."""
-    n = len(ring)
-    nxt = np.arange(1, n + 1)
-    last = np.r_[ring[1:] != ring[:-1], True]
-    first = np.r_[True, ring[1:] != ring[:-1]]
-    nxt[last] = np.flatnonzero(first)
-    return nxt
 
 
 def _touch_points(x, y):

@@ -53,6 +53,7 @@ from ._kernels import polygon_common as _common
 from ._kernels import pseudo as _pseudo
 from ._kernels import seidel as _seidel
 from . import _touching
+from ._touching import ring_name as _ring_name
 from .errors import DegenerateInputError, GeotriError, InputError
 from .predicates import orient2d
 
@@ -110,10 +111,6 @@ def _rings_of(polygon, holes):
     return out
 
 
-def _ring_name(k):
-    return "exterior" if k == 0 else f"hole {k - 1}"
-
-
 def _coords_of(polygon, holes):
     """Concatenated ring coordinates, rows per ring, whether closing vertices
     may be stripped (shapely rings: always closed; arrays: already stripped)."""
@@ -167,7 +164,8 @@ def _raise_door(code, info, where, rings):
                          f"near {at})")
     if code == _check.TOUCH:
         raise _RingsTouch(f"{_ring_name(a)} and {_ring_name(b)} touch or cross at {at}: "
-                          "this function needs pairwise disjoint rings", (kx, ky, order, ring_start))
+                          "this function needs pairwise disjoint rings",
+                          (kx, ky, order, ring_start))
     if code == _check.OUTSIDE:
         raise InputError(f"polygon is not valid: {_ring_name(a)} is not inside the "
                          f"exterior (its vertex {at})")

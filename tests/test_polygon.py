@@ -561,27 +561,31 @@ def chain_of_holes(k):
     """A square with k diamond holes in a diagonal chain, each touching the
     next at a vertex and the first touching the exterior's corner."""
     outer = [(0, 0), (4 * k + 4, 0), (4 * k + 4, 4 * k + 4), (0, 4 * k + 4)]
-    holes = [[(4 * i, 4 * i), (4 * i + 3, 4 * i + 1), (4 * i + 4, 4 * i + 4), (4 * i + 1, 4 * i + 3)]
-             for i in range(k)]
+    holes = [[(4 * i, 4 * i), (4 * i + 3, 4 * i + 1), (4 * i + 4, 4 * i + 4),
+              (4 * i + 1, 4 * i + 3)] for i in range(k)]
     return shapely.Polygon(outer, holes)
 
 
 SQUARE = [(0, 0), (8, 0), (8, 8), (0, 8)]
 TOUCHING = {
-    "corner": shapely.Polygon(SQUARE, [[(8, 8), (5, 6), (6, 5)]]),
-    "on edge": shapely.Polygon(SQUARE, [[(4, 0), (5, 2), (3, 2)]]),
-    "two on one edge": shapely.Polygon(SQUARE, [[(2, 0), (3, 2), (1, 2)], [(5, 0), (6, 2), (4, 2)]]),
-    "holes share a vertex": shapely.Polygon(SQUARE, [[(2, 2), (4, 4), (2, 4)], [(4, 4), (6, 4), (6, 6)]]),
-    "hole vertex on hole edge": shapely.Polygon(SQUARE, [[(2, 2), (6, 2), (4, 4)], [(4, 4), (5, 6), (3, 6)]]),
-    "three rings at a point": shapely.Polygon(SQUARE, [[(0, 0), (3, 1), (2, 2)], [(0, 0), (2, 3), (1, 3)]]),
-    # the exterior's reflex vertex (6, 2) keeps a reflex wedge beside the hole
+    "corner": [[(8, 8), (5, 6), (6, 5)]],
+    "on edge": [[(4, 0), (5, 2), (3, 2)]],
+    "two on one edge": [[(2, 0), (3, 2), (1, 2)], [(5, 0), (6, 2), (4, 2)]],
+    "holes share a vertex": [[(2, 2), (4, 4), (2, 4)], [(4, 4), (6, 4), (6, 6)]],
+    "hole vertex on hole edge": [[(2, 2), (6, 2), (4, 4)], [(4, 4), (5, 6), (3, 6)]],
+    "three rings at a point": [[(0, 0), (3, 1), (2, 2)], [(0, 0), (2, 3), (1, 3)]],
+}
+TOUCHING = {name: shapely.Polygon(SQUARE, holes) for name, holes in TOUCHING.items()}
+TOUCHING.update({
+    # beside the hole, the exterior's reflex vertex (6, 2) keeps a reflex wedge
     "reflex corner": shapely.Polygon([(0, 0), (6, 0), (6, 2), (10, 2), (10, 8), (0, 8)],
-                                     [[(6, 2), (6.5, 3), (5.5, 3)]]),
+                                     [[(6, 2), (7, 3), (6.6, 3.4)]]),
     # collinear runs through the touch points (boxy-like)
     "collinear runs": shapely.Polygon([(0, 0), (2, 0), (4, 0), (6, 0), (6, 6), (0, 6)],
-                                      [[(2, 0), (2, 2), (1, 2), (1, 1)], [(4, 0), (5, 1), (5, 2), (4, 2)]]),
+                                      [[(2, 0), (2, 2), (1, 2), (1, 1)],
+                                       [(4, 0), (5, 1), (5, 2), (4, 2)]]),
     "chain": chain_of_holes(6),
-}
+})
 
 
 @pytest.mark.parametrize("name", sorted(TOUCHING))
@@ -619,7 +623,8 @@ def test_touching_rings_share_the_lowest_number():
      "disconnected"),                                              # a loop of three holes
     ([[(2, 2), (4, 2), (3, 4)], [(3, 2), (5, 3), (4, 4)]], "cross"),
     ([[(8, 8), (9, 9), (8, 9)]], "valid|overlap"),                 # outside, touching
-    ([[(2, 2), (6, 2), (6, 6), (2, 6)], [(2, 2), (3, 4), (4, 3)]], "valid|overlap"),   # inside a hole
+    ([[(2, 2), (6, 2), (6, 6), (2, 6)], [(2, 2), (3, 4), (4, 3)]],
+     "valid|overlap"),                                             # inside a hole
 ])
 @pytest.mark.parametrize("method", HOLES_OK)
 def test_touching_rings_that_do_more_than_touch(holes, message, method):
