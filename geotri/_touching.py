@@ -28,6 +28,7 @@ import numpy as np
 from ._kernels import polygon_check as _check
 from .errors import InputError
 from ._kernels.predicates import orient2d
+from .predicates import orient2d as orient2d_many
 
 
 class Layout(NamedTuple):
@@ -54,8 +55,11 @@ class Layout(NamedTuple):
         xy[self.moved] += eps * self.direction
         return xy
 
-    def expected_count(self):
-        return len(self.x) + 2 * (len(self.ring_start) - 2) - 2
+    def accepts(self, tri, xy):
+        """The exact check of triangles (input numbers) found on moved rings:
+        the count of a triangulation, all counter-clockwise at ``xy``."""
+        count = len(self.x) + 2 * (len(self.ring_start) - 2) - 2
+        return len(tri) == count and bool((_orientations(tri, xy) > 0).all())
 
 
 def ring_name(k):
@@ -286,8 +290,7 @@ def unflatten(tri, xy):
 
 
 def _orientations(tri, xy):
-    from .predicates import orient2d as orient
-    return orient(xy[tri[:, 0]], xy[tri[:, 1]], xy[tri[:, 2]])
+    return orient2d_many(xy[tri[:, 0]], xy[tri[:, 1]], xy[tri[:, 2]])
 
 
 def _middle_second(row, xy):

@@ -391,7 +391,7 @@ def _triangulate_touching(method, polygon, holes, rings, **options):
         poly = _Polygon(xy, lay.number, lay.ring_start, h, lay.x, lay.y)
         given = _rings_of(polygon, holes)
         tri = _delaunay(poly, shapely.Polygon(given[0], given[1:]))
-        if _touching_ok(tri, lay, xy):
+        if lay.accepts(tri, xy):
             return tri
         raise _kernel_failed(method)
     lens = np.diff(lay.ring_start)
@@ -406,20 +406,13 @@ def _triangulate_touching(method, polygon, holes, rings, **options):
         else:
             tri = _METHOD_RUNNERS[method](poly, **options)
         tri = _touching.unflatten(tri, xy)
-        if tri is not None and _touching_ok(tri, lay, xy):
+        if tri is not None and lay.accepts(tri, xy):
             return tri
     if code in (_check.OUTSIDE, _check.NESTED):
         raise InputError(f"polygon is not valid: a hole is outside the exterior or inside "
                          f"another hole (its vertex {(float(where[0]), float(where[1]))})")
     raise GeotriError(f"{method}: could not separate the rings where they touch (please "
                       "report this polygon)")
-
-
-def _touching_ok(tri, lay, xy):
-    """The exact check of a triangulation found on the moved rings."""
-    if len(tri) != lay.expected_count():
-        return False
-    return bool((orient2d(xy[tri[:, 0]], xy[tri[:, 1]], xy[tri[:, 2]]) > 0).all())
 
 
 def _run_graham(poly, **options):
@@ -573,7 +566,6 @@ def _greedy_point_edges(x, y):
 
 
 def _all_collinear(x, y):
-    from .predicates import orient2d
     xy = np.c_[x, y]
     return not (orient2d(xy[:1], xy[1:2], xy) != 0).any()
 
