@@ -214,22 +214,9 @@ def _budget(max_steiner, n, tri, region_area):
 def smallest_segment_angles(tri):
     """Per vertex: the smallest angle (millidegrees, rounded down) between two
     segments (constraints or boundary edges) meeting there; -1 for none."""
-    n = len(tri.points)
-    boundary = tri.halfedges < 0
-    e = np.flatnonzero(tri._fixed | boundary)
-    start = tri._tri[e]
-    end = tri._tri[e - e % 3 + (e % 3 + 1) % 3]
-    # Each segment once from each end: an interior one has two half-edges, a
-    # boundary one is added reversed.
-    back = boundary[e]
-    pairs = np.concatenate([np.stack([start, end], 1), np.stack([end[back], start[back]], 1)])
-    if len(pairs) == 0:
-        return np.full(n, -1, np.int64)
-    d = tri.points[pairs[:, 1]] - tri.points[pairs[:, 0]]
-    heading = np.arctan2(d[:, 1], d[:, 0])
-    smallest = ruppert.smallest_gaps(pairs[:, 0], heading, n)
-    return np.where(np.isfinite(smallest), np.floor(np.degrees(smallest) * 1000), -1) \
-        .astype(np.int64)
+    return ruppert.segment_angles(np.ascontiguousarray(tri.points[:, 0]),
+                                  np.ascontiguousarray(tri.points[:, 1]), tri._tri,
+                                  tri.halfedges, tri._fixed.astype(np.int64), len(tri.points))
 
 
 class _State:
@@ -253,7 +240,8 @@ class _State:
         # Per vertex: the input segment ends of a Steiner point on a segment;
         # for input vertices, column 2 the smallest angle between segments there.
         self.root = np.full((cap_v, 3), -1, np.int64)
-        self.root[:n, 2] = smallest_segment_angles(tri)
+        self.root[:n, 2] = ruppert.segment_angles(self.x[:n], self.y[:n], self.tri[:m3],
+                                                  self.half[:m3], self.fixed[:m3], n)
         self.region = padded(tri.region, cap_t)
         self.vert_edge = np.full(cap_v, -1, np.int64)
         self.heap_key = np.empty(cap_t)

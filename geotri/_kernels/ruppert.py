@@ -765,6 +765,39 @@ def classify_triangles(x, y, tri, half, fixed, root, region, given_up, cos_bound
 
 
 @kernel
+def segment_angles(x, y, tri, half, fixed, n):
+    """Per vertex v < n: the smallest angle (millidegrees, rounded down)
+    between two segments (constraints or boundary edges) meeting there; -1
+    for none.  One pass over the half-edges, so that setting up a
+    refinement costs no numpy temporaries."""
+    m3 = tri.size
+    k = 0
+    for e in range(m3):
+        if is_segment(half, fixed, e):
+            k += 1 if half[e] >= 0 else 2
+    start = np.empty(k, np.int64)
+    heading = np.empty(k)
+    k = 0
+    for e in range(m3):
+        if not is_segment(half, fixed, e):
+            continue
+        a, b = tri[e], tri[next_edge(e)]
+        start[k] = a
+        heading[k] = math.atan2(y[b] - y[a], x[b] - x[a])
+        k += 1
+        if half[e] < 0:      # a boundary edge: also seen from its other end
+            start[k] = b
+            heading[k] = math.atan2(y[a] - y[b], x[a] - x[b])
+            k += 1
+    smallest = smallest_gaps(start, heading, n)
+    out = np.full(n, -1, np.int64)
+    for v in range(n):
+        if np.isfinite(smallest[v]):
+            out[v] = int(math.floor(math.degrees(smallest[v]) * 1000))
+    return out
+
+
+@kernel
 def smallest_gaps(start, heading, n):
     """Per vertex v < n: the smallest angle between two of the directions
     ``heading[i]`` (radians) leaving it (``start[i] == v``), the wrap-around
