@@ -111,7 +111,14 @@ def legalize(x, y, tri, half, fixed, hull_tri, a, stack):
     for one more entry than the largest vertex degree (``new_stack``).
     """
     stack[0] = a
-    sp = 1
+    legalize_stacked(x, y, tri, half, fixed, hull_tri, stack, 1)
+
+
+@noalloc
+def legalize_stacked(x, y, tri, half, fixed, hull_tri, stack, sp):
+    """``legalize`` of the edges ``stack[sp - 1]``, ..., ``stack[0]``, in that
+    order: one call instead of one per edge (every call of a function that
+    is not inlined copies all its array arguments, word by word)."""
     while sp > 0:
         sp -= 1
         a = stack[sp]
@@ -168,8 +175,8 @@ def insert_in_triangle(x, y, tri, half, fixed, hull_tri, count, t, p, stack):
     place(tri, half, fixed, hull_tri, e2, v2, h2, f2)
     place(tri, half, fixed, hull_tri, e2 + 1, v0, e0 + 2, False)
     place(tri, half, fixed, hull_tri, e2 + 2, p, e1 + 1, False)
-    for g in (e0, e1, e2):
-        legalize(x, y, tri, half, fixed, hull_tri, g, stack)
+    stack[0], stack[1], stack[2] = e2, e1, e0      # e0 first
+    legalize_stacked(x, y, tri, half, fixed, hull_tri, stack, 3)
 
 
 @noalloc
@@ -201,16 +208,17 @@ def split_edge(x, y, tri, half, fixed, hull_tri, count, e, p, stack):
     if f < 0:
         place(tri, half, fixed, hull_tri, a_p, tri[a_p], -1, flag)
         place(tri, half, fixed, hull_tri, p_b, p, -1, flag)
-        legalize(x, y, tri, half, fixed, hull_tri, prev_edge(a_p), stack)
-        legalize(x, y, tri, half, fixed, hull_tri, next_edge(p_b), stack)
+        stack[0], stack[1] = next_edge(p_b), prev_edge(a_p)
+        legalize_stacked(x, y, tri, half, fixed, hull_tri, stack, 2)
         return
     b_p, p_a = split_half(tri, half, fixed, hull_tri, count, f, p)
     place(tri, half, fixed, hull_tri, a_p, tri[a_p], p_a, flag)
     place(tri, half, fixed, hull_tri, p_b, p, b_p, flag)
-    # The edges opposite p in its four triangles; legalizing one of them
-    # never touches the slots of the others.
-    for g in (prev_edge(a_p), next_edge(p_b), prev_edge(b_p), next_edge(p_a)):
-        legalize(x, y, tri, half, fixed, hull_tri, g, stack)
+    # The edges opposite p in its four triangles, the first on top;
+    # legalizing one of them never touches the slots of the others.
+    stack[0], stack[1] = next_edge(p_a), prev_edge(b_p)
+    stack[2], stack[3] = next_edge(p_b), prev_edge(a_p)
+    legalize_stacked(x, y, tri, half, fixed, hull_tri, stack, 4)
 
 
 @noalloc
