@@ -244,9 +244,9 @@ class _State:
                                                   self.half[:m3], self.fixed[:m3], n)
         self.region = padded(tri.region, cap_t)
         self.vert_edge = np.full(cap_v, -1, np.int64)
-        self.heap_key = np.empty(cap_t)
-        self.heap_tri = np.empty((cap_t, 4), np.int64)
-        self.heap_n = np.zeros(1, np.int64)
+        self.heap_key = np.empty(2 * cap_t)        # the queue: see ruppert.heap_push
+        self.heap_tri = np.empty((2 * cap_t, 5), np.int64)
+        self.heap_n = np.zeros(ruppert.QUEUE_HEADER, np.int64)
         self.seg_queue = np.empty((cap_t, 4), np.int64)
         self.seg_n = np.zeros(1, np.int64)
         self.mark = np.zeros(cap_t, np.int64)
@@ -267,7 +267,9 @@ class _State:
                 self.seg_queue, self.seg_n)
 
     def queues_full(self):
-        return (self.heap_n[0] >= len(self.heap_key) - 1
+        cap = len(self.heap_key) // 2
+        return (self.heap_n[ruppert.Q_SIZE] >= cap - 1
+                or (self.heap_n[ruppert.Q_TOP] >= cap and self.heap_n[ruppert.Q_FREE] < 0)
                 or self.seg_n[0] >= len(self.seg_queue) - 1)
 
     def grow(self, queues):
@@ -287,8 +289,8 @@ class _State:
         if queues:
             size = 2 * len(self.heap_key)
             self.heap_key = np.empty(size)
-            self.heap_tri = np.empty((size, 4), np.int64)
-            self.seg_queue = np.empty((size, 4), np.int64)
+            self.heap_tri = np.empty((size, 5), np.int64)
+            self.seg_queue = np.empty((2 * len(self.seg_queue), 4), np.int64)
 
 
 def _result(tri, state, added, status, params):

@@ -15,7 +15,7 @@ no constraint covers is a segment too, as in Triangle's ``-c``).
    better: uneven splits only make shorter subsegments.
 2. A triangle is *bad* when its smallest angle is below the bound or its
    area above the bound of its region.  Bad triangles are taken from a
-   heap, shortest edge first, as Triangle does: small features are settled
+   queue, shortest edge first (ties by index), as Triangle does: small features are settled
    before the coarse mesh around them, which then needs fewer vertices
    (about 9% fewer than worst angle first on coastlines).  The new vertex
    is the circumcentre, or Üngör's
@@ -36,7 +36,7 @@ no constraint covers is a segment too, as in Triangle's ``-c``).
 Every operation is local; the kernel stops after a number of steps so the
 caller can report progress, grow arrays or stop at the Steiner budget.
 Changed triangles are exactly the star of the new vertex, so the star is
-where the heap, the segment stack and the vertex-to-edge map are updated.
+where the queue, the segment stack and the vertex-to-edge map are updated.
 """
 import math
 
@@ -200,18 +200,85 @@ def input_angle(x, y, tri, half, fixed, root, e, n_input, cos_bound):
     return False
 
 
-# --- the heap of bad triangles -------------------------------------------------
+# --- the queue of bad triangles ------------------------------------------------
+#
+# Bad triangles come out in the order of (key, triangle): shortest edge
+# first, ties by index, so the order does not depend on how the queue is
+# built.  It is built in two parts, because most entries go stale before
+# their turn (an insertion destroys bad triangles nearby): a binary heap
+# (the front) of every entry whose key lies in the lowest buckets, and
+# unsorted lists (buckets 2**(1 / QUEUE_RES) apart in key) of the rest.
+# When the front runs empty, the next bucket's live entries move into it,
+# so stale entries far from the front are dropped without ever being
+# sifted through a big heap.
+#
+# Layout: ``heap_key`` and ``heap_tri`` have 2 * cap rows: the first cap
+# are the heap (key; triangle and its corners, to detect it going stale),
+# the others a pool of list entries (column 4: the next entry of the list
+# or of the free list).  ``heap_n``: the counters below, then the first
+# entry of each bucket.
+
+QUEUE_RES = 4             # buckets per doubling of the key
+QUEUE_BUCKETS = 1024      # keys up to 2**256 times min_len2 (all float64 edges)
+Q_SIZE, Q_FRONT, Q_TOP, Q_FREE, Q_BASE, Q_HEADS = 0, 1, 2, 3, 4, 8
+QUEUE_HEADER = Q_HEADS + QUEUE_BUCKETS
+
+
+@noalloc
+def queue_reset(heap_n, min_len2):
+    """Empty the queue; keys are bucketed relative to min_len2."""
+    heap_n[Q_SIZE] = 0
+    heap_n[Q_FRONT] = -1
+    heap_n[Q_TOP] = 0
+    heap_n[Q_FREE] = -1
+    heap_n[Q_BASE] = int(math.floor(math.log2(min_len2))) if min_len2 > 0.0 else -1100
+    for b in range(QUEUE_BUCKETS):
+        heap_n[Q_HEADS + b] = -1
+
+
+@noalloc
+def queue_bucket(heap_n, key):
+    if not key > 0.0:
+        return 0
+    b = int((math.log2(key) - heap_n[Q_BASE]) * QUEUE_RES)
+    return min(max(b, 0), QUEUE_BUCKETS - 1)
+
 
 @noalloc
 def heap_push(heap_key, heap_tri, heap_n, key, t, tri):
-    """Push triangle t (with its corners, to detect it going stale); False if full."""
-    i = heap_n[0]
-    if i >= heap_key.size:
+    """Queue triangle t (with its corners, to detect it going stale); False if full."""
+    b = queue_bucket(heap_n, key)
+    if b <= heap_n[Q_FRONT]:
+        return front_push(heap_key, heap_tri, heap_n, key, t, tri[3 * t], tri[3 * t + 1],
+                          tri[3 * t + 2])
+    cap = heap_key.size // 2
+    i = heap_n[Q_FREE]
+    if i >= 0:
+        heap_n[Q_FREE] = heap_tri[i, 4]
+    else:
+        if heap_n[Q_TOP] >= cap:
+            return False
+        i = cap + heap_n[Q_TOP]
+        heap_n[Q_TOP] += 1
+    heap_key[i] = key
+    heap_tri[i, 0] = t
+    for k in range(3):
+        heap_tri[i, k + 1] = tri[3 * t + k]
+    heap_tri[i, 4] = heap_n[Q_HEADS + b]
+    heap_n[Q_HEADS + b] = i
+    return True
+
+
+@noalloc
+def front_push(heap_key, heap_tri, heap_n, key, t, a, b, c):
+    """Push entry (key, t, corners a b c) on the front heap; False if full."""
+    i = heap_n[Q_SIZE]
+    if i >= heap_key.size // 2:
         return False
-    heap_n[0] = i + 1
+    heap_n[Q_SIZE] = i + 1
     while i > 0:
         parent = (i - 1) // 2
-        if heap_key[parent] <= key:
+        if heap_key[parent] < key or (heap_key[parent] == key and heap_tri[parent, 0] <= t):
             break
         heap_key[i] = heap_key[parent]
         for k in range(4):
@@ -219,29 +286,65 @@ def heap_push(heap_key, heap_tri, heap_n, key, t, tri):
         i = parent
     heap_key[i] = key
     heap_tri[i, 0] = t
-    for k in range(3):
-        heap_tri[i, k + 1] = tri[3 * t + k]
+    heap_tri[i, 1] = a
+    heap_tri[i, 2] = b
+    heap_tri[i, 3] = c
+    return True
+
+
+@noalloc
+def is_alive(heap_tri, i, tri):
+    t = heap_tri[i, 0]
+    return (tri[3 * t] == heap_tri[i, 1] and tri[3 * t + 1] == heap_tri[i, 2]
+            and tri[3 * t + 2] == heap_tri[i, 3])
+
+
+@noalloc
+def advance_front(heap_key, heap_tri, heap_n, tri):
+    """Move the live entries of the next non-empty bucket into the (empty)
+    front heap; False if every bucket is empty."""
+    b = heap_n[Q_FRONT] + 1
+    while b < QUEUE_BUCKETS and heap_n[Q_HEADS + b] < 0:
+        b += 1
+    if b >= QUEUE_BUCKETS:
+        return False
+    heap_n[Q_FRONT] = b
+    i = heap_n[Q_HEADS + b]
+    heap_n[Q_HEADS + b] = -1
+    while i >= 0:
+        following = heap_tri[i, 4]
+        if is_alive(heap_tri, i, tri):   # the front holds at most cap entries
+            front_push(heap_key, heap_tri, heap_n, heap_key[i], heap_tri[i, 0],
+                       heap_tri[i, 1], heap_tri[i, 2], heap_tri[i, 3])
+        heap_tri[i, 4] = heap_n[Q_FREE]      # the entry goes to the free list
+        heap_n[Q_FREE] = i
+        i = following
     return True
 
 
 @noalloc
 def heap_pop(heap_key, heap_tri, heap_n, tri):
-    """The worst triangle still alive (-1 if none is left)."""
-    while heap_n[0] > 0:
+    """The first triangle still alive in (key, index) order (-1 if none is left)."""
+    while True:
+        while heap_n[Q_SIZE] == 0:      # (a bucket may hold only stale entries)
+            if not advance_front(heap_key, heap_tri, heap_n, tri):
+                return -1
         t = heap_tri[0, 0]
-        alive = (tri[3 * t] == heap_tri[0, 1] and tri[3 * t + 1] == heap_tri[0, 2]
-                 and tri[3 * t + 2] == heap_tri[0, 3])
-        n = heap_n[0] - 1
-        heap_n[0] = n
+        alive = is_alive(heap_tri, 0, tri)
+        n = heap_n[Q_SIZE] - 1
+        heap_n[Q_SIZE] = n
         key = heap_key[n]
+        last = heap_tri[n, 0]
         i = 0
         while True:
             child = 2 * i + 1
             if child >= n:
                 break
-            if child + 1 < n and heap_key[child + 1] < heap_key[child]:
+            if child + 1 < n and (heap_key[child + 1] < heap_key[child] or (
+                    heap_key[child + 1] == heap_key[child]
+                    and heap_tri[child + 1, 0] < heap_tri[child, 0])):
                 child += 1
-            if heap_key[child] >= key:
+            if heap_key[child] > key or (heap_key[child] == key and heap_tri[child, 0] >= last):
                 break
             heap_key[i] = heap_key[child]
             for k in range(4):
@@ -252,7 +355,6 @@ def heap_pop(heap_key, heap_tri, heap_n, tri):
             heap_tri[i, k] = heap_tri[n, k]
         if alive:
             return t
-    return -1
 
 
 # --- finding things --------------------------------------------------------------
@@ -652,8 +754,8 @@ def insert_interior(x, y, z, tri, half, fixed, hull_tri, count, nv, region, kind
 @noalloc
 def rescan(x, y, tri, half, fixed, root, region, count, vert_edge, heap_key, heap_tri, heap_n,
            seg_queue, seg_n, cos_bound, region_area, n_input, min_len2, conforming, enc_cos):
-    """Fill the heap, the segment stack and the vertex map from scratch."""
-    heap_n[0] = 0
+    """Fill the queue, the segment stack and the vertex map from scratch."""
+    queue_reset(heap_n, min_len2)
     seg_n[0] = 0
     ok = True
     for t in range(count[0]):
