@@ -158,8 +158,48 @@ def restore_delaunay(x, y, tri, half, fixed, hull_tri, a, stack):
 
 
 @noalloc
+def legalize_cavity(tri, half, fixed, hull_tri, stack, sp, mark, stamp):
+    """``legalize_stacked`` for a vertex whose Bowyer-Watson cavity is known:
+    the triangles marked ``stamp`` are those whose circumcircle holds it.
+
+    Every edge tested lies opposite the new vertex p, with an old triangle
+    u across it, and the incircle test of ``edge_is_illegal`` (is u's apex
+    inside the circle through the edge and p?) is the same determinant, up
+    to an even permutation, as "is p inside u's circumcircle?", which the
+    cavity search has already answered, exactly.  So the flips are the same,
+    without a second incircle test each.
+    """
+    while sp > 0:
+        sp -= 1
+        a = stack[sp]
+        b = half[a]
+        if b < 0 or fixed[a] or mark[b // 3] != stamp:
+            continue
+        b = flip(tri, half, fixed, hull_tri, a)
+        stack[sp] = a
+        stack[sp + 1] = next_edge(b)
+        sp += 2
+
+
+@noalloc
+def legalize_new(x, y, tri, half, fixed, hull_tri, stack, sp, mark, stamp):
+    """legalize_cavity when stamp >= 0, else legalize_stacked."""
+    if stamp >= 0:
+        legalize_cavity(tri, half, fixed, hull_tri, stack, sp, mark, stamp)
+    else:
+        legalize_stacked(x, y, tri, half, fixed, hull_tri, stack, sp)
+
+
+@noalloc
 def insert_in_triangle(x, y, tri, half, fixed, hull_tri, count, t, p, stack):
     """Split triangle t into three around vertex p (strictly inside t)."""
+    insert_in_cavity(x, y, tri, half, fixed, hull_tri, count, t, p, stack, stack, -1)
+
+
+@noalloc
+def insert_in_cavity(x, y, tri, half, fixed, hull_tri, count, t, p, stack, mark, stamp):
+    """insert_in_triangle, with p's cavity marked ``stamp`` in ``mark``
+    (see legalize_cavity), or unknown (stamp -1)."""
     e0 = 3 * t
     v0, v1, v2 = tri[e0], tri[e0 + 1], tri[e0 + 2]
     h1, f1 = half[e0 + 1], fixed[e0 + 1]
@@ -176,7 +216,7 @@ def insert_in_triangle(x, y, tri, half, fixed, hull_tri, count, t, p, stack):
     place(tri, half, fixed, hull_tri, e2 + 1, v0, e0 + 2, False)
     place(tri, half, fixed, hull_tri, e2 + 2, p, e1 + 1, False)
     stack[0], stack[1], stack[2] = e2, e1, e0      # e0 first
-    legalize_stacked(x, y, tri, half, fixed, hull_tri, stack, 3)
+    legalize_new(x, y, tri, half, fixed, hull_tri, stack, 3, mark, stamp)
 
 
 @noalloc
@@ -202,6 +242,13 @@ def split_half(tri, half, fixed, hull_tri, count, e, p):
 @noalloc
 def split_edge(x, y, tri, half, fixed, hull_tri, count, e, p, stack):
     """Insert vertex p lying on the interior of edge e (hull or not)."""
+    split_edge_in_cavity(x, y, tri, half, fixed, hull_tri, count, e, p, stack, stack, -1)
+
+
+@noalloc
+def split_edge_in_cavity(x, y, tri, half, fixed, hull_tri, count, e, p, stack, mark, stamp):
+    """split_edge, with p's cavity marked ``stamp`` in ``mark`` (see
+    legalize_cavity), or unknown (stamp -1)."""
     f = half[e]
     flag = fixed[e]
     a_p, p_b = split_half(tri, half, fixed, hull_tri, count, e, p)
@@ -209,7 +256,7 @@ def split_edge(x, y, tri, half, fixed, hull_tri, count, e, p, stack):
         place(tri, half, fixed, hull_tri, a_p, tri[a_p], -1, flag)
         place(tri, half, fixed, hull_tri, p_b, p, -1, flag)
         stack[0], stack[1] = next_edge(p_b), prev_edge(a_p)
-        legalize_stacked(x, y, tri, half, fixed, hull_tri, stack, 2)
+        legalize_new(x, y, tri, half, fixed, hull_tri, stack, 2, mark, stamp)
         return
     b_p, p_a = split_half(tri, half, fixed, hull_tri, count, f, p)
     place(tri, half, fixed, hull_tri, a_p, tri[a_p], p_a, flag)
@@ -218,7 +265,7 @@ def split_edge(x, y, tri, half, fixed, hull_tri, count, e, p, stack):
     # legalizing one of them never touches the slots of the others.
     stack[0], stack[1] = next_edge(p_a), prev_edge(b_p)
     stack[2], stack[3] = next_edge(p_b), prev_edge(a_p)
-    legalize_stacked(x, y, tri, half, fixed, hull_tri, stack, 4)
+    legalize_new(x, y, tri, half, fixed, hull_tri, stack, 4, mark, stamp)
 
 
 @noalloc

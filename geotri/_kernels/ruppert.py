@@ -45,8 +45,8 @@ import numpy as np
 from .delaunay_sweep import circumcentre
 from .halfedge import next_edge, prev_edge
 from .jit import kernel, noalloc
-from .mesh import INSIDE, ON_EDGE, ON_VERTEX, classify_in_triangle, insert_in_triangle, \
-    split_edge
+from .mesh import INSIDE, ON_EDGE, ON_VERTEX, classify_in_triangle, insert_in_cavity, \
+    split_edge, split_edge_in_cavity
 from .predicates import incircle, orient2d
 
 # insert_points results
@@ -727,8 +727,9 @@ def interpolate_z(x, y, z, tri, t, px, py):
 
 @noalloc
 def insert_interior(x, y, z, tri, half, fixed, hull_tri, count, nv, region, kind, index,
-                    px, py, stack):
-    """Insert p found by walk_to (INSIDE a triangle or ON a non-segment edge).
+                    px, py, stack, mark, stamp):
+    """Insert p found by walk_to (INSIDE a triangle or ON a non-segment edge),
+    whose cavity rim_encroached has just marked ``stamp``.
 
     Returns (p, a triangle at p)."""
     p = nv[0]
@@ -737,13 +738,14 @@ def insert_interior(x, y, z, tri, half, fixed, hull_tri, count, nv, region, kind
     first_new = count[0]
     if kind == INSIDE:
         z[p] = interpolate_z(x, y, z, tri, index, px, py)
-        insert_in_triangle(x, y, tri, half, fixed, hull_tri, count, index, p, stack)
+        insert_in_cavity(x, y, tri, half, fixed, hull_tri, count, index, p, stack, mark,
+                         stamp)
         region[first_new] = region[index]
         region[first_new + 1] = region[index]
         return p, index
     z[p] = interpolate_z(x, y, z, tri, index // 3, px, py)
     t_e, t_f = index // 3, half[index] // 3
-    split_edge(x, y, tri, half, fixed, hull_tri, count, index, p, stack)
+    split_edge_in_cavity(x, y, tri, half, fixed, hull_tri, count, index, p, stack, mark, stamp)
     region[first_new] = region[t_e]
     region[first_new + 1] = region[t_f]
     return p, t_e
@@ -854,7 +856,7 @@ def refine_steps(x, y, z, tri, half, fixed, hull_tri, count, nv, root, region, v
         if added >= steiner_left:
             return STEINER_LIMIT, added
         p, at = insert_interior(x, y, z, tri, half, fixed, hull_tri, count, nv, region, kind,
-                                index, px, py, stack)
+                                index, px, py, stack, mark, stamp[0])
         added += 1
         if not after_insert(x, y, tri, half, fixed, root, region, vert_edge, p, at,
                             heap_key, heap_tri, heap_n, seg_queue, seg_n, cos_bound,
