@@ -219,6 +219,15 @@ def smallest_segment_angles(tri):
                                   tri.halfedges, tri._fixed.astype(np.int64), len(tri.points))
 
 
+def _grown(a, size):
+    """a copied into a new array of ``size`` rows, the rest left unset: for
+    arrays the kernel never reads beyond what it has written (the vertex and
+    triangle counts), so no time goes into filling memory it may not use."""
+    out = np.empty((size,) + a.shape[1:], a.dtype)
+    out[:len(a)] = a
+    return out
+
+
 class _State:
     """The growable mesh arrays the kernel works on."""
 
@@ -226,14 +235,14 @@ class _State:
         n, m3 = len(tri.points), tri._tri.size
         cap_v = 3 * n + 64        # enough for a 30-degree bound on most inputs
         cap_t = 2 * cap_v
-        self.x = padded(tri.points[:, 0], cap_v)
-        self.y = padded(tri.points[:, 1], cap_v)
+        self.x = _grown(tri.points[:, 0], cap_v)
+        self.y = _grown(tri.points[:, 1], cap_v)
         z = tri.z if tri.z is not None else np.full(n, np.nan)
-        self.z = padded(np.asarray(z, float), cap_v)
-        self.tri = padded(tri._tri, 3 * cap_t)
-        self.half = padded(tri.halfedges, 3 * cap_t)
-        self.fixed = padded(np.where(tri._fixed, np.maximum(tri.edge_segment, 0) + 1, 0),
-                             3 * cap_t)
+        self.z = _grown(np.asarray(z, float), cap_v)
+        self.tri = _grown(tri._tri, 3 * cap_t)
+        self.half = _grown(tri.halfedges, 3 * cap_t)
+        self.fixed = _grown(np.where(tri._fixed, np.maximum(tri.edge_segment, 0) + 1, 0),
+                            3 * cap_t)
         self.hull_tri = np.full(cap_v, -1, np.int64)
         self.count = np.array([m3 // 3], np.int64)
         self.nv = np.array([n], np.int64)
@@ -242,7 +251,7 @@ class _State:
         self.root = np.full((cap_v, 3), -1, np.int64)
         self.root[:n, 2] = ruppert.segment_angles(self.x[:n], self.y[:n], self.tri[:m3],
                                                   self.half[:m3], self.fixed[:m3], n)
-        self.region = padded(tri.region, cap_t)
+        self.region = _grown(tri.region, cap_t)
         self.vert_edge = np.full(cap_v, -1, np.int64)
         self.heap_key = np.empty(2 * cap_t)        # the queue: see ruppert.heap_push
         self.heap_tri = np.empty((2 * cap_t, 5), np.int64)
@@ -253,7 +262,7 @@ class _State:
         self.stamp = np.zeros(1, np.int64)
         self.cavity = np.empty(cap_t, np.int64)
         self.stack = new_stack(cap_v)
-        self.given_up = np.full((cap_t, 3), -1, np.int64)
+        self.given_up = np.zeros((cap_t, 3), np.int64)   # see ruppert.give_up
 
     def arrays(self):
         return (self.x, self.y, self.z, self.tri, self.half, self.fixed, self.hull_tri,
@@ -275,15 +284,16 @@ class _State:
     def grow(self, queues):
         cap_v = 2 * len(self.x)
         cap_t = 2 * cap_v
-        for name in ("x", "y", "z", "vert_edge"):
-            setattr(self, name, padded(getattr(self, name), cap_v, -1))
+        for name in ("x", "y", "z"):
+            setattr(self, name, _grown(getattr(self, name), cap_v))
+        self.vert_edge = padded(self.vert_edge, cap_v, -1)
         self.hull_tri = padded(self.hull_tri, cap_v, -1)
         self.root = padded(self.root, cap_v, -1)
         for name in ("tri", "half", "fixed"):
-            setattr(self, name, padded(getattr(self, name), 3 * cap_t))
-        self.region = padded(self.region, cap_t)
+            setattr(self, name, _grown(getattr(self, name), 3 * cap_t))
+        self.region = _grown(self.region, cap_t)
         self.mark = padded(self.mark, cap_t)
-        self.given_up = padded(self.given_up, cap_t, -1)
+        self.given_up = padded(self.given_up, cap_t)
         self.cavity = np.empty(cap_t, np.int64)
         self.stack = new_stack(cap_v)
         if queues:
@@ -313,10 +323,9 @@ def _result(tri, state, added, status, params):
     out._copy_checks(tri)
     out.steiner_count = added
     out.refinement_complete = status == ruppert.FINISHED
-    x, y = np.ascontiguousarray(points[:, 0]), np.ascontiguousarray(points[:, 1])
-    kinds = ruppert.classify_triangles(x, y, triangles, half, fixed, state.root[:nv],
-                                       out.region, state.given_up, cos_bound, region_area, n,
-                                       min_len2)
+    kinds = ruppert.classify_triangles(state.x[:nv], state.y[:nv], triangles, half, fixed,
+                                       state.root[:nv], out.region, state.given_up, cos_bound,
+                                       region_area, n, min_len2)
     out.unrefined = np.flatnonzero(kinds != ruppert.GOOD)
     # A bad triangle left when the work ran out is the budget's; left when
     # the work was finished, the kernel could not place a vertex for it.

@@ -607,15 +607,18 @@ def worth_splitting(x, y, tri, half, root, e, n_input, min_len2, rmin2, bound_md
 
 @noalloc
 def give_up(given_up, tri, t):
-    """Remember that bad triangle t (as these corners) is left to the input angle."""
+    """Remember that bad triangle t (as these corners) is left to the input angle.
+
+    The corners are stored plus one, so that a zeroed array (cheap: the
+    memory is mapped lazily) means "none"."""
     for k in range(3):
-        given_up[t, k] = tri[3 * t + k]
+        given_up[t, k] = tri[3 * t + k] + 1
 
 
 @noalloc
 def was_given_up(given_up, tri, t):
-    return (given_up[t, 0] == tri[3 * t] and given_up[t, 1] == tri[3 * t + 1]
-            and given_up[t, 2] == tri[3 * t + 2])
+    return (given_up[t, 0] == tri[3 * t] + 1 and given_up[t, 1] == tri[3 * t + 1] + 1
+            and given_up[t, 2] == tri[3 * t + 2] + 1)
 
 
 @noalloc
