@@ -141,25 +141,23 @@ def smallest_angle(x, y, tri, t):
 
 
 @noalloc
-def breaks_bound(x, y, tri, region, region_area, t, cos_bound):
-    """Whether t breaks the angle or the area bound: triangle_status is not
-    GOOD.  A cheap filter with few arguments, since most triangles are good
-    and each array argument of a call that is not inlined costs several
-    words of copying."""
-    _, cos, area2 = smallest_angle(x, y, tri, t)
-    return 0.5 * area2 > region_area[region[t] + 1] or cos > cos_bound
-
-
-@noalloc
 def triangle_status(x, y, tri, half, fixed, root, region, t, cos_bound, region_area,
                     n_input, min_len2):
     """(GOOD / BAD / PROTECTED / TOO_SMALL, heap key: squared shortest edge)."""
     j, cos, area2 = smallest_angle(x, y, tri, t)
     area_bad = 0.5 * area2 > region_area[region[t] + 1]
-    angle_bad = cos > cos_bound
-    if not (area_bad or angle_bad):
+    if not (area_bad or cos > cos_bound):
         return GOOD, 0.0
-    e = 3 * t + j
+    return bad_status(x, y, tri, half, fixed, root, 3 * t + j, area_bad, cos_bound, n_input,
+                      min_len2)
+
+
+@noalloc
+def bad_status(x, y, tri, half, fixed, root, e, area_bad, cos_bound, n_input, min_len2):
+    """triangle_status of a triangle that breaks a bound, whose smallest
+    angle is at the corner where half-edge e starts.  Callers test the
+    bounds first themselves (most triangles pass), since every array
+    argument of a call that is not inlined costs several words of copying."""
     p, q = tri[next_edge(e)], tri[prev_edge(e)]
     if length2(x, y, p, q) < min_len2:
         return TOO_SMALL, 0.0
@@ -476,10 +474,12 @@ def visit_star_triangle(x, y, tri, half, fixed, root, region, vert_edge, s, heap
         if is_segment(half, fixed, e) and needs_split(x, y, tri, half, root, e, n_input,
                                                       conforming, enc_cos):
             ok &= push_segment(seg_queue, seg_n, e, tri[e], tri[next_edge(e)], 0)
-    if not breaks_bound(x, y, tri, region, region_area, s, cos_bound):
+    j, cos, area2 = smallest_angle(x, y, tri, s)
+    area_bad = 0.5 * area2 > region_area[region[s] + 1]
+    if not (area_bad or cos > cos_bound):
         return ok
-    status, key = triangle_status(x, y, tri, half, fixed, root, region, s, cos_bound,
-                                  region_area, n_input, min_len2)
+    status, key = bad_status(x, y, tri, half, fixed, root, 3 * s + j, area_bad, cos_bound,
+                             n_input, min_len2)
     if status == BAD:
         ok &= heap_push(heap_key, heap_tri, heap_n, key, s, tri)
     return ok
@@ -876,11 +876,13 @@ def classify_triangles(x, y, tri, half, fixed, root, region, given_up, cos_bound
     m = tri.size // 3
     out = np.empty(m, np.int64)
     for t in range(m):
-        if not breaks_bound(x, y, tri, region, region_area, t, cos_bound):
+        j, cos, area2 = smallest_angle(x, y, tri, t)
+        area_bad = 0.5 * area2 > region_area[region[t] + 1]
+        if not (area_bad or cos > cos_bound):
             out[t] = GOOD
             continue
-        out[t], _ = triangle_status(x, y, tri, half, fixed, root, region, t, cos_bound,
-                                    region_area, n_input, min_len2)
+        out[t], _ = bad_status(x, y, tri, half, fixed, root, 3 * t + j, area_bad, cos_bound,
+                               n_input, min_len2)
         if out[t] == BAD and was_given_up(given_up, tri, t):
             out[t] = PROTECTED
     return out
