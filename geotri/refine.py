@@ -214,22 +214,18 @@ def _budget(max_steiner, n, tri, region_area):
 def smallest_segment_angles(tri):
     """Per vertex: the smallest angle (millidegrees, rounded down) between two
     segments (constraints or boundary edges) meeting there; -1 for none."""
-    n = len(tri.points)
-    boundary = tri.halfedges < 0
-    e = np.flatnonzero(tri._fixed | boundary)
-    start = tri._tri[e]
-    end = tri._tri[e - e % 3 + (e % 3 + 1) % 3]
-    # Each segment once from each end: an interior one has two half-edges, a
-    # boundary one is added reversed.
-    back = boundary[e]
-    pairs = np.concatenate([np.stack([start, end], 1), np.stack([end[back], start[back]], 1)])
-    if len(pairs) == 0:
-        return np.full(n, -1, np.int64)
-    d = tri.points[pairs[:, 1]] - tri.points[pairs[:, 0]]
-    heading = np.arctan2(d[:, 1], d[:, 0])
-    smallest = ruppert.smallest_gaps(pairs[:, 0], heading, n)
-    return np.where(np.isfinite(smallest), np.floor(np.degrees(smallest) * 1000), -1) \
-        .astype(np.int64)
+    return ruppert.segment_angles(np.ascontiguousarray(tri.points[:, 0]),
+                                  np.ascontiguousarray(tri.points[:, 1]), tri._tri,
+                                  tri.halfedges, tri._fixed.astype(np.int64), len(tri.points))
+
+
+def _grown(a, size):
+    """a copied into a new array of ``size`` rows, the rest left unset: for
+    arrays the kernel never reads beyond what it has written (the vertex and
+    triangle counts), so no time goes into filling memory it may not use."""
+    out = np.empty((size,) + a.shape[1:], a.dtype)
+    out[:len(a)] = a
+    return out
 
 
 class _State:
@@ -239,33 +235,34 @@ class _State:
         n, m3 = len(tri.points), tri._tri.size
         cap_v = 3 * n + 64        # enough for a 30-degree bound on most inputs
         cap_t = 2 * cap_v
-        self.x = padded(tri.points[:, 0], cap_v)
-        self.y = padded(tri.points[:, 1], cap_v)
+        self.x = _grown(tri.points[:, 0], cap_v)
+        self.y = _grown(tri.points[:, 1], cap_v)
         z = tri.z if tri.z is not None else np.full(n, np.nan)
-        self.z = padded(np.asarray(z, float), cap_v)
-        self.tri = padded(tri._tri, 3 * cap_t)
-        self.half = padded(tri.halfedges, 3 * cap_t)
-        self.fixed = padded(np.where(tri._fixed, np.maximum(tri.edge_segment, 0) + 1, 0),
-                             3 * cap_t)
+        self.z = _grown(np.asarray(z, float), cap_v)
+        self.tri = _grown(tri._tri, 3 * cap_t)
+        self.half = _grown(tri.halfedges, 3 * cap_t)
+        self.fixed = _grown(np.where(tri._fixed, np.maximum(tri.edge_segment, 0) + 1, 0),
+                            3 * cap_t)
         self.hull_tri = np.full(cap_v, -1, np.int64)
         self.count = np.array([m3 // 3], np.int64)
         self.nv = np.array([n], np.int64)
         # Per vertex: the input segment ends of a Steiner point on a segment;
         # for input vertices, column 2 the smallest angle between segments there.
         self.root = np.full((cap_v, 3), -1, np.int64)
-        self.root[:n, 2] = smallest_segment_angles(tri)
-        self.region = padded(tri.region, cap_t)
+        self.root[:n, 2] = ruppert.segment_angles(self.x[:n], self.y[:n], self.tri[:m3],
+                                                  self.half[:m3], self.fixed[:m3], n)
+        self.region = _grown(tri.region, cap_t)
         self.vert_edge = np.full(cap_v, -1, np.int64)
-        self.heap_key = np.empty(cap_t)
-        self.heap_tri = np.empty((cap_t, 4), np.int64)
-        self.heap_n = np.zeros(1, np.int64)
+        self.heap_key = np.empty(2 * cap_t)        # the queue: see ruppert.heap_push
+        self.heap_tri = np.empty((2 * cap_t, 5), np.int64)
+        self.heap_n = np.zeros(ruppert.QUEUE_HEADER, np.int64)
         self.seg_queue = np.empty((cap_t, 4), np.int64)
         self.seg_n = np.zeros(1, np.int64)
         self.mark = np.zeros(cap_t, np.int64)
         self.stamp = np.zeros(1, np.int64)
         self.cavity = np.empty(cap_t, np.int64)
         self.stack = new_stack(cap_v)
-        self.given_up = np.full((cap_t, 3), -1, np.int64)
+        self.given_up = np.zeros((cap_t, 3), np.int64)   # see ruppert.give_up
 
     def arrays(self):
         return (self.x, self.y, self.z, self.tri, self.half, self.fixed, self.hull_tri,
@@ -279,28 +276,31 @@ class _State:
                 self.seg_queue, self.seg_n)
 
     def queues_full(self):
-        return (self.heap_n[0] >= len(self.heap_key) - 1
+        cap = len(self.heap_key) // 2
+        return (self.heap_n[ruppert.Q_SIZE] >= cap - 1
+                or (self.heap_n[ruppert.Q_TOP] >= cap and self.heap_n[ruppert.Q_FREE] < 0)
                 or self.seg_n[0] >= len(self.seg_queue) - 1)
 
     def grow(self, queues):
         cap_v = 2 * len(self.x)
         cap_t = 2 * cap_v
-        for name in ("x", "y", "z", "vert_edge"):
-            setattr(self, name, padded(getattr(self, name), cap_v, -1))
+        for name in ("x", "y", "z"):
+            setattr(self, name, _grown(getattr(self, name), cap_v))
+        self.vert_edge = padded(self.vert_edge, cap_v, -1)
         self.hull_tri = padded(self.hull_tri, cap_v, -1)
         self.root = padded(self.root, cap_v, -1)
         for name in ("tri", "half", "fixed"):
-            setattr(self, name, padded(getattr(self, name), 3 * cap_t))
-        self.region = padded(self.region, cap_t)
+            setattr(self, name, _grown(getattr(self, name), 3 * cap_t))
+        self.region = _grown(self.region, cap_t)
         self.mark = padded(self.mark, cap_t)
-        self.given_up = padded(self.given_up, cap_t, -1)
+        self.given_up = padded(self.given_up, cap_t)
         self.cavity = np.empty(cap_t, np.int64)
         self.stack = new_stack(cap_v)
         if queues:
             size = 2 * len(self.heap_key)
             self.heap_key = np.empty(size)
-            self.heap_tri = np.empty((size, 4), np.int64)
-            self.seg_queue = np.empty((size, 4), np.int64)
+            self.heap_tri = np.empty((size, 5), np.int64)
+            self.seg_queue = np.empty((2 * len(self.seg_queue), 4), np.int64)
 
 
 def _result(tri, state, added, status, params):
@@ -323,10 +323,9 @@ def _result(tri, state, added, status, params):
     out._copy_checks(tri)
     out.steiner_count = added
     out.refinement_complete = status == ruppert.FINISHED
-    x, y = np.ascontiguousarray(points[:, 0]), np.ascontiguousarray(points[:, 1])
-    kinds = ruppert.classify_triangles(x, y, triangles, half, fixed, state.root[:nv],
-                                       out.region, state.given_up, cos_bound, region_area, n,
-                                       min_len2)
+    kinds = ruppert.classify_triangles(state.x[:nv], state.y[:nv], triangles, half, fixed,
+                                       state.root[:nv], out.region, state.given_up, cos_bound,
+                                       region_area, n, min_len2)
     out.unrefined = np.flatnonzero(kinds != ruppert.GOOD)
     # A bad triangle left when the work ran out is the budget's; left when
     # the work was finished, the kernel could not place a vertex for it.
