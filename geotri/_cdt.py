@@ -44,7 +44,8 @@ def distinct_delaunay(xy, tolerance):
         tri, half, duplicate_of, status = _sweep(xy)
         if status == 0:
             vertex_of_row, first_row = _vertices_of(duplicate_of)
-            tri = vertex_of_row[tri]     # the sweep may have kept a later copy
+            if len(first_row) < len(xy):
+                tri = vertex_of_row[tri]  # the sweep may have kept a later copy
         else:
             vertex_of_row, first_row = merge_vertices(xy, 0.0)
     if status == 3:
@@ -61,6 +62,9 @@ def _sweep(xy):
 def _vertices_of(duplicate_of):
     """(vertex_of_row, first_row) from the sweep's duplicate_of: each group of
     equal rows is one vertex, numbered in order of its first row."""
+    if (duplicate_of < 0).all():
+        rows = np.arange(len(duplicate_of), dtype=np.int64)
+        return rows, rows.copy()
     duplicate_of = first_rows(duplicate_of)
     keep = duplicate_of < 0
     new_id = np.cumsum(keep, dtype=np.int64) - 1
@@ -143,8 +147,8 @@ class _State:
         self.x = padded(xy[:, 0], n + room)
         self.y = padded(xy[:, 1], n + room)
         cap_t = 2 * (n + room)
-        self.tri = padded(tri0, 3 * cap_t)
-        self.half = padded(half0, 3 * cap_t)
+        self.tri = extended(tri0, 3 * cap_t)
+        self.half = extended(half0, 3 * cap_t)
         self.fixed = np.zeros(3 * cap_t, np.int64)
         self.hull_tri = np.full(n + room, -1, np.int64)
         self.vert_edge = padded(cdt.vertex_edges(tri0, n), n + room, fill=-1)
@@ -163,15 +167,26 @@ class _State:
         self.hull_tri = padded(self.hull_tri, nv_cap, fill=-1)
         self.vert_edge = padded(self.vert_edge, nv_cap, fill=-1)
         self.created = padded(self.created, nv_cap - self.n, fill=-1)
-        for name in ("tri", "half", "fixed"):
-            setattr(self, name, padded(getattr(self, name), 6 * nv_cap))
+        m3 = 3 * int(self.count[0])
+        self.tri = extended(self.tri[:m3], 6 * nv_cap)
+        self.half = extended(self.half[:m3], 6 * nv_cap)
+        self.fixed = padded(self.fixed[:m3], 6 * nv_cap)
         self.workspace = cdt.new_workspace(nv_cap, 2 * nv_cap)
 
     def result(self, snap):
         nv, m3 = int(self.nv[0]), 3 * int(self.count[0])
         points = np.stack([self.x[:nv], self.y[:nv]], axis=1)
-        return CdtMesh(points, self.tri[:m3].copy(), self.half[:m3].copy(),
+        # Views, not copies: the spare capacity is freed with the mesh.
+        return CdtMesh(points, self.tri[:m3], self.half[:m3],
                        self.fixed[:m3] - 1, self.created[:nv - self.n].copy(), snap)
+
+
+def extended(a, size):
+    """a copied into a new array of ``size`` rows; the extra rows are left
+    uninitialised (the kernels write every slot before they read it)."""
+    out = np.empty((size,) + a.shape[1:], a.dtype)
+    out[:len(a)] = a
+    return out
 
 
 def padded(a, size, fill=0):

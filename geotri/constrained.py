@@ -156,11 +156,10 @@ def triangulate(source, segments=None, *, holes=None, exterior="auto", tolerance
         return _empty(pslg, xy, first_row, vertex_of_row)
     mesh = constrained_mesh(xy, seg, np.arange(len(seg), dtype=np.int64), dt,
                             progress=progress)
-    xy_of_row = xy[vertex_of_row]
-    comp, region, keep, clipped = _classify(mesh, pslg, xy_of_row, seeds, exterior)
+    comp, region, keep, clipped = _classify(mesh, pslg, xy, vertex_of_row, seeds, exterior)
     out = _assemble(mesh, pslg, xy, seg, first_row, vertex_of_row, comp, region, keep,
                     clipped, seeds, exterior)
-    if len(seg_row):
+    if len(seg_row) < len(pslg.segments):          # zero-length pieces were dropped
         out.edge_segment = np.where(out.edge_segment >= 0, seg_row[out.edge_segment], -1)
     if min_angle is None and max_area is None and not conforming:
         return out
@@ -202,23 +201,27 @@ def _empty(pslg, xy, first_row, vertex_of_row):
 
 # --- regions ------------------------------------------------------------------
 
-def _classify(mesh, pslg, xy_of_row, seeds, exterior):
+def _classify(mesh, pslg, xy, vertex_of_row, seeds, exterior):
     """Component, region and keep flag per component; whether anything is cut."""
-    x, y = _xy(mesh.points)
     comp, count = parity.label_components(mesh.halfedges, mesh.edge_constraint >= 0)
     has_polygons = len(pslg.part_feature) > 0
-    region = _component_regions(x, y, mesh.triangles, comp, count, pslg, xy_of_row) \
-        if has_polygons else np.full(count, -1, np.int64)
+    if has_polygons:
+        x, y = _xy(mesh.points)
+        region = _component_regions(x, y, mesh.triangles, comp, count, pslg,
+                                    xy[vertex_of_row])
+    else:
+        region = np.full(count, -1, np.int64)
     # A component reaching an unconstrained hull edge touches the unbounded
     # face without crossing a ring: outside every polygon, whatever rounding
     # did to its representative point (a sliver at a nearly flat vertex).
-    region[_touches_open_hull(mesh, comp, count)] = -1
+    open_hull = _touches_open_hull(mesh, comp, count)
+    region[open_hull] = -1
     if exterior == "keep":
         keep = np.ones(count, bool)
     elif has_polygons:
         keep = region >= 0
     elif exterior == "remove":
-        keep = ~_touches_open_hull(mesh, comp, count)
+        keep = ~open_hull
     else:
         keep = np.ones(count, bool)
     if len(seeds):

@@ -107,6 +107,12 @@ def insert_segment(x, y, nv, tri, half, fixed, hull_tri, count, vert_edge,
     e = edge_from_vertex(x, y, tri, half, count, vert_edge, a)
     if e < 0:
         return LOST
+    # Most segments of real data (dense polygon rings) are Delaunay edges
+    # already: find those by topology alone, before any orientation test.
+    f = edge_around(tri, half, e, b)
+    if f >= 0:
+        mark_fixed(half, fixed, f, cid)
+        return FINISHED
     kind, e = start_wedge(x, y, tri, half, a, b, e)
     if kind == FAIL:
         return LOST
@@ -588,6 +594,13 @@ def find_edge(x, y, tri, half, count, vert_edge, u, w):
     e0 = edge_from_vertex(x, y, tri, half, count, vert_edge, u)
     if e0 < 0:
         return -1
+    return edge_around(tri, half, e0, w)
+
+
+@noalloc
+def edge_around(tri, half, e0, w):
+    """A half-edge between u = tri[e0] and w (either direction), or -1:
+    a walk around u from e0, counter-clockwise then clockwise."""
     e = e0
     while True:  # counter-clockwise around u
         if tri[next_edge(e)] == w:

@@ -183,8 +183,8 @@ def sweep_loop(xs, ys, seeds, cx, cy, tri, half, fixed, hull_tri, count,
             dup[k] = k - 1 if dup[k - 1] < 0 else dup[k - 1]
             continue
         key = hash_key(px - cx, py - cy, hull_hash.size)
-        start = hull_prev[hull_vertex_near(hull_hash, hull_next, key)]
-        e = find_visible_edge(xs, ys, hull_next, start, px, py)
+        start = hull_vertex_near(hull_hash, hull_next, key)
+        e = find_visible_edge(xs, ys, hull_next, hull_prev, start, px, py, cx, cy)
         if e >= 0:
             e = add_to_hull(xs, ys, tri, half, fixed, hull_tri, count,
                             hull_next, hull_prev, e, k, stack)
@@ -216,14 +216,29 @@ def hull_vertex_near(hull_hash, hull_next, key):
 
 
 @noalloc
-def find_visible_edge(xs, ys, hull_next, start, px, py):
-    """A hull vertex e whose edge e -> next(e) has p strictly outside; -1 if none."""
+def find_visible_edge(xs, ys, hull_next, hull_prev, start, px, py, cx, cy):
+    """A hull vertex e whose edge e -> next(e) has p strictly outside; -1 if none.
+
+    The walk goes from ``start`` towards p's side of the ray centre -> start:
+    the hash vertex is only near p in angle, and with clustered input
+    (borders of a map) a one-way walk often went round the hull.  Either
+    way the walk covers the whole hull before it gives up.
+    """
+    if orient2d(cx, cy, xs[start], ys[start], px, py) >= 0:
+        e = start
+        while True:
+            q = hull_next[e]
+            if orient2d(xs[e], ys[e], xs[q], ys[q], px, py) < 0:
+                return e
+            e = q
+            if e == start:
+                return -1
     e = start
     while True:
-        q = hull_next[e]
-        if orient2d(xs[e], ys[e], xs[q], ys[q], px, py) < 0:
-            return e
-        e = q
+        r = hull_prev[e]
+        if orient2d(xs[r], ys[r], xs[e], ys[e], px, py) < 0:
+            return r
+        e = r
         if e == start:
             return -1
 
