@@ -106,10 +106,14 @@ def constrained_mesh(xy, segments, segment_ids, dt, progress=None):
     state = _State(xy, *dt, room=max(64, k // 2))
     # Crossings closer than this to a vertex use it (relative to the extent).
     snap = SNAP * max(np.ptp(state.x[:n]), np.ptp(state.y[:n]))
+    # The queue pops its last row first: put the segments there in a
+    # space-filling-curve order, so that consecutive insertions touch
+    # nearby (cached) parts of the mesh.
+    order = cdt.spatial_order(state.x, state.y, segments)[::-1]
     queue = np.empty((max(2 * k, 16), 3), np.int64)
-    queue[:k, 0] = segments[::-1, 0]
-    queue[:k, 1] = segments[::-1, 1]
-    queue[:k, 2] = segment_ids[::-1]
+    queue[:k, 0] = segments[order, 0]
+    queue[:k, 1] = segments[order, 1]
+    queue[:k, 2] = segment_ids[order]
     qn = np.array([k], np.int64)
     while True:
         queue, status = cdt.insert_constraints(*state.arrays(), queue, qn, state.created,

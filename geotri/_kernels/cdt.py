@@ -57,6 +57,77 @@ def vertex_edges(tri, n_vertices):
 
 
 @kernel
+def spatial_order(x, y, segments):
+    """An insertion order of the segments along a Z-order (Morton) curve.
+
+    Input order (random roads, say) makes every insertion a cache miss;
+    in curve order consecutive segments mostly lie in nearby parts of the
+    mesh.  A stable counting sort by the curve cell of each midpoint, on a
+    grid of about one cell per four segments: O(k), and segments in one
+    cell keep their input order (a ring stays a ring).  Input that is
+    mostly in chain order already (rings, lines: consecutive segments
+    close together) is kept as it is.  Any order gives the same
+    triangulation.
+    """
+    k = segments.shape[0]
+    order = np.arange(k)
+    if k < 64 or chained(x, y, segments):
+        return order
+    bits = 1
+    while bits < 15 and 4 ** (bits + 1) * 4 <= k:
+        bits += 1
+    mx = np.empty(k)
+    my = np.empty(k)
+    for i in range(k):
+        mx[i] = x[segments[i, 0]] + x[segments[i, 1]]
+        my[i] = y[segments[i, 0]] + y[segments[i, 1]]
+    cell = np.empty(k, np.int64)
+    side = 2 ** bits
+    x0, y0 = mx.min(), my.min()
+    sx = side / max(mx.max() - x0, 1e-300)
+    sy = side / max(my.max() - y0, 1e-300)
+    for i in range(k):
+        cx = min(int((mx[i] - x0) * sx), side - 1)
+        cy = min(int((my[i] - y0) * sy), side - 1)
+        cell[i] = interleave(cx, cy, bits)
+    start = np.zeros(side * side + 1, np.int64)
+    for i in range(k):
+        start[cell[i] + 1] += 1
+    for c in range(side * side):
+        start[c + 1] += start[c]
+    for i in range(k):
+        order[start[cell[i]]] = i
+        start[cell[i]] += 1
+    return order
+
+
+@noalloc
+def chained(x, y, segments):
+    """Whether at least 3/4 of consecutive segments are near each other
+    (their midpoints closer than the sum of their lengths, in L1)."""
+    close = 0
+    for i in range(1, segments.shape[0]):
+        a, b = segments[i - 1, 0], segments[i - 1, 1]
+        c, d = segments[i, 0], segments[i, 1]
+        gap = (abs(x[a] + x[b] - x[c] - x[d]) + abs(y[a] + y[b] - y[c] - y[d])) * 0.5
+        reach = (abs(x[a] - x[b]) + abs(y[a] - y[b]) + abs(x[c] - x[d])
+                 + abs(y[c] - y[d]))
+        if gap <= reach:
+            close += 1
+    return 4 * close >= 3 * (segments.shape[0] - 1)
+
+
+@noalloc
+def interleave(cx, cy, bits):
+    """The Morton index of cell (cx, cy): bits of cx and cy alternating."""
+    key = 0
+    for b in range(bits):
+        key |= ((cx >> b) & 1) << (2 * b)
+        key |= ((cy >> b) & 1) << (2 * b + 1)
+    return key
+
+
+@kernel
 def new_workspace(vertex_room, triangle_room):
     """Scratch arrays for insert_constraints: (work, sub, mark)."""
     work = np.empty((11, 2 * vertex_room + 16), np.int64)
@@ -261,8 +332,9 @@ def push(queue, qn, a, b, cid):
 
 @noalloc
 def mark_fixed(half, fixed, e, cid):
-    """Flag edge e (and its twin) as a constraint, keeping an earlier id."""
-    if fixed[e] == 0:
+    """Flag edge e (and its twin) as a constraint; of overlapping segments
+    the lowest id names it (whatever the insertion order)."""
+    if fixed[e] == 0 or cid + 1 < fixed[e]:
         fixed[e] = cid + 1
         if half[e] >= 0:
             fixed[half[e]] = cid + 1
