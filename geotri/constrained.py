@@ -150,7 +150,7 @@ def triangulate(source, segments=None, *, holes=None, exterior="auto", tolerance
     pslg = _pslg.from_input(source, segments)
     seeds = _pslg.as_seeds(holes)
     vertex_of_row, first_row, dt = distinct_delaunay(pslg.xy, tolerance)
-    xy = pslg.xy[first_row]
+    xy = pslg.xy if len(first_row) == len(pslg.xy) else pslg.xy[first_row]
     seg, seg_row = _vertex_segments(pslg, vertex_of_row)
     if dt is None:
         return _empty(pslg, xy, first_row, vertex_of_row)
@@ -188,6 +188,8 @@ def _vertex_segments(pslg, vertex_of_row):
             "of rows " + _pslg._list(np.flatnonzero(zero))
         warnings.warn(f"triangulate: skipped {int(zero.sum())} zero-length segment piece(s) "
                       f"{where} (repeated or snapped vertices)", GeotriWarning, stacklevel=3)
+    if not zero.any():
+        return np.ascontiguousarray(seg, dtype=np.int64), np.arange(len(seg))
     return np.ascontiguousarray(seg[~zero], dtype=np.int64), np.flatnonzero(~zero)
 
 
@@ -336,9 +338,10 @@ def _assemble(mesh, pslg, xy, seg, first_row, vertex_of_row, comp, region, keep,
         clipped=clipped,
         edge_segment=constraint,
     )
-    out._set_checks(mesh.points[seg], new_id[seg], seeds,
-                    _domain_builder(pslg, xy, vertex_of_row, seg, seeds, exterior),
-                    snap=mesh.snap)
+    points = mesh.points
+    out._set_lazy_checks(lambda: (points[seg], new_id[seg]), seeds,
+                         _domain_builder(pslg, xy, vertex_of_row, seg, seeds, exterior),
+                         snap=mesh.snap)
     return out
 
 

@@ -73,8 +73,7 @@ class Triangulation:
         self.region = (np.full(triangles.size // 3, -1, np.int64) if region is None
                        else region)
         self.clipped = bool(clipped)
-        self._input_segments = None   # (k, 2, 2) coordinates of the input segments
-        self._input_vertices = None   # (k, 2) their end vertices (-1: cut away)
+        self._segment_checks = None   # the two arrays below, or a function making them
         self._hole_seeds = None       # (h, 2)
         self._domain = None           # callable -> expected domain (shapely)
         self._snap = 0.0              # distance within which crossings were snapped
@@ -90,15 +89,36 @@ class Triangulation:
         within this distance, so a chain vertex may be that far off its segment.
         """
         self._snap = float(snap)
-        self._input_segments = segment_xy
-        self._input_vertices = segment_vertices
+        self._segment_checks = (segment_xy, segment_vertices)
         self._hole_seeds = hole_seeds
         self._domain = domain
 
+    def _set_lazy_checks(self, segments, hole_seeds, domain, snap=0.0):
+        """As ``_set_checks``, with ``segments()`` returning its first two
+        arguments when ``validate`` first needs them (most results are
+        never validated, and the arrays cost a pass over the input)."""
+        self._set_checks(None, None, hole_seeds, domain, snap)
+        self._segment_checks = segments
+
+    @property
+    def _input_segments(self):
+        """(k, 2, 2) coordinates of the input segments (None: not known)."""
+        return self._checked_segments()[0]
+
+    @property
+    def _input_vertices(self):
+        """(k, 2) the input segments' end vertices (-1: cut away)."""
+        return self._checked_segments()[1]
+
+    def _checked_segments(self):
+        if callable(self._segment_checks):
+            self._segment_checks = self._segment_checks()
+        return self._segment_checks or (None, None)
+
     def _copy_checks(self, other):
         """Check against what ``other`` (the unrefined input) was asked for."""
-        self._set_checks(other._input_segments, other._input_vertices, other._hole_seeds,
-                         other._domain, other._snap)
+        self._set_checks(None, None, other._hole_seeds, other._domain, other._snap)
+        self._segment_checks = other._segment_checks
 
     @property
     def areas(self):

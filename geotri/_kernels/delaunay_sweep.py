@@ -100,45 +100,63 @@ def hash_key(dx, dy, size):
     return int(pseudo_angle(dx, dy) * size) % size
 
 
-@kernel
 def delaunay_sweep(x, y):
-    """Delaunay-triangulate the points (x, y).
+    """Delaunay-triangulate the points (x, y) (contiguous float64 arrays).
 
     Returns (triangles, halfedges, duplicate_of, status):
     ``duplicate_of[i]`` is -1 for a vertex and otherwise the index of an
     earlier-kept point with the same coordinates; status is 0 on success,
     1 when all points coincide, 2 when they are all collinear (no triangles).
+
+    Two kernels around numpy's argsort (about three times as fast as
+    numba's, which took a tenth of the whole sweep).
     """
-    n = x.size
-    duplicate_of = np.full(n, -1, np.int64)
-    empty = np.empty(0, np.int64)
-    if n < 3:
-        return empty, empty, duplicate_of, 1
+    seeds, cx, cy, status = sweep_centre(x, y)
+    if status != 0:
+        empty = np.empty(0, np.int64)
+        return empty, empty, np.full(x.size, -1, np.int64), status
+    order = np.argsort((x - cx) ** 2 + (y - cy) ** 2)
+    return sweep_in_order(x, y, order, seeds, cx, cy)
+
+
+@kernel
+def sweep_centre(x, y):
+    """The seed triangle (i0, i1, i2) and the centre (cx, cy) of the sweep.
+
+    Returns (seeds, cx, cy, status), status as for ``delaunay_sweep``.
+    """
+    seeds = np.full(3, -1, np.int64)
+    if x.size < 3:
+        return seeds, 0.0, 0.0, 1
     i0, i1, i2 = choose_seed(x, y)
     if i1 < 0 or i2 < 0:
-        return empty, empty, duplicate_of, 1 if i1 < 0 else 2
+        return seeds, 0.0, 0.0, 1 if i1 < 0 else 2
+    seeds[0], seeds[1], seeds[2] = i0, i1, i2
     cx, cy = circumcentre(x[i0], y[i0], x[i1], y[i1], x[i2], y[i2])
     if not (np.isfinite(cx) and np.isfinite(cy)):
         cx = (x[i0] + x[i1] + x[i2]) / 3.0
         cy = (y[i0] + y[i1] + y[i2]) / 3.0
+    return seeds, cx, cy, 0
 
+
+@kernel
+def sweep_in_order(x, y, order, seed_rows, cx, cy):
+    """The sweep over the points in ``order`` (by distance from (cx, cy))."""
+    n = x.size
     # Work on coordinates stored in sweep order: consecutive insertions then
     # touch nearby memory.
-    order = np.argsort((x - cx) ** 2 + (y - cy) ** 2)
     xs = x[order]
     ys = y[order]
     seeds = np.empty(3, np.int64)
     for k in range(n):
         i = order[k]
-        if i == i0:
-            seeds[0] = k
-        elif i == i1:
-            seeds[1] = k
-        elif i == i2:
-            seeds[2] = k
+        for j in range(3):
+            if i == seed_rows[j]:
+                seeds[j] = k
     tri, half, dup, ok = sweep(xs, ys, seeds, cx, cy)
     for e in range(tri.size):
         tri[e] = order[tri[e]]
+    duplicate_of = np.full(n, -1, np.int64)
     for k in range(n):
         if dup[k] >= 0:
             duplicate_of[order[k]] = order[dup[k]]

@@ -30,7 +30,7 @@ import math
 import numpy as np
 
 from .halfedge import next_edge, prev_edge
-from .jit import kernel
+from .jit import kernel, noalloc
 from .mesh import INSIDE, ON_EDGE, ON_VERTEX, locate
 from .predicates import orient2d
 
@@ -43,33 +43,44 @@ FAN_MISSED = 2       # some triangles at a vertex are in no fan (two stars at on
 def label_components(half, blocked):
     """Component label of every triangle; edges with ``blocked[e]`` separate.
 
-    Returns ``(comp, count)``: ``comp[t]`` in ``0 .. count - 1``.
+    Returns ``(comp, count)``: ``comp[t]`` in ``0 .. count - 1``, numbered
+    in order of each component's first triangle.  Union-find over one
+    pass through the half-edges in memory order (a flood fill jumps around
+    the arrays, and on large meshes waited on the cache).
     """
     m = half.size // 3
-    comp = np.full(m, -1, np.int64)
-    stack = np.empty(m, np.int64)
-    count = 0
-    for seed in range(m):
-        if comp[seed] >= 0:
+    parent = np.arange(m)
+    for e in range(3 * m):
+        h = half[e]
+        if h < e or blocked[e]:      # each interior edge once; h = -1 on the hull
             continue
-        comp[seed] = count
-        top = 0
-        stack[0] = seed
-        top = 1
-        while top > 0:
-            top -= 1
-            t = stack[top]
-            for e in range(3 * t, 3 * t + 3):
-                h = half[e]
-                if h < 0 or blocked[e]:
-                    continue
-                u = h // 3
-                if comp[u] < 0:
-                    comp[u] = count
-                    stack[top] = u
-                    top += 1
-        count += 1
+        ra = find_root(parent, e // 3)
+        rb = find_root(parent, h // 3)
+        if ra < rb:
+            parent[rb] = ra
+        elif rb < ra:
+            parent[ra] = rb
+    # Roots are the smallest triangle of their set, so one pass in order
+    # numbers the components as met.
+    comp = parent
+    count = 0
+    for t in range(m):
+        r = parent[t]
+        if r == t:
+            comp[t] = count
+            count += 1
+        else:
+            comp[t] = comp[r]
     return comp, count
+
+
+@noalloc
+def find_root(parent, t):
+    """The root of t's set, halving the path on the way."""
+    while parent[t] != t:
+        parent[t] = parent[parent[t]]
+        t = parent[t]
+    return t
 
 
 @kernel
