@@ -37,6 +37,7 @@ class Pslg(NamedTuple):
     segment_part: np.ndarray   # (k,) int64 polygon part of a ring segment, else -1
     part_feature: np.ndarray   # (P,) int64 input feature of each polygon part
     from_rings: np.ndarray     # (k,) bool: a piece of a ring or line (not a PSLG row pair)
+    polygons: np.ndarray = None  # (P,) the polygon parts (shapely), for the crossing check
 
 
 def from_input(source, segments=None):
@@ -122,7 +123,7 @@ def _from_geometries(geoms):
     part_of_leaf = np.full(len(leaves), -1, np.int64)
     part_of_leaf[polys] = np.arange(int(polys.sum()))
     part_feature = feature[polys]
-    _warn_self_intersections(leaves[polys], part_feature)
+    polygons = leaves[polys]
     leaves, (feature, part, kind) = _expand(
         leaves, polys, shapely.get_rings, feature, part_of_leaf, kind)
     has_z = bool(shapely.has_z(leaves).any()) if len(leaves) else False
@@ -134,7 +135,7 @@ def _from_geometries(geoms):
     seg = np.stack([rows, rows + 1], axis=1).astype(np.int64)
     leaf = owner[rows]
     return Pslg(xy, z, seg, feature[leaf].astype(np.int64), part[leaf].astype(np.int64),
-                part_feature.astype(np.int64), np.ones(len(seg), bool))
+                part_feature.astype(np.int64), np.ones(len(seg), bool), polygons)
 
 
 def _flatten(geoms):
@@ -170,10 +171,20 @@ def _expand(geoms, mask, split, *labels):
     return out, tuple(np.concatenate([lab[~mask], lab[mask][idx]])[order] for lab in labels)
 
 
-def _warn_self_intersections(polygons, part_feature):
-    """Warn (naming features) about rings that cross themselves or each other."""
-    if len(polygons) == 0:
+def warn_self_intersections(pslg, suspects=None, stacklevel=4):
+    """Warn (naming features) about rings that cross themselves or each other.
+
+    GEOS decides (``is_valid_reason``), but only for the polygon parts in
+    ``suspects`` when given: the parts in which the constrained
+    triangulation saw something a valid polygon cannot have (see
+    ``geotri.constrained._suspect_parts``); running ``is_valid`` on every
+    part cost a tenth of a whole triangulation.
+    """
+    polygons, part_feature = pslg.polygons, pslg.part_feature
+    if polygons is None or len(polygons) == 0:
         return
+    if suspects is not None:
+        polygons, part_feature = polygons[suspects], part_feature[suspects]
     bad = ~shapely.is_valid(polygons)
     if bad.any():
         reasons = shapely.is_valid_reason(polygons[bad])
@@ -183,7 +194,7 @@ def _warn_self_intersections(polygons, part_feature):
             feats = np.unique(part_feature[bad][crossing])
             warnings.warn(f"triangulate: polygon rings intersect themselves or each other in "
                           f"feature {_list(feats)}; the even-odd rule decides what is inside",
-                          GeotriWarning, stacklevel=5)
+                          GeotriWarning, stacklevel=stacklevel)
 
 
 def _check_finite(xy, feature_of_row):

@@ -23,7 +23,7 @@ from . import _pslg
 from ._cdt import constrained_mesh, distinct_delaunay
 from ._kernels import parity
 from .delaunay import DegenerateInputWarning
-from .errors import GeotriWarning, InputError
+from .errors import GeotriError, GeotriWarning, InputError
 from .refine import refine
 from .triangulation import Triangulation
 
@@ -153,9 +153,16 @@ def triangulate(source, segments=None, *, holes=None, exterior="auto", tolerance
     xy = pslg.xy if len(first_row) == len(pslg.xy) else pslg.xy[first_row]
     seg, seg_row = _vertex_segments(pslg, vertex_of_row)
     if dt is None:
+        _pslg.warn_self_intersections(pslg, stacklevel=3)
         return _empty(pslg, xy, first_row, vertex_of_row)
-    mesh = constrained_mesh(xy, seg, np.arange(len(seg), dtype=np.int64), dt,
-                            progress=progress)
+    try:
+        mesh = constrained_mesh(xy, seg, np.arange(len(seg), dtype=np.int64), dt,
+                                progress=progress)
+    except GeotriError:
+        _pslg.warn_self_intersections(pslg, stacklevel=3)
+        raise
+    _pslg.warn_self_intersections(pslg, _suspect_parts(mesh, pslg, seg, seg_row),
+                                  stacklevel=3)
     comp, region, keep, clipped = _classify(mesh, pslg, xy, vertex_of_row, seeds, exterior)
     out = _assemble(mesh, pslg, xy, seg, first_row, vertex_of_row, comp, region, keep,
                     clipped, seeds, exterior)
@@ -191,6 +198,17 @@ def _vertex_segments(pslg, vertex_of_row):
     if not zero.any():
         return np.ascontiguousarray(seg, dtype=np.int64), np.arange(len(seg))
     return np.ascontiguousarray(seg[~zero], dtype=np.int64), np.flatnonzero(~zero)
+
+
+def _suspect_parts(mesh, pslg, seg, seg_row):
+    """Polygon parts whose rings may cross or touch themselves or each other
+    (what the CDT shows: ``parity.suspect_parts``); GEOS decides on these."""
+    n_parts = len(pslg.part_feature)
+    if n_parts == 0:
+        return np.zeros(0, np.int64)
+    return parity.suspect_parts(mesh.triangles, mesh.halfedges, mesh.edge_constraint, seg,
+                                pslg.segment_part[seg_row], n_parts,
+                                len(mesh.points) - len(mesh.created_from), len(mesh.points))
 
 
 def _empty(pslg, xy, first_row, vertex_of_row):

@@ -385,6 +385,42 @@ def test_bow_tie_warns_and_uses_even_odd():
     assert math.isclose(areas[tri.region == 1].sum(), 2.0)
 
 
+def _self_intersection_warning(geoms):
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        geotri.triangulate(geoms)
+    return [str(w.message) for w in caught if "intersect themselves" in str(w.message)]
+
+
+def _geos_self_intersecting(geoms):
+    """Features with a part GEOS calls self-intersecting (the warning's rule)."""
+    feats = set()
+    for i, g in enumerate(geoms):
+        for part in shapely.get_parts(g):
+            if "Self-intersection" in shapely.is_valid_reason(part):
+                feats.add(i)
+    return sorted(feats)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_self_intersection_warning_agrees_with_geos(seed):
+    # Rings on a small grid: crossings, touching rings, spikes, shared and
+    # repeated edges, holes on the shell, neighbours sharing borders.
+    rng = np.random.default_rng(seed)
+    for _ in range(40):
+        geoms = []
+        for f in range(int(rng.integers(1, 4))):
+            shell = rng.integers(0, 6, (int(rng.integers(3, 8)), 2)) + 10 * int(rng.integers(0, 2))
+            holes = [rng.integers(0, 6, (int(rng.integers(3, 5)), 2))] if rng.random() < 0.5 else []
+            geoms.append(shapely.Polygon(shell.astype(float), [h.astype(float) for h in holes]))
+        expected = _geos_self_intersecting(geoms)
+        got = _self_intersection_warning(geoms)
+        if expected:
+            assert len(got) == 1 and f"feature {', '.join(map(str, expected))};" in got[0]
+        else:
+            assert got == []
+
+
 def test_empty_geometries_warn_with_index():
     with pytest.warns(geotri.GeotriWarning, match=r"feature 1, 3"):
         tri = geotri.triangulate([shapely.box(0, 0, 1, 1), shapely.Polygon(),

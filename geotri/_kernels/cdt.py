@@ -37,6 +37,7 @@ EDGE, ALONG, WEDGE, FAIL = 0, 1, 2, 3
 DONE, THROUGH_VERTEX, CROSSING = 0, 1, 2
 # Results of insert_constraints (LOST: the walk left the mesh, a bug).
 FINISHED, NEED_ROOM, BUDGET_SPENT, CROSSING_OUTSIDE, LOST = 0, 1, 2, 3, 4
+QUEUE_FULL = 5  # internal: the queue must grow first
 
 # Rows of the work array: removed triangles, then per side the chain
 # vertices and the twin / flag of each boundary edge; the flip stack;
@@ -149,15 +150,34 @@ def insert_constraints(x, y, nv, tri, half, fixed, hull_tri, count, vert_edge,
     NEED_ROOM asks the caller for larger arrays before calling again.
     """
     done = 0
-    while qn[0] > 0:
-        if done >= budget:
-            return queue, BUDGET_SPENT
-        if nv[0] >= x.size or 3 * (count[0] + 2) > tri.size:
-            return queue, NEED_ROOM
+    while True:
         # One segment queues at most 4 pieces plus one per cavity edge.
         if qn[0] + x.size + 16 > queue.shape[0]:
             queue = np.concatenate((queue, np.empty((queue.shape[0] + x.size + 16, 3),
                                                     np.int64)))
+        status, done = insert_queued(x, y, nv, tri, half, fixed, hull_tri, count, vert_edge,
+                                     queue, qn, created, n_input, budget, done, work, sub,
+                                     mark, stamp, snap2)
+        if status != QUEUE_FULL:
+            return queue, status
+
+
+@noalloc
+def insert_queued(x, y, nv, tri, half, fixed, hull_tri, count, vert_edge,
+                  queue, qn, created, n_input, budget, done, work, sub, mark, stamp, snap2):
+    """The loop of ``insert_constraints``; returns (status, segments done).
+
+    Apart from the kernel that may grow the queue: numba counts references
+    to every array argument of every call made from a function that may
+    allocate, which cost more than finding most segments in the mesh.
+    """
+    while qn[0] > 0:
+        if done >= budget:
+            return BUDGET_SPENT, done
+        if nv[0] >= x.size or 3 * (count[0] + 2) > tri.size:
+            return NEED_ROOM, done
+        if qn[0] + x.size + 16 > queue.shape[0]:
+            return QUEUE_FULL, done
         qn[0] -= 1
         a, b, cid = queue[qn[0], 0], queue[qn[0], 1], queue[qn[0], 2]
         done += 1
@@ -168,8 +188,8 @@ def insert_constraints(x, y, nv, tri, half, fixed, hull_tri, count, vert_edge,
                                 queue, qn, created, n_input, a, b, cid, work, sub,
                                 mark, stamp[0], snap2)
         if status != FINISHED:
-            return queue, status
-    return queue, FINISHED
+            return status, done
+    return FINISHED, done
 
 
 @noalloc

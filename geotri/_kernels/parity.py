@@ -383,3 +383,119 @@ def walk_segments(x, y, adj_start, adj, seg, created, rel_tol, abs_tol):
         if top < 0:
             stuck[s] = farthest
     return stuck
+
+
+@kernel
+def suspect_parts(tri, half, constraint, seg, part, n_parts, n_input, n_vertices):
+    """Polygon parts whose rings may cross or touch themselves or each other.
+
+    ``constraint[e]`` names the input segment (row of ``seg``) along
+    half-edge e, -1 for none; overlapping segments name their shared edges
+    by the lowest id.  ``part[s]`` is the polygon part of segment s (-1:
+    not a ring); the segments of a part are contiguous.  Vertices from
+    ``n_input`` on were created at crossings.
+
+    Two ring segments of one part meet only at the vertex they share in
+    the ring unless (1) a vertex starts two segments of the part (a ring
+    passing twice, or two rings meeting), (2) a segment's chain of edges
+    runs through a vertex of its own part or a crossing, or (3) a segment
+    lies along others of its part.  Each is flagged; so is (3') a segment
+    covered by several lower ones (rare; not sorted out).  Vertices of
+    other parts on a ring (a neighbour's border) flag nothing.
+    """
+    k = seg.shape[0]
+    out = np.zeros(n_parts, np.bool_)
+    # (1) and the contiguous range of each part.
+    first = np.full(n_parts, -1, np.int64)
+    last_seg = np.full(n_parts, -1, np.int64)
+    mark = np.full(n_vertices, -1, np.int64)
+    for s in range(k):
+        p = part[s]
+        if p < 0:
+            continue
+        if first[p] < 0:
+            first[p] = s
+        last_seg[p] = s
+        v = seg[s, 0]
+        if mark[v] == p:
+            out[p] = True
+        mark[v] = p
+    # (2): chain vertices that are not the segment's own ends, by part.
+    count = np.zeros(k, np.int64)
+    pair_part = np.empty(2 * tri.size // 3 + 2, np.int64)
+    pair_vertex = np.empty(2 * tri.size // 3 + 2, np.int64)
+    npairs = 0
+    for e in range(tri.size):
+        s = constraint[e]
+        if s < 0 or half[e] > e:      # each edge once (its higher half, or on the hull)
+            continue
+        count[s] += 1
+        p = part[s]
+        if p < 0:
+            continue
+        for j in range(2):
+            x = tri[e] if j == 0 else tri[next_edge(e)]
+            if x == seg[s, 0] or x == seg[s, 1]:
+                continue
+            if x >= n_input:
+                out[p] = True
+            else:
+                pair_part[npairs] = p
+                pair_vertex[npairs] = x
+                npairs += 1
+    # (3), (3'): a segment naming no edge lies along lower ones; find the
+    # edge between its ends, if there is one.
+    need = np.zeros(n_vertices, np.bool_)
+    for s in range(k):
+        if part[s] >= 0 and count[s] == 0:
+            need[seg[s, 0]] = True
+    vert_edge = np.full(n_vertices, -1, np.int64)
+    for e in range(tri.size):
+        if need[tri[e]]:
+            vert_edge[tri[e]] = e
+    for s in range(k):
+        p = part[s]
+        if p < 0 or count[s] > 0:
+            continue
+        t = named_between(tri, half, constraint, vert_edge, seg[s, 0], seg[s, 1])
+        if t < 0 or part[t] == p:
+            out[p] = True
+    # (2) per part: mark the part's vertices, test its pairs.
+    order = np.argsort(pair_part[:npairs], kind="mergesort")
+    i = 0
+    for p in range(n_parts):
+        if i >= npairs or pair_part[order[i]] != p:
+            continue
+        for s in range(first[p], last_seg[p] + 1):
+            mark[seg[s, 0]] = n_parts + p     # fresh stamp, apart from (1)'s
+            mark[seg[s, 1]] = n_parts + p
+        while i < npairs and pair_part[order[i]] == p:
+            if mark[pair_vertex[order[i]]] == n_parts + p:
+                out[p] = True
+            i += 1
+    return np.flatnonzero(out)
+
+
+@kernel
+def named_between(tri, half, constraint, vert_edge, a, b):
+    """The segment named by the edge a-b, or -1 if there is no such edge."""
+    e0 = vert_edge[a]
+    if e0 < 0:
+        return -1
+    e = e0
+    while True:  # counter-clockwise around a
+        if tri[next_edge(e)] == b:
+            return constraint[e]
+        if tri[prev_edge(e)] == b:
+            return constraint[prev_edge(e)]
+        e = half[prev_edge(e)]
+        if e < 0 or e == e0:
+            break
+    e = e0
+    while half[e] >= 0:  # clockwise, from a hull vertex
+        e = next_edge(half[e])
+        if e == e0:
+            break
+        if tri[next_edge(e)] == b:
+            return constraint[e]
+    return -1
