@@ -9,7 +9,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ._kernels import cdt
-from ._kernels.delaunay_sweep import delaunay_sweep
+from ._kernels.delaunay_sweep import delaunay_sweep_room
 from ._pslg import merge_vertices
 from .delaunay import first_rows
 from .errors import GeotriError
@@ -28,35 +28,44 @@ class CdtMesh(NamedTuple):
     snap: float                  # crossings this close to a vertex were moved onto it
 
 
-def distinct_delaunay(xy, tolerance):
+def distinct_delaunay(xy, tolerance, n_segments=0):
     """The distinct vertices of the rows ``xy`` and their Delaunay triangulation.
 
     Returns ``(vertex_of_row, first_row, dt)``: as
-    :func:`geotri._pslg.merge_vertices`, and ``dt = (triangles, halfedges)``
-    over the vertices ``xy[first_row]``, or None if they are fewer than 3 or
-    all collinear.  Without a tolerance, the sweep itself finds the exact
+    :func:`geotri._pslg.merge_vertices`, and ``dt = (triangles, halfedges,
+    count)`` over the vertices ``xy[first_row]`` (the first ``3 * count``
+    entries; the arrays have the room :func:`constrained_mesh` needs for
+    ``n_segments`` constraints), or None if they are fewer than 3 or all
+    collinear.  Without a tolerance, the sweep itself finds the exact
     duplicates (cheaper than sorting the rows first).
     """
+    spare = 2 * vertex_room(n_segments)
     if tolerance > 0:
         vertex_of_row, first_row = merge_vertices(xy, tolerance)
-        tri, half, _, status = _sweep(xy[first_row])
+        tri, half, count, _, status = _sweep(xy[first_row], spare)
     else:
-        tri, half, duplicate_of, status = _sweep(xy)
+        tri, half, count, duplicate_of, status = _sweep(xy, spare)
         if status == 0:
             vertex_of_row, first_row = _vertices_of(duplicate_of)
             if len(first_row) < len(xy):
-                tri = vertex_of_row[tri]  # the sweep may have kept a later copy
+                # The sweep may have kept a later copy.
+                tri[:3 * count] = vertex_of_row[tri[:3 * count]]
         else:
             vertex_of_row, first_row = merge_vertices(xy, 0.0)
     if status == 3:
         raise GeotriError("constrained triangulation: internal error (a point fell outside "
                           "the hull during the sweep); please report this input")
-    return vertex_of_row, first_row, (tri, half) if status == 0 else None
+    return vertex_of_row, first_row, (tri, half, count) if status == 0 else None
 
 
-def _sweep(xy):
-    return delaunay_sweep(np.ascontiguousarray(xy[:, 0], dtype=np.float64),
-                          np.ascontiguousarray(xy[:, 1], dtype=np.float64))
+def vertex_room(n_segments):
+    """Room for created vertices that the CDT starts with (it grows on demand)."""
+    return max(64, n_segments // 2)
+
+
+def _sweep(xy, spare):
+    return delaunay_sweep_room(np.ascontiguousarray(xy[:, 0], dtype=np.float64),
+                               np.ascontiguousarray(xy[:, 1], dtype=np.float64), spare)
 
 
 def _vertices_of(duplicate_of):
@@ -83,8 +92,9 @@ def constrained_mesh(xy, segments, segment_ids, dt, progress=None):
         Vertex index pairs; crossings, overlaps and duplicates are allowed.
     segment_ids : (k,) int64
         The caller's label of each segment (>= 0).
-    dt : (triangles, halfedges)
-        The Delaunay triangulation of ``xy`` (from :func:`distinct_delaunay`).
+    dt : (triangles, halfedges, count)
+        The Delaunay triangulation of ``xy`` (from :func:`distinct_delaunay`):
+        the first ``3 * count`` entries, in arrays that may have room beyond.
     progress : callable(fraction, message), optional
 
     Returns
@@ -103,7 +113,7 @@ def constrained_mesh(xy, segments, segment_ids, dt, progress=None):
     segments = np.ascontiguousarray(segments, dtype=np.int64).reshape(-1, 2)
     segment_ids = np.ascontiguousarray(segment_ids, dtype=np.int64).ravel()
     n, k = len(xy), len(segments)
-    state = _State(xy, *dt, room=max(64, k // 2))
+    state = _State(xy, *dt, room=vertex_room(k))
     # Crossings closer than this to a vertex use it (relative to the extent).
     snap = SNAP * max(np.ptp(state.x[:n]), np.ptp(state.y[:n]))
     # The queue pops its last row first: put the segments there in a
@@ -143,19 +153,21 @@ def constrained_mesh(xy, segments, segment_ids, dt, progress=None):
 class _State:
     """The growable arrays of the kernel (capacity beyond what is in use)."""
 
-    def __init__(self, xy, tri0, half0, room):
+    def __init__(self, xy, tri0, half0, count, room):
         n = len(xy)
         self.n = n
         self.nv = np.array([n], np.int64)
-        self.count = np.array([tri0.size // 3], np.int64)
+        self.count = np.array([count], np.int64)
         self.x = padded(xy[:, 0], n + room)
         self.y = padded(xy[:, 1], n + room)
         cap_t = 2 * (n + room)
-        self.tri = extended(tri0, 3 * cap_t)
-        self.half = extended(half0, 3 * cap_t)
+        m3 = 3 * count
+        # The sweep's arrays usually have the room already: no copy then.
+        self.tri = tri0 if tri0.size >= 3 * cap_t else extended(tri0[:m3], 3 * cap_t)
+        self.half = half0 if half0.size >= 3 * cap_t else extended(half0[:m3], 3 * cap_t)
         self.fixed = np.zeros(3 * cap_t, np.int64)
         self.hull_tri = np.full(n + room, -1, np.int64)
-        self.vert_edge = padded(cdt.vertex_edges(tri0, n), n + room, fill=-1)
+        self.vert_edge = padded(cdt.vertex_edges(tri0[:m3], n), n + room, fill=-1)
         self.created = np.full((room, 2), -1, np.int64)
         self.workspace = cdt.new_workspace(len(self.x), cap_t)
         self.stamp = np.zeros(1, np.int64)

@@ -149,7 +149,7 @@ def triangulate(source, segments=None, *, holes=None, exterior="auto", tolerance
     tolerance = _as_tolerance(tolerance)
     pslg = _pslg.from_input(source, segments)
     seeds = _pslg.as_seeds(holes)
-    vertex_of_row, first_row, dt = distinct_delaunay(pslg.xy, tolerance)
+    vertex_of_row, first_row, dt = distinct_delaunay(pslg.xy, tolerance, len(pslg.segments))
     xy = pslg.xy if len(first_row) == len(pslg.xy) else pslg.xy[first_row]
     seg, seg_row = _vertex_segments(pslg, vertex_of_row)
     if dt is None:

@@ -107,6 +107,18 @@ def delaunay_sweep(x, y):
     ``duplicate_of[i]`` is -1 for a vertex and otherwise the index of an
     earlier-kept point with the same coordinates; status is 0 on success,
     1 when all points coincide, 2 when they are all collinear (no triangles).
+    """
+    tri, half, count, duplicate_of, status = delaunay_sweep_room(x, y, 0)
+    return tri[:3 * count], half[:3 * count], duplicate_of, status
+
+
+def delaunay_sweep_room(x, y, spare):
+    """As ``delaunay_sweep``, in arrays with room for ``spare`` more triangles.
+
+    Returns (triangles, halfedges, count, duplicate_of, status): the first
+    ``3 * count`` entries of the two arrays are the triangulation, the rest
+    is uninitialised room (the constrained triangulation grows into it
+    instead of copying).
 
     Two kernels around numpy's argsort (about three times as fast as
     numba's, which took a tenth of the whole sweep).
@@ -114,9 +126,9 @@ def delaunay_sweep(x, y):
     seeds, cx, cy, status = sweep_centre(x, y)
     if status != 0:
         empty = np.empty(0, np.int64)
-        return empty, empty, np.full(x.size, -1, np.int64), status
+        return empty, empty, 0, np.full(x.size, -1, np.int64), status
     order = np.argsort((x - cx) ** 2 + (y - cy) ** 2)
-    return sweep_in_order(x, y, order, seeds, cx, cy)
+    return sweep_in_order(x, y, order, seeds, cx, cy, spare)
 
 
 @kernel
@@ -140,7 +152,7 @@ def sweep_centre(x, y):
 
 
 @kernel
-def sweep_in_order(x, y, order, seed_rows, cx, cy):
+def sweep_in_order(x, y, order, seed_rows, cx, cy, spare):
     """The sweep over the points in ``order`` (by distance from (cx, cy))."""
     n = x.size
     # Work on coordinates stored in sweep order: consecutive insertions then
@@ -153,21 +165,25 @@ def sweep_in_order(x, y, order, seed_rows, cx, cy):
         for j in range(3):
             if i == seed_rows[j]:
                 seeds[j] = k
-    tri, half, dup, ok = sweep(xs, ys, seeds, cx, cy)
-    for e in range(tri.size):
+    tri, half, count, dup, ok = sweep(xs, ys, seeds, cx, cy, spare)
+    for e in range(3 * count):
         tri[e] = order[tri[e]]
     duplicate_of = np.full(n, -1, np.int64)
     for k in range(n):
         if dup[k] >= 0:
             duplicate_of[order[k]] = order[dup[k]]
-    return tri, half, duplicate_of, 0 if ok else 3
+    return tri, half, count, duplicate_of, 0 if ok else 3
 
 
 @kernel
-def sweep(xs, ys, seeds, cx, cy):
-    """Triangulate points already sorted by distance from (cx, cy)."""
+def sweep(xs, ys, seeds, cx, cy, spare):
+    """Triangulate points already sorted by distance from (cx, cy).
+
+    Returns (tri, half, count, dup, ok); the arrays have room for
+    ``spare`` triangles beyond the ``count`` made.
+    """
     n = xs.size
-    tri, half, fixed, hull_tri, count = new_mesh(n, 2 * n)
+    tri, half, fixed, hull_tri, count = new_mesh(n, 2 * n + spare)
     hull_next = np.full(n, -1, np.int64)
     hull_prev = np.full(n, -1, np.int64)
     hull_hash = np.full(max(int(np.ceil(np.sqrt(n))), 1), -1, np.int64)
@@ -175,8 +191,7 @@ def sweep(xs, ys, seeds, cx, cy):
     dup = np.full(n, -1, np.int64)
     ok = sweep_loop(xs, ys, seeds, cx, cy, tri, half, fixed, hull_tri, count,
                     hull_next, hull_prev, hull_hash, stack, dup)
-    nt = count[0]
-    return tri[:3 * nt], half[:3 * nt], dup, ok
+    return tri, half, count[0], dup, ok
 
 
 @noalloc
