@@ -99,7 +99,7 @@ def _from_arrays(vertices, segments):
         raise InputError("segments: indices must be integers")
     if seg.dtype.kind not in "iuf" and seg.size:
         raise InputError(f"segments: expected integer indices, got dtype {seg.dtype}")
-    seg = seg.astype(np.int64)
+    seg = seg.astype(np.int64, copy=False)   # a fresh copy already
     n = len(xy)
     out = (seg < 0) | (seg >= n)
     if out.any():
