@@ -119,11 +119,8 @@ def constrained_mesh(xy, segments, segment_ids, dt, progress=None):
     # The queue pops its last row first: put the segments there in a
     # space-filling-curve order, so that consecutive insertions touch
     # nearby (cached) parts of the mesh.
-    order = cdt.spatial_order(state.x, state.y, segments)[::-1]
-    queue = np.empty((max(2 * k, 16), 3), np.int64)
-    queue[:k, 0] = segments[order, 0]
-    queue[:k, 1] = segments[order, 1]
-    queue[:k, 2] = segment_ids[order]
+    queue = cdt.initial_queue(segments, segment_ids,
+                              cdt.spatial_order(state.x, state.y, segments))
     qn = np.array([k], np.int64)
     while True:
         queue, status = cdt.insert_constraints(*state.arrays(), queue, qn, state.created,
@@ -192,9 +189,12 @@ class _State:
     def result(self, snap):
         nv, m3 = int(self.nv[0]), 3 * int(self.count[0])
         points = np.stack([self.x[:nv], self.y[:nv]], axis=1)
-        # Views, not copies: the spare capacity is freed with the mesh.
+        # Views, not copies (the state is done with): the spare capacity
+        # is freed with the mesh.
+        constraint = self.fixed[:m3]
+        constraint -= 1
         return CdtMesh(points, self.tri[:m3], self.half[:m3],
-                       self.fixed[:m3] - 1, self.created[:nv - self.n].copy(), snap)
+                       constraint, self.created[:nv - self.n].copy(), snap)
 
 
 def extended(a, size):

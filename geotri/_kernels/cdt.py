@@ -102,6 +102,20 @@ def spatial_order(x, y, segments):
     return order
 
 
+@kernel
+def initial_queue(segments, segment_ids, order):
+    """The queue of (a, b, id) rows, ``order[0]`` last (it is popped first),
+    with room for the pieces that crossings add."""
+    k = segments.shape[0]
+    queue = np.empty((max(2 * k, 16), 3), np.int64)
+    for i in range(k):
+        s = order[k - 1 - i]
+        queue[i, 0] = segments[s, 0]
+        queue[i, 1] = segments[s, 1]
+        queue[i, 2] = segment_ids[s]
+    return queue
+
+
 @noalloc
 def chained(x, y, segments):
     """Whether at least 3/4 of consecutive segments are near each other
