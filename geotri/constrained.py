@@ -23,7 +23,7 @@ from . import _pslg
 from ._cdt import constrained_mesh, distinct_delaunay
 from ._kernels import parity
 from .delaunay import DegenerateInputWarning
-from .errors import GeotriWarning, InputError
+from .errors import GeotriError, GeotriWarning, InputError
 from .refine import refine
 from .triangulation import Triangulation
 
@@ -149,18 +149,24 @@ def triangulate(source, segments=None, *, holes=None, exterior="auto", tolerance
     tolerance = _as_tolerance(tolerance)
     pslg = _pslg.from_input(source, segments)
     seeds = _pslg.as_seeds(holes)
-    vertex_of_row, first_row, dt = distinct_delaunay(pslg.xy, tolerance)
-    xy = pslg.xy[first_row]
+    vertex_of_row, first_row, dt = distinct_delaunay(pslg.xy, tolerance, len(pslg.segments))
+    xy = pslg.xy if len(first_row) == len(pslg.xy) else pslg.xy[first_row]
     seg, seg_row = _vertex_segments(pslg, vertex_of_row)
     if dt is None:
+        _pslg.warn_self_intersections(pslg, stacklevel=3)
         return _empty(pslg, xy, first_row, vertex_of_row)
-    mesh = constrained_mesh(xy, seg, np.arange(len(seg), dtype=np.int64), dt,
-                            progress=progress)
-    xy_of_row = xy[vertex_of_row]
-    comp, region, keep, clipped = _classify(mesh, pslg, xy_of_row, seeds, exterior)
+    try:
+        mesh = constrained_mesh(xy, seg, np.arange(len(seg), dtype=np.int64), dt,
+                                progress=progress)
+    except GeotriError:
+        _pslg.warn_self_intersections(pslg, stacklevel=3)
+        raise
+    _pslg.warn_self_intersections(pslg, _suspect_parts(mesh, pslg, seg, seg_row),
+                                  stacklevel=3)
+    comp, region, keep, clipped = _classify(mesh, pslg, xy, vertex_of_row, seeds, exterior)
     out = _assemble(mesh, pslg, xy, seg, first_row, vertex_of_row, comp, region, keep,
                     clipped, seeds, exterior)
-    if len(seg_row):
+    if len(seg_row) < len(pslg.segments):          # zero-length pieces were dropped
         out.edge_segment = np.where(out.edge_segment >= 0, seg_row[out.edge_segment], -1)
     if min_angle is None and max_area is None and not conforming:
         return out
@@ -189,7 +195,20 @@ def _vertex_segments(pslg, vertex_of_row):
             "of rows " + _pslg._list(np.flatnonzero(zero))
         warnings.warn(f"triangulate: skipped {int(zero.sum())} zero-length segment piece(s) "
                       f"{where} (repeated or snapped vertices)", GeotriWarning, stacklevel=3)
+    if not zero.any():
+        return np.ascontiguousarray(seg, dtype=np.int64), np.arange(len(seg))
     return np.ascontiguousarray(seg[~zero], dtype=np.int64), np.flatnonzero(~zero)
+
+
+def _suspect_parts(mesh, pslg, seg, seg_row):
+    """Polygon parts whose rings may cross or touch themselves or each other
+    (what the CDT shows: ``parity.suspect_parts``); GEOS decides on these."""
+    n_parts = len(pslg.part_feature)
+    if n_parts == 0:
+        return np.zeros(0, np.int64)
+    return parity.suspect_parts(mesh.triangles, mesh.halfedges, mesh.edge_constraint, seg,
+                                pslg.segment_part[seg_row], n_parts,
+                                len(mesh.points) - len(mesh.created_from), len(mesh.points))
 
 
 def _empty(pslg, xy, first_row, vertex_of_row):
@@ -202,23 +221,27 @@ def _empty(pslg, xy, first_row, vertex_of_row):
 
 # --- regions ------------------------------------------------------------------
 
-def _classify(mesh, pslg, xy_of_row, seeds, exterior):
+def _classify(mesh, pslg, xy, vertex_of_row, seeds, exterior):
     """Component, region and keep flag per component; whether anything is cut."""
-    x, y = _xy(mesh.points)
     comp, count = parity.label_components(mesh.halfedges, mesh.edge_constraint >= 0)
     has_polygons = len(pslg.part_feature) > 0
-    region = _component_regions(x, y, mesh.triangles, comp, count, pslg, xy_of_row) \
-        if has_polygons else np.full(count, -1, np.int64)
+    if has_polygons:
+        x, y = _xy(mesh.points)
+        region = _component_regions(x, y, mesh.triangles, comp, count, pslg,
+                                    xy[vertex_of_row])
+    else:
+        region = np.full(count, -1, np.int64)
     # A component reaching an unconstrained hull edge touches the unbounded
     # face without crossing a ring: outside every polygon, whatever rounding
     # did to its representative point (a sliver at a nearly flat vertex).
-    region[_touches_open_hull(mesh, comp, count)] = -1
+    open_hull = _touches_open_hull(mesh, comp, count)
+    region[open_hull] = -1
     if exterior == "keep":
         keep = np.ones(count, bool)
     elif has_polygons:
         keep = region >= 0
     elif exterior == "remove":
-        keep = ~_touches_open_hull(mesh, comp, count)
+        keep = ~open_hull
     else:
         keep = np.ones(count, bool)
     if len(seeds):
@@ -333,9 +356,10 @@ def _assemble(mesh, pslg, xy, seg, first_row, vertex_of_row, comp, region, keep,
         clipped=clipped,
         edge_segment=constraint,
     )
-    out._set_checks(mesh.points[seg], new_id[seg], seeds,
-                    _domain_builder(pslg, xy, vertex_of_row, seg, seeds, exterior),
-                    snap=mesh.snap)
+    points = mesh.points
+    out._set_lazy_checks(lambda: (points[seg], new_id[seg]), seeds,
+                         _domain_builder(pslg, xy, vertex_of_row, seg, seeds, exterior),
+                         snap=mesh.snap)
     return out
 
 

@@ -37,6 +37,7 @@ EDGE, ALONG, WEDGE, FAIL = 0, 1, 2, 3
 DONE, THROUGH_VERTEX, CROSSING = 0, 1, 2
 # Results of insert_constraints (LOST: the walk left the mesh, a bug).
 FINISHED, NEED_ROOM, BUDGET_SPENT, CROSSING_OUTSIDE, LOST = 0, 1, 2, 3, 4
+QUEUE_FULL = 5  # internal: the queue must grow first
 
 # Rows of the work array: removed triangles, then per side the chain
 # vertices and the twin / flag of each boundary edge; the flip stack;
@@ -54,6 +55,91 @@ def vertex_edges(tri, n_vertices):
     for e in range(tri.size):
         vert_edge[tri[e]] = e
     return vert_edge
+
+
+@kernel
+def spatial_order(x, y, segments):
+    """An insertion order of the segments along a Z-order (Morton) curve.
+
+    Input order (random roads, say) makes every insertion a cache miss;
+    in curve order consecutive segments mostly lie in nearby parts of the
+    mesh.  A stable counting sort by the curve cell of each midpoint, on a
+    grid of about one cell per four segments: O(k), and segments in one
+    cell keep their input order (a ring stays a ring).  Input that is
+    mostly in chain order already (rings, lines: consecutive segments
+    close together) is kept as it is.  Any order gives the same
+    triangulation.
+    """
+    k = segments.shape[0]
+    order = np.arange(k)
+    if k < 64 or chained(x, y, segments):
+        return order
+    bits = 1
+    while bits < 15 and 4 ** (bits + 1) * 4 <= k:
+        bits += 1
+    mx = np.empty(k)
+    my = np.empty(k)
+    for i in range(k):
+        mx[i] = x[segments[i, 0]] + x[segments[i, 1]]
+        my[i] = y[segments[i, 0]] + y[segments[i, 1]]
+    cell = np.empty(k, np.int64)
+    side = 2 ** bits
+    x0, y0 = mx.min(), my.min()
+    sx = side / max(mx.max() - x0, 1e-300)
+    sy = side / max(my.max() - y0, 1e-300)
+    for i in range(k):
+        cx = min(int((mx[i] - x0) * sx), side - 1)
+        cy = min(int((my[i] - y0) * sy), side - 1)
+        cell[i] = interleave(cx, cy, bits)
+    start = np.zeros(side * side + 1, np.int64)
+    for i in range(k):
+        start[cell[i] + 1] += 1
+    for c in range(side * side):
+        start[c + 1] += start[c]
+    for i in range(k):
+        order[start[cell[i]]] = i
+        start[cell[i]] += 1
+    return order
+
+
+@kernel
+def initial_queue(segments, segment_ids, order):
+    """The queue of (a, b, id) rows, ``order[0]`` last (it is popped first),
+    with room for the pieces that crossings add."""
+    k = segments.shape[0]
+    queue = np.empty((max(2 * k, 16), 3), np.int64)
+    for i in range(k):
+        s = order[k - 1 - i]
+        queue[i, 0] = segments[s, 0]
+        queue[i, 1] = segments[s, 1]
+        queue[i, 2] = segment_ids[s]
+    return queue
+
+
+@noalloc
+def chained(x, y, segments):
+    """Whether at least 3/4 of consecutive segments are near each other
+    (their midpoints closer than the sum of their lengths, in L1)."""
+    close = 0
+    for i in range(1, segments.shape[0]):
+        a, b = segments[i - 1, 0], segments[i - 1, 1]
+        c, d = segments[i, 0], segments[i, 1]
+        gap = (abs(x[a] + x[b] - x[c] - x[d]) + abs(y[a] + y[b] - y[c] - y[d])) * 0.5
+        reach = (abs(x[a] - x[b]) + abs(y[a] - y[b]) + abs(x[c] - x[d])
+                 + abs(y[c] - y[d]))
+        if gap <= reach:
+            close += 1
+    return 4 * close >= 3 * (segments.shape[0] - 1)
+
+
+@noalloc
+def interleave(cx, cy, bits):
+    """The Morton index of cell (cx, cy): bits of cx and cy alternating."""
+    key = 0
+    for b in range(bits):
+        key |= ((cx >> b) & 1) << (2 * b)
+        key |= ((cy >> b) & 1) << (2 * b + 1)
+    return key
 
 
 @kernel
@@ -78,15 +164,34 @@ def insert_constraints(x, y, nv, tri, half, fixed, hull_tri, count, vert_edge,
     NEED_ROOM asks the caller for larger arrays before calling again.
     """
     done = 0
-    while qn[0] > 0:
-        if done >= budget:
-            return queue, BUDGET_SPENT
-        if nv[0] >= x.size or 3 * (count[0] + 2) > tri.size:
-            return queue, NEED_ROOM
+    while True:
         # One segment queues at most 4 pieces plus one per cavity edge.
         if qn[0] + x.size + 16 > queue.shape[0]:
             queue = np.concatenate((queue, np.empty((queue.shape[0] + x.size + 16, 3),
                                                     np.int64)))
+        status, done = insert_queued(x, y, nv, tri, half, fixed, hull_tri, count, vert_edge,
+                                     queue, qn, created, n_input, budget, done, work, sub,
+                                     mark, stamp, snap2)
+        if status != QUEUE_FULL:
+            return queue, status
+
+
+@noalloc
+def insert_queued(x, y, nv, tri, half, fixed, hull_tri, count, vert_edge,
+                  queue, qn, created, n_input, budget, done, work, sub, mark, stamp, snap2):
+    """The loop of ``insert_constraints``; returns (status, segments done).
+
+    Apart from the kernel that may grow the queue: numba counts references
+    to every array argument of every call made from a function that may
+    allocate, which cost more than finding most segments in the mesh.
+    """
+    while qn[0] > 0:
+        if done >= budget:
+            return BUDGET_SPENT, done
+        if nv[0] >= x.size or 3 * (count[0] + 2) > tri.size:
+            return NEED_ROOM, done
+        if qn[0] + x.size + 16 > queue.shape[0]:
+            return QUEUE_FULL, done
         qn[0] -= 1
         a, b, cid = queue[qn[0], 0], queue[qn[0], 1], queue[qn[0], 2]
         done += 1
@@ -97,8 +202,8 @@ def insert_constraints(x, y, nv, tri, half, fixed, hull_tri, count, vert_edge,
                                 queue, qn, created, n_input, a, b, cid, work, sub,
                                 mark, stamp[0], snap2)
         if status != FINISHED:
-            return queue, status
-    return queue, FINISHED
+            return status, done
+    return FINISHED, done
 
 
 @noalloc
@@ -107,6 +212,12 @@ def insert_segment(x, y, nv, tri, half, fixed, hull_tri, count, vert_edge,
     e = edge_from_vertex(x, y, tri, half, count, vert_edge, a)
     if e < 0:
         return LOST
+    # Most segments of real data (dense polygon rings) are Delaunay edges
+    # already: find those by topology alone, before any orientation test.
+    f = edge_around(tri, half, e, b)
+    if f >= 0:
+        mark_fixed(half, fixed, f, cid)
+        return FINISHED
     kind, e = start_wedge(x, y, tri, half, a, b, e)
     if kind == FAIL:
         return LOST
@@ -255,8 +366,9 @@ def push(queue, qn, a, b, cid):
 
 @noalloc
 def mark_fixed(half, fixed, e, cid):
-    """Flag edge e (and its twin) as a constraint, keeping an earlier id."""
-    if fixed[e] == 0:
+    """Flag edge e (and its twin) as a constraint; of overlapping segments
+    the lowest id names it (whatever the insertion order)."""
+    if fixed[e] == 0 or cid + 1 < fixed[e]:
         fixed[e] = cid + 1
         if half[e] >= 0:
             fixed[half[e]] = cid + 1
@@ -588,6 +700,13 @@ def find_edge(x, y, tri, half, count, vert_edge, u, w):
     e0 = edge_from_vertex(x, y, tri, half, count, vert_edge, u)
     if e0 < 0:
         return -1
+    return edge_around(tri, half, e0, w)
+
+
+@noalloc
+def edge_around(tri, half, e0, w):
+    """A half-edge between u = tri[e0] and w (either direction), or -1:
+    a walk around u from e0, counter-clockwise then clockwise."""
     e = e0
     while True:  # counter-clockwise around u
         if tri[next_edge(e)] == w:

@@ -100,56 +100,90 @@ def hash_key(dx, dy, size):
     return int(pseudo_angle(dx, dy) * size) % size
 
 
-@kernel
 def delaunay_sweep(x, y):
-    """Delaunay-triangulate the points (x, y).
+    """Delaunay-triangulate the points (x, y) (contiguous float64 arrays).
 
     Returns (triangles, halfedges, duplicate_of, status):
     ``duplicate_of[i]`` is -1 for a vertex and otherwise the index of an
     earlier-kept point with the same coordinates; status is 0 on success,
     1 when all points coincide, 2 when they are all collinear (no triangles).
     """
-    n = x.size
-    duplicate_of = np.full(n, -1, np.int64)
-    empty = np.empty(0, np.int64)
-    if n < 3:
-        return empty, empty, duplicate_of, 1
+    tri, half, count, duplicate_of, status = delaunay_sweep_room(x, y, 0)
+    return tri[:3 * count], half[:3 * count], duplicate_of, status
+
+
+def delaunay_sweep_room(x, y, spare):
+    """As ``delaunay_sweep``, in arrays with room for ``spare`` more triangles.
+
+    Returns (triangles, halfedges, count, duplicate_of, status): the first
+    ``3 * count`` entries of the two arrays are the triangulation, the rest
+    is uninitialised room (the constrained triangulation grows into it
+    instead of copying).
+
+    Two kernels around numpy's argsort (about three times as fast as
+    numba's, which took a tenth of the whole sweep).
+    """
+    seeds, cx, cy, status = sweep_centre(x, y)
+    if status != 0:
+        empty = np.empty(0, np.int64)
+        return empty, empty, 0, np.full(x.size, -1, np.int64), status
+    order = np.argsort((x - cx) ** 2 + (y - cy) ** 2)
+    return sweep_in_order(x, y, order, seeds, cx, cy, spare)
+
+
+@kernel
+def sweep_centre(x, y):
+    """The seed triangle (i0, i1, i2) and the centre (cx, cy) of the sweep.
+
+    Returns (seeds, cx, cy, status), status as for ``delaunay_sweep``.
+    """
+    seeds = np.full(3, -1, np.int64)
+    if x.size < 3:
+        return seeds, 0.0, 0.0, 1
     i0, i1, i2 = choose_seed(x, y)
     if i1 < 0 or i2 < 0:
-        return empty, empty, duplicate_of, 1 if i1 < 0 else 2
+        return seeds, 0.0, 0.0, 1 if i1 < 0 else 2
+    seeds[0], seeds[1], seeds[2] = i0, i1, i2
     cx, cy = circumcentre(x[i0], y[i0], x[i1], y[i1], x[i2], y[i2])
     if not (np.isfinite(cx) and np.isfinite(cy)):
         cx = (x[i0] + x[i1] + x[i2]) / 3.0
         cy = (y[i0] + y[i1] + y[i2]) / 3.0
+    return seeds, cx, cy, 0
 
+
+@kernel
+def sweep_in_order(x, y, order, seed_rows, cx, cy, spare):
+    """The sweep over the points in ``order`` (by distance from (cx, cy))."""
+    n = x.size
     # Work on coordinates stored in sweep order: consecutive insertions then
     # touch nearby memory.
-    order = np.argsort((x - cx) ** 2 + (y - cy) ** 2)
     xs = x[order]
     ys = y[order]
     seeds = np.empty(3, np.int64)
     for k in range(n):
         i = order[k]
-        if i == i0:
-            seeds[0] = k
-        elif i == i1:
-            seeds[1] = k
-        elif i == i2:
-            seeds[2] = k
-    tri, half, dup, ok = sweep(xs, ys, seeds, cx, cy)
-    for e in range(tri.size):
+        for j in range(3):
+            if i == seed_rows[j]:
+                seeds[j] = k
+    tri, half, count, dup, ok = sweep(xs, ys, seeds, cx, cy, spare)
+    for e in range(3 * count):
         tri[e] = order[tri[e]]
+    duplicate_of = np.full(n, -1, np.int64)
     for k in range(n):
         if dup[k] >= 0:
             duplicate_of[order[k]] = order[dup[k]]
-    return tri, half, duplicate_of, 0 if ok else 3
+    return tri, half, count, duplicate_of, 0 if ok else 3
 
 
 @kernel
-def sweep(xs, ys, seeds, cx, cy):
-    """Triangulate points already sorted by distance from (cx, cy)."""
+def sweep(xs, ys, seeds, cx, cy, spare):
+    """Triangulate points already sorted by distance from (cx, cy).
+
+    Returns (tri, half, count, dup, ok); the arrays have room for
+    ``spare`` triangles beyond the ``count`` made.
+    """
     n = xs.size
-    tri, half, fixed, hull_tri, count = new_mesh(n, 2 * n)
+    tri, half, fixed, hull_tri, count = new_mesh(n, 2 * n + spare)
     hull_next = np.full(n, -1, np.int64)
     hull_prev = np.full(n, -1, np.int64)
     hull_hash = np.full(max(int(np.ceil(np.sqrt(n))), 1), -1, np.int64)
@@ -157,8 +191,7 @@ def sweep(xs, ys, seeds, cx, cy):
     dup = np.full(n, -1, np.int64)
     ok = sweep_loop(xs, ys, seeds, cx, cy, tri, half, fixed, hull_tri, count,
                     hull_next, hull_prev, hull_hash, stack, dup)
-    nt = count[0]
-    return tri[:3 * nt], half[:3 * nt], dup, ok
+    return tri, half, count[0], dup, ok
 
 
 @noalloc
@@ -183,8 +216,8 @@ def sweep_loop(xs, ys, seeds, cx, cy, tri, half, fixed, hull_tri, count,
             dup[k] = k - 1 if dup[k - 1] < 0 else dup[k - 1]
             continue
         key = hash_key(px - cx, py - cy, hull_hash.size)
-        start = hull_prev[hull_vertex_near(hull_hash, hull_next, key)]
-        e = find_visible_edge(xs, ys, hull_next, start, px, py)
+        start = hull_vertex_near(hull_hash, hull_next, key)
+        e = find_visible_edge(xs, ys, hull_next, hull_prev, start, px, py, cx, cy)
         if e >= 0:
             e = add_to_hull(xs, ys, tri, half, fixed, hull_tri, count,
                             hull_next, hull_prev, e, k, stack)
@@ -216,14 +249,29 @@ def hull_vertex_near(hull_hash, hull_next, key):
 
 
 @noalloc
-def find_visible_edge(xs, ys, hull_next, start, px, py):
-    """A hull vertex e whose edge e -> next(e) has p strictly outside; -1 if none."""
+def find_visible_edge(xs, ys, hull_next, hull_prev, start, px, py, cx, cy):
+    """A hull vertex e whose edge e -> next(e) has p strictly outside; -1 if none.
+
+    The walk goes from ``start`` towards p's side of the ray centre -> start:
+    the hash vertex is only near p in angle, and with clustered input
+    (borders of a map) a one-way walk often went round the hull.  Either
+    way the walk covers the whole hull before it gives up.
+    """
+    if orient2d(cx, cy, xs[start], ys[start], px, py) >= 0:
+        e = start
+        while True:
+            q = hull_next[e]
+            if orient2d(xs[e], ys[e], xs[q], ys[q], px, py) < 0:
+                return e
+            e = q
+            if e == start:
+                return -1
     e = start
     while True:
-        q = hull_next[e]
-        if orient2d(xs[e], ys[e], xs[q], ys[q], px, py) < 0:
-            return e
-        e = q
+        r = hull_prev[e]
+        if orient2d(xs[r], ys[r], xs[e], ys[e], px, py) < 0:
+            return r
+        e = r
         if e == start:
             return -1
 
