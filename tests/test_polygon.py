@@ -572,7 +572,7 @@ TOUCHING = {
     "on edge": [[(4, 0), (5, 2), (3, 2)]],
     "two on one edge": [[(2, 0), (3, 2), (1, 2)], [(5, 0), (6, 2), (4, 2)]],
     "holes share a vertex": [[(2, 2), (4, 4), (2, 4)], [(4, 4), (6, 4), (6, 6)]],
-    "hole vertex on hole edge": [[(2, 2), (6, 2), (4, 4)], [(4, 4), (5, 6), (3, 6)]],
+    "hole vertex on hole edge": [[(2, 2), (6, 2), (4, 4)], [(5, 3), (7, 5), (6, 6)]],
     "three rings at a point": [[(0, 0), (3, 1), (2, 2)], [(0, 0), (2, 3), (1, 3)]],
 }
 TOUCHING = {name: shapely.Polygon(SQUARE, holes) for name, holes in TOUCHING.items()}
