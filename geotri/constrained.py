@@ -163,9 +163,9 @@ def triangulate(source, segments=None, *, holes=None, exterior="auto", tolerance
         raise
     _pslg.warn_self_intersections(pslg, _suspect_parts(mesh, pslg, seg, seg_row),
                                   stacklevel=3)
-    comp, region, keep, clipped = _classify(mesh, pslg, xy, vertex_of_row, seeds, exterior)
-    out = _assemble(mesh, pslg, xy, seg, first_row, vertex_of_row, comp, region, keep,
-                    clipped, seeds, exterior)
+    keep, region = _classify(mesh, pslg, xy, vertex_of_row, seeds, exterior)
+    out = _assemble(mesh, pslg, xy, seg, first_row, vertex_of_row, keep, region, seeds,
+                    exterior)
     if len(seg_row) < len(pslg.segments):          # zero-length pieces were dropped
         out.edge_segment = np.where(out.edge_segment >= 0, seg_row[out.edge_segment], -1)
     if min_angle is None and max_area is None and not conforming:
@@ -222,31 +222,32 @@ def _empty(pslg, xy, first_row, vertex_of_row):
 # --- regions ------------------------------------------------------------------
 
 def _classify(mesh, pslg, xy, vertex_of_row, seeds, exterior):
-    """Component, region and keep flag per component; whether anything is cut."""
+    """Per triangle: whether it is kept, and its region (None: -1 everywhere)."""
+    if len(pslg.part_feature) == 0:
+        return _kept_without_polygons(mesh, seeds, exterior), None
     comp, count = parity.label_components(mesh.halfedges, mesh.edge_constraint >= 0)
-    has_polygons = len(pslg.part_feature) > 0
-    if has_polygons:
-        x, y = _xy(mesh.points)
-        region = _component_regions(x, y, mesh.triangles, comp, count, pslg,
-                                    xy[vertex_of_row])
-    else:
-        region = np.full(count, -1, np.int64)
+    x, y = _xy(mesh.points)
+    region = _component_regions(x, y, mesh.triangles, comp, count, pslg, xy[vertex_of_row])
     # A component reaching an unconstrained hull edge touches the unbounded
     # face without crossing a ring: outside every polygon, whatever rounding
     # did to its representative point (a sliver at a nearly flat vertex).
     open_hull = _touches_open_hull(mesh, comp, count)
     region[open_hull] = -1
-    if exterior == "keep":
-        keep = np.ones(count, bool)
-    elif has_polygons:
-        keep = region >= 0
-    elif exterior == "remove":
-        keep = ~open_hull
-    else:
-        keep = np.ones(count, bool)
+    keep = np.ones(count, bool) if exterior == "keep" else region >= 0
     if len(seeds):
         keep[comp[_triangles_at(mesh, seeds)]] = False
-    return comp, region, keep, not keep.all()
+    return keep[comp], region[comp]
+
+
+def _kept_without_polygons(mesh, seeds, exterior):
+    """Per triangle, whether it is kept when no polygon decides: the regions
+    of the hole seeds go, and with ``"remove"`` those open to the hull.
+    A flood over the removed triangles only (no component labels)."""
+    start = _triangles_at(mesh, seeds) if len(seeds) else np.zeros(0, np.int64)
+    if exterior != "remove" and len(start) == 0:
+        return np.ones(len(mesh.triangles) // 3, bool)
+    return parity.flood_removed(mesh.halfedges, mesh.edge_constraint, start,
+                                exterior == "remove")
 
 
 def _triangles_at(mesh, seeds):
@@ -335,12 +336,10 @@ def _first_containing(px, py, rings):
 
 # --- output ---------------------------------------------------------------
 
-def _assemble(mesh, pslg, xy, seg, first_row, vertex_of_row, comp, region, keep, clipped,
-              seeds, exterior):
+def _assemble(mesh, pslg, xy, seg, first_row, vertex_of_row, keep, region, seeds, exterior):
     """Cut to the kept triangles, drop unused vertices, carry identities."""
-    keep_t = keep[comp]
     tri, half, constraint, new_id = parity.cut_mesh(mesh.triangles, mesh.halfedges,
-                                                    mesh.edge_constraint, keep_t,
+                                                    mesh.edge_constraint, keep,
                                                     len(mesh.points))
     used = new_id >= 0
     n = len(xy)
@@ -352,8 +351,8 @@ def _assemble(mesh, pslg, xy, seg, first_row, vertex_of_row, comp, region, keep,
         source_index=source[used],
         vertex_of_input=new_id[vertex_of_row],
         fixed=constraint >= 0,
-        region=region[comp[keep_t]],
-        clipped=clipped,
+        region=np.full(len(tri) // 3, -1, np.int64) if region is None else region[keep],
+        clipped=len(tri) < len(mesh.triangles),
         edge_segment=constraint,
     )
     points = mesh.points

@@ -6,7 +6,9 @@ outside) is a union of triangles, and the triangles of one region are
 connected across unconstrained edges.  So this file:
 
 * labels the connected components of triangles separated by constrained
-  edges (``label_components``; flood fill with an explicit stack);
+  edges (``label_components``; union-find), or, where only the outside and
+  the hole seeds are cut away (no polygons to classify), floods just the
+  removed triangles (``flood_removed``);
 * picks one representative triangle per component (its largest, whose
   centroid is farthest from rounding trouble: ``largest_triangles``);
 * decides which polygons contain a point by the even-odd rule: count the
@@ -72,6 +74,45 @@ def label_components(half, blocked):
         else:
             comp[t] = comp[r]
     return comp, count
+
+
+@kernel
+def flood_removed(half, constraint, start, from_open_hull):
+    """Which triangles to keep when the regions of the ``start`` triangles
+    (and, with ``from_open_hull``, of every hull edge that is not a
+    constraint) are cut away; a region ends at constraints
+    (``constraint[e] >= 0``).
+
+    The same as removing those components of ``label_components``, but
+    visits only the removed triangles (about half of them on the world
+    map) and needs no labels when no polygon is classified.
+    """
+    m = half.size // 3
+    keep = np.ones(m, np.bool_)
+    stack = np.empty(m, np.int64)
+    top = 0
+    for i in range(start.size):
+        t = start[i]
+        if keep[t]:
+            keep[t] = False
+            stack[top] = t
+            top += 1
+    if from_open_hull:
+        for e in range(3 * m):
+            if half[e] < 0 and constraint[e] < 0 and keep[e // 3]:
+                keep[e // 3] = False
+                stack[top] = e // 3
+                top += 1
+    while top > 0:
+        top -= 1
+        t = stack[top]
+        for e in range(3 * t, 3 * t + 3):
+            h = half[e]
+            if h >= 0 and constraint[e] < 0 and keep[h // 3]:
+                keep[h // 3] = False
+                stack[top] = h // 3
+                top += 1
+    return keep
 
 
 @noalloc
