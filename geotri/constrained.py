@@ -345,10 +345,11 @@ def _assemble(mesh, pslg, xy, seg, first_row, vertex_of_row, keep, region, seeds
     n = len(xy)
     source = np.concatenate([first_row, np.full(len(mesh.points) - n, -1, np.int64)])
     z = _z(mesh, pslg, seg, first_row, n)
+    # np.compress: a boolean index of the (n, 2) points took six times longer.
     out = Triangulation(
-        mesh.points[used], tri, half,
-        z=None if z is None else z[used],
-        source_index=source[used],
+        np.compress(used, mesh.points, axis=0), tri, half,
+        z=None if z is None else np.compress(used, z),
+        source_index=np.compress(used, source),
         vertex_of_input=new_id[vertex_of_row],
         fixed=constraint >= 0,
         region=np.full(len(tri) // 3, -1, np.int64) if region is None else region[keep],
