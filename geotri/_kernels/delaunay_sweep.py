@@ -19,10 +19,10 @@ Delaunay triangulation of all of them whose boundary is their convex hull
 """
 import numpy as np
 
-from .halfedge import next_edge
+from .halfedge import next_edge, prev_edge
 from .jit import kernel, noalloc
-from .mesh import insert_vertex, legalize, new_mesh, new_stack, new_triangle, place
-from .predicates import orient2d
+from .mesh import insert_vertex, new_mesh, new_stack, new_triangle, place
+from .predicates import incircle, orient2d
 
 @kernel
 def choose_seed(x, y):
@@ -315,10 +315,54 @@ def add_to_hull(xs, ys, tri, half, fixed, hull_tri, count, hull_next, hull_prev,
 def add_triangle(x, y, tri, half, fixed, hull_tri, count, a, p, b, h0, h1, h2, stack):
     """Add triangle (a, p, b) with edge twins h0, h1, h2; legalise b -> a."""
     e = 3 * new_triangle(count)
-    place(tri, half, fixed, hull_tri, e, a, h0, False)
-    place(tri, half, fixed, hull_tri, e + 1, p, h1, False)
-    place(tri, half, fixed, hull_tri, e + 2, b, h2, False)
-    legalize(x, y, tri, half, fixed, hull_tri, e + 2, stack)
+    link(tri, half, hull_tri, e, a, h0)
+    link(tri, half, hull_tri, e + 1, p, h1)
+    link(tri, half, hull_tri, e + 2, b, h2)
+    stack[0] = e + 2
+    legalize_unconstrained(x, y, tri, half, hull_tri, stack, 1)
+
+
+# The sweep has no constraints yet: the three functions below are
+# mesh.place / flip / legalize_stacked without the constraint flags, whose
+# reads and writes cost a memory stream of their own on every flip.
+# (``fixed`` stays all False for the rare insert_vertex fallback.)
+
+
+@noalloc
+def link(tri, half, hull_tri, e, v, twin):
+    """Write half-edge e, starting at v, with its twin (-1: on the hull)."""
+    tri[e] = v
+    half[e] = twin
+    if twin >= 0:
+        half[twin] = e
+    elif twin == -1:
+        hull_tri[v] = e
+
+
+@noalloc
+def legalize_unconstrained(x, y, tri, half, hull_tri, stack, sp):
+    """Flip the edges ``stack[sp - 1]``, ..., ``stack[0]`` (and those the
+    flips bring opposite the new vertex) until all are locally Delaunay;
+    the drawing of a flip is at ``mesh.flip``."""
+    while sp > 0:
+        sp -= 1
+        a = stack[sp]
+        b = half[a]
+        if b < 0:
+            continue
+        ar = prev_edge(a)
+        bl = prev_edge(b)
+        p0, pr, pl, p1 = tri[ar], tri[a], tri[next_edge(a)], tri[bl]
+        if incircle(x[pr], y[pr], x[pl], y[pl], x[p0], y[p0], x[p1], y[p1]) <= 0:
+            continue
+        h_bl = half[bl]
+        h_ar = half[ar]
+        link(tri, half, hull_tri, a, p1, h_bl)
+        link(tri, half, hull_tri, b, p0, h_ar)
+        link(tri, half, hull_tri, ar, p0, bl)
+        stack[sp] = a
+        stack[sp + 1] = next_edge(b)
+        sp += 2
 
 
 @noalloc
