@@ -196,7 +196,7 @@ def insert_queued(x, y, nv, tri, half, fixed, hull_tri, count, vert_edge,
         a, b, cid = queue[qn[0], 0], queue[qn[0], 1], queue[qn[0], 2]
         done += 1
         stamp[0] += 1
-        if a == b:
+        if a == b or is_edge_already(tri, half, fixed, count, vert_edge, a, b, cid):
             continue
         status = insert_segment(x, y, nv, tri, half, fixed, hull_tri, count, vert_edge,
                                 queue, qn, created, n_input, a, b, cid, work, sub,
@@ -204,6 +204,22 @@ def insert_queued(x, y, nv, tri, half, fixed, hull_tri, count, vert_edge,
         if status != FINISHED:
             return status, done
     return FINISHED, done
+
+
+@noalloc
+def is_edge_already(tri, half, fixed, count, vert_edge, a, b, cid):
+    """If a-b is an edge (found by topology from a's recorded half-edge),
+    flag it and return True.  Most segments of real data (dense polygon
+    rings) are Delaunay edges already; checked here, before the call of
+    insert_segment, whose many array arguments are copied on every call."""
+    e = vert_edge[a]
+    if e < 0 or e >= 3 * count[0] or tri[e] != a:
+        return False
+    f = edge_around(tri, half, e, b)
+    if f < 0:
+        return False
+    mark_fixed(half, fixed, f, cid)
+    return True
 
 
 @noalloc
