@@ -41,6 +41,7 @@ where the queue, the segment stack and the vertex-to-edge map are updated.
 import math
 
 import numpy as np
+from numba import njit
 
 from .delaunay_sweep import circumcentre
 from .halfedge import next_edge, prev_edge
@@ -48,6 +49,11 @@ from .jit import kernel, noalloc
 from .mesh import INSIDE, ON_EDGE, ON_VERTEX, classify_in_triangle, insert_in_cavity, \
     split_edge, split_edge_in_cavity
 from .predicates import incircle, orient2d
+
+# The steps of the driver with many array arguments are inlined into it (in
+# numba's IR): a call that is not inlined passes every field of every array
+# argument, and LLVM did not inline them (Norway q30: 21.7 -> 18.1 ms).
+inline = njit(cache=True, _nrt=False, inline="always")
 
 # insert_points results
 FINISHED, NEED_ROOM, BUDGET_SPENT, STEINER_LIMIT = 0, 1, 2, 3
@@ -85,7 +91,7 @@ def sees_at_obtuse(x, y, a, b, v, enc_cos):
     return encroaches(x[a], y[a], x[b], y[b], x[v], y[v], enc_cos)
 
 
-@noalloc
+@inline
 def needs_split(x, y, tri, half, root, e, n_input, conforming, enc_cos):
     """Segment e is encroached by an apex (or, conforming: not locally Delaunay).
 
@@ -140,7 +146,7 @@ def smallest_angle(x, y, tri, t):
     return j, cos, area2
 
 
-@noalloc
+@inline
 def triangle_status(x, y, tri, half, fixed, root, region, t, cos_bound, region_area,
                     n_input, min_len2):
     """(GOOD / BAD / PROTECTED / TOO_SMALL, heap key: squared shortest edge)."""
@@ -152,7 +158,7 @@ def triangle_status(x, y, tri, half, fixed, root, region, t, cos_bound, region_a
                       min_len2)
 
 
-@noalloc
+@inline
 def bad_status(x, y, tri, half, fixed, root, e, area_bad, cos_bound, n_input, min_len2):
     """triangle_status of a triangle that breaks a bound, whose smallest
     angle is at the corner where half-edge e starts.  Callers test the
@@ -242,7 +248,7 @@ def queue_bucket(heap_n, key):
     return min(max(b, 0), QUEUE_BUCKETS - 1)
 
 
-@noalloc
+@inline
 def heap_push(heap_key, heap_tri, heap_n, key, t, tri):
     """Queue triangle t (with its corners, to detect it going stale); False if full."""
     b = queue_bucket(heap_n, key)
@@ -320,7 +326,7 @@ def advance_front(heap_key, heap_tri, heap_n, tri):
     return True
 
 
-@noalloc
+@inline
 def heap_pop(heap_key, heap_tri, heap_n, tri):
     """The first triangle still alive in (key, index) order (-1 if none is left)."""
     while True:
@@ -395,7 +401,7 @@ def find_edge(tri, half, vert_edge, a, b, hint):
     return -1
 
 
-@noalloc
+@inline
 def walk_to(x, y, tri, half, fixed, t, px, py):
     """Walk from the centroid of t towards p, never across a segment.
 
@@ -432,7 +438,7 @@ def walk_to(x, y, tri, half, fixed, t, px, py):
 
 # --- inserting vertices ------------------------------------------------------------
 
-@noalloc
+@inline
 def after_insert(x, y, tri, half, fixed, root, region, vert_edge, p, t, heap_key, heap_tri,
                  heap_n, seg_queue, seg_n, cos_bound, region_area, n_input, min_len2,
                  conforming, enc_cos):
@@ -463,7 +469,7 @@ def after_insert(x, y, tri, half, fixed, root, region, vert_edge, p, t, heap_key
     return ok
 
 
-@noalloc
+@inline
 def visit_star_triangle(x, y, tri, half, fixed, root, region, vert_edge, s, heap_key,
                         heap_tri, heap_n, seg_queue, seg_n, cos_bound, region_area, n_input,
                         min_len2, conforming, enc_cos):
@@ -485,7 +491,7 @@ def visit_star_triangle(x, y, tri, half, fixed, root, region, vert_edge, s, heap
     return ok
 
 
-@noalloc
+@inline
 def push_segment(seg_queue, seg_n, e, a, b, forced):
     """Queue segment a-b (now half-edge e): to split if still encroached, or
     (forced) anyway, because a rejected vertex encroached it."""
@@ -621,7 +627,7 @@ def was_given_up(given_up, tri, t):
             and given_up[t, 2] == tri[3 * t + 2] + 1)
 
 
-@noalloc
+@inline
 def split_segment(x, y, z, tri, half, fixed, hull_tri, count, nv, root, region, e,
                   n_input, stack):
     """Put a new vertex on segment e; returns it, or -1 if e cannot be split."""
@@ -648,7 +654,7 @@ def split_segment(x, y, z, tri, half, fixed, hull_tri, count, nv, root, region, 
     return p
 
 
-@noalloc
+@inline
 def rim_encroached(x, y, tri, half, fixed, root, kind, index, px, py, mark, stamp,
                    cavity, seg_queue, seg_n, n_input, min_len2, enc_cos, rmin2, bound_mdeg):
     """Push the segments on the rim of p's cavity that p encroaches.
@@ -697,7 +703,7 @@ def rim_encroached(x, y, tri, half, fixed, root, kind, index, px, py, mark, stam
     return pushed, spared
 
 
-@noalloc
+@inline
 def insertion_point(x, y, tri, t, cos_bound, off_factor):
     """Üngör's off-centre of t, or its circumcentre when that is nearer."""
     j, cos, _ = smallest_angle(x, y, tri, t)
@@ -728,7 +734,7 @@ def interpolate_z(x, y, z, tri, t, px, py):
     return (wa * z[a] + wb * z[b] + wc * z[c]) / total
 
 
-@noalloc
+@inline
 def insert_interior(x, y, z, tri, half, fixed, hull_tri, count, nv, region, kind, index,
                     px, py, stack, mark, stamp):
     """Insert p found by walk_to (INSIDE a triangle or ON a non-segment edge),
