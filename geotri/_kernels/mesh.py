@@ -14,6 +14,7 @@ so the mesh is valid between any two calls.  The predicates are exact
 (``predicates.py``), so every decision taken here is the correct one.
 """
 import numpy as np
+from numba import njit
 
 from .halfedge import next_edge, prev_edge
 from .jit import kernel, noalloc
@@ -22,6 +23,10 @@ from .predicates import incircle, orient2d
 LINK_LATER = -2  # twin placeholder for an edge whose twin is placed next
 
 INSIDE, ON_EDGE, ON_VERTEX, OUTSIDE = 0, 1, 2, 3
+
+# Inlined into callers in numba's IR: a call that is not inlined passes
+# every field of each of its many array arguments.
+inline = njit(cache=True, _nrt=False, inline="always")
 
 
 @kernel
@@ -157,7 +162,7 @@ def restore_delaunay(x, y, tri, half, fixed, hull_tri, a, stack):
     return True
 
 
-@noalloc
+@inline
 def legalize_cavity(tri, half, fixed, hull_tri, stack, sp, mark, stamp):
     """``legalize_stacked`` for a vertex whose Bowyer-Watson cavity is known:
     the triangles marked ``stamp`` are those whose circumcircle holds it.
@@ -181,7 +186,7 @@ def legalize_cavity(tri, half, fixed, hull_tri, stack, sp, mark, stamp):
         sp += 2
 
 
-@noalloc
+@inline
 def legalize_new(x, y, tri, half, fixed, hull_tri, stack, sp, mark, stamp):
     """legalize_cavity when stamp >= 0, else legalize_stacked."""
     if stamp >= 0:
@@ -196,7 +201,7 @@ def insert_in_triangle(x, y, tri, half, fixed, hull_tri, count, t, p, stack):
     insert_in_cavity(x, y, tri, half, fixed, hull_tri, count, t, p, stack, stack, -1)
 
 
-@noalloc
+@inline
 def insert_in_cavity(x, y, tri, half, fixed, hull_tri, count, t, p, stack, mark, stamp):
     """insert_in_triangle, with p's cavity marked ``stamp`` in ``mark``
     (see legalize_cavity), or unknown (stamp -1)."""
@@ -219,7 +224,7 @@ def insert_in_cavity(x, y, tri, half, fixed, hull_tri, count, t, p, stack, mark,
     legalize_new(x, y, tri, half, fixed, hull_tri, stack, 3, mark, stamp)
 
 
-@noalloc
+@inline
 def split_half(tri, half, fixed, hull_tri, count, e, p):
     """Split the triangle of half-edge e (a->b, apex c) at p on a->b.
 
@@ -245,7 +250,7 @@ def split_edge(x, y, tri, half, fixed, hull_tri, count, e, p, stack):
     split_edge_in_cavity(x, y, tri, half, fixed, hull_tri, count, e, p, stack, stack, -1)
 
 
-@noalloc
+@inline
 def split_edge_in_cavity(x, y, tri, half, fixed, hull_tri, count, e, p, stack, mark, stamp):
     """split_edge, with p's cavity marked ``stamp`` in ``mark`` (see
     legalize_cavity), or unknown (stamp -1)."""

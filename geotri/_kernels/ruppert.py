@@ -172,7 +172,7 @@ def bad_status(x, y, tri, half, fixed, root, e, area_bad, cos_bound, n_input, mi
     return BAD, length2(x, y, p, q)
 
 
-@noalloc
+@inline
 def input_angle(x, y, tri, half, fixed, root, e, n_input, cos_bound):
     """Whether the small angle at the corner where e starts is forced by the input.
 
@@ -273,7 +273,7 @@ def heap_push(heap_key, heap_tri, heap_n, key, t, tri):
     return True
 
 
-@noalloc
+@inline
 def front_push(heap_key, heap_tri, heap_n, key, t, a, b, c):
     """Push entry (key, t, corners a b c) on the front heap; False if full."""
     i = heap_n[Q_SIZE]
@@ -303,7 +303,7 @@ def is_alive(heap_tri, i, tri):
             and tri[3 * t + 2] == heap_tri[i, 3])
 
 
-@noalloc
+@inline
 def advance_front(heap_key, heap_tri, heap_n, tri):
     """Move the live entries of the next non-empty bucket into the (empty)
     front heap; False if every bucket is empty."""
@@ -363,7 +363,7 @@ def heap_pop(heap_key, heap_tri, heap_n, tri):
 
 # --- finding things --------------------------------------------------------------
 
-@noalloc
+@inline
 def find_edge(tri, half, vert_edge, a, b, hint):
     """A half-edge joining a and b (either direction); -1 if there is none.
 
@@ -534,7 +534,7 @@ def fits_on_edge(x, y, tri, half, e, px, py):
     return True
 
 
-@noalloc
+@inline
 def split_point(x, y, tri, half, root, e, n_input, min_len2):
     """(fraction from the start of e, x, y) of the vertex splitting segment e;
     fraction -1 if e is too short or no point on it fits (rounding)."""
@@ -595,7 +595,7 @@ def cluster_mates(root, n_input, v, a, b):
     return False
 
 
-@noalloc
+@inline
 def worth_splitting(x, y, tri, half, root, e, n_input, min_len2, rmin2, bound_mdeg):
     """Split segment e for a rejected vertex of a bad triangle with shortest
     edge sqrt(rmin2)?  Not when it cannot be split, nor (Shewchuk's
