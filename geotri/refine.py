@@ -241,14 +241,20 @@ class _State:
         self.z = _grown(np.asarray(z, float), cap_v)
         self.tri = _grown(tri._tri, 3 * cap_t)
         self.half = _grown(tri.halfedges, 3 * cap_t)
-        self.fixed = _grown(np.where(tri._fixed, np.maximum(tri.edge_segment, 0) + 1, 0),
-                            3 * cap_t)
+        # Constraint edges: their segment + 1 (at least 1); others 0.  In place:
+        # numpy temporaries of this size cost more than the arithmetic.
+        self.fixed = np.empty(3 * cap_t, np.int64)
+        f = self.fixed[:m3]
+        np.maximum(tri.edge_segment, 0, out=f)
+        f += 1
+        f *= tri._fixed
         self.hull_tri = np.full(cap_v, -1, np.int64)
         self.count = np.array([m3 // 3], np.int64)
         self.nv = np.array([n], np.int64)
         # Per vertex: the input segment ends of a Steiner point on a segment;
         # for input vertices, column 2 the smallest angle between segments there.
-        self.root = np.full((cap_v, 3), -1, np.int64)
+        self.root = np.empty((cap_v, 3), np.int64)   # Steiner rows: set by the kernel
+        self.root[:n, :2] = -1
         self.root[:n, 2] = ruppert.segment_angles(self.x[:n], self.y[:n], self.tri[:m3],
                                                   self.half[:m3], self.fixed[:m3], n)
         self.region = _grown(tri.region, cap_t)
@@ -310,15 +316,16 @@ def _result(tri, state, added, status, params):
     triangles = state.tri[:m3].copy()
     half = state.half[:m3].copy()
     fixed = state.fixed[:m3]
+    constrained = fixed > 0
     out = Triangulation(
         points, triangles, half,
         z=None if tri.z is None else state.z[:nv].copy(),
         source_index=np.concatenate([tri.source_index, np.full(nv - n, -1, np.int64)]),
         vertex_of_input=tri.vertex_of_input,
-        fixed=fixed > 0,
+        fixed=constrained,
         region=state.region[:m3 // 3].copy(),
         clipped=tri.clipped,
-        edge_segment=np.where(fixed > 0, fixed - 1, -1),
+        edge_segment=fixed - 1,          # -1 where not constrained
     )
     out._copy_checks(tri)
     out.steiner_count = added

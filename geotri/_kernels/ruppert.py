@@ -46,7 +46,7 @@ from numba import njit
 from .delaunay_sweep import circumcentre
 from .halfedge import next_edge, prev_edge
 from .jit import kernel, noalloc
-from .mesh import INSIDE, ON_EDGE, ON_VERTEX, classify_in_triangle, insert_in_cavity, \
+from .mesh import INSIDE, ON_EDGE, ON_VERTEX, insert_in_cavity, \
     split_edge, split_edge_in_cavity
 from .predicates import incircle, orient2d
 
@@ -412,15 +412,34 @@ def walk_to(x, y, tri, half, fixed, t, px, py):
     sx = (x[a] + x[b] + x[c]) / 3.0
     sy = (y[a] + y[b] + y[c]) / 3.0
     for _ in range(tri.size + 16):
-        kind, index = classify_in_triangle(x, y, tri, px, py, t)
-        if kind >= 0:
-            return kind, index
-        exit_edge = -1
+        # classify_in_triangle, keeping the three orientations for the exit
+        # (p equal to a vertex makes all three >= 0, so testing every vertex
+        # before the signs is the same)
+        o0, o1, o2 = 0.0, 0.0, 0.0
+        zero_edge = -1
         for k in range(3):
             e = 3 * t + k
             u, w = tri[e], tri[next_edge(e)]
-            if orient2d(x[u], y[u], x[w], y[w], px, py) >= 0:
+            if x[u] == px and y[u] == py:
+                return ON_VERTEX, e
+            o = orient2d(x[u], y[u], x[w], y[w], px, py)
+            if k == 0:
+                o0 = o
+            elif k == 1:
+                o1 = o
+            else:
+                o2 = o
+            if o == 0.0:
+                zero_edge = e
+        if o0 >= 0.0 and o1 >= 0.0 and o2 >= 0.0:
+            return (ON_EDGE, zero_edge) if zero_edge >= 0 else (INSIDE, t)
+        exit_edge = -1
+        for k in range(3):
+            e = 3 * t + k
+            o = o0 if k == 0 else (o1 if k == 1 else o2)
+            if o >= 0.0:
                 continue
+            u, w = tri[e], tri[next_edge(e)]
             if exit_edge < 0:
                 exit_edge = e           # p is beyond this edge
             ou = orient2d(sx, sy, px, py, x[u], y[u])
@@ -639,6 +658,7 @@ def split_segment(x, y, z, tri, half, fixed, hull_tri, count, nv, root, region, 
     nv[0] = p + 1
     x[p], y[p] = px, py
     z[p] = z[a] + frac * (z[b] - z[a])
+    root[p, 2] = -1
     if a < n_input and b < n_input:
         root[p, 0], root[p, 1] = a, b
     elif a < n_input:
@@ -735,8 +755,8 @@ def interpolate_z(x, y, z, tri, t, px, py):
 
 
 @inline
-def insert_interior(x, y, z, tri, half, fixed, hull_tri, count, nv, region, kind, index,
-                    px, py, stack, mark, stamp):
+def insert_interior(x, y, z, tri, half, fixed, hull_tri, count, nv, root, region, kind,
+                    index, px, py, stack, mark, stamp):
     """Insert p found by walk_to (INSIDE a triangle or ON a non-segment edge),
     whose cavity rim_encroached has just marked ``stamp``.
 
@@ -744,6 +764,7 @@ def insert_interior(x, y, z, tri, half, fixed, hull_tri, count, nv, region, kind
     p = nv[0]
     nv[0] = p + 1
     x[p], y[p] = px, py
+    root[p, 0], root[p, 1], root[p, 2] = -1, -1, -1     # on no segment
     first_new = count[0]
     if kind == INSIDE:
         z[p] = interpolate_z(x, y, z, tri, index, px, py)
@@ -864,8 +885,8 @@ def refine_steps(x, y, z, tri, half, fixed, hull_tri, count, nv, root, region, v
             continue
         if added >= steiner_left:
             return STEINER_LIMIT, added
-        p, at = insert_interior(x, y, z, tri, half, fixed, hull_tri, count, nv, region, kind,
-                                index, px, py, stack, mark, stamp[0])
+        p, at = insert_interior(x, y, z, tri, half, fixed, hull_tri, count, nv, root, region,
+                                kind, index, px, py, stack, mark, stamp[0])
         added += 1
         if not after_insert(x, y, tri, half, fixed, root, region, vert_edge, p, at,
                             heap_key, heap_tri, heap_n, seg_queue, seg_n, cos_bound,
@@ -909,16 +930,17 @@ def segment_angles(x, y, tri, half, fixed, n):
     heading = np.empty(k)
     k = 0
     for e in range(m3):
-        if not is_segment(half, fixed, e):
+        if not is_segment(half, fixed, e) or half[e] > e:
             continue
+        # One angle per segment (its twin, if any, is skipped): seen from
+        # b it points the opposite way.
         a, b = tri[e], tri[next_edge(e)]
+        h = math.atan2(y[b] - y[a], x[b] - x[a])
         start[k] = a
-        heading[k] = math.atan2(y[b] - y[a], x[b] - x[a])
-        k += 1
-        if half[e] < 0:      # a boundary edge: also seen from its other end
-            start[k] = b
-            heading[k] = math.atan2(y[a] - y[b], x[a] - x[b])
-            k += 1
+        heading[k] = h
+        start[k + 1] = b
+        heading[k + 1] = h + math.pi if h <= 0.0 else h - math.pi
+        k += 2
     smallest = smallest_gaps(start, heading, n)
     out = np.full(n, -1, np.int64)
     for v in range(n):
