@@ -41,13 +41,19 @@ where the queue, the segment stack and the vertex-to-edge map are updated.
 import math
 
 import numpy as np
+from numba import njit
 
 from .delaunay_sweep import circumcentre
 from .halfedge import next_edge, prev_edge
 from .jit import kernel, noalloc
-from .mesh import INSIDE, ON_EDGE, ON_VERTEX, classify_in_triangle, insert_in_cavity, \
+from .mesh import INSIDE, ON_EDGE, ON_VERTEX, insert_in_cavity, \
     split_edge, split_edge_in_cavity
 from .predicates import incircle, orient2d
+
+# The steps of the driver with many array arguments are inlined into it (in
+# numba's IR): a call that is not inlined passes every field of every array
+# argument, and LLVM did not inline them (Norway q30: 21.7 -> 18.1 ms).
+inline = njit(cache=True, _nrt=False, inline="always")
 
 # insert_points results
 FINISHED, NEED_ROOM, BUDGET_SPENT, STEINER_LIMIT = 0, 1, 2, 3
@@ -85,7 +91,7 @@ def sees_at_obtuse(x, y, a, b, v, enc_cos):
     return encroaches(x[a], y[a], x[b], y[b], x[v], y[v], enc_cos)
 
 
-@noalloc
+@inline
 def needs_split(x, y, tri, half, root, e, n_input, conforming, enc_cos):
     """Segment e is encroached by an apex (or, conforming: not locally Delaunay).
 
@@ -140,7 +146,7 @@ def smallest_angle(x, y, tri, t):
     return j, cos, area2
 
 
-@noalloc
+@inline
 def triangle_status(x, y, tri, half, fixed, root, region, t, cos_bound, region_area,
                     n_input, min_len2):
     """(GOOD / BAD / PROTECTED / TOO_SMALL, heap key: squared shortest edge)."""
@@ -152,7 +158,7 @@ def triangle_status(x, y, tri, half, fixed, root, region, t, cos_bound, region_a
                       min_len2)
 
 
-@noalloc
+@inline
 def bad_status(x, y, tri, half, fixed, root, e, area_bad, cos_bound, n_input, min_len2):
     """triangle_status of a triangle that breaks a bound, whose smallest
     angle is at the corner where half-edge e starts.  Callers test the
@@ -166,7 +172,7 @@ def bad_status(x, y, tri, half, fixed, root, e, area_bad, cos_bound, n_input, mi
     return BAD, length2(x, y, p, q)
 
 
-@noalloc
+@inline
 def input_angle(x, y, tri, half, fixed, root, e, n_input, cos_bound):
     """Whether the small angle at the corner where e starts is forced by the input.
 
@@ -242,7 +248,7 @@ def queue_bucket(heap_n, key):
     return min(max(b, 0), QUEUE_BUCKETS - 1)
 
 
-@noalloc
+@inline
 def heap_push(heap_key, heap_tri, heap_n, key, t, tri):
     """Queue triangle t (with its corners, to detect it going stale); False if full."""
     b = queue_bucket(heap_n, key)
@@ -267,7 +273,7 @@ def heap_push(heap_key, heap_tri, heap_n, key, t, tri):
     return True
 
 
-@noalloc
+@inline
 def front_push(heap_key, heap_tri, heap_n, key, t, a, b, c):
     """Push entry (key, t, corners a b c) on the front heap; False if full."""
     i = heap_n[Q_SIZE]
@@ -297,7 +303,7 @@ def is_alive(heap_tri, i, tri):
             and tri[3 * t + 2] == heap_tri[i, 3])
 
 
-@noalloc
+@inline
 def advance_front(heap_key, heap_tri, heap_n, tri):
     """Move the live entries of the next non-empty bucket into the (empty)
     front heap; False if every bucket is empty."""
@@ -320,7 +326,7 @@ def advance_front(heap_key, heap_tri, heap_n, tri):
     return True
 
 
-@noalloc
+@inline
 def heap_pop(heap_key, heap_tri, heap_n, tri):
     """The first triangle still alive in (key, index) order (-1 if none is left)."""
     while True:
@@ -357,7 +363,7 @@ def heap_pop(heap_key, heap_tri, heap_n, tri):
 
 # --- finding things --------------------------------------------------------------
 
-@noalloc
+@inline
 def find_edge(tri, half, vert_edge, a, b, hint):
     """A half-edge joining a and b (either direction); -1 if there is none.
 
@@ -395,7 +401,7 @@ def find_edge(tri, half, vert_edge, a, b, hint):
     return -1
 
 
-@noalloc
+@inline
 def walk_to(x, y, tri, half, fixed, t, px, py):
     """Walk from the centroid of t towards p, never across a segment.
 
@@ -406,15 +412,34 @@ def walk_to(x, y, tri, half, fixed, t, px, py):
     sx = (x[a] + x[b] + x[c]) / 3.0
     sy = (y[a] + y[b] + y[c]) / 3.0
     for _ in range(tri.size + 16):
-        kind, index = classify_in_triangle(x, y, tri, px, py, t)
-        if kind >= 0:
-            return kind, index
-        exit_edge = -1
+        # classify_in_triangle, keeping the three orientations for the exit
+        # (p equal to a vertex makes all three >= 0, so testing every vertex
+        # before the signs is the same)
+        o0, o1, o2 = 0.0, 0.0, 0.0
+        zero_edge = -1
         for k in range(3):
             e = 3 * t + k
             u, w = tri[e], tri[next_edge(e)]
-            if orient2d(x[u], y[u], x[w], y[w], px, py) >= 0:
+            if x[u] == px and y[u] == py:
+                return ON_VERTEX, e
+            o = orient2d(x[u], y[u], x[w], y[w], px, py)
+            if k == 0:
+                o0 = o
+            elif k == 1:
+                o1 = o
+            else:
+                o2 = o
+            if o == 0.0:
+                zero_edge = e
+        if o0 >= 0.0 and o1 >= 0.0 and o2 >= 0.0:
+            return (ON_EDGE, zero_edge) if zero_edge >= 0 else (INSIDE, t)
+        exit_edge = -1
+        for k in range(3):
+            e = 3 * t + k
+            o = o0 if k == 0 else (o1 if k == 1 else o2)
+            if o >= 0.0:
                 continue
+            u, w = tri[e], tri[next_edge(e)]
             if exit_edge < 0:
                 exit_edge = e           # p is beyond this edge
             ou = orient2d(sx, sy, px, py, x[u], y[u])
@@ -432,7 +457,7 @@ def walk_to(x, y, tri, half, fixed, t, px, py):
 
 # --- inserting vertices ------------------------------------------------------------
 
-@noalloc
+@inline
 def after_insert(x, y, tri, half, fixed, root, region, vert_edge, p, t, heap_key, heap_tri,
                  heap_n, seg_queue, seg_n, cos_bound, region_area, n_input, min_len2,
                  conforming, enc_cos):
@@ -463,7 +488,7 @@ def after_insert(x, y, tri, half, fixed, root, region, vert_edge, p, t, heap_key
     return ok
 
 
-@noalloc
+@inline
 def visit_star_triangle(x, y, tri, half, fixed, root, region, vert_edge, s, heap_key,
                         heap_tri, heap_n, seg_queue, seg_n, cos_bound, region_area, n_input,
                         min_len2, conforming, enc_cos):
@@ -485,7 +510,7 @@ def visit_star_triangle(x, y, tri, half, fixed, root, region, vert_edge, s, heap
     return ok
 
 
-@noalloc
+@inline
 def push_segment(seg_queue, seg_n, e, a, b, forced):
     """Queue segment a-b (now half-edge e): to split if still encroached, or
     (forced) anyway, because a rejected vertex encroached it."""
@@ -528,7 +553,7 @@ def fits_on_edge(x, y, tri, half, e, px, py):
     return True
 
 
-@noalloc
+@inline
 def split_point(x, y, tri, half, root, e, n_input, min_len2):
     """(fraction from the start of e, x, y) of the vertex splitting segment e;
     fraction -1 if e is too short or no point on it fits (rounding)."""
@@ -589,7 +614,7 @@ def cluster_mates(root, n_input, v, a, b):
     return False
 
 
-@noalloc
+@inline
 def worth_splitting(x, y, tri, half, root, e, n_input, min_len2, rmin2, bound_mdeg):
     """Split segment e for a rejected vertex of a bad triangle with shortest
     edge sqrt(rmin2)?  Not when it cannot be split, nor (Shewchuk's
@@ -621,7 +646,7 @@ def was_given_up(given_up, tri, t):
             and given_up[t, 2] == tri[3 * t + 2] + 1)
 
 
-@noalloc
+@inline
 def split_segment(x, y, z, tri, half, fixed, hull_tri, count, nv, root, region, e,
                   n_input, stack):
     """Put a new vertex on segment e; returns it, or -1 if e cannot be split."""
@@ -633,6 +658,7 @@ def split_segment(x, y, z, tri, half, fixed, hull_tri, count, nv, root, region, 
     nv[0] = p + 1
     x[p], y[p] = px, py
     z[p] = z[a] + frac * (z[b] - z[a])
+    root[p, 2] = -1
     if a < n_input and b < n_input:
         root[p, 0], root[p, 1] = a, b
     elif a < n_input:
@@ -648,7 +674,7 @@ def split_segment(x, y, z, tri, half, fixed, hull_tri, count, nv, root, region, 
     return p
 
 
-@noalloc
+@inline
 def rim_encroached(x, y, tri, half, fixed, root, kind, index, px, py, mark, stamp,
                    cavity, seg_queue, seg_n, n_input, min_len2, enc_cos, rmin2, bound_mdeg):
     """Push the segments on the rim of p's cavity that p encroaches.
@@ -697,7 +723,7 @@ def rim_encroached(x, y, tri, half, fixed, root, kind, index, px, py, mark, stam
     return pushed, spared
 
 
-@noalloc
+@inline
 def insertion_point(x, y, tri, t, cos_bound, off_factor):
     """Üngör's off-centre of t, or its circumcentre when that is nearer."""
     j, cos, _ = smallest_angle(x, y, tri, t)
@@ -728,9 +754,9 @@ def interpolate_z(x, y, z, tri, t, px, py):
     return (wa * z[a] + wb * z[b] + wc * z[c]) / total
 
 
-@noalloc
-def insert_interior(x, y, z, tri, half, fixed, hull_tri, count, nv, region, kind, index,
-                    px, py, stack, mark, stamp):
+@inline
+def insert_interior(x, y, z, tri, half, fixed, hull_tri, count, nv, root, region, kind,
+                    index, px, py, stack, mark, stamp):
     """Insert p found by walk_to (INSIDE a triangle or ON a non-segment edge),
     whose cavity rim_encroached has just marked ``stamp``.
 
@@ -738,6 +764,7 @@ def insert_interior(x, y, z, tri, half, fixed, hull_tri, count, nv, region, kind
     p = nv[0]
     nv[0] = p + 1
     x[p], y[p] = px, py
+    root[p, 0], root[p, 1], root[p, 2] = -1, -1, -1     # on no segment
     first_new = count[0]
     if kind == INSIDE:
         z[p] = interpolate_z(x, y, z, tri, index, px, py)
@@ -858,8 +885,8 @@ def refine_steps(x, y, z, tri, half, fixed, hull_tri, count, nv, root, region, v
             continue
         if added >= steiner_left:
             return STEINER_LIMIT, added
-        p, at = insert_interior(x, y, z, tri, half, fixed, hull_tri, count, nv, region, kind,
-                                index, px, py, stack, mark, stamp[0])
+        p, at = insert_interior(x, y, z, tri, half, fixed, hull_tri, count, nv, root, region,
+                                kind, index, px, py, stack, mark, stamp[0])
         added += 1
         if not after_insert(x, y, tri, half, fixed, root, region, vert_edge, p, at,
                             heap_key, heap_tri, heap_n, seg_queue, seg_n, cos_bound,
@@ -903,16 +930,17 @@ def segment_angles(x, y, tri, half, fixed, n):
     heading = np.empty(k)
     k = 0
     for e in range(m3):
-        if not is_segment(half, fixed, e):
+        if not is_segment(half, fixed, e) or half[e] > e:
             continue
+        # One angle per segment (its twin, if any, is skipped): seen from
+        # b it points the opposite way.
         a, b = tri[e], tri[next_edge(e)]
+        h = math.atan2(y[b] - y[a], x[b] - x[a])
         start[k] = a
-        heading[k] = math.atan2(y[b] - y[a], x[b] - x[a])
-        k += 1
-        if half[e] < 0:      # a boundary edge: also seen from its other end
-            start[k] = b
-            heading[k] = math.atan2(y[a] - y[b], x[a] - x[b])
-            k += 1
+        heading[k] = h
+        start[k + 1] = b
+        heading[k + 1] = h + math.pi if h <= 0.0 else h - math.pi
+        k += 2
     smallest = smallest_gaps(start, heading, n)
     out = np.full(n, -1, np.int64)
     for v in range(n):
