@@ -31,6 +31,7 @@ import math
 
 import numpy as np
 
+from .cdt import edge_around
 from .halfedge import next_edge, prev_edge
 from .jit import kernel, noalloc
 from .mesh import INSIDE, ON_EDGE, ON_VERTEX, locate
@@ -520,9 +521,10 @@ def suspect_parts(tri, half, constraint, seg, part, n_parts, n_input, n_vertices
 @kernel
 def named_between(tri, half, constraint, vert_edge, a, b):
     """The segment named by the edge a-b, or -1 if there is no such edge."""
-    e0 = vert_edge[a]
-    if e0 < 0:
+    if vert_edge[a] < 0:
         return -1
+    e = edge_around(tri, half, vert_edge[a], b)
+    return constraint[e] if e >= 0 else -1
     e = e0
     while True:  # counter-clockwise around a
         if tri[next_edge(e)] == b:
