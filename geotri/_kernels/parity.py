@@ -525,20 +525,3 @@ def named_between(tri, half, constraint, vert_edge, a, b):
         return -1
     e = edge_around(tri, half, vert_edge[a], b)
     return constraint[e] if e >= 0 else -1
-    e = e0
-    while True:  # counter-clockwise around a
-        if tri[next_edge(e)] == b:
-            return constraint[e]
-        if tri[prev_edge(e)] == b:
-            return constraint[prev_edge(e)]
-        e = half[prev_edge(e)]
-        if e < 0 or e == e0:
-            break
-    e = e0
-    while half[e] >= 0:  # clockwise, from a hull vertex
-        e = next_edge(half[e])
-        if e == e0:
-            break
-        if tri[next_edge(e)] == b:
-            return constraint[e]
-    return -1
