@@ -27,6 +27,7 @@ MAX_ANGLE = 60.0
 # is not split: float64 cannot place a vertex on it reliably.
 RESOLUTION = 64 * np.finfo(float).eps
 OFF_CENTRE_MARGIN = 0.95   # off-centres a little closer than the bound needs
+INDEX = np.int32           # the kernel's vertex, edge and triangle numbers
 
 
 class RefinementWarning(GeotriWarning):
@@ -211,19 +212,11 @@ def _budget(max_steiner, n, tri, region_area):
     return budget
 
 
-def smallest_segment_angles(tri):
-    """Per vertex: the smallest angle (millidegrees, rounded down) between two
-    segments (constraints or boundary edges) meeting there; -1 for none."""
-    return ruppert.segment_angles(np.ascontiguousarray(tri.points[:, 0]),
-                                  np.ascontiguousarray(tri.points[:, 1]), tri._tri,
-                                  tri.halfedges, tri._fixed.astype(np.int64), len(tri.points))
-
-
-def _grown(a, size):
+def _grown(a, size, dtype=None):
     """a copied into a new array of ``size`` rows, the rest left unset: for
     arrays the kernel never reads beyond what it has written (the vertex and
     triangle counts), so no time goes into filling memory it may not use."""
-    out = np.empty((size,) + a.shape[1:], a.dtype)
+    out = np.empty((size,) + a.shape[1:], a.dtype if dtype is None else dtype)
     out[:len(a)] = a
     return out
 
@@ -239,36 +232,36 @@ class _State:
         self.y = _grown(tri.points[:, 1], cap_v)
         z = tri.z if tri.z is not None else np.full(n, np.nan)
         self.z = _grown(np.asarray(z, float), cap_v)
-        self.tri = _grown(tri._tri, 3 * cap_t)
-        self.half = _grown(tri.halfedges, 3 * cap_t)
+        self.tri = _grown(tri._tri, 3 * cap_t, INDEX)
+        self.half = _grown(tri.halfedges, 3 * cap_t, INDEX)
         # Constraint edges: their segment + 1 (at least 1); others 0.  In place:
         # numpy temporaries of this size cost more than the arithmetic.
-        self.fixed = np.empty(3 * cap_t, np.int64)
+        self.fixed = np.empty(3 * cap_t, INDEX)
         f = self.fixed[:m3]
         np.maximum(tri.edge_segment, 0, out=f)
         f += 1
         f *= tri._fixed
-        self.hull_tri = np.full(cap_v, -1, np.int64)
+        self.hull_tri = np.full(cap_v, -1, INDEX)
         self.count = np.array([m3 // 3], np.int64)
         self.nv = np.array([n], np.int64)
         # Per vertex: the input segment ends of a Steiner point on a segment;
         # for input vertices, column 2 the smallest angle between segments there.
-        self.root = np.empty((cap_v, 3), np.int64)   # Steiner rows: set by the kernel
+        self.root = np.empty((cap_v, 3), INDEX)   # Steiner rows: set by the kernel
         self.root[:n, :2] = -1
         self.root[:n, 2] = ruppert.segment_angles(self.x[:n], self.y[:n], self.tri[:m3],
                                                   self.half[:m3], self.fixed[:m3], n)
-        self.region = _grown(tri.region, cap_t)
-        self.vert_edge = np.full(cap_v, -1, np.int64)
+        self.region = _grown(tri.region, cap_t, INDEX)
+        self.vert_edge = np.full(cap_v, -1, INDEX)
         self.heap_key = np.empty(2 * cap_t)        # the queue: see ruppert.heap_push
-        self.heap_tri = np.empty((2 * cap_t, 5), np.int64)
+        self.heap_tri = np.empty((2 * cap_t, 5), INDEX)
         self.heap_n = np.zeros(ruppert.QUEUE_HEADER, np.int64)
-        self.seg_queue = np.empty((cap_t, 4), np.int64)
+        self.seg_queue = np.empty((cap_t, 4), INDEX)
         self.seg_n = np.zeros(1, np.int64)
-        self.mark = np.zeros(cap_t, np.int64)
+        self.mark = np.zeros(cap_t, INDEX)
         self.stamp = np.zeros(1, np.int64)
-        self.cavity = np.empty(cap_t, np.int64)
+        self.cavity = np.empty(cap_t, INDEX)
         self.stack = new_stack(cap_v)
-        self.given_up = np.zeros((cap_t, 3), np.int64)   # see ruppert.give_up
+        self.given_up = np.zeros((cap_t, 3), INDEX)   # see ruppert.give_up
 
     def arrays(self):
         return (self.x, self.y, self.z, self.tri, self.half, self.fixed, self.hull_tri,
@@ -300,22 +293,22 @@ class _State:
         self.region = _grown(self.region, cap_t)
         self.mark = padded(self.mark, cap_t)
         self.given_up = padded(self.given_up, cap_t)
-        self.cavity = np.empty(cap_t, np.int64)
+        self.cavity = np.empty(cap_t, INDEX)
         self.stack = new_stack(cap_v)
         if queues:
             size = 2 * len(self.heap_key)
             self.heap_key = np.empty(size)
-            self.heap_tri = np.empty((size, 5), np.int64)
-            self.seg_queue = np.empty((2 * len(self.seg_queue), 4), np.int64)
+            self.heap_tri = np.empty((size, 5), INDEX)
+            self.seg_queue = np.empty((2 * len(self.seg_queue), 4), INDEX)
 
 
 def _result(tri, state, added, status, params):
     cos_bound, _, region_area, n, min_len2, _, _ = params
     nv, m3 = int(state.nv[0]), 3 * int(state.count[0])
     points = np.stack([state.x[:nv], state.y[:nv]], axis=1)
-    triangles = state.tri[:m3].copy()
-    half = state.half[:m3].copy()
-    fixed = state.fixed[:m3]
+    triangles = state.tri[:m3].astype(np.int64)
+    half = state.half[:m3].astype(np.int64)
+    fixed = state.fixed[:m3].astype(np.int64)
     constrained = fixed > 0
     out = Triangulation(
         points, triangles, half,
@@ -323,16 +316,17 @@ def _result(tri, state, added, status, params):
         source_index=np.concatenate([tri.source_index, np.full(nv - n, -1, np.int64)]),
         vertex_of_input=tri.vertex_of_input,
         fixed=constrained,
-        region=state.region[:m3 // 3].copy(),
+        region=state.region[:m3 // 3].astype(np.int64),
         clipped=tri.clipped,
         edge_segment=fixed - 1,          # -1 where not constrained
     )
     out._copy_checks(tri)
     out.steiner_count = added
     out.refinement_complete = status == ruppert.FINISHED
-    kinds = ruppert.classify_triangles(state.x[:nv], state.y[:nv], triangles, half, fixed,
-                                       state.root[:nv], out.region, state.given_up, cos_bound,
-                                       region_area, n, min_len2)
+    kinds = np.empty(m3 // 3, np.int64)
+    ruppert.classify_triangles(state.x[:nv], state.y[:nv], triangles, half, fixed,
+                               state.root[:nv], out.region, state.given_up, cos_bound,
+                               region_area, n, min_len2, kinds)
     out.unrefined = np.flatnonzero(kinds != ruppert.GOOD)
     # A bad triangle left when the work ran out is the budget's; left when
     # the work was finished, the kernel could not place a vertex for it.

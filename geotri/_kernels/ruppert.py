@@ -101,13 +101,15 @@ def needs_split(x, y, tri, half, root, e, n_input, conforming, enc_cos):
     """
     a, b = tri[e], tri[next_edge(e)]
     c = tri[prev_edge(e)]
+    if sees_at_obtuse(x, y, a, b, c, enc_cos) and not cluster_mates(root, n_input, c, a, b):
+        return True
     f = half[e]
-    d = tri[prev_edge(f)] if f >= 0 else -1
-    for v in (c, d):
-        if (v >= 0 and sees_at_obtuse(x, y, a, b, v, enc_cos)
-                and not cluster_mates(root, n_input, v, a, b)):
-            return True
-    if conforming and d >= 0:
+    if f < 0:
+        return False
+    d = tri[prev_edge(f)]
+    if sees_at_obtuse(x, y, a, b, d, enc_cos) and not cluster_mates(root, n_input, d, a, b):
+        return True
+    if conforming:
         return incircle(x[a], y[a], x[b], y[b], x[c], y[c], x[d], y[d]) > 0
     return False
 
@@ -115,18 +117,6 @@ def needs_split(x, y, tri, half, root, e, n_input, conforming, enc_cos):
 @noalloc
 def length2(x, y, a, b):
     return (x[a] - x[b]) ** 2 + (y[a] - y[b]) ** 2
-
-
-@noalloc
-def area_is_bad(x, y, tri, region, region_area, t):
-    _, _, area2 = smallest_angle(x, y, tri, t)
-    return 0.5 * area2 > region_area[region[t] + 1]
-
-
-@noalloc
-def shortest_edge2(x, y, tri, t):
-    a, b, c = tri[3 * t], tri[3 * t + 1], tri[3 * t + 2]
-    return min(length2(x, y, a, b), length2(x, y, b, c), length2(x, y, c, a))
 
 
 @noalloc
@@ -149,27 +139,21 @@ def smallest_angle(x, y, tri, t):
 @inline
 def triangle_status(x, y, tri, half, fixed, root, region, t, cos_bound, region_area,
                     n_input, min_len2):
-    """(GOOD / BAD / PROTECTED / TOO_SMALL, heap key: squared shortest edge)."""
+    """(GOOD / BAD / PROTECTED / TOO_SMALL, queue key: the squared shortest
+    edge; and for the insertion point: the corner j of the smallest angle,
+    its cosine, and whether the area is too big)."""
     j, cos, area2 = smallest_angle(x, y, tri, t)
     area_bad = 0.5 * area2 > region_area[region[t] + 1]
     if not (area_bad or cos > cos_bound):
-        return GOOD, 0.0
-    return bad_status(x, y, tri, half, fixed, root, 3 * t + j, area_bad, cos_bound, n_input,
-                      min_len2)
-
-
-@inline
-def bad_status(x, y, tri, half, fixed, root, e, area_bad, cos_bound, n_input, min_len2):
-    """triangle_status of a triangle that breaks a bound, whose smallest
-    angle is at the corner where half-edge e starts.  Callers test the
-    bounds first themselves (most triangles pass), since every array
-    argument of a call that is not inlined costs several words of copying."""
-    p, q = tri[next_edge(e)], tri[prev_edge(e)]
-    if length2(x, y, p, q) < min_len2:
-        return TOO_SMALL, 0.0
-    if not area_bad and input_angle(x, y, tri, half, fixed, root, e, n_input, cos_bound):
-        return PROTECTED, 0.0
-    return BAD, length2(x, y, p, q)
+        return GOOD, 0.0, j, cos, area_bad        # most triangles
+    p, q = tri[3 * t + (j + 1) % 3], tri[3 * t + (j + 2) % 3]
+    key = length2(x, y, p, q)
+    if key < min_len2:
+        return TOO_SMALL, key, j, cos, area_bad
+    if not area_bad and input_angle(x, y, tri, half, fixed, root, 3 * t + j, n_input,
+                                    cos_bound):
+        return PROTECTED, key, j, cos, area_bad
+    return BAD, key, j, cos, area_bad
 
 
 @inline
@@ -211,7 +195,7 @@ def input_angle(x, y, tri, half, fixed, root, e, n_input, cos_bound):
 # built.  It is built in two parts, because most entries go stale before
 # their turn (an insertion destroys bad triangles nearby): a binary heap
 # (the front) of every entry whose key lies in the lowest buckets, and
-# unsorted lists (buckets 2**(1 / QUEUE_RES) apart in key) of the rest.
+# unsorted lists (QUEUE_RES buckets per doubling of the key) of the rest.
 # When the front runs empty, the next bucket's live entries move into it,
 # so stale entries far from the front are dropped without ever being
 # sifted through a big heap.
@@ -222,8 +206,10 @@ def input_angle(x, y, tri, half, fixed, root, e, n_input, cos_bound):
 # or of the free list).  ``heap_n``: the counters below, then the first
 # entry of each bucket.
 
-QUEUE_RES = 4             # buckets per doubling of the key
-QUEUE_BUCKETS = 1024      # keys up to 2**256 times min_len2 (all float64 edges)
+QUEUE_RES_BITS = 2
+QUEUE_RES = 1 << QUEUE_RES_BITS       # buckets per doubling of the key
+QUEUE_SHIFT = 52 - QUEUE_RES_BITS     # leaves a float64's exponent and first mantissa bits
+QUEUE_BUCKETS = 256 * QUEUE_RES       # keys up to 2**256 times min_len2 (all float64 edges)
 Q_SIZE, Q_FRONT, Q_TOP, Q_FREE, Q_BASE, Q_HEADS = 0, 1, 2, 3, 4, 8
 QUEUE_HEADER = Q_HEADS + QUEUE_BUCKETS
 
@@ -235,7 +221,7 @@ def queue_reset(heap_n, min_len2):
     heap_n[Q_FRONT] = -1
     heap_n[Q_TOP] = 0
     heap_n[Q_FREE] = -1
-    heap_n[Q_BASE] = int(math.floor(math.log2(min_len2))) if min_len2 > 0.0 else -1100
+    heap_n[Q_BASE] = np.float64(min_len2).view(np.int64) >> QUEUE_SHIFT
     for b in range(QUEUE_BUCKETS):
         heap_n[Q_HEADS + b] = -1
 
@@ -244,7 +230,9 @@ def queue_reset(heap_n, min_len2):
 def queue_bucket(heap_n, key):
     if not key > 0.0:
         return 0
-    b = int((math.log2(key) - heap_n[Q_BASE]) * QUEUE_RES)
+    # The bits of a positive float64 grow with it: the exponent and the
+    # first mantissa bits give QUEUE_RES buckets per doubling, without log2.
+    b = (np.float64(key).view(np.int64) >> QUEUE_SHIFT) - heap_n[Q_BASE]
     return min(max(b, 0), QUEUE_BUCKETS - 1)
 
 
@@ -499,12 +487,8 @@ def visit_star_triangle(x, y, tri, half, fixed, root, region, vert_edge, s, heap
         if is_segment(half, fixed, e) and needs_split(x, y, tri, half, root, e, n_input,
                                                       conforming, enc_cos):
             ok &= push_segment(seg_queue, seg_n, e, tri[e], tri[next_edge(e)], 0)
-    j, cos, area2 = smallest_angle(x, y, tri, s)
-    area_bad = 0.5 * area2 > region_area[region[s] + 1]
-    if not (area_bad or cos > cos_bound):
-        return ok
-    status, key = bad_status(x, y, tri, half, fixed, root, 3 * s + j, area_bad, cos_bound,
-                             n_input, min_len2)
+    status, key, _, _, _ = triangle_status(x, y, tri, half, fixed, root, region, s, cos_bound,
+                                           region_area, n_input, min_len2)
     if status == BAD:
         ok &= heap_push(heap_key, heap_tri, heap_n, key, s, tri)
     return ok
@@ -724,9 +708,9 @@ def rim_encroached(x, y, tri, half, fixed, root, kind, index, px, py, mark, stam
 
 
 @inline
-def insertion_point(x, y, tri, t, cos_bound, off_factor):
-    """Üngör's off-centre of t, or its circumcentre when that is nearer."""
-    j, cos, _ = smallest_angle(x, y, tri, t)
+def insertion_point(x, y, tri, t, j, cos, cos_bound, off_factor):
+    """Üngör's off-centre of t, or its circumcentre when that is nearer
+    (the smallest angle of t, at corner j, has cosine cos)."""
     e = 3 * t + j
     p, q = tri[next_edge(e)], tri[prev_edge(e)]
     a, b, c = tri[3 * t], tri[3 * t + 1], tri[3 * t + 2]
@@ -839,17 +823,18 @@ def refine_steps(x, y, z, tri, half, fixed, hull_tri, count, nv, root, region, v
         t = heap_pop(heap_key, heap_tri, heap_n, tri)
         if t < 0:
             return FINISHED, added
-        status, key = triangle_status(x, y, tri, half, fixed, root, region, t, cos_bound,
-                                      region_area, n_input, min_len2)
+        status, key, j, cos, area_bad = triangle_status(x, y, tri, half, fixed, root, region,
+                                                        t, cos_bound, region_area, n_input,
+                                                        min_len2)
         if status != BAD:
             continue
-        px, py = insertion_point(x, y, tri, t, cos_bound, off_factor)
+        px, py = insertion_point(x, y, tri, t, j, cos, cos_bound, off_factor)
         kind, index = walk_to(x, y, tri, half, fixed, t, px, py)
         if kind == LOST or kind == ON_VERTEX:
             continue
-        # The terminator spares segments only for triangles bad by angle alone.
-        rmin2 = 0.0 if area_is_bad(x, y, tri, region, region_area, t) else \
-            shortest_edge2(x, y, tri, t)
+        # The terminator spares segments only for triangles bad by angle
+        # alone; key is the squared shortest edge.
+        rmin2 = 0.0 if area_bad else key
         if kind == BLOCKED or (kind == ON_EDGE and is_segment(half, fixed, index)):
             worth = worth_splitting(x, y, tri, half, root, index, n_input, min_len2, rmin2,
                                     bound_mdeg)
@@ -895,90 +880,69 @@ def refine_steps(x, y, z, tri, half, fixed, hull_tri, count, nv, root, region, v
     return BUDGET_SPENT, added
 
 
-@kernel
+@noalloc
 def classify_triangles(x, y, tri, half, fixed, root, region, given_up, cos_bound, region_area,
-                       n_input, min_len2):
-    """triangle_status of every triangle (for the final report); a bad one
-    the terminator gave up on counts as protected by its input angle."""
-    m = tri.size // 3
-    out = np.empty(m, np.int64)
-    for t in range(m):
-        j, cos, area2 = smallest_angle(x, y, tri, t)
-        area_bad = 0.5 * area2 > region_area[region[t] + 1]
-        if not (area_bad or cos > cos_bound):
-            out[t] = GOOD
-            continue
-        out[t], _ = bad_status(x, y, tri, half, fixed, root, 3 * t + j, area_bad, cos_bound,
-                               n_input, min_len2)
-        if out[t] == BAD and was_given_up(given_up, tri, t):
-            out[t] = PROTECTED
-    return out
+                       n_input, min_len2, out):
+    """out[t]: triangle_status of triangle t (for the final report); a bad
+    one the terminator gave up on counts as protected by its input angle.
+    (noalloc: with numba's reference counting on, the inlined status would
+    count references to its array arguments for every triangle.)"""
+    for t in range(tri.size // 3):
+        status, _, _, _, _ = triangle_status(x, y, tri, half, fixed, root, region, t,
+                                             cos_bound, region_area, n_input, min_len2)
+        if status == BAD and was_given_up(given_up, tri, t):
+            status = PROTECTED
+        out[t] = status
 
 
 @kernel
 def segment_angles(x, y, tri, half, fixed, n):
     """Per vertex v < n: the smallest angle (millidegrees, rounded down)
-    between two segments (constraints or boundary edges) meeting there; -1
-    for none.  One pass over the half-edges, so that setting up a
-    refinement costs no numpy temporaries."""
-    m3 = tri.size
-    k = 0
-    for e in range(m3):
-        if is_segment(half, fixed, e):
-            k += 1 if half[e] >= 0 else 2
-    start = np.empty(k, np.int64)
-    heading = np.empty(k)
-    k = 0
-    for e in range(m3):
-        if not is_segment(half, fixed, e) or half[e] > e:
-            continue
-        # One angle per segment (its twin, if any, is skipped): seen from
-        # b it points the opposite way.
-        a, b = tri[e], tri[next_edge(e)]
-        h = math.atan2(y[b] - y[a], x[b] - x[a])
-        start[k] = a
-        heading[k] = h
-        start[k + 1] = b
-        heading[k + 1] = h + math.pi if h <= 0.0 else h - math.pi
-        k += 2
-    smallest = smallest_gaps(start, heading, n)
-    out = np.full(n, -1, np.int64)
-    for v in range(n):
-        if np.isfinite(smallest[v]):
-            out[v] = int(math.floor(math.degrees(smallest[v]) * 1000))
-    return out
-
-
-@kernel
-def smallest_gaps(start, heading, n):
-    """Per vertex v < n: the smallest angle between two of the directions
-    ``heading[i]`` (radians) leaving it (``start[i] == v``), the wrap-around
-    gap included; inf where fewer than two leave it."""
+    between two segments (constraints or boundary edges) meeting there, or
+    CLUSTER_ANGLE if none is smaller (the kernel needs only the small ones);
+    -1 where fewer than two meet.  No atan2 for the wide ones, which are
+    most: this runs on every refinement."""
     first = np.zeros(n + 1, np.int64)
-    for v in start:
-        first[v + 1] += 1
+    for e in range(tri.size):
+        if is_segment(half, fixed, e) and (half[e] < 0 or half[e] > e):
+            first[tri[e] + 1] += 1
+            first[tri[next_edge(e)] + 1] += 1
     for v in range(n):
         first[v + 1] += first[v]
     fill = first[:n].copy()
-    by_vertex = np.empty(heading.size)
-    for i in range(start.size):
-        by_vertex[fill[start[i]]] = heading[i]
-        fill[start[i]] += 1
-    out = np.full(n, np.inf)
+    dx = np.empty(first[n])
+    dy = np.empty(first[n])
+    for e in range(tri.size):
+        if is_segment(half, fixed, e) and (half[e] < 0 or half[e] > e):
+            a, b = tri[e], tri[next_edge(e)]
+            dx[fill[a]], dy[fill[a]] = x[b] - x[a], y[b] - y[a]
+            dx[fill[b]], dy[fill[b]] = x[a] - x[b], y[a] - y[b]
+            fill[a] += 1
+            fill[b] += 1
+    out = np.full(n, -1, np.int64)
     for v in range(n):
         lo, hi = first[v], first[v + 1]
         if hi - lo < 2:
             continue
-        if hi - lo > 16:
-            by_vertex[lo:hi] = np.sort(by_vertex[lo:hi])
-        for k in range(lo + 1, hi):        # insertion sort: few directions per vertex
-            h, i = by_vertex[k], k
-            while i > lo and by_vertex[i - 1] > h:
-                by_vertex[i] = by_vertex[i - 1]
-                i -= 1
-            by_vertex[i] = h
-        smallest = by_vertex[lo] + 2 * math.pi - by_vertex[hi - 1]
-        for k in range(lo + 1, hi):
-            smallest = min(smallest, by_vertex[k] - by_vertex[k - 1])
-        out[v] = smallest
+        if hi - lo > 16:            # sorted headings: adjacent ones are closest
+            heading = np.sort(np.arctan2(dy[lo:hi], dx[lo:hi]))
+            gap = heading[0] + 2 * math.pi - heading[-1]
+            for i in range(1, hi - lo):
+                gap = min(gap, heading[i] - heading[i - 1])
+            out[v] = min(int(math.floor(math.degrees(gap) * 1000)), CLUSTER_ANGLE)
+            continue
+        best_cos, bi, bj = 0.5, -1, -1          # cos 60 degrees
+        for i in range(lo, hi):
+            for j in range(i + 1, hi):
+                dot = dx[i] * dx[j] + dy[i] * dy[j]
+                if dot <= 0.0:
+                    continue
+                cos = dot / math.sqrt((dx[i] ** 2 + dy[i] ** 2) * (dx[j] ** 2 + dy[j] ** 2))
+                if cos > best_cos:
+                    best_cos, bi, bj = cos, i, j
+        out[v] = CLUSTER_ANGLE
+        if bi >= 0:
+            angle = math.atan2(abs(dx[bi] * dy[bj] - dy[bi] * dx[bj]),
+                               dx[bi] * dx[bj] + dy[bi] * dy[bj])
+            out[v] = min(int(math.floor(math.degrees(angle) * 1000)), CLUSTER_ANGLE)
     return out
