@@ -42,6 +42,19 @@ def timed(fn, repeat=3):
     return statistics.median(times), out
 
 
+def timed_in_turn(fns, repeat):
+    """(median wall time, last result) of each of ``fns``, run in turn
+    ``repeat`` times: a shared machine's speed drifts by tens of percent
+    within seconds, and taking turns lets the drift fall on each alike."""
+    times, out = [[] for _ in fns], [None] * len(fns)
+    for _ in range(repeat):
+        for i, fn in enumerate(fns):
+            start = time.perf_counter()
+            out[i] = fn()
+            times[i].append(time.perf_counter() - start)
+    return [(statistics.median(t), o) for t, o in zip(times, out)]
+
+
 def report(rows):
     """Print the rows; ratios against the first (geotri)."""
     base = rows[0][1]

@@ -6,11 +6,11 @@ countries of QGIS's world map (``world_map.gpkg``, Debian's
 Indonesia (fjords and archipelagos: many small input angles).  For each
 minimum angle (20, 30, 33 degrees) and for an area bound, the table gives
 output vertices, the smallest angle reached, the share of triangles below
-the bound, and the median time of 3 runs:
+the bound, and the median time of 7 runs (geotri and Triangle taking turns):
 
 - geotri: ``geotri.triangulate(xy, seg, holes=..., exterior="remove", min_angle=...)`` on the
-  same PSLG Triangle gets (timed without the CDT the refinement starts from
-  only in the "refine" column; "total" includes it);
+  same PSLG Triangle gets, timed whole (the CDT and its refinement, as
+  Triangle's time is);
 - Triangle ``'pq<angle>Q'`` (and ``'pa<area>Q'``);
 - CGAL's ``refine_Delaunay_mesh_2`` (the ``cgal`` bindings on PyPI) with
   ``Delaunay_mesh_size_criteria_2(sin(angle)**2, 0)``, at 20 and 30 degrees
@@ -33,7 +33,7 @@ import shapely
 import geotri
 
 sys.path.insert(0, str(Path(__file__).parent))
-from cdt import timed  # noqa: E402  (the benchmarks' shared timing)
+from cdt import timed, timed_in_turn  # noqa: E402  (the benchmarks' shared timing)
 
 WORLD_MAP = Path("/usr/share/qgis/resources/data/world_map.gpkg")
 COUNTRIES = ("Norway", "Chile", "Indonesia")
@@ -141,7 +141,7 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--quick", action="store_true", help="1 run, letter A and Norway only")
     args = parser.parse_args(argv)
-    repeat = 1 if args.quick else 3
+    repeat = 1 if args.quick else 7
     run_geotri(np.array([[0, 0], [1, 0], [0, 1.0]]), np.array([[0, 1]]), np.zeros((0, 2)),
                min_angle=20)                     # compile first
     print(f"  {'method':26s} {'vertices':>9s} {'min ang':>8s} {'below':>9s} {'median s':>9s}")
@@ -154,11 +154,12 @@ def main(argv=None):
         cases.append(("q30 + area", {"min_angle": 30, "max_area": area / 2e4},
                       f"pq30a{area / 2e4:.6f}Q", 30))
         for label, bounds, switches, bound in cases:
-            t, tri = timed(lambda: run_geotri(xy, seg, holes, **bounds), repeat)
+            (t, tri), (t2, out) = timed_in_turn(
+                [lambda: run_geotri(xy, seg, holes, **bounds),
+                 lambda: run_triangle(xy, seg, holes, switches)], repeat)
             done = "" if tri.refinement_complete else " (budget)"
             print(row(f"geotri {label}{done}", t, tri.points, tri.triangles, bound)
                   + f"  protected {int((tri.unrefined_reason == 'small input angle').sum())}")
-            t2, out = timed(lambda: run_triangle(xy, seg, holes, switches), repeat)
             print(row(f"triangle '{switches}'", t2, out["vertices"], out["triangles"], bound)
                   + f"  geotri/triangle: vertices {len(tri.points) / len(out['vertices']):.3f},"
                     f" time {t / t2:.2f}")

@@ -252,9 +252,9 @@ class _State:
                                                   self.half[:m3], self.fixed[:m3], n)
         self.region = _grown(tri.region, cap_t, INDEX)
         self.vert_edge = np.full(cap_v, -1, INDEX)
-        self.heap_key = np.empty(2 * cap_t)        # the queue: see ruppert.heap_push
-        self.heap_tri = np.empty((2 * cap_t, 5), INDEX)
-        self.heap_n = np.zeros(ruppert.QUEUE_HEADER, np.int64)
+        self.queue_key = np.empty(2 * cap_t)        # the queue: see ruppert.queue_push
+        self.queue_tri = np.empty((2 * cap_t, 5), INDEX)
+        self.queue_n = np.zeros(ruppert.QUEUE_HEADER, np.int64)
         self.seg_queue = np.empty((cap_t, 4), INDEX)
         self.seg_n = np.zeros(1, np.int64)
         self.mark = np.zeros(cap_t, INDEX)
@@ -265,19 +265,19 @@ class _State:
 
     def arrays(self):
         return (self.x, self.y, self.z, self.tri, self.half, self.fixed, self.hull_tri,
-                self.count, self.nv, self.root, self.region, self.vert_edge, self.heap_key,
-                self.heap_tri, self.heap_n, self.seg_queue, self.seg_n, self.mark,
+                self.count, self.nv, self.root, self.region, self.vert_edge, self.queue_key,
+                self.queue_tri, self.queue_n, self.seg_queue, self.seg_n, self.mark,
                 self.stamp, self.cavity, self.stack, self.given_up)
 
     def scan_arrays(self):
         return (self.x, self.y, self.tri, self.half, self.fixed, self.root, self.region,
-                self.count, self.vert_edge, self.heap_key, self.heap_tri, self.heap_n,
+                self.count, self.vert_edge, self.queue_key, self.queue_tri, self.queue_n,
                 self.seg_queue, self.seg_n)
 
     def queues_full(self):
-        cap = len(self.heap_key) // 2
-        return (self.heap_n[ruppert.Q_SIZE] >= cap - 1
-                or (self.heap_n[ruppert.Q_TOP] >= cap and self.heap_n[ruppert.Q_FREE] < 0)
+        cap = len(self.queue_key) // 2
+        return (self.queue_n[ruppert.Q_SIZE] >= cap - 1
+                or (self.queue_n[ruppert.Q_TOP] >= cap and self.queue_n[ruppert.Q_FREE] < 0)
                 or self.seg_n[0] >= len(self.seg_queue) - 1)
 
     def grow(self, queues):
@@ -296,9 +296,9 @@ class _State:
         self.cavity = np.empty(cap_t, INDEX)
         self.stack = new_stack(cap_v)
         if queues:
-            size = 2 * len(self.heap_key)
-            self.heap_key = np.empty(size)
-            self.heap_tri = np.empty((size, 5), INDEX)
+            size = 2 * len(self.queue_key)
+            self.queue_key = np.empty(size)
+            self.queue_tri = np.empty((size, 5), INDEX)
             self.seg_queue = np.empty((2 * len(self.seg_queue), 4), INDEX)
 
 

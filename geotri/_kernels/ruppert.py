@@ -200,10 +200,10 @@ def input_angle(x, y, tri, half, fixed, root, e, n_input, cos_bound):
 # so stale entries far from the front are dropped without ever being
 # sifted through a big heap.
 #
-# Layout: ``heap_key`` and ``heap_tri`` have 2 * cap rows: the first cap
+# Layout: ``queue_key`` and ``queue_tri`` have 2 * cap rows: the first cap
 # are the heap (key; triangle and its corners, to detect it going stale),
 # the others a pool of list entries (column 4: the next entry of the list
-# or of the free list).  ``heap_n``: the counters below, then the first
+# or of the free list).  ``queue_n``: the counters below, then the first
 # entry of each bucket.
 
 QUEUE_RES_BITS = 2
@@ -215,136 +215,136 @@ QUEUE_HEADER = Q_HEADS + QUEUE_BUCKETS
 
 
 @noalloc
-def queue_reset(heap_n, min_len2):
+def queue_reset(queue_n, min_len2):
     """Empty the queue; keys are bucketed relative to min_len2."""
-    heap_n[Q_SIZE] = 0
-    heap_n[Q_FRONT] = -1
-    heap_n[Q_TOP] = 0
-    heap_n[Q_FREE] = -1
-    heap_n[Q_BASE] = np.float64(min_len2).view(np.int64) >> QUEUE_SHIFT
+    queue_n[Q_SIZE] = 0
+    queue_n[Q_FRONT] = -1
+    queue_n[Q_TOP] = 0
+    queue_n[Q_FREE] = -1
+    queue_n[Q_BASE] = np.float64(min_len2).view(np.int64) >> QUEUE_SHIFT
     for b in range(QUEUE_BUCKETS):
-        heap_n[Q_HEADS + b] = -1
+        queue_n[Q_HEADS + b] = -1
 
 
 @noalloc
-def queue_bucket(heap_n, key):
+def queue_bucket(queue_n, key):
     if not key > 0.0:
         return 0
     # The bits of a positive float64 grow with it: the exponent and the
     # first mantissa bits give QUEUE_RES buckets per doubling, without log2.
-    b = (np.float64(key).view(np.int64) >> QUEUE_SHIFT) - heap_n[Q_BASE]
+    b = (np.float64(key).view(np.int64) >> QUEUE_SHIFT) - queue_n[Q_BASE]
     return min(max(b, 0), QUEUE_BUCKETS - 1)
 
 
 @inline
-def heap_push(heap_key, heap_tri, heap_n, key, t, tri):
+def queue_push(queue_key, queue_tri, queue_n, key, t, tri):
     """Queue triangle t (with its corners, to detect it going stale); False if full."""
-    b = queue_bucket(heap_n, key)
-    if b <= heap_n[Q_FRONT]:
-        return front_push(heap_key, heap_tri, heap_n, key, t, tri[3 * t], tri[3 * t + 1],
+    b = queue_bucket(queue_n, key)
+    if b <= queue_n[Q_FRONT]:
+        return front_push(queue_key, queue_tri, queue_n, key, t, tri[3 * t], tri[3 * t + 1],
                           tri[3 * t + 2])
-    cap = heap_key.size // 2
-    i = heap_n[Q_FREE]
+    cap = queue_key.size // 2
+    i = queue_n[Q_FREE]
     if i >= 0:
-        heap_n[Q_FREE] = heap_tri[i, 4]
+        queue_n[Q_FREE] = queue_tri[i, 4]
     else:
-        if heap_n[Q_TOP] >= cap:
+        if queue_n[Q_TOP] >= cap:
             return False
-        i = cap + heap_n[Q_TOP]
-        heap_n[Q_TOP] += 1
-    heap_key[i] = key
-    heap_tri[i, 0] = t
+        i = cap + queue_n[Q_TOP]
+        queue_n[Q_TOP] += 1
+    queue_key[i] = key
+    queue_tri[i, 0] = t
     for k in range(3):
-        heap_tri[i, k + 1] = tri[3 * t + k]
-    heap_tri[i, 4] = heap_n[Q_HEADS + b]
-    heap_n[Q_HEADS + b] = i
+        queue_tri[i, k + 1] = tri[3 * t + k]
+    queue_tri[i, 4] = queue_n[Q_HEADS + b]
+    queue_n[Q_HEADS + b] = i
     return True
 
 
 @inline
-def front_push(heap_key, heap_tri, heap_n, key, t, a, b, c):
+def front_push(queue_key, queue_tri, queue_n, key, t, a, b, c):
     """Push entry (key, t, corners a b c) on the front heap; False if full."""
-    i = heap_n[Q_SIZE]
-    if i >= heap_key.size // 2:
+    i = queue_n[Q_SIZE]
+    if i >= queue_key.size // 2:
         return False
-    heap_n[Q_SIZE] = i + 1
+    queue_n[Q_SIZE] = i + 1
     while i > 0:
         parent = (i - 1) // 2
-        if heap_key[parent] < key or (heap_key[parent] == key and heap_tri[parent, 0] <= t):
+        if queue_key[parent] < key or (queue_key[parent] == key and queue_tri[parent, 0] <= t):
             break
-        heap_key[i] = heap_key[parent]
+        queue_key[i] = queue_key[parent]
         for k in range(4):
-            heap_tri[i, k] = heap_tri[parent, k]
+            queue_tri[i, k] = queue_tri[parent, k]
         i = parent
-    heap_key[i] = key
-    heap_tri[i, 0] = t
-    heap_tri[i, 1] = a
-    heap_tri[i, 2] = b
-    heap_tri[i, 3] = c
+    queue_key[i] = key
+    queue_tri[i, 0] = t
+    queue_tri[i, 1] = a
+    queue_tri[i, 2] = b
+    queue_tri[i, 3] = c
     return True
 
 
 @noalloc
-def is_alive(heap_tri, i, tri):
-    t = heap_tri[i, 0]
-    return (tri[3 * t] == heap_tri[i, 1] and tri[3 * t + 1] == heap_tri[i, 2]
-            and tri[3 * t + 2] == heap_tri[i, 3])
+def is_alive(queue_tri, i, tri):
+    t = queue_tri[i, 0]
+    return (tri[3 * t] == queue_tri[i, 1] and tri[3 * t + 1] == queue_tri[i, 2]
+            and tri[3 * t + 2] == queue_tri[i, 3])
 
 
 @inline
-def advance_front(heap_key, heap_tri, heap_n, tri):
+def advance_front(queue_key, queue_tri, queue_n, tri):
     """Move the live entries of the next non-empty bucket into the (empty)
     front heap; False if every bucket is empty."""
-    b = heap_n[Q_FRONT] + 1
-    while b < QUEUE_BUCKETS and heap_n[Q_HEADS + b] < 0:
+    b = queue_n[Q_FRONT] + 1
+    while b < QUEUE_BUCKETS and queue_n[Q_HEADS + b] < 0:
         b += 1
     if b >= QUEUE_BUCKETS:
         return False
-    heap_n[Q_FRONT] = b
-    i = heap_n[Q_HEADS + b]
-    heap_n[Q_HEADS + b] = -1
+    queue_n[Q_FRONT] = b
+    i = queue_n[Q_HEADS + b]
+    queue_n[Q_HEADS + b] = -1
     while i >= 0:
-        following = heap_tri[i, 4]
-        if is_alive(heap_tri, i, tri):   # the front holds at most cap entries
-            front_push(heap_key, heap_tri, heap_n, heap_key[i], heap_tri[i, 0],
-                       heap_tri[i, 1], heap_tri[i, 2], heap_tri[i, 3])
-        heap_tri[i, 4] = heap_n[Q_FREE]      # the entry goes to the free list
-        heap_n[Q_FREE] = i
+        following = queue_tri[i, 4]
+        if is_alive(queue_tri, i, tri):   # the front holds at most cap entries
+            front_push(queue_key, queue_tri, queue_n, queue_key[i], queue_tri[i, 0],
+                       queue_tri[i, 1], queue_tri[i, 2], queue_tri[i, 3])
+        queue_tri[i, 4] = queue_n[Q_FREE]      # the entry goes to the free list
+        queue_n[Q_FREE] = i
         i = following
     return True
 
 
 @inline
-def heap_pop(heap_key, heap_tri, heap_n, tri):
+def queue_pop(queue_key, queue_tri, queue_n, tri):
     """The first triangle still alive in (key, index) order (-1 if none is left)."""
     while True:
-        while heap_n[Q_SIZE] == 0:      # (a bucket may hold only stale entries)
-            if not advance_front(heap_key, heap_tri, heap_n, tri):
+        while queue_n[Q_SIZE] == 0:      # (a bucket may hold only stale entries)
+            if not advance_front(queue_key, queue_tri, queue_n, tri):
                 return -1
-        t = heap_tri[0, 0]
-        alive = is_alive(heap_tri, 0, tri)
-        n = heap_n[Q_SIZE] - 1
-        heap_n[Q_SIZE] = n
-        key = heap_key[n]
-        last = heap_tri[n, 0]
+        t = queue_tri[0, 0]
+        alive = is_alive(queue_tri, 0, tri)
+        n = queue_n[Q_SIZE] - 1
+        queue_n[Q_SIZE] = n
+        key = queue_key[n]
+        last = queue_tri[n, 0]
         i = 0
         while True:
             child = 2 * i + 1
             if child >= n:
                 break
-            if child + 1 < n and (heap_key[child + 1] < heap_key[child] or (
-                    heap_key[child + 1] == heap_key[child]
-                    and heap_tri[child + 1, 0] < heap_tri[child, 0])):
+            if child + 1 < n and (queue_key[child + 1] < queue_key[child] or (
+                    queue_key[child + 1] == queue_key[child]
+                    and queue_tri[child + 1, 0] < queue_tri[child, 0])):
                 child += 1
-            if heap_key[child] > key or (heap_key[child] == key and heap_tri[child, 0] >= last):
+            if queue_key[child] > key or (queue_key[child] == key and queue_tri[child, 0] >= last):
                 break
-            heap_key[i] = heap_key[child]
+            queue_key[i] = queue_key[child]
             for k in range(4):
-                heap_tri[i, k] = heap_tri[child, k]
+                queue_tri[i, k] = queue_tri[child, k]
             i = child
-        heap_key[i] = key
+        queue_key[i] = key
         for k in range(4):
-            heap_tri[i, k] = heap_tri[n, k]
+            queue_tri[i, k] = queue_tri[n, k]
         if alive:
             return t
 
@@ -446,12 +446,12 @@ def walk_to(x, y, tri, half, fixed, t, px, py):
 # --- inserting vertices ------------------------------------------------------------
 
 @inline
-def after_insert(x, y, tri, half, fixed, root, region, vert_edge, p, t, heap_key, heap_tri,
-                 heap_n, seg_queue, seg_n, cos_bound, region_area, n_input, min_len2,
+def after_insert(x, y, tri, half, fixed, root, region, vert_edge, p, t, queue_key, queue_tri,
+                 queue_n, seg_queue, seg_n, cos_bound, region_area, n_input, min_len2,
                  conforming, enc_cos):
-    """Update the map, the heap and the segment stack over the star of new vertex p.
+    """Update the map, the queue and the segment stack over the star of new vertex p.
 
-    ``t`` is a triangle at p.  Returns False if the heap or the stack ran full.
+    ``t`` is a triangle at p.  Returns False if the queue or the stack ran full.
     """
     h = 3 * t
     while tri[h] != p:
@@ -460,7 +460,7 @@ def after_insert(x, y, tri, half, fixed, root, region, vert_edge, p, t, heap_key
     f = h
     while True:                 # counter-clockwise around p
         ok &= visit_star_triangle(x, y, tri, half, fixed, root, region, vert_edge, f // 3,
-                                  heap_key, heap_tri, heap_n, seg_queue, seg_n, cos_bound,
+                                  queue_key, queue_tri, queue_n, seg_queue, seg_n, cos_bound,
                                   region_area, n_input, min_len2, conforming, enc_cos)
         f = half[prev_edge(f)]
         if f < 0 or f == h:
@@ -470,15 +470,16 @@ def after_insert(x, y, tri, half, fixed, root, region, vert_edge, p, t, heap_key
         while f >= 0:           # clockwise, for p on the boundary
             f = next_edge(f)
             ok &= visit_star_triangle(x, y, tri, half, fixed, root, region, vert_edge, f // 3,
-                                      heap_key, heap_tri, heap_n, seg_queue, seg_n,
-                                      cos_bound, region_area, n_input, min_len2, conforming, enc_cos)
+                                      queue_key, queue_tri, queue_n, seg_queue, seg_n,
+                                      cos_bound, region_area, n_input, min_len2, conforming,
+                                      enc_cos)
             f = half[f]
     return ok
 
 
 @inline
-def visit_star_triangle(x, y, tri, half, fixed, root, region, vert_edge, s, heap_key,
-                        heap_tri, heap_n, seg_queue, seg_n, cos_bound, region_area, n_input,
+def visit_star_triangle(x, y, tri, half, fixed, root, region, vert_edge, s, queue_key,
+                        queue_tri, queue_n, seg_queue, seg_n, cos_bound, region_area, n_input,
                         min_len2, conforming, enc_cos):
     ok = True
     for k in range(3):
@@ -490,7 +491,7 @@ def visit_star_triangle(x, y, tri, half, fixed, root, region, vert_edge, s, heap
     status, key, _, _, _ = triangle_status(x, y, tri, half, fixed, root, region, s, cos_bound,
                                            region_area, n_input, min_len2)
     if status == BAD:
-        ok &= heap_push(heap_key, heap_tri, heap_n, key, s, tri)
+        ok &= queue_push(queue_key, queue_tri, queue_n, key, s, tri)
     return ok
 
 
@@ -768,29 +769,29 @@ def insert_interior(x, y, z, tri, half, fixed, hull_tri, count, nv, root, region
 # --- the driver ----------------------------------------------------------------------
 
 @noalloc
-def rescan(x, y, tri, half, fixed, root, region, count, vert_edge, heap_key, heap_tri, heap_n,
+def rescan(x, y, tri, half, fixed, root, region, count, vert_edge, queue_key, queue_tri, queue_n,
            seg_queue, seg_n, cos_bound, region_area, n_input, min_len2, conforming, enc_cos):
     """Fill the queue, the segment stack and the vertex map from scratch."""
-    queue_reset(heap_n, min_len2)
+    queue_reset(queue_n, min_len2)
     seg_n[0] = 0
     ok = True
     for t in range(count[0]):
         ok &= visit_star_triangle(x, y, tri, half, fixed, root, region, vert_edge, t,
-                                  heap_key, heap_tri, heap_n, seg_queue, seg_n, cos_bound,
+                                  queue_key, queue_tri, queue_n, seg_queue, seg_n, cos_bound,
                                   region_area, n_input, min_len2, conforming, enc_cos)
     return ok
 
 
 @noalloc
 def refine_steps(x, y, z, tri, half, fixed, hull_tri, count, nv, root, region, vert_edge,
-                 heap_key, heap_tri, heap_n, seg_queue, seg_n, mark, stamp, cavity, stack,
+                 queue_key, queue_tri, queue_n, seg_queue, seg_n, mark, stamp, cavity, stack,
                  given_up,
                  cos_bound, off_factor, region_area, n_input, min_len2, conforming,
                  enc_cos, steiner_left, budget):
     """Refine until done, ``budget`` steps, the Steiner limit, or full arrays.
 
     Returns (status, Steiner points added).  NEED_ROOM: grow the arrays; if
-    the heap or stack ran full, the caller must also ``rescan``.
+    the queue or stack ran full, the caller must also ``rescan``.
     """
     # The terminator looks at apexes of input angles below the bound.
     bound_mdeg = 1000.0 * math.degrees(math.acos(cos_bound)) if cos_bound <= 1.0 else 0.0
@@ -816,11 +817,11 @@ def refine_steps(x, y, z, tri, half, fixed, hull_tri, count, nv, root, region, v
                 continue
             added += 1
             if not after_insert(x, y, tri, half, fixed, root, region, vert_edge, p, e // 3,
-                                heap_key, heap_tri, heap_n, seg_queue, seg_n, cos_bound,
+                                queue_key, queue_tri, queue_n, seg_queue, seg_n, cos_bound,
                                 region_area, n_input, min_len2, conforming, enc_cos):
                 return NEED_ROOM, added
             continue
-        t = heap_pop(heap_key, heap_tri, heap_n, tri)
+        t = queue_pop(queue_key, queue_tri, queue_n, tri)
         if t < 0:
             return FINISHED, added
         status, key, j, cos, area_bad = triangle_status(x, y, tri, half, fixed, root, region,
@@ -850,9 +851,9 @@ def refine_steps(x, y, z, tri, half, fixed, hull_tri, count, nv, root, region, v
                 continue
             added += 1
             if not (after_insert(x, y, tri, half, fixed, root, region, vert_edge, p,
-                                 index // 3, heap_key, heap_tri, heap_n, seg_queue, seg_n,
+                                 index // 3, queue_key, queue_tri, queue_n, seg_queue, seg_n,
                                  cos_bound, region_area, n_input, min_len2, conforming, enc_cos)
-                    and heap_push(heap_key, heap_tri, heap_n, key, t, tri)):
+                    and queue_push(queue_key, queue_tri, queue_n, key, t, tri)):
                 return NEED_ROOM, added
             continue
         stamp[0] += 1
@@ -862,7 +863,7 @@ def refine_steps(x, y, z, tri, half, fixed, hull_tri, count, nv, root, region, v
         if pushed < 0:
             return NEED_ROOM, added
         if pushed > 0:
-            if not heap_push(heap_key, heap_tri, heap_n, key, t, tri):
+            if not queue_push(queue_key, queue_tri, queue_n, key, t, tri):
                 return NEED_ROOM, added
             continue
         if spared > 0:
@@ -874,7 +875,7 @@ def refine_steps(x, y, z, tri, half, fixed, hull_tri, count, nv, root, region, v
                                 kind, index, px, py, stack, mark, stamp[0])
         added += 1
         if not after_insert(x, y, tri, half, fixed, root, region, vert_edge, p, at,
-                            heap_key, heap_tri, heap_n, seg_queue, seg_n, cos_bound,
+                            queue_key, queue_tri, queue_n, seg_queue, seg_n, cos_bound,
                             region_area, n_input, min_len2, conforming, enc_cos):
             return NEED_ROOM, added
     return BUDGET_SPENT, added
