@@ -26,12 +26,14 @@ def as_points(points, name="points"):
 def require_finite(arr, what):
     """Raise :class:`InputError` naming the first row of ``arr`` (n, k) that
     holds NaN or infinity."""
-    bad = ~np.isfinite(arr).all(axis=1)
-    if bad.any():
-        row = int(np.flatnonzero(bad)[0])
-        raise InputError(
-            f"{what}: row {row} is not finite ({arr[row].tolist()}); "
-            f"{int(bad.sum())} row(s) contain NaN or infinity")
+    finite = np.isfinite(arr)
+    if finite.all():              # (numpy's per-row all() is ten times slower)
+        return
+    bad = ~finite.all(axis=1)
+    row = int(np.flatnonzero(bad)[0])
+    raise InputError(
+        f"{what}: row {row} is not finite ({arr[row].tolist()}); "
+        f"{int(bad.sum())} row(s) contain NaN or infinity")
 
 
 def _first_bad_row(points):

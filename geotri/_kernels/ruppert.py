@@ -120,20 +120,25 @@ def length2(x, y, a, b):
 
 
 @noalloc
-def smallest_angle(x, y, tri, t):
-    """(corner j of the smallest angle, its cosine, twice the area)."""
+def smallest_angle(x, y, tri, t, cos_bound):
+    """(corner j of the smallest angle, whether its cosine is above
+    cos_bound, twice the area).  Without a square root or a division: this
+    runs on every new triangle."""
     a, b, c = tri[3 * t], tri[3 * t + 1], tri[3 * t + 2]
     lab, lbc, lca = length2(x, y, a, b), length2(x, y, b, c), length2(x, y, c, a)
     area2 = (x[b] - x[a]) * (y[c] - y[a]) - (y[b] - y[a]) * (x[c] - x[a])
-    # The smallest angle is opposite the shortest edge.
+    # The smallest angle is opposite the shortest edge; by the law of
+    # cosines, cos = (s1 + s2 - opp) / (2 sqrt(s1 s2)).
     if lbc <= lab and lbc <= lca:
         j, opp, s1, s2 = 0, lbc, lab, lca
     elif lca <= lab:
         j, opp, s1, s2 = 1, lca, lab, lbc
     else:
         j, opp, s1, s2 = 2, lab, lbc, lca
-    cos = (s1 + s2 - opp) / (2.0 * math.sqrt(s1 * s2)) if s1 > 0 and s2 > 0 else 1.0
-    return j, cos, area2
+    twice_cos_num = s1 + s2 - opp
+    sharp = (cos_bound < 1.0 and twice_cos_num > 0.0
+             and twice_cos_num * twice_cos_num > 4.0 * cos_bound * cos_bound * s1 * s2)
+    return j, sharp, area2
 
 
 @inline
@@ -141,19 +146,19 @@ def triangle_status(x, y, tri, half, fixed, root, region, t, cos_bound, region_a
                     n_input, min_len2):
     """(GOOD / BAD / PROTECTED / TOO_SMALL, queue key: the squared shortest
     edge; and for the insertion point: the corner j of the smallest angle,
-    its cosine, and whether the area is too big)."""
-    j, cos, area2 = smallest_angle(x, y, tri, t)
+    whether that angle is below the bound, and whether the area is above it)."""
+    j, sharp, area2 = smallest_angle(x, y, tri, t, cos_bound)
     area_bad = 0.5 * area2 > region_area[region[t] + 1]
-    if not (area_bad or cos > cos_bound):
-        return GOOD, 0.0, j, cos, area_bad        # most triangles
+    if not (area_bad or sharp):
+        return GOOD, 0.0, j, sharp, area_bad        # most triangles
     p, q = tri[3 * t + (j + 1) % 3], tri[3 * t + (j + 2) % 3]
     key = length2(x, y, p, q)
     if key < min_len2:
-        return TOO_SMALL, key, j, cos, area_bad
+        return TOO_SMALL, key, j, sharp, area_bad
     if not area_bad and input_angle(x, y, tri, half, fixed, root, 3 * t + j, n_input,
                                     cos_bound):
-        return PROTECTED, key, j, cos, area_bad
-    return BAD, key, j, cos, area_bad
+        return PROTECTED, key, j, sharp, area_bad
+    return BAD, key, j, sharp, area_bad
 
 
 @inline
@@ -709,14 +714,14 @@ def rim_encroached(x, y, tri, half, fixed, root, kind, index, px, py, mark, stam
 
 
 @inline
-def insertion_point(x, y, tri, t, j, cos, cos_bound, off_factor):
+def insertion_point(x, y, tri, t, j, sharp, off_factor):
     """Üngör's off-centre of t, or its circumcentre when that is nearer
-    (the smallest angle of t, at corner j, has cosine cos)."""
+    (the smallest angle of t is at corner j; sharp: below the bound)."""
     e = 3 * t + j
     p, q = tri[next_edge(e)], tri[prev_edge(e)]
     a, b, c = tri[3 * t], tri[3 * t + 1], tri[3 * t + 2]
     cx, cy = circumcentre(x[a], y[a], x[b], y[b], x[c], y[c])
-    if cos <= cos_bound or off_factor <= 0.0:
+    if not sharp or off_factor <= 0.0:
         return cx, cy                       # only the area is bad: circumcentre
     mx, my = 0.5 * (x[p] + x[q]), 0.5 * (y[p] + y[q])
     dist = math.sqrt((cx - mx) ** 2 + (cy - my) ** 2)
@@ -824,12 +829,12 @@ def refine_steps(x, y, z, tri, half, fixed, hull_tri, count, nv, root, region, v
         t = queue_pop(queue_key, queue_tri, queue_n, tri)
         if t < 0:
             return FINISHED, added
-        status, key, j, cos, area_bad = triangle_status(x, y, tri, half, fixed, root, region,
+        status, key, j, sharp, area_bad = triangle_status(x, y, tri, half, fixed, root, region,
                                                         t, cos_bound, region_area, n_input,
                                                         min_len2)
         if status != BAD:
             continue
-        px, py = insertion_point(x, y, tri, t, j, cos, cos_bound, off_factor)
+        px, py = insertion_point(x, y, tri, t, j, sharp, off_factor)
         kind, index = walk_to(x, y, tri, half, fixed, t, px, py)
         if kind == LOST or kind == ON_VERTEX:
             continue
