@@ -15,7 +15,7 @@ import numpy as np
 from ._cdt import padded
 from ._kernels import ruppert
 from ._kernels.mesh import new_stack
-from .errors import GeotriWarning, InputError
+from .errors import GeotriError, GeotriWarning, InputError
 from .triangulation import Triangulation
 
 __all__ = ["refine", "RefinementWarning"]
@@ -221,6 +221,14 @@ def _grown(a, size, dtype=None):
     return out
 
 
+def _require_index_room(cap_v):
+    """The kernel's largest index, a half-edge, is below 3 * (2 * cap_v)."""
+    if 6 * cap_v > np.iinfo(INDEX).max:
+        raise GeotriError(f"refine: a mesh of {cap_v:,} vertices is beyond the refinement's "
+                          f"{np.dtype(INDEX).name} indices; refine the layer in parts, or "
+                          "lower max_steiner")
+
+
 class _State:
     """The growable mesh arrays the kernel works on."""
 
@@ -228,6 +236,7 @@ class _State:
         n, m3 = len(tri.points), tri._tri.size
         cap_v = 3 * n + 64        # enough for a 30-degree bound on most inputs
         cap_t = 2 * cap_v
+        _require_index_room(cap_v)
         self.x = _grown(tri.points[:, 0], cap_v)
         self.y = _grown(tri.points[:, 1], cap_v)
         z = tri.z if tri.z is not None else np.full(n, np.nan)
@@ -283,6 +292,7 @@ class _State:
     def grow(self, queues):
         cap_v = 2 * len(self.x)
         cap_t = 2 * cap_v
+        _require_index_room(cap_v)
         for name in ("x", "y", "z"):
             setattr(self, name, _grown(getattr(self, name), cap_v))
         self.vert_edge = padded(self.vert_edge, cap_v, -1)

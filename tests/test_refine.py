@@ -874,3 +874,10 @@ def test_refine_needs_a_triangulation(thing):
 def test_triangulate_errors_too():
     with pytest.raises(InputError):
         geotri.triangulate([SQUARE], min_angle=70)
+
+
+def test_a_mesh_beyond_the_kernel_indices_is_a_clear_error():
+    # The kernel numbers vertices, half-edges and queue entries in int32.
+    REFINE_MODULE._require_index_room(350_000_000)          # 2.1e9 half-edges: fits
+    with pytest.raises(geotri.GeotriError, match="int32 indices"):
+        REFINE_MODULE._require_index_room(360_000_000)
