@@ -316,27 +316,25 @@ def _result(tri, state, added, status, params):
     cos_bound, _, region_area, n, min_len2, _, _ = params
     nv, m3 = int(state.nv[0]), 3 * int(state.count[0])
     points = np.stack([state.x[:nv], state.y[:nv]], axis=1)
-    triangles = state.tri[:m3].astype(np.int64)
-    half = state.half[:m3].astype(np.int64)
-    fixed = state.fixed[:m3].astype(np.int64)
-    constrained = fixed > 0
+    # Constraint edges: their segment; others -1.
+    edge_segment = np.subtract(state.fixed[:m3], 1, dtype=np.int64)
     out = Triangulation(
-        points, triangles, half,
+        points, state.tri[:m3].astype(np.int64), state.half[:m3].astype(np.int64),
         z=None if tri.z is None else state.z[:nv].copy(),
         source_index=np.concatenate([tri.source_index, np.full(nv - n, -1, np.int64)]),
         vertex_of_input=tri.vertex_of_input,
-        fixed=constrained,
+        fixed=edge_segment >= 0,
         region=state.region[:m3 // 3].astype(np.int64),
         clipped=tri.clipped,
-        edge_segment=fixed - 1,          # -1 where not constrained
+        edge_segment=edge_segment,
     )
     out._copy_checks(tri)
     out.steiner_count = added
     out.refinement_complete = status == ruppert.FINISHED
     kinds = np.empty(m3 // 3, np.int64)
-    ruppert.classify_triangles(state.x[:nv], state.y[:nv], triangles, half, fixed,
-                               state.root[:nv], out.region, state.given_up, cos_bound,
-                               region_area, n, min_len2, kinds)
+    ruppert.classify_triangles(state.x[:nv], state.y[:nv], state.tri[:m3], state.half[:m3],
+                               state.fixed[:m3], state.root[:nv], state.region[:m3 // 3],
+                               state.given_up, cos_bound, region_area, n, min_len2, kinds)
     out.unrefined = np.flatnonzero(kinds != ruppert.GOOD)
     # A bad triangle left when the work ran out is the budget's; left when
     # the work was finished, the kernel could not place a vertex for it.
