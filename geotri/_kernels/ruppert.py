@@ -101,17 +101,22 @@ def needs_split(x, y, tri, half, root, e, n_input, conforming, enc_cos):
     """
     a, b = tri[e], tri[next_edge(e)]
     c = tri[prev_edge(e)]
-    if sees_at_obtuse(x, y, a, b, c, enc_cos) and not cluster_mates(root, n_input, c, a, b):
+    if apex_encroaches(x, y, root, n_input, a, b, c, enc_cos):
         return True
     f = half[e]
     if f < 0:
         return False
     d = tri[prev_edge(f)]
-    if sees_at_obtuse(x, y, a, b, d, enc_cos) and not cluster_mates(root, n_input, d, a, b):
+    if apex_encroaches(x, y, root, n_input, a, b, d, enc_cos):
         return True
     if conforming:
         return incircle(x[a], y[a], x[b], y[b], x[c], y[c], x[d], y[d]) > 0
     return False
+
+
+@noalloc
+def apex_encroaches(x, y, root, n_input, a, b, v, enc_cos):
+    return sees_at_obtuse(x, y, a, b, v, enc_cos) and not cluster_mates(root, n_input, v, a, b)
 
 
 @noalloc
@@ -151,12 +156,11 @@ def triangle_status(x, y, tri, half, fixed, root, region, t, cos_bound, region_a
     area_bad = 0.5 * area2 > region_area[region[t] + 1]
     if not (area_bad or sharp):
         return GOOD, 0.0, j, sharp, area_bad        # most triangles
-    p, q = tri[3 * t + (j + 1) % 3], tri[3 * t + (j + 2) % 3]
-    key = length2(x, y, p, q)
+    e = 3 * t + j
+    key = length2(x, y, tri[next_edge(e)], tri[prev_edge(e)])
     if key < min_len2:
         return TOO_SMALL, key, j, sharp, area_bad
-    if not area_bad and input_angle(x, y, tri, half, fixed, root, 3 * t + j, n_input,
-                                    cos_bound):
+    if not area_bad and input_angle(x, y, tri, half, fixed, root, e, n_input, cos_bound):
         return PROTECTED, key, j, sharp, area_bad
     return BAD, key, j, sharp, area_bad
 
@@ -910,7 +914,7 @@ def segment_angles(x, y, tri, half, fixed, n):
     most: this runs on every refinement."""
     first = np.zeros(n + 1, np.int64)
     for e in range(tri.size):
-        if is_segment(half, fixed, e) and (half[e] < 0 or half[e] > e):
+        if is_segment_once(half, fixed, e):
             first[tri[e] + 1] += 1
             first[tri[next_edge(e)] + 1] += 1
     for v in range(n):
@@ -919,7 +923,7 @@ def segment_angles(x, y, tri, half, fixed, n):
     dx = np.empty(first[n])
     dy = np.empty(first[n])
     for e in range(tri.size):
-        if is_segment(half, fixed, e) and (half[e] < 0 or half[e] > e):
+        if is_segment_once(half, fixed, e):
             a, b = tri[e], tri[next_edge(e)]
             dx[fill[a]], dy[fill[a]] = x[b] - x[a], y[b] - y[a]
             dx[fill[b]], dy[fill[b]] = x[a] - x[b], y[a] - y[b]
@@ -935,7 +939,7 @@ def segment_angles(x, y, tri, half, fixed, n):
             gap = heading[0] + 2 * math.pi - heading[-1]
             for i in range(1, hi - lo):
                 gap = min(gap, heading[i] - heading[i - 1])
-            out[v] = min(int(math.floor(math.degrees(gap) * 1000)), CLUSTER_ANGLE)
+            out[v] = capped_millidegrees(gap)
             continue
         best_cos, bi, bj = 0.5, -1, -1          # cos 60 degrees
         for i in range(lo, hi):
@@ -950,5 +954,17 @@ def segment_angles(x, y, tri, half, fixed, n):
         if bi >= 0:
             angle = math.atan2(abs(dx[bi] * dy[bj] - dy[bi] * dx[bj]),
                                dx[bi] * dx[bj] + dy[bi] * dy[bj])
-            out[v] = min(int(math.floor(math.degrees(angle) * 1000)), CLUSTER_ANGLE)
+            out[v] = capped_millidegrees(angle)
     return out
+
+
+@noalloc
+def is_segment_once(half, fixed, e):
+    """Half-edge e is a segment, and the one of its twins that stands for it."""
+    return is_segment(half, fixed, e) and (half[e] < 0 or half[e] > e)
+
+
+@noalloc
+def capped_millidegrees(angle):
+    """An angle in radians as whole millidegrees (rounded down), at most CLUSTER_ANGLE."""
+    return min(int(math.floor(math.degrees(angle) * 1000)), CLUSTER_ANGLE)
