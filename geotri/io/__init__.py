@@ -20,9 +20,9 @@ from geotri.io.read import (LINES, POLYGONS, FeatureLayer, LayerInfo, PointLayer
                             read_points)
 from geotri.io.reproject import (as_crs, project_features, project_layer, reproject,
                                  reproject_geometries, working_crs)
-from geotri.io.write import (atomic_path, check_output, driver_for, tin_layer_paths,
-                             write_2dm, write_contours, write_points, write_raster,
-                             write_tin, write_triangles)
+from geotri.io.write import (atomic_path, check_file_output, check_output, driver_for,
+                             output_set, tin_layer_paths, write_2dm, write_contours,
+                             write_points, write_raster, write_tin, write_triangles)
 from geotri.io.tin import (LayerSpec, build_tin_from_files, build_tin_from_inputs,
                            parse_layer_spec, raster_in_crs, read_tin_inputs)
 
@@ -30,7 +30,7 @@ __all__ = [
     "PointLayer", "LayerInfo", "read_points", "layer_info",
     "as_crs", "working_crs", "reproject", "project_layer",
     "write_triangles", "write_points", "driver_for", "check_output",
-    "atomic_path", "plot_mesh",
+    "check_file_output", "atomic_path", "output_set", "plot_mesh",
     "LINES", "POLYGONS", "FeatureLayer", "read_features", "project_features", "reproject_geometries",
     "write_tin", "write_2dm", "write_raster", "write_contours", "tin_layer_paths",
     "LayerSpec", "parse_layer_spec", "read_tin_inputs", "build_tin_from_files",

@@ -7,7 +7,7 @@ import warnings
 import numpy as np
 
 from geotri.errors import GeotriError
-from geotri.io.write import atomic_path
+from geotri.io.outputs import atomic_path, write_failure
 
 __all__ = ["plot_mesh"]
 
@@ -57,7 +57,10 @@ def plot_mesh(tri, path, title=None, overwrite=False, dpi=150):
     path = os.fspath(path)
     figure = _draw(tri, title, dpi)
     with atomic_path(path, overwrite) as tmp:
-        figure.savefig(tmp, format="png")
+        try:
+            figure.savefig(tmp, format="png")
+        except OSError as exc:
+            raise write_failure(path, exc) from exc
     return path
 
 

@@ -1,26 +1,29 @@
 """Write triangulations to vector files (through fiona), atomically.
 
-Every writer fills a fresh temporary directory next to the output and, only
-when the whole file is complete, moves it into place with ``os.replace``.
-So a reader never sees half a file, an existing output is never damaged by
-a failed run, and nothing is left behind when writing fails.
+Every writer fills a fresh temporary folder next to the output and, only
+when the whole file is complete, commits it (:mod:`geotri.io.outputs`: an
+exclusive claim of a new name, a replace only with ``overwrite``).  So a
+reader never sees half a file, an existing output is never damaged by a
+failed run, and nothing is left behind when writing fails.  Inside
+``with output_set():`` the files of several writers are committed together.
 """
 from __future__ import annotations
 
 import contextlib
 import functools
 import os
-import shutil
-import tempfile
 
 import fiona
 import numpy as np
 
 from geotri.errors import GeotriError, InputError
+from geotri.io.outputs import (SHAPEFILE_PARTS, atomic_path, check_target,
+                               check_writable_folder, output_set, write_errors,
+                               write_failure)
 from geotri.io.reproject import as_crs, reproject, reproject_geometries
 
 __all__ = ["write_triangles", "write_points", "driver_for", "check_output",
-           "atomic_path", "write_tin", "write_2dm", "write_raster", "write_contours",
+           "check_file_output", "atomic_path", "output_set", "write_tin", "write_2dm", "write_raster", "write_contours",
            "tin_layer_paths", "MULTI_LAYER_DRIVERS"]
 
 # Drivers that hold several layers in one file; the others get one file per layer.
@@ -33,10 +36,6 @@ DRIVERS_BY_EXTENSION = {
     ".json": "GeoJSON",
     ".fgb": "FlatGeobuf",
 }
-# Files that make up one shapefile; stale ones from an older output must not
-# survive next to a new .shp (an old .qix index would point at wrong records).
-SHAPEFILE_PARTS = (".shp", ".shx", ".dbf", ".prj", ".cpg", ".qix", ".sbn",
-                   ".sbx", ".qpj", ".shp.xml")
 # Records are built and handed to GDAL in chunks so that memory stays bounded
 # for millions of triangles.
 _CHUNK = 65_536
@@ -177,66 +176,53 @@ def check_output(path, overwrite=False, driver=None):
     """Raise :class:`InputError` unless `path` can be written.
 
     Call this before long work so that a run fails early, not after minutes
-    of triangulating.  The checks: a known driver, an existing folder, and
-    no existing output unless `overwrite`.
+    of triangulating.  The checks: a known driver, an existing folder that
+    can be written to (tried), and no existing output unless `overwrite`;
+    for a shapefile no member of its file set (``.dbf``, ``.prj``, ...).
 
     Examples
     --------
     >>> check_output("out/new_mesh.gpkg", overwrite=True)
     """
     path = os.fspath(path)
-    driver = driver_for(path, driver)
-    if driver == "ESRI Shapefile" and not path.lower().endswith(".shp"):
-        raise InputError(f"{path}: a shapefile output must end in .shp")
-    _check_target(path, overwrite)
+    check_target(path, overwrite, _vector_parts(path, driver))
+    check_writable_folder(path)
 
 
-@contextlib.contextmanager
-def atomic_path(path, overwrite=False, parts=()):
-    """Context manager yielding a temporary path to write instead of `path`.
-
-    On a clean exit the temporary file (and, for a multi-file format, its
-    siblings with the extensions in `parts`) replaces `path`; on any error
-    everything temporary is removed and `path` is left as it was.
-
-    Parameters
-    ----------
-    path : str or os.PathLike
-    overwrite : bool
-        Allow replacing an existing `path`.
-    parts : sequence of str
-        Extensions of sibling files that belong to `path` (shapefile parts).
+def check_file_output(path, overwrite=False):
+    """:func:`check_output` for a one-file output of any format (.2dm, .tif, .png).
 
     Examples
     --------
-    >>> with atomic_path("out/note.txt", overwrite=True) as tmp:
-    ...     with open(tmp, "w") as f:
-    ...         _ = f.write("done")
+    >>> check_file_output("out/new_mesh.2dm", overwrite=True)
     """
-    path = os.path.abspath(os.fspath(path))
-    _check_target(path, overwrite)
-    folder = _make_temp_folder(path)
-    try:
-        yield os.path.join(folder, os.path.basename(path))
-        _move_into_place(folder, path, parts)
-    finally:
-        shutil.rmtree(folder, ignore_errors=True)
+    check_target(path, overwrite)
+    check_writable_folder(path)
+
+
+def _vector_parts(path, driver=None):
+    """The file-set extensions of a vector output (checking its driver)."""
+    driver = driver_for(path, driver)
+    if driver != "ESRI Shapefile":
+        return ()
+    if not os.fspath(path).lower().endswith(".shp"):
+        raise InputError(f"{os.fspath(path)}: a shapefile output must end in .shp")
+    return SHAPEFILE_PARTS
 
 
 def _write_layer(path, schema, crs, layer, driver, overwrite, chunks):
     path = os.fspath(path)
     driver = driver_for(path, driver)
-    check_output(path, overwrite, driver)
-    parts = SHAPEFILE_PARTS if driver == "ESRI Shapefile" else ()
+    parts = _vector_parts(path, driver)
     crs_text = _crs_text(crs)
-    try:
-        with atomic_path(path, overwrite, parts) as tmp:
+    with atomic_path(path, overwrite, parts) as tmp:
+        try:
             with fiona.open(tmp, "w", driver=driver, schema=schema, crs=crs_text,
                             layer=layer) as dst:
                 for records in chunks:
                     dst.writerecords(records)
-    except (fiona.errors.FionaError, OSError) as exc:
-        raise GeotriError(f"cannot write {path}: {exc}") from exc
+        except write_errors() as exc:
+            raise write_failure(path, exc) from exc
     return path
 
 
@@ -341,51 +327,6 @@ def _lookup(values, index):
     has_source = index >= 0
     out[has_source] = values[index[has_source]]
     return out
-
-
-def _check_target(path, overwrite):
-    folder = os.path.dirname(os.path.abspath(path))
-    if not os.path.isdir(folder):
-        raise InputError(f"{path}: folder {folder} does not exist")
-    if os.path.isdir(path):
-        raise InputError(f"{path} is a directory")
-    if os.path.exists(path) and not overwrite:
-        raise InputError(f"{path} already exists; pass overwrite=True "
-                         "(--overwrite) to replace it")
-
-
-def _make_temp_folder(path):
-    # Same folder as the output, so the final os.replace is a rename on one
-    # file system, never a copy.
-    folder = os.path.dirname(path)
-    try:
-        return tempfile.mkdtemp(prefix=f".{os.path.basename(path)}.", suffix=".tmp",
-                                dir=folder)
-    except OSError as exc:
-        raise GeotriError(f"cannot write in {folder}: {exc}") from exc
-
-
-def _move_into_place(folder, path, parts):
-    if not parts:
-        os.replace(os.path.join(folder, os.path.basename(path)), path)
-        return
-    stem = os.path.splitext(os.path.basename(path))[0]
-    target = os.path.dirname(path)
-    new = [name for name in os.listdir(folder) if name.startswith(stem + ".")]
-    _remove_stale_parts(target, stem, parts, keep=new)
-    # The main file goes last so it only appears once its siblings are there.
-    main = os.path.basename(path)
-    for name in sorted(new, key=lambda n: n == main):
-        os.replace(os.path.join(folder, name), os.path.join(target, name))
-
-
-def _remove_stale_parts(target, stem, parts, keep):
-    wanted = {name.lower() for name in keep}
-    for name in os.listdir(target):
-        if name.lower() in wanted or not name.startswith(stem + "."):
-            continue
-        if name[len(stem):].lower() in parts:
-            os.remove(os.path.join(target, name))
 
 
 # --- TINs ---------------------------------------------------------------------
@@ -642,8 +583,8 @@ def _write_arrays(files, crs, driver, overwrite):
     per layer; a GeoPackage (and a FlatGeobuf) gets its spatial index.
 
     Every file is written to its own temporary folder; only when all of them
-    are complete are they renamed into place, so a failure in the last
-    layer of a shapefile TIN leaves none of its files behind.
+    are complete are they committed, together (one :func:`output_set`), so a
+    failure in the last layer of a shapefile TIN leaves none of its files.
     """
     try:
         import pyogrio
@@ -652,15 +593,15 @@ def _write_arrays(files, crs, driver, overwrite):
     except ImportError:
         raise GeotriError("writing TINs needs pyogrio: pip install pyogrio") from None
     pa = _arrow()
-    parts = SHAPEFILE_PARTS if driver == "ESRI Shapefile" else ()
+    parts = _vector_parts(files[0][0], driver)
     crs_text = _crs_text(crs)
     layer_options = {"SPATIAL_INDEX": "YES"} if driver in ("GPKG", "FlatGeobuf") else None
     current = files[0][0]
-    try:
-        with contextlib.ExitStack() as stack:
-            temporary = [stack.enter_context(atomic_path(path, overwrite, parts))
-                         for path, _ in files]
-            stack.enter_context(_gdal_config(_TEMPORARY_FILE_CONFIG))
+    with output_set(), contextlib.ExitStack() as stack:
+        temporary = [stack.enter_context(atomic_path(path, overwrite, parts))
+                     for path, _ in files]
+        stack.enter_context(_gdal_config(_TEMPORARY_FILE_CONFIG))
+        try:
             for tmp, (current, specs) in zip(temporary, files):
                 for name, maker in specs:
                     geometry_type, wkb, fields = maker()
@@ -679,8 +620,8 @@ def _write_arrays(files, crs, driver, overwrite):
                                   driver=driver, crs=crs_text, geometry_type=geometry_type,
                                   promote_to_multi=False, layer_options=layer_options)
                     del wkb, fields
-    except (pyogrio.errors.DataSourceError, pyogrio.errors.DataLayerError, OSError) as exc:
-        raise GeotriError(f"cannot write {current}: {exc}") from exc
+        except write_errors() as exc:
+            raise write_failure(current, exc) from exc
 
 
 def write_contours(path, contours, crs, layer="contours", driver=None, overwrite=False,
@@ -740,8 +681,8 @@ def write_2dm(path, tin, overwrite=False, output_crs=None):
     z = np.zeros(len(points)) if tin.z is None else np.asarray(tin.z, dtype=np.float64)
     triangles = np.asarray(tin.triangles, dtype=np.int64)
     material = np.maximum(np.asarray(tin.region, dtype=np.int64) + 1, 0)
-    try:
-        with atomic_path(path, overwrite) as tmp:
+    with atomic_path(path, overwrite) as tmp:
+        try:
             with open(tmp, "w", encoding="ascii") as out:
                 out.write("MESH2D\n")
                 nodes = np.column_stack([np.arange(1, len(points) + 1), points, z])
@@ -751,8 +692,8 @@ def write_2dm(path, tin, overwrite=False, output_crs=None):
                 cells = np.column_stack([np.arange(1, len(triangles) + 1), triangles + 1,
                                          material])
                 np.savetxt(out, cells, fmt="E3T %d %d %d %d %d")
-    except OSError as exc:
-        raise GeotriError(f"cannot write {path}: {exc}") from exc
+        except OSError as exc:
+            raise write_failure(path, exc) from exc
     return path
 
 
@@ -784,12 +725,12 @@ def write_raster(path, raster, crs=None, overwrite=False, dtype="float32"):
                "crs": None if crs is None else _crs_text(crs), "compress": "deflate"}
     if rows >= 256 and cols >= 256:
         profile.update(tiled=True, blockxsize=256, blockysize=256)
-    try:
-        with atomic_path(path, overwrite) as tmp:
+    with atomic_path(path, overwrite) as tmp:
+        try:
             with rasterio.open(tmp, "w", **profile) as dst:
                 dst.write(values, 1)
-    except (rasterio.errors.RasterioError, OSError) as exc:
-        raise GeotriError(f"cannot write {path}: {exc}") from exc
+        except write_errors() as exc:
+            raise write_failure(path, exc) from exc
     return path
 
 
