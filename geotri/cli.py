@@ -5,31 +5,32 @@ declares its arguments and ``_run_<name>(args)`` does the work and returns
 the exit code.  A new subcommand (tin, triangulate, contours, raster) is one
 more pair plus one line in ``SUBCOMMANDS``.
 
-Exit codes: 0 success; 2 bad arguments or bad input (one ``geotri: error:``
-line on stderr, never a traceback); 1 an unexpected internal error (a bug:
-a short message asking for a report; ``GEOTRI_DEBUG=1`` shows the
-traceback); 130 interrupted.
+Exit codes: 0 success; 2 bad arguments, bad input or a system that
+refuses (disk full, no permission, a locked file), with one ``geotri:
+error:`` line on stderr and never a traceback (an argument error adds one
+usage line before it); 1 an unexpected internal error (a bug: a short
+message asking for a report; ``GEOTRI_DEBUG=1`` shows the traceback); 130
+interrupted.  On any exit but 0 no output is written or replaced: a run's
+outputs are committed together at its end (``geotri.io.output_set``).
+
+Only the parser is built at import: numpy, the kernels and the GDAL
+bindings are imported by the run functions, so ``geotri --help`` is quick.
 """
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib.util
+import math
 import os
 import sys
 import time
 import traceback
 import warnings
 
-import numpy as np
-
 import geotri
-from geotri.errors import DegenerateInputError, GeotriError, InputError
-from geotri.io import (as_crs, check_output, driver_for, layer_info, plot_mesh,
-                       project_layer, read_points, write_triangles)
-from geotri.io import (LINES, POLYGONS, build_tin_from_inputs, parse_layer_spec,
-                       project_features, raster_in_crs, read_features, read_tin_inputs,
-                       tin_layer_paths, working_crs, write_2dm, write_contours, write_raster,
-                       write_tin)
+from geotri._options import CROSSING_RULES
+from geotri.errors import DegenerateInputError, GeotriError, GeotriWarning, InputError
 
 EXIT_OK = 0
 EXIT_INTERNAL = 1
@@ -89,17 +90,44 @@ def main(argv=None):
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
-    except SystemExit as exc:  # argparse has printed usage or help already
+        if not hasattr(args, "run"):
+            parser.error("name a command: " + ", ".join(_command_names(parser)))
+    except SystemExit as exc:  # argparse has printed help, or our short error
         return exc.code if isinstance(exc.code, int) else EXIT_BAD_INPUT
-    if not hasattr(args, "run"):
-        parser.print_help(sys.stderr)
-        return EXIT_BAD_INPUT
     return _run_reporting_errors(args)
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with short errors: one usage line, then one ``geotri: error:`` line."""
+
+    def error(self, message):
+        self.exit(EXIT_BAD_INPUT, f"{self._one_line_usage()}\ngeotri: error: {message}\n")
+
+    def _one_line_usage(self):
+        words = [self.prog]
+        for action in self._actions:
+            if action.nargs == argparse.PARSER:
+                words.append("COMMAND")
+            elif not action.option_strings:
+                words.append(action.metavar or action.dest)
+            elif action.required:
+                words.append(f"{action.option_strings[0]} {action.metavar or action.dest}")
+        return f"usage: {' '.join(words)} [options]  ('{self.prog} --help' for more)"
+
+
+def _command_names(parser):
+    for action in parser._actions:
+        if action.nargs == argparse.PARSER:
+            return list(action.choices)
+    return []
+
+
 def build_parser():
-    """The argument parser with every subcommand registered."""
-    parser = argparse.ArgumentParser(
+    """The argument parser with every subcommand registered.
+
+    Building it imports nothing heavy (no numpy, numba or GDAL).
+    """
+    parser = _Parser(
         prog="geotri",
         description="Exact, fast triangulation of geospatial layers.",
         epilog=_EPILOG,
@@ -120,6 +148,9 @@ def _run_reporting_errors(args):
             return args.run(args)
         except GeotriError as exc:
             _say(f"error: {exc}")
+            return EXIT_BAD_INPUT
+        except OSError as exc:  # the system refused: disk, permissions, a device
+            _say(f"error: {_os_error_text(exc)}")
             return EXIT_BAD_INPUT
         except KeyboardInterrupt:
             _say("interrupted")
@@ -156,15 +187,19 @@ def _add_delaunay(subparsers):
 
 
 def _run_delaunay(args):
+    from geotri.io import as_crs, project_layer, read_points
+
     started = time.perf_counter()
-    _check_outputs(args)
-    assumed, working = as_crs(args.crs, "--crs"), as_crs(args.working_crs, "--working-crs")
-    output_crs = as_crs(args.output_crs, "--output-crs")
-    layer = project_layer(read_points(args.input, args.layer, args.z_field),
-                          working=working, assume_crs=assumed)
-    tri = geotri.delaunay(_points_with_z(layer))
-    _require_triangles(tri, args.input)
-    _write_outputs(args, tri, layer.crs, output_crs, title=f"Delaunay of {layer.name}")
+    outputs = [("vector", args.output)] + ([("png", args.png)] if args.png else [])
+    with _run_outputs(outputs, [args.input], args.overwrite):
+        assumed = as_crs(args.crs, "--crs")
+        working = as_crs(args.working_crs, "--working-crs")
+        output_crs = as_crs(args.output_crs, "--output-crs")
+        layer = project_layer(read_points(args.input, args.layer, args.z_field),
+                              working=working, assume_crs=assumed)
+        tri = geotri.delaunay(_points_with_z(layer))
+        _require_triangles(tri, args.input)
+        _write_outputs(args, tri, layer.crs, output_crs, title=f"Delaunay of {layer.name}")
     print(f"geotri delaunay: {len(tri.points):,} vertices, "
           f"{len(tri.triangles):,} triangles in {_crs_label(layer.crs)}"
           f"{_written_in(output_crs)} -> "
@@ -181,6 +216,8 @@ def _require_triangles(tri, input_path):
 
 
 def _points_with_z(layer):
+    import numpy as np
+
     if layer.z is None:
         return layer.xy
     return np.column_stack([layer.xy, layer.z])
@@ -200,6 +237,8 @@ def _add_info(subparsers):
 
 
 def _run_info(args):
+    from geotri.io import layer_info
+
     infos = layer_info(args.input)
     driver = infos[0].driver if infos else "?"
     print(f"{args.input} ({driver}, {len(infos)} layer{'s' if len(infos) != 1 else ''})")
@@ -255,15 +294,15 @@ def _add_tin_inputs(parser):
     parser.add_argument("--holes", action="append", default=[], metavar="LAYER",
                         help="polygon layer of areas to leave out (repeatable)")
     _add_crs_options(parser)
-    parser.add_argument("--crossing-z", choices=geotri.tin.CROSSING_RULES, default="min",
+    parser.add_argument("--crossing-z", choices=CROSSING_RULES, default="min",
                         help="z where hard breaklines cross (default: min)")
-    parser.add_argument("--merge-z", choices=geotri.tin.CROSSING_RULES, default="mean",
+    parser.add_argument("--merge-z", choices=CROSSING_RULES, default="mean",
                         help="z where points are merged (default: mean)")
-    parser.add_argument("--z-tolerance", type=float, default=0.0, metavar="DZ",
+    parser.add_argument("--z-tolerance", type=_non_negative, default=0.0, metavar="DZ",
                         help="z differences up to this are not reported")
-    parser.add_argument("--tolerance", type=float, default=0.0, metavar="D",
+    parser.add_argument("--tolerance", type=_non_negative, default=0.0, metavar="D",
                         help="merge vertices closer than this (CRS units)")
-    parser.add_argument("--max-edge", type=float, metavar="L",
+    parser.add_argument("--max-edge", type=_positive, metavar="L",
                         help="peel hull triangles with a boundary edge longer than this")
     _add_refine_options(parser)
     parser.add_argument("--overwrite", action="store_true", help="replace existing outputs")
@@ -286,9 +325,9 @@ def _add_tin(subparsers):
                              "breakline flag; about 3 per vertex, so the largest layer)")
     parser.add_argument("--mesh", metavar="MESH", help="also write a .2dm mesh")
     parser.add_argument("--raster", metavar="TIF", help="also write a GeoTIFF (needs --cell-size)")
-    parser.add_argument("--cell-size", type=float, metavar="C", help="raster cell size")
+    parser.add_argument("--cell-size", type=_positive, metavar="C", help="raster cell size")
     parser.add_argument("--contours", metavar="FILE", help="also write contours (needs --interval)")
-    parser.add_argument("--interval", type=float, metavar="DZ", help="contour interval")
+    parser.add_argument("--interval", type=_positive, metavar="DZ", help="contour interval")
     parser.add_argument("--png", metavar="PICTURE", help="also save a picture (.png)")
     parser.set_defaults(run=_run_tin)
 
@@ -304,8 +343,8 @@ def _add_contours(subparsers):
     _add_tin_inputs(parser)
     parser.add_argument("-o", "--output", required=True, metavar="OUTPUT")
     group = parser.add_mutually_exclusive_group(required=True)
-    group.add_argument("--interval", type=float, metavar="DZ")
-    group.add_argument("--levels", type=float, nargs="+", metavar="Z")
+    group.add_argument("--interval", type=_positive, metavar="DZ")
+    group.add_argument("--levels", type=_finite, nargs="+", metavar="Z")
     parser.set_defaults(run=_run_contours)
 
 
@@ -318,56 +357,36 @@ def _add_raster(subparsers):
         formatter_class=argparse.RawDescriptionHelpFormatter)
     _add_tin_inputs(parser)
     parser.add_argument("-o", "--output", required=True, metavar="TIF")
-    parser.add_argument("--cell-size", type=float, required=True, metavar="C")
+    parser.add_argument("--cell-size", type=_positive, required=True, metavar="C")
     parser.set_defaults(run=_run_raster)
 
 
 def _tin_outputs(args):
-    """(kind, path) of every output a TIN command will write, checked first."""
-    outputs = []
-    if args.run is _run_tin:
-        outputs += [("tin", p) for p in tin_layer_paths(args.output, _tin_layers(args))]
-        outputs += [(kind, path) for kind, path in (("mesh", args.mesh), ("raster", args.raster),
-                                                     ("contours", args.contours),
-                                                     ("png", args.png)) if path]
-        if args.raster and args.cell_size is None:
-            raise InputError("--raster needs --cell-size")
-        if args.contours and args.interval is None:
-            raise InputError("--contours needs --interval")
-    elif args.run is _run_contours:
-        outputs.append(("contours", args.output))
-    else:
-        outputs.append(("raster", args.output))
-    inputs = [args.input, *args.breaklines, *args.soft_breaklines, *args.holes] + \
+    """(kind, path) of every output a TIN command will write."""
+    if args.run is _run_contours:
+        return [("vector", args.output)]
+    if args.run is _run_raster:
+        return [("raster", args.output)]
+    from geotri.io import tin_layer_paths
+
+    if args.raster and args.cell_size is None:
+        raise InputError("--raster needs --cell-size")
+    if args.contours and args.interval is None:
+        raise InputError("--contours needs --interval")
+    outputs = [("vector", p) for p in tin_layer_paths(args.output, _tin_layers(args))]
+    return outputs + [(kind, path) for kind, path in (("mesh", args.mesh), ("raster", args.raster),
+                                                      ("vector", args.contours),
+                                                      ("png", args.png)) if path]
+
+
+def _tin_inputs(args):
+    return [args.input, *args.breaklines, *args.soft_breaklines, *args.holes] + \
         ([args.boundary] if args.boundary else [])
-    seen = set()
-    for kind, path in outputs:
-        if os.path.abspath(path) in seen:
-            raise InputError(f"{path} is named as two outputs")
-        seen.add(os.path.abspath(path))
-        for source in inputs:
-            _refuse_to_replace_input(parse_layer_spec(source).path, path)
-        _check_product_target(kind, path, args.overwrite)
-    return outputs
-
-
-def _check_product_target(kind, path, overwrite):
-    suffix = {"mesh": (".2dm",), "raster": (".tif", ".tiff"), "png": (".png",)}.get(kind)
-    if suffix and not path.lower().endswith(suffix):
-        raise InputError(f"{path}: a {kind} output must end in {' or '.join(suffix)}")
-    if kind == "png" and importlib.util.find_spec("matplotlib") is None:
-        raise GeotriError("--png needs matplotlib: pip install 'geotri[plot]'")
-    if suffix:
-        if os.path.exists(path) and not overwrite:
-            raise InputError(f"{path} already exists; pass --overwrite to replace it")
-    else:
-        if os.path.isdir(_folder_of(path)):
-            check_output(path, overwrite)
-        else:
-            driver_for(path)
 
 
 def _build_tin(args):
+    from geotri.io import build_tin_from_inputs, parse_layer_spec, read_tin_inputs
+
     spec = parse_layer_spec(args.input, args.z_field)
     if args.layer:
         spec = type(spec)(spec.path, args.layer, spec.z_field)
@@ -393,37 +412,40 @@ def _report_conflicts(tin):
 
 
 def _tin_from_args(args):
-    """What every TIN command does first: check outputs, build, report conflicts.
+    """What every TIN command does first: build the TIN, report conflicts.
 
-    Returns ``(tin, output CRS or None, start time)``; the folders of the
-    outputs exist afterwards.
+    Returns ``(tin, output CRS or None)``.
     """
-    started = time.perf_counter()
-    outputs = _tin_outputs(args)
+    from geotri.io import as_crs
+
     output_crs = as_crs(args.output_crs, "--output-crs")
     tin = _build_tin(args)
     _report_conflicts(tin)
-    for _, path in outputs:
-        _make_folder_for(path)
-    return tin, output_crs, started
+    return tin, output_crs
 
 
 def _run_tin(args):
-    tin, output_crs, started = _tin_from_args(args)
-    written = write_tin(args.output, tin, overwrite=args.overwrite, layers=_tin_layers(args),
-                        output_crs=output_crs)
-    if args.mesh:
-        written.append(write_2dm(args.mesh, tin, overwrite=args.overwrite,
-                                 output_crs=output_crs))
-    if args.raster:
-        written.append(write_raster(args.raster, raster_in_crs(tin, args.cell_size, output_crs),
-                                    overwrite=args.overwrite))
-    if args.contours:
-        written.append(write_contours(args.contours, tin.contours(interval=args.interval),
-                                      tin.crs, overwrite=args.overwrite,
-                                      output_crs=output_crs))
-    if args.png:
-        written.append(plot_mesh(tin, args.png, title="TIN", overwrite=args.overwrite))
+    from geotri.io import (plot_mesh, raster_in_crs, write_2dm, write_contours, write_raster,
+                           write_tin)
+
+    started = time.perf_counter()
+    with _run_outputs(_tin_outputs(args), _tin_inputs(args), args.overwrite):
+        tin, output_crs = _tin_from_args(args)
+        written = write_tin(args.output, tin, overwrite=args.overwrite,
+                            layers=_tin_layers(args), output_crs=output_crs)
+        if args.mesh:
+            written.append(write_2dm(args.mesh, tin, overwrite=args.overwrite,
+                                     output_crs=output_crs))
+        if args.raster:
+            written.append(write_raster(args.raster,
+                                        raster_in_crs(tin, args.cell_size, output_crs),
+                                        overwrite=args.overwrite))
+        if args.contours:
+            written.append(write_contours(args.contours, tin.contours(interval=args.interval),
+                                          tin.crs, overwrite=args.overwrite,
+                                          output_crs=output_crs))
+        if args.png:
+            written.append(plot_mesh(tin, args.png, title="TIN", overwrite=args.overwrite))
     print(f"geotri tin: {len(tin.points):,} vertices, {len(tin):,} triangles, "
           f"{int((tin.edge_kind >= 0).sum() // 2):,} constrained edges in "
           f"{_crs_label(tin.crs)}{_written_in(output_crs)} -> {', '.join(written)} "
@@ -436,18 +458,29 @@ def _tin_layers(args):
 
 
 def _run_contours(args):
-    tin, output_crs, started = _tin_from_args(args)
-    lines = tin.contours(interval=args.interval, levels=args.levels)
-    write_contours(args.output, lines, tin.crs, overwrite=args.overwrite, output_crs=output_crs)
+    import numpy as np
+
+    from geotri.io import write_contours
+
+    started = time.perf_counter()
+    with _run_outputs(_tin_outputs(args), _tin_inputs(args), args.overwrite):
+        tin, output_crs = _tin_from_args(args)
+        lines = tin.contours(interval=args.interval, levels=args.levels)
+        write_contours(args.output, lines, tin.crs, overwrite=args.overwrite,
+                       output_crs=output_crs)
     print(f"geotri contours: {len(lines.lines):,} lines at {len(np.unique(lines.levels))} "
           f"levels -> {args.output} ({time.perf_counter() - started:.1f} s)")
     return EXIT_OK
 
 
 def _run_raster(args):
-    tin, output_crs, started = _tin_from_args(args)
-    grid = raster_in_crs(tin, args.cell_size, output_crs)
-    write_raster(args.output, grid, overwrite=args.overwrite)
+    from geotri.io import raster_in_crs, write_raster
+
+    started = time.perf_counter()
+    with _run_outputs(_tin_outputs(args), _tin_inputs(args), args.overwrite):
+        tin, output_crs = _tin_from_args(args)
+        grid = raster_in_crs(tin, args.cell_size, output_crs)
+        write_raster(args.output, grid, overwrite=args.overwrite)
     rows, cols = grid.values.shape
     print(f"geotri raster: {cols} x {rows} cells of {args.cell_size:g} in "
           f"{_crs_label(grid.crs)} -> {args.output} ({time.perf_counter() - started:.1f} s)")
@@ -492,33 +525,35 @@ def _add_triangulate(subparsers):
 
 
 def _run_triangulate(args):
+    import numpy as np
+
+    from geotri.io import (LINES, POLYGONS, as_crs, parse_layer_spec, project_features,
+                           read_features, working_crs)
+
     started = time.perf_counter()
-    for source in args.inputs:
-        _refuse_to_replace_input(parse_layer_spec(source).path, args.output)
-    _check_vector_target(parse_layer_spec(args.inputs[0]).path, args.output, args.overwrite)
-    if args.png:
-        _check_picture_target(args.inputs[0], args.png, args.overwrite)
-    assumed = as_crs(args.crs, "--crs")
-    output_crs = as_crs(args.output_crs, "--output-crs")
-    layers = []
-    for source in args.inputs:
-        spec = parse_layer_spec(source)
-        layers.append(read_features(spec.path, spec.layer, None, LINES + POLYGONS,
-                                    "inputs"))
-    crs = as_crs(args.working_crs, "--working-crs")
-    if crs is None:
-        first = layers[0]
-        import shapely
-        crs = working_crs(first.crs if first.crs is not None else assumed,
-                          shapely.get_coordinates(first.geometries),
-                          name=f"{first.path}, layer '{first.name}'")
-    moved = [project_features(layer, crs, assumed) for layer in layers]
-    geoms = np.concatenate([layer.geometries for layer in moved])
-    refine = {k: v for k, v in (("min_angle", args.min_angle), ("max_area", args.max_area),
-                                ("max_steiner", args.max_steiner)) if v is not None}
-    tri = geotri.triangulate(geoms, **refine)
-    _require_triangles(tri, args.inputs[0])
-    _write_outputs(args, tri, crs, output_crs, title="constrained triangulation")
+    outputs = [("vector", args.output)] + ([("png", args.png)] if args.png else [])
+    with _run_outputs(outputs, args.inputs, args.overwrite):
+        assumed = as_crs(args.crs, "--crs")
+        output_crs = as_crs(args.output_crs, "--output-crs")
+        layers = []
+        for source in args.inputs:
+            spec = parse_layer_spec(source)
+            layers.append(read_features(spec.path, spec.layer, None, LINES + POLYGONS,
+                                        "inputs"))
+        crs = as_crs(args.working_crs, "--working-crs")
+        if crs is None:
+            first = layers[0]
+            import shapely
+            crs = working_crs(first.crs if first.crs is not None else assumed,
+                              shapely.get_coordinates(first.geometries),
+                              name=f"{first.path}, layer '{first.name}'")
+        moved = [project_features(layer, crs, assumed) for layer in layers]
+        geoms = np.concatenate([layer.geometries for layer in moved])
+        refine = {k: v for k, v in (("min_angle", args.min_angle), ("max_area", args.max_area),
+                                    ("max_steiner", args.max_steiner)) if v is not None}
+        tri = geotri.triangulate(geoms, **refine)
+        _require_triangles(tri, args.inputs[0])
+        _write_outputs(args, tri, crs, output_crs, title="constrained triangulation")
     print(f"geotri triangulate: {len(tri.points):,} vertices, {len(tri):,} triangles in "
           f"{_crs_label(crs)}{_written_in(output_crs)} -> {args.output}{_png_note(args)} "
           f"({time.perf_counter() - started:.1f} s)")
@@ -526,11 +561,11 @@ def _run_triangulate(args):
 
 
 def _add_refine_options(parser):
-    parser.add_argument("--min-angle", type=float, metavar="DEG",
+    parser.add_argument("--min-angle", type=_positive, metavar="DEG",
                         help="refine: no triangle angle below DEG (up to about 33)")
-    parser.add_argument("--max-area", type=float, metavar="A",
+    parser.add_argument("--max-area", type=_positive, metavar="A",
                         help="refine: no triangle area above A (working CRS units squared)")
-    parser.add_argument("--max-steiner", type=int, metavar="N",
+    parser.add_argument("--max-steiner", type=_count, metavar="N",
                         help="refine: add at most N Steiner points (default: 20 per vertex "
                              "+ 10,000)")
 
@@ -571,31 +606,66 @@ def _add_crs_options(parser):
                              "in its units; the PNG stays in the working CRS")
 
 
-def _check_outputs(args):
-    """Fail before any work if an output cannot be written."""
-    _check_vector_target(args.input, args.output, args.overwrite)
-    if args.png is not None:
-        _check_picture_target(args.input, args.png, args.overwrite)
+# --- outputs: checked before the work, committed together after it ------------
+
+@contextlib.contextmanager
+def _run_outputs(outputs, inputs, overwrite):
+    """Check every output before the work; commit all files written in the block together.
+
+    `outputs` is ``[(kind, path)]`` with kind "vector", "mesh", "raster" or
+    "png"; `inputs` are the layer specs read (an output may not be one of
+    them).  Folders made for the outputs are removed again if the run
+    fails, like everything else it would have written.
+    """
+    from geotri.io import output_set
+
+    _check_output_names(outputs, inputs)
+    made = []
+    try:
+        for _, path in outputs:
+            made += _make_folder_for(path)
+        for kind, path in outputs:
+            _check_output_place(kind, path, overwrite)
+        with output_set():
+            yield
+    except BaseException:
+        _remove_folders(made)
+        raise
 
 
-def _check_vector_target(input_path, path, overwrite):
-    _refuse_to_replace_input(input_path, path)
-    if os.path.isdir(_folder_of(path)):
+_SUFFIXES = {"mesh": (".2dm",), "raster": (".tif", ".tiff"), "png": (".png",)}
+
+
+def _check_output_names(outputs, inputs):
+    """Formats, duplicates and inputs: everything that needs no file system."""
+    from geotri.io import driver_for, parse_layer_spec
+
+    seen = set()
+    for kind, path in outputs:
+        if os.path.abspath(path) in seen:
+            raise InputError(f"{path} is named as two outputs")
+        seen.add(os.path.abspath(path))
+        for source in inputs:
+            _refuse_to_replace_input(parse_layer_spec(source).path, path)
+        suffix = _SUFFIXES.get(kind)
+        if suffix is None:
+            driver_for(path)
+        elif not path.lower().endswith(suffix):
+            what = "the picture must be a .png file" if kind == "png" else \
+                f"a {kind} output must end in {' or '.join(suffix)}"
+            raise InputError(f"{path}: {what}")
+        if kind == "png" and importlib.util.find_spec("matplotlib") is None:
+            raise GeotriError("--png needs matplotlib: pip install 'geotri[plot]'")
+
+
+def _check_output_place(kind, path, overwrite):
+    """The folder is writable and nothing is in the way (unless `overwrite`)."""
+    from geotri.io import check_file_output, check_output
+
+    if kind == "vector":
         check_output(path, overwrite)
     else:
-        # The folder is made just before writing, so nothing can exist there
-        # yet; only the format can be checked now.
-        driver_for(path)
-
-
-def _check_picture_target(input_path, path, overwrite):
-    if not path.lower().endswith(".png"):
-        raise InputError(f"--png {path}: the picture must be a .png file")
-    _refuse_to_replace_input(input_path, path)
-    if os.path.exists(path) and not overwrite:
-        raise InputError(f"{path} already exists; pass --overwrite to replace it")
-    if importlib.util.find_spec("matplotlib") is None:
-        raise GeotriError("--png needs matplotlib: pip install 'geotri[plot]'")
+        check_file_output(path, overwrite)
 
 
 def _refuse_to_replace_input(input_path, output_path):
@@ -606,10 +676,10 @@ def _refuse_to_replace_input(input_path, output_path):
 
 
 def _write_outputs(args, tri, crs, output_crs, title):
-    _make_folder_for(args.output)
+    from geotri.io import plot_mesh, write_triangles
+
     write_triangles(args.output, tri, crs, overwrite=args.overwrite, output_crs=output_crs)
     if args.png:
-        _make_folder_for(args.png)
         plot_mesh(tri, args.png, title=title, overwrite=args.overwrite)
 
 
@@ -618,11 +688,62 @@ def _folder_of(path):
 
 
 def _make_folder_for(path):
+    """Make the folder of `path` and its missing parents; return those made, deepest first."""
+    missing = []
     folder = _folder_of(path)
+    while not os.path.exists(folder):
+        missing.append(folder)
+        folder = os.path.dirname(folder)
     try:
-        os.makedirs(folder, exist_ok=True)
+        for folder in reversed(missing):
+            os.mkdir(folder)
     except OSError as exc:
-        raise GeotriError(f"cannot create folder {folder}: {exc}") from exc
+        _remove_folders(missing)
+        raise GeotriError(f"cannot create folder {folder}: {_os_error_text(exc)}") from exc
+    return missing
+
+
+def _remove_folders(folders):
+    """Remove the folders a failed run made (deepest first), if they are empty."""
+    for folder in folders:
+        with contextlib.suppress(OSError):
+            os.rmdir(folder)
+
+
+# --- argument types: every number is checked before any work -------------------
+
+def _finite(text):
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    return value
+
+
+def _positive(text):
+    value = _finite(text)
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"expected a number above 0, got {text!r}")
+    return value
+
+
+def _non_negative(text):
+    value = _finite(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected 0 or more, got {text!r}")
+    return value
+
+
+def _count(text):
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected 0 or more, got {text!r}")
+    return value
 
 
 def _written_in(output_crs):
@@ -643,9 +764,17 @@ def _crs_label(crs):
 
 
 def _show_warning(message, category, filename, lineno, file=None, line=None):
-    prefix = "" if issubclass(category, geotri.errors.GeotriWarning) \
-        else f"{category.__name__}: "
+    prefix = "" if issubclass(category, GeotriWarning) else f"{category.__name__}: "
     _say(f"warning: {prefix}{message}")
+
+
+def _os_error_text(exc):
+    import errno
+
+    reason = exc.strerror or str(exc)
+    if exc.errno in (errno.ENOSPC, errno.EDQUOT):
+        reason = f"the disk is full ({reason})"
+    return f"{exc.filename}: {reason}" if exc.filename else reason
 
 
 def _first_line(exc):

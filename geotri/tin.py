@@ -48,14 +48,12 @@ from . import _pslg
 from ._kernels import tin as kernels
 from .constrained import triangulate
 from .refine import refine as refine_mesh
+from ._options import CROSSING_RULES
 from .errors import DegenerateInputError, GeotriError, InputError
 from .triangulation import Triangulation
 
 __all__ = ["Layer", "Tin", "Crossing", "MergeConflict", "Contours", "Raster", "Volume",
            "build_tin", "raster_grid", "CROSSING_RULES"]
-
-#: The rules that choose one z where several values meet.
-CROSSING_RULES = ("min", "max", "mean", "first", "last", "error")
 
 # Kinds of vertices (``Tin.vertex_kind``) and of segments.
 POINT, HARD, SOFT, BOUNDARY, CROSSING, STEINER = 0, 1, 2, 3, 4, 5

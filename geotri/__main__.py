@@ -1,0 +1,6 @@
+"""``python -m geotri``: the ``geotri`` command."""
+import sys
+
+from geotri.cli import main
+
+sys.exit(main())

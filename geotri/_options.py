@@ -1,0 +1,8 @@
+"""Choices shared by the library and the command line.
+
+This module imports nothing, so that ``geotri --help`` can list the choices
+without loading numpy, numba or the kernels.
+"""
+
+#: The rules that choose one z where several values meet (``geotri.tin``).
+CROSSING_RULES = ("min", "max", "mean", "first", "last", "error")
