@@ -4,6 +4,10 @@ Every fixture is a real file written with fiona into tmp_path; nothing is
 mocked except, in one test, a fiona method made to fail half-way.
 """
 import os
+import re
+import shutil
+import subprocess
+import sys
 import warnings
 import zipfile
 from pathlib import Path
@@ -15,10 +19,11 @@ import pytest
 import shapely
 
 import geotri
-from geotri.errors import GeotriWarning, InputError
-from geotri.io import (check_output, layer_info, plot_mesh, project_layer,
-                       read_features, read_points, reproject, working_crs, write_points,
-                       write_triangles)
+from geotri.errors import GeotriError, GeotriWarning, InputError
+from geotri.io import (check_output, layer_info, output_set, plot_mesh, project_layer,
+                       read_features, read_points, reproject, working_crs, write_2dm,
+                       write_points, write_raster, write_tin, write_triangles)
+from geotri.io.outputs import _HOST
 
 SAMPLE = Path(__file__).resolve().parents[1] / "sample_data"
 RHINE_POINTS = SAMPLE / "rhine_basin" / "elevation_points.gpkg"
@@ -536,3 +541,135 @@ def test_plot_mesh_keeps_an_existing_picture_without_overwrite(tmp_path):
         warnings.simplefilter("error")
         plot_mesh(random_triangulation(), path, overwrite=True)
     assert path.read_bytes()[:4] == b"\x89PNG"
+
+
+# --- output sets: files committed together, temporaries, system errors --------
+
+def tiny_tin():
+    from geotri.tin import build_tin
+
+    tin = build_tin([[0, 0, 1], [10, 0, 2], [0, 10, 3], [10, 10, 4]])
+    tin.validate()
+    return tin
+
+
+def test_output_set_puts_back_what_it_replaced_when_a_later_file_fails(tmp_path):
+    first, second = tmp_path / "a.2dm", tmp_path / "b.2dm"
+    first.write_text("old a")
+    second.write_text("old b")
+    tin = tiny_tin()
+    with pytest.raises(GeotriError, match="b.2dm.* is a directory"):
+        with output_set():
+            write_2dm(first, tin, overwrite=True)
+            write_2dm(second, tin, overwrite=True)
+            second.unlink()
+            second.mkdir()          # in the way only when the set commits
+    assert first.read_text() == "old a"
+    assert second.is_dir() and listing(tmp_path) == ["a.2dm", "b.2dm"]
+
+
+def test_output_set_removes_its_new_files_when_a_name_is_taken_meanwhile(tmp_path):
+    first, second = tmp_path / "a.2dm", tmp_path / "b.2dm"
+    tin = tiny_tin()
+    with pytest.raises(InputError, match="b.2dm already exists"):
+        with output_set():
+            write_2dm(first, tin)
+            write_2dm(second, tin)
+            second.write_text("another run's")    # claimed after the checks
+    assert listing(tmp_path) == ["b.2dm"] and second.read_text() == "another run's"
+
+
+def test_output_set_commits_only_at_its_end_and_nothing_on_failure(tmp_path):
+    tin = tiny_tin()
+    with output_set() as outputs:
+        write_2dm(tmp_path / "a.2dm", tin)
+        write_tin(tmp_path / "t.shp", tin, crs="EPSG:32632", layers=("nodes",))
+        staged = listing(tmp_path)
+    # Staged in temporaries named after the output, this host and this process.
+    assert len(staged) == 2 and all(
+        re.fullmatch(rf"\.(a\.2dm|t_nodes\.shp)\.geotri-{_HOST}-{os.getpid()}-\w+\.tmp", n)
+        for n in staged)
+    assert [os.path.basename(p) for p in outputs.committed] == ["a.2dm", "t_nodes.shp"]
+    assert listing(tmp_path) == ["a.2dm", "t_nodes.cpg", "t_nodes.dbf", "t_nodes.prj",
+                                 "t_nodes.shp", "t_nodes.shx"]
+    with pytest.raises(RuntimeError):
+        with output_set():
+            write_2dm(tmp_path / "b.2dm", tin)
+            raise RuntimeError("later step failed")
+    assert "b.2dm" not in listing(tmp_path) and len(listing(tmp_path)) == 6
+
+
+@pytest.mark.parametrize("sidecar", [".dbf", ".prj", ".cpg", ".qix", ".shp.xml", ".DBF"])
+def test_any_member_of_a_shapefile_counts_as_existing(tmp_path, sidecar):
+    other = tmp_path / f"out{sidecar}"
+    other.write_bytes(b"unrelated")
+    tri = random_triangulation()
+    with pytest.raises(InputError, match=re.escape(f"out{sidecar} already exists")):
+        check_output(tmp_path / "out.shp")
+    with pytest.raises(InputError, match=re.escape(f"out{sidecar} already exists")):
+        write_triangles(tmp_path / "out.shp", tri, "EPSG:32632")
+    assert listing(tmp_path) == [f"out{sidecar}"] and other.read_bytes() == b"unrelated"
+    write_triangles(tmp_path / "out.shp", tri, "EPSG:32632", overwrite=True)
+    # Replaced as a whole: no stale member (an old .qix index) survives.
+    assert listing(tmp_path) == ["out.cpg", "out.dbf", "out.prj", "out.shp", "out.shx"]
+    assert len(fids_in(tmp_path / "out.shp")) == len(tri.triangles)
+
+
+def test_temporaries_of_dead_processes_are_removed(tmp_path):
+    ended = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
+                           capture_output=True, text=True, check=True)
+    dead = int(ended.stdout)
+    names = {"dead": f".x.gpkg.geotri-{_HOST}-{dead}-abcd1234.tmp",
+             "alive": f".x.gpkg.geotri-{_HOST}-{os.getppid()}-abcd1234.tmp",
+             "other host": f".x.gpkg.geotri-not-{_HOST}-{dead}-abcd1234.tmp",
+             "not geotri's": ".x.gpkg.abcd1234.tmp"}
+    for name in names.values():
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "x.gpkg").write_bytes(b"partial")
+    write_2dm(tmp_path / "m.2dm", tiny_tin())
+    kept = sorted(["m.2dm", names["alive"], names["other host"], names["not geotri's"]])
+    assert listing(tmp_path) == kept
+
+
+@pytest.fixture
+def tiny_disk(tmp_path):
+    """A 1 MB file system (tmpfs; needs root) to fill up."""
+    folder = tmp_path / "disk"
+    folder.mkdir()
+    if os.geteuid() != 0 or shutil.which("mount") is None or subprocess.run(
+            ["mount", "-t", "tmpfs", "-o", "size=1m", "tmpfs", os.fspath(folder)],
+            capture_output=True).returncode != 0:
+        pytest.skip("cannot mount a small tmpfs here")
+    yield folder
+    # lazily: GDAL may still hold the deleted temporary of a failed write open
+    subprocess.run(["umount", "-l", os.fspath(folder)], check=True)
+
+
+@pytest.mark.parametrize("writer", ["triangles", "tin", "2dm", "raster", "png"])
+def test_a_full_disk_is_a_clear_error_and_keeps_the_old_file(tiny_disk, writer):
+    from geotri.tin import build_tin
+
+    rng = np.random.default_rng(5)
+    big = build_tin(np.column_stack([rng.random((30_000, 2)) * 1000, rng.random(30_000)]))
+    big.validate()
+    ext = {"triangles": ".gpkg", "tin": ".gpkg", "2dm": ".2dm", "raster": ".tif",
+           "png": ".png"}[writer]
+    path = tiny_disk / f"out{ext}"
+    path.write_bytes(b"the previous output")
+
+    def write():
+        if writer == "triangles":
+            write_triangles(path, big, "EPSG:32632", overwrite=True)
+        elif writer == "tin":
+            write_tin(path, big, "EPSG:32632", overwrite=True)
+        elif writer == "2dm":
+            write_2dm(path, big, overwrite=True)
+        elif writer == "raster":
+            write_raster(path, big.to_raster(0.5), "EPSG:32632", overwrite=True)
+        else:
+            plot_mesh(big, path, overwrite=True, dpi=600)
+
+    with pytest.raises(GeotriError, match=r"^cannot write .*out\.\w+: the disk is full"):
+        write()
+    assert path.read_bytes() == b"the previous output"
+    assert listing(tiny_disk) == [path.name]

@@ -29,6 +29,7 @@ from __future__ import annotations
 import contextlib
 import contextvars
 import errno
+import logging
 import os
 import re
 import shutil
@@ -41,7 +42,7 @@ import threading
 from geotri.errors import GeotriError, InputError
 
 __all__ = ["output_set", "atomic_path", "check_target", "check_writable_folder",
-           "write_failure", "write_errors", "shapefile_members", "SHAPEFILE_PARTS"]
+           "write_failure", "write_errors", "gdal_messages", "shapefile_members", "SHAPEFILE_PARTS"]
 
 # Files that make up one shapefile.  Any of them existing means the output
 # exists; stale ones must not survive next to a new .shp (an old .qix index
@@ -251,11 +252,12 @@ def write_errors():
     return tuple(found)
 
 
-def write_failure(path, exc):
+def write_failure(path, exc, logged=()):
     """A one-line :class:`GeotriError` saying why `path` could not be written.
 
-    Disk full and locked files are named as such (GDAL's own messages for
-    them are often about a later, consequential failure).
+    Disk full and locked files are named as such: GDAL's exception is often
+    about a later, consequential failure, so the messages it logged on the
+    way (`logged`, from :func:`gdal_messages`) are searched too.
 
     Examples
     --------
@@ -267,7 +269,7 @@ def write_failure(path, exc):
         text = text[2:-1]
     if isinstance(exc, OSError) and exc.strerror:
         text = exc.strerror + (f": {exc.filename}" if exc.filename else "")
-    lowered = text.lower()
+    lowered = " ".join([text, *logged]).lower()
     if (isinstance(exc, OSError) and exc.errno in (errno.ENOSPC, errno.EDQUOT)) \
             or "disk is full" in lowered or "no space left" in lowered or _disk_full(path):
         return GeotriError(f"cannot write {path}: the disk is full ({text})")
@@ -276,6 +278,29 @@ def write_failure(path, exc):
     if isinstance(exc, PermissionError):
         return GeotriError(f"cannot write {path}: permission denied ({text})")
     return GeotriError(f"cannot write {path}: {text or type(exc).__name__}")
+
+
+@contextlib.contextmanager
+def gdal_messages():
+    """Collect the errors GDAL logs through fiona and rasterio during the block.
+
+    Yields the list they are appended to (for :func:`write_failure`).
+    """
+    messages = []
+
+    class Collect(logging.Handler):
+        def emit(self, record):
+            messages.append(record.getMessage())
+
+    handler = Collect(logging.ERROR)
+    loggers = [logging.getLogger(name) for name in ("fiona", "rasterio")]
+    for logger in loggers:
+        logger.addHandler(handler)
+    try:
+        yield messages
+    finally:
+        for logger in loggers:
+            logger.removeHandler(handler)
 
 
 def _disk_full(path):
@@ -377,9 +402,8 @@ def _commit_one(entry, undo):
     names = entry.members()
     try:
         if entry.overwrite:
-            produced = {name.lower() for name in names}
             for stale in shapefile_members(entry.path, entry.parts):
-                if os.path.basename(stale).lower() not in produced:
+                if os.path.basename(stale) not in names:
                     _set_aside(stale, entry, undo)
             for name in names:
                 _replace(os.path.join(entry.folder, name), os.path.join(target_folder, name),

@@ -12,14 +12,15 @@ from __future__ import annotations
 import contextlib
 import functools
 import os
+import warnings
 
 import fiona
 import numpy as np
 
-from geotri.errors import GeotriError, InputError
+from geotri.errors import GeotriError, GeotriWarning, InputError
 from geotri.io.outputs import (SHAPEFILE_PARTS, atomic_path, check_target,
-                               check_writable_folder, output_set, write_errors,
-                               write_failure)
+                               check_writable_folder, gdal_messages, output_set,
+                               write_errors, write_failure)
 from geotri.io.reproject import as_crs, reproject, reproject_geometries
 
 __all__ = ["write_triangles", "write_points", "driver_for", "check_output",
@@ -215,14 +216,14 @@ def _write_layer(path, schema, crs, layer, driver, overwrite, chunks):
     driver = driver_for(path, driver)
     parts = _vector_parts(path, driver)
     crs_text = _crs_text(crs)
-    with atomic_path(path, overwrite, parts) as tmp:
+    with atomic_path(path, overwrite, parts) as tmp, gdal_messages() as logged:
         try:
             with fiona.open(tmp, "w", driver=driver, schema=schema, crs=crs_text,
                             layer=layer) as dst:
                 for records in chunks:
                     dst.writerecords(records)
         except write_errors() as exc:
-            raise write_failure(path, exc) from exc
+            raise write_failure(path, exc, logged) from exc
     return path
 
 
@@ -717,7 +718,7 @@ def write_raster(path, raster, crs=None, overwrite=False, dtype="float32"):
     from rasterio.transform import Affine
 
     crs = raster.crs if crs is None else crs
-    values = np.asarray(raster.values, dtype=dtype)
+    values = _raster_values(raster.values, dtype, path)
     rows, cols = values.shape
     transform = Affine(raster.cell_size, 0.0, raster.x0, 0.0, -raster.cell_size, raster.y0)
     profile = {"driver": "GTiff", "width": cols, "height": rows, "count": 1,
@@ -725,13 +726,26 @@ def write_raster(path, raster, crs=None, overwrite=False, dtype="float32"):
                "crs": None if crs is None else _crs_text(crs), "compress": "deflate"}
     if rows >= 256 and cols >= 256:
         profile.update(tiled=True, blockxsize=256, blockysize=256)
-    with atomic_path(path, overwrite) as tmp:
+    with atomic_path(path, overwrite) as tmp, gdal_messages() as logged:
         try:
             with rasterio.open(tmp, "w", **profile) as dst:
                 dst.write(values, 1)
         except write_errors() as exc:
-            raise write_failure(path, exc) from exc
+            raise write_failure(path, exc, logged) from exc
     return path
+
+
+def _raster_values(values, dtype, path):
+    """`values` as `dtype`; float64 instead where z would overflow a float32 to inf."""
+    values = np.asarray(values)
+    dtype = np.dtype(dtype)
+    if dtype.kind == "f" and values.size:
+        largest = np.nanmax(np.abs(values), initial=0.0)
+        if np.isfinite(largest) and largest > np.finfo(dtype).max:
+            warnings.warn(f"{path}: z up to {largest:.3g} does not fit {dtype.name}; the "
+                          "raster is written as float64", GeotriWarning, stacklevel=3)
+            dtype = np.dtype(np.float64)
+    return values.astype(dtype, copy=False)
 
 
 def _rasterio():
