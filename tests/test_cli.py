@@ -1,7 +1,10 @@
 """The geotri command line: exit codes, messages, and real outputs."""
 import os
+import shutil
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import fiona
@@ -253,3 +256,244 @@ def test_command_help_has_examples(tmp_path):
     assert done.returncode == 0 and "examples:" in done.stdout and "delaunay" in done.stdout
     done = geotri_process("delaunay", "--help", cwd=tmp_path)
     assert done.returncode == 0 and "--working-crs" in done.stdout and "examples:" in done.stdout
+
+
+# --- outputs of a run: all or nothing, and only one run per new name -----------
+
+def geotri_popen(*argv, cwd):
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(
+        filter(None, [os.fspath(REPO), os.environ.get("PYTHONPATH")]))}
+    return subprocess.Popen([sys.executable, "-m", "geotri", *map(os.fspath, argv)], cwd=cwd,
+                            env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def temporaries(folder):
+    return [n for n in os.listdir(folder) if n.endswith(".tmp")]
+
+
+def wait_for_temporary(folder, prefix, process, timeout=300):
+    """Wait until `process` has staged an output whose temporary starts with `prefix`."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if any(n.startswith(prefix) for n in temporaries(folder)):
+            return
+        assert process.poll() is None, process.communicate()
+        time.sleep(0.002)
+    raise AssertionError(f"no temporary {prefix}* appeared")
+
+
+def test_two_runs_to_one_new_output_one_wins_the_other_exits_2(tmp_path):
+    runs = [geotri_popen("delaunay", RHINE_POINTS, "-o", "out.gpkg", cwd=tmp_path)
+            for _ in range(2)]
+    results = [(run.wait(timeout=600), run.communicate()[1]) for run in runs]
+    codes = sorted(code for code, _ in results)
+    assert codes == [0, 2], results
+    loser = next(err for code, err in results if code == 2)
+    assert loser == f"geotri: error: {tmp_path / 'out.gpkg'} already exists; pass " \
+                    "overwrite=True (--overwrite) to replace it\n" or \
+        loser == "geotri: error: out.gpkg already exists; pass overwrite=True " \
+                 "(--overwrite) to replace it\n"
+    assert os.listdir(tmp_path) == ["out.gpkg"]
+    with fiona.open(tmp_path / "out.gpkg") as src:
+        assert len(src) == 77_676
+
+
+def tin_products(folder):
+    return ["-o", folder / "t.gpkg", "--mesh", folder / "t.2dm", "--raster", folder / "t.tif",
+            "--cell-size", "300", "--overwrite"]
+
+
+def old_products(folder):
+    for name in ("t.gpkg", "t.2dm", "t.tif"):
+        (folder / name).write_bytes(b"old " + name.encode())
+    return {name: (folder / name).read_bytes() for name in os.listdir(folder)}
+
+
+def contents(folder):
+    return {name: (folder / name).read_bytes() for name in os.listdir(folder)
+            if (folder / name).is_file()}
+
+
+def test_interrupt_after_one_output_is_staged_keeps_all_old_outputs(tmp_path):
+    before = old_products(tmp_path)
+    run = geotri_popen("tin", RHINE_POINTS, *tin_products(tmp_path), cwd=tmp_path)
+    wait_for_temporary(tmp_path, ".t.2dm.geotri-", run)     # t.gpkg is complete by now
+    run.send_signal(signal.SIGINT)
+    assert run.wait(timeout=300) == 130
+    assert run.communicate()[1].endswith("geotri: interrupted\n")
+    assert contents(tmp_path) == before and temporaries(tmp_path) == []
+
+
+def test_a_failed_commit_of_the_second_output_puts_the_first_back(tmp_path):
+    before = old_products(tmp_path)
+    run = geotri_popen("tin", RHINE_POINTS, *tin_products(tmp_path), cwd=tmp_path)
+    wait_for_temporary(tmp_path, ".t.2dm.geotri-", run)
+    (tmp_path / "t.2dm").unlink()
+    (tmp_path / "t.2dm").mkdir()          # in the way when the run commits
+    assert run.wait(timeout=300) == 2
+    err = run.communicate()[1]
+    assert err.splitlines() == [f"geotri: error: cannot write {tmp_path / 't.2dm'}: "
+                                f"{tmp_path / 't.2dm'} is a directory"]
+    del before["t.2dm"]
+    assert contents(tmp_path) == before and temporaries(tmp_path) == []
+
+
+def test_temporaries_of_a_killed_run_are_removed_by_the_next_run(tmp_path):
+    run = geotri_popen("delaunay", RHINE_POINTS, "-o", "mesh.gpkg", cwd=tmp_path)
+    wait_for_temporary(tmp_path, ".mesh.gpkg.geotri-", run)
+    run.kill()
+    run.wait(timeout=60)
+    left, = temporaries(tmp_path)
+    assert f"-{run.pid}-" in left
+    source = write_points_file(tmp_path / "pts.gpkg", local_points(), crs="EPSG:32632")
+    assert run_in_process("delaunay", source, "-o", tmp_path / "other.gpkg") == 0
+    assert sorted(os.listdir(tmp_path)) == ["other.gpkg", "pts.gpkg"]
+
+
+def run_in_process(*argv):
+    return main([os.fspath(a) for a in argv])
+
+
+# --- every option and every output place is checked before any work ------------
+
+@pytest.fixture
+def read_only_folder(tmp_path):
+    folder = tmp_path / "locked"
+    folder.mkdir()
+    if os.geteuid() != 0:
+        folder.chmod(0o555)
+        yield folder
+        folder.chmod(0o755)
+        return
+    if shutil.which("mount") is None or subprocess.run(
+            ["mount", "-t", "tmpfs", "-o", "ro,size=64k", "tmpfs", os.fspath(folder)],
+            capture_output=True).returncode != 0:
+        pytest.skip("cannot make a read-only folder here")
+    yield folder
+    subprocess.run(["umount", "-l", os.fspath(folder)], check=True)
+
+
+BAD_LATE_OPTIONS = {
+    "cell size 0": (["--raster", "{tmp}/d.tif", "--cell-size", "0"], "--cell-size: expected a number above 0"),
+    "cell size -1": (["--raster", "{tmp}/d.tif", "--cell-size=-1"], "--cell-size: expected a number above 0"),
+    "cell size nan": (["--raster", "{tmp}/d.tif", "--cell-size", "nan"], "--cell-size: expected a finite number"),
+    "cell size inf": (["--raster", "{tmp}/d.tif", "--cell-size", "inf"], "--cell-size: expected a finite number"),
+    "interval 0": (["--contours", "{tmp}/c.gpkg", "--interval", "0"], "--interval: expected a number above 0"),
+    "mesh in a read-only folder": (["--mesh", "{ro}/t.2dm"], "Read-only file system"),
+    "mesh under a file": (["--mesh", "{tmp}/old.gpkg/t.2dm"], "old.gpkg is not a folder"),
+    "mesh under a file, deeper": (["--mesh", "{tmp}/old.gpkg/sub/t.2dm"], "cannot create folder"),
+    "raster without a cell size": (["--raster", "{tmp}/d.tif"], "--raster needs --cell-size"),
+}
+
+
+@pytest.mark.parametrize("overwrite", [False, True])
+@pytest.mark.parametrize("case", sorted(BAD_LATE_OPTIONS))
+def test_a_bad_later_option_writes_nothing(tmp_path, read_only_folder, capsys, case, overwrite):
+    extra, message = BAD_LATE_OPTIONS[case]
+    (tmp_path / "old.gpkg").write_bytes(b"old")
+    if overwrite:
+        (tmp_path / "t.gpkg").write_bytes(b"old tin")
+    before = contents(tmp_path)
+    argv = ["tin", RHINE_POINTS, "-o", tmp_path / "t.gpkg", *extra] + \
+        (["--overwrite"] if overwrite else [])
+    argv = [os.fspath(a).format(tmp=tmp_path, ro=read_only_folder) for a in argv]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert err[-1].startswith("geotri: error: ") and message in err[-1]
+    assert len(err) == (2 if err[0].startswith("usage: ") else 1)
+    assert contents(tmp_path) == before
+    assert sorted(os.listdir(tmp_path)) == sorted([*before, "locked"])
+
+
+def test_argument_errors_are_one_usage_line_and_one_error_line(tmp_path):
+    done = geotri_process("tin", "pts.gpkg", "-o", "t.gpkg", "--cell-size", "x", cwd=tmp_path)
+    assert done.returncode == 2 and done.stdout == ""
+    assert done.stderr.splitlines() == [
+        "usage: geotri tin POINTS -o OUTPUT [options]  ('geotri tin --help' for more)",
+        "geotri: error: argument --cell-size: expected a number, got 'x'"]
+    done = geotri_process(cwd=tmp_path)
+    assert done.returncode == 2 and len(done.stderr.splitlines()) == 2
+    assert done.stderr.splitlines()[1].startswith("geotri: error: name a command: tin, ")
+
+
+def test_a_failed_run_removes_the_folders_it_made(tmp_path, capsys):
+    out = tmp_path / "new" / "deeper" / "t.gpkg"
+    assert run_in_process("tin", RHINE_POINTS, "--breaklines", tmp_path / "missing.gpkg",
+                          "-o", out) == 2
+    assert "missing.gpkg: file not found" in capsys.readouterr().err
+    assert os.listdir(tmp_path) == []
+
+
+@pytest.fixture
+def tiny_disk(tmp_path):
+    folder = tmp_path / "disk"
+    folder.mkdir()
+    if os.geteuid() != 0 or shutil.which("mount") is None or subprocess.run(
+            ["mount", "-t", "tmpfs", "-o", "size=1m", "tmpfs", os.fspath(folder)],
+            capture_output=True).returncode != 0:
+        pytest.skip("cannot mount a small tmpfs here")
+    yield folder
+    subprocess.run(["umount", "-l", os.fspath(folder)], check=True)
+
+
+def test_a_full_disk_exits_2_keeps_the_old_output_and_the_folder_it_had(tiny_disk):
+    (tiny_disk / "mesh.gpkg").write_bytes(b"previous")
+    done = geotri_process("delaunay", RHINE_POINTS, "-o", "mesh.gpkg", "--overwrite",
+                          cwd=tiny_disk)
+    assert done.returncode == 2
+    assert done.stderr.startswith("geotri: error: cannot write mesh.gpkg: the disk is full")
+    assert len(done.stderr.splitlines()) == 1
+    assert os.listdir(tiny_disk) == ["mesh.gpkg"]
+    assert (tiny_disk / "mesh.gpkg").read_bytes() == b"previous"
+    done = geotri_process("tin", RHINE_POINTS, "-o", "new/t.gpkg", cwd=tiny_disk)
+    assert done.returncode == 2 and "the disk is full" in done.stderr
+    assert os.listdir(tiny_disk) == ["mesh.gpkg"]
+
+
+def test_z_beyond_float32_gives_a_geotri_warning_not_a_numpy_one(tmp_path):
+    rng = np.random.default_rng(2)
+    xy = local_points(50)
+    source = tmp_path / "huge.gpkg"
+    with fiona.open(source, "w", driver="GPKG", crs="EPSG:32632",
+                    schema={"geometry": "3D Point", "properties": {}}) as dst:
+        dst.writerecords([{"geometry": {"type": "Point", "coordinates": (x, y, z)},
+                           "properties": {}} for (x, y), z in zip(xy, rng.random(50) * 1e300)])
+    done = geotri_process("raster", source, "-o", "dem.tif", "--cell-size", "20", cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    assert "RuntimeWarning" not in done.stderr
+    assert "does not fit float32; the raster is written as float64" in done.stderr
+    import rasterio
+    with rasterio.open(tmp_path / "dem.tif") as dem:
+        assert dem.dtypes == ("float64",) and np.nanmax(dem.read(1)) > 1e299
+
+
+# --- a quick --help ------------------------------------------------------------
+
+HEAVY = ("numba", "fiona", "rasterio", "pyogrio", "shapely", "pyproj", "numpy")
+
+
+def loaded_after(code):
+    done = subprocess.run([sys.executable, "-c", f"import sys\n{code}\n"
+                           f"print(' '.join(m for m in {HEAVY!r} if m in sys.modules))"],
+                          cwd=REPO, capture_output=True, text=True, check=True)
+    return set(done.stdout.split())
+
+
+def test_the_parser_loads_nothing_heavy_beyond_import_geotri():
+    package = loaded_after("import geotri")
+    parser = loaded_after("import geotri.cli; geotri.cli.build_parser()"
+                          ".parse_args(['tin', 'p.gpkg', '-o', 't.gpkg'])")
+    assert parser <= package
+
+
+def test_help_loads_no_kernels_once_import_geotri_is_light():
+    if loaded_after("import geotri"):
+        pytest.skip("import geotri itself loads the kernels here")
+    assert loaded_after("import geotri.cli; geotri.cli.build_parser()") == set()
+
+
+def test_python_m_geotri_is_the_command(tmp_path):
+    done = subprocess.run([sys.executable, "-m", "geotri", "--help"], cwd=REPO,
+                          capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0 and done.stdout.startswith("usage: geotri ")
+    assert "examples:" in done.stdout

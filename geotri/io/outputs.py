@@ -181,7 +181,8 @@ def check_target(path, overwrite=False, parts=()):
     path = os.fspath(path)
     folder = os.path.dirname(os.path.abspath(path))
     if not os.path.isdir(folder):
-        raise InputError(f"{path}: folder {folder} does not exist")
+        problem = "is not a folder" if os.path.exists(folder) else "does not exist"
+        raise InputError(f"{path}: folder {folder} {problem}")
     if os.path.isdir(path):
         raise InputError(f"{path} is a directory")
     if overwrite:
