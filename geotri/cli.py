@@ -190,11 +190,10 @@ def _run_delaunay(args):
     from geotri.io import as_crs, project_layer, read_points
 
     started = time.perf_counter()
+    assumed, working = as_crs(args.crs, "--crs"), as_crs(args.working_crs, "--working-crs")
+    output_crs = as_crs(args.output_crs, "--output-crs")
     outputs = [("vector", args.output)] + ([("png", args.png)] if args.png else [])
     with _run_outputs(outputs, [args.input], args.overwrite):
-        assumed = as_crs(args.crs, "--crs")
-        working = as_crs(args.working_crs, "--working-crs")
-        output_crs = as_crs(args.output_crs, "--output-crs")
         layer = project_layer(read_points(args.input, args.layer, args.z_field),
                               working=working, assume_crs=assumed)
         tri = geotri.delaunay(_points_with_z(layer))
@@ -531,10 +530,9 @@ def _run_triangulate(args):
                            read_features, working_crs)
 
     started = time.perf_counter()
+    assumed, output_crs = as_crs(args.crs, "--crs"), as_crs(args.output_crs, "--output-crs")
     outputs = [("vector", args.output)] + ([("png", args.png)] if args.png else [])
     with _run_outputs(outputs, args.inputs, args.overwrite):
-        assumed = as_crs(args.crs, "--crs")
-        output_crs = as_crs(args.output_crs, "--output-crs")
         layers = []
         for source in args.inputs:
             spec = parse_layer_spec(source)
@@ -764,8 +762,15 @@ def _crs_label(crs):
 
 
 def _show_warning(message, category, filename, lineno, file=None, line=None):
-    prefix = "" if issubclass(category, GeotriWarning) else f"{category.__name__}: "
-    _say(f"warning: {prefix}{message}")
+    if issubclass(category, GeotriWarning):
+        _say(f"warning: {message}")
+    elif issubclass(category, RuntimeWarning):
+        # numpy's floating-point warnings say what but not where; geotri
+        # handles the expected ones itself, so one reaching here is a bug.
+        where = os.path.join(*os.path.normpath(filename).split(os.sep)[-2:])
+        _say(f"warning: numeric problem at {where}:{lineno}: {message} (please report it)")
+    else:
+        _say(f"warning: {category.__name__}: {message}")
 
 
 def _os_error_text(exc):
