@@ -432,10 +432,10 @@ def _claim(source, target, path, undo):
             os.close(os.open(target, os.O_CREAT | os.O_EXCL | os.O_WRONLY))
         except FileExistsError:
             raise _exists(path) from None
-        undo.append(lambda: os.remove(target))
+        undo.append((target, lambda: os.remove(target)))
         os.replace(source, target)
         return
-    undo.append(lambda: os.remove(target))
+    undo.append((target, lambda: os.remove(target)))
 
 
 def _replace(source, target, entry, undo):
@@ -447,16 +447,16 @@ def _replace(source, target, entry, undo):
             os.link(target, backup)       # the old file stays visible until replaced
         except OSError:
             os.replace(target, backup)
-        undo.append(lambda: os.replace(backup, target))
+        undo.append((target, lambda: os.replace(backup, target)))
     else:
-        undo.append(lambda: os.remove(target))
+        undo.append((target, lambda: os.remove(target)))
     os.replace(source, target)
 
 
 def _set_aside(stale, entry, undo):
     backup = _backup_path(entry, stale)
     os.replace(stale, backup)
-    undo.append(lambda: os.replace(backup, stale))
+    undo.append((stale, lambda: os.replace(backup, stale)))
 
 
 def _backup_path(entry, target):
@@ -464,20 +464,21 @@ def _backup_path(entry, target):
 
 
 def _undo(undo):
-    """Run the undo steps, last first; return the messages of those that failed."""
+    """Run the ``(file, step)`` undo steps, last first; return the files whose step failed."""
     failed = []
-    for step in reversed(undo):
+    for target, step in reversed(undo):
         try:
             step()
-        except OSError as exc:
-            failed.append(str(exc))
+        except OSError:
+            failed.append(target)
     return failed
 
 
 def _undo_failed_message(exc, failed, staged):
     folders = ", ".join(entry.folder for entry in staged)
-    return (f"{exc or type(exc).__name__}; putting back the earlier outputs failed too "
-            f"({'; '.join(failed)}); the previous files are kept in {folders}")
+    return (f"{exc or type(exc).__name__}; these files could not be put back as they were "
+            f"and are from this run: {', '.join(failed)} (the previous versions are kept "
+            f"in {folders})")
 
 
 @contextlib.contextmanager
