@@ -497,3 +497,31 @@ def test_python_m_geotri_is_the_command(tmp_path):
                           capture_output=True, text=True, timeout=600)
     assert done.returncode == 0 and done.stdout.startswith("usage: geotri ")
     assert "examples:" in done.stdout
+
+
+def test_an_output_locked_by_another_program_is_replaced_whole(tmp_path, capsys):
+    import sqlite3
+
+    first = write_points_file(tmp_path / "a.gpkg", local_points(20), crs="EPSG:32632")
+    second = write_points_file(tmp_path / "b.gpkg", local_points(60), crs="EPSG:32632")
+    out = tmp_path / "mesh.gpkg"
+    assert run_in_process("delaunay", first, "-o", out) == 0
+    holder = sqlite3.connect(out, isolation_level=None)
+    holder.execute("BEGIN EXCLUSIVE")      # as a program writing to it would
+    try:
+        # The new file is written beside it and renamed over it: the lock
+        # holder keeps its old file, the name gets the complete new one
+        # (Windows refuses to rename over an open file: exit 2, one line).
+        code = run_in_process("delaunay", second, "-o", out, "--overwrite")
+        err = capsys.readouterr().err
+        if os.name == "nt":
+            assert code == 2 and err.startswith("geotri: error: cannot write")
+        else:
+            assert code == 0 and err == ""
+    finally:
+        holder.execute("ROLLBACK")
+        holder.close()
+    expected = geotri.delaunay(local_points(20 if os.name == "nt" else 60))
+    expected.validate()
+    with fiona.open(out) as src:
+        assert len(src) == len(expected.triangles)
