@@ -162,12 +162,12 @@ class Features:
 def read_features(source, crs, context, feedback, name, progress=None, chunk=5000):
     """Every non-empty geometry of ``source``, reprojected to ``crs``.
 
-    Null and empty geometries are skipped and reported with their feature ids;
-    invalid ones are dropped or fail as the context's invalid-feature setting
-    says (QgsProcessingFeatureSource applies it while iterating).  Features
-    come in chunks with no attributes; in the usual case (the layer already
-    in ``crs``) each one costs two calls, and shapely parses the whole
-    layer's WKB at once.
+    Null and empty geometries are skipped and reported with their feature ids.
+    Curves are segmentized (see :func:`linearized`).  Invalid geometries fail,
+    are skipped or pass as the invalid-feature setting says (see
+    :func:`check_validity`).  Features come in chunks with no attributes; in
+    the usual case (the layer already in ``crs``) each one costs two calls,
+    and shapely parses the whole layer's WKB at once.
     """
     import shapely
 
@@ -175,7 +175,7 @@ def read_features(source, crs, context, feedback, name, progress=None, chunk=500
     same_crs = xform.isShortCircuited()
     total = max(source.featureCount(), 1)
     request = QgsFeatureRequest().setFlags(QgsFeatureRequest.NoFlags).setNoAttributes()
-    features = source.getFeatures(request)
+    features = unchecked_features(source, request)
     fids, wkbs, failed = [], [], []
 
     def reprojected(feature):
@@ -210,14 +210,103 @@ def read_features(source, crs, context, feedback, name, progress=None, chunk=500
     present = np.array([len(w) > 0 for w in wkbs], dtype=bool)
     geoms = np.empty(len(wkbs), dtype=object)
     if present.any():
-        geoms[present] = shapely.from_wkb(np.array(wkbs, dtype=object)[present])
+        geoms[present] = linearized([w for w in wkbs if w], name, feedback)
     keep = present.copy()
     keep[present] = ~shapely.is_empty(geoms[present])
     if not keep.all():
         skipped = fids[~keep]
         feedback.pushWarning(f"{name}: skipped {len(skipped)} feature(s) with no geometry: "
                              f"ids {_ids(skipped)}")
-    return Features(geoms[keep], fids[keep], name)
+    geoms, fids = geoms[keep], fids[keep]
+    valid = check_validity(geoms, fids, invalid_geometry_check(source, context),
+                           _layer_label(name, source), feedback)
+    return Features(geoms[valid], fids[valid], name)
+
+
+def unchecked_features(source, request):
+    """``source.getFeatures(request)`` without QGIS's own invalid-geometry check.
+
+    Under "stop when a geometry is invalid" QGIS throws a C++ exception from
+    inside the iterator's ``nextFeature``.  The Python binding of
+    ``QgsFeatureIterator.__next__`` does not catch it (and has released the
+    GIL), so from a Python algorithm it unwinds through the interpreter's own
+    C frames up to the ``catch`` in QgsProcessingAlgorithm::runPrepared,
+    skipping their cleanup: afterwards Python runs on a broken frame stack
+    (``SystemError: unknown opcode``, segfaults).  So geotri iterates
+    unchecked and decides validity itself, in :func:`check_validity`.
+    """
+    from qgis.core import QgsProcessingFeatureSource
+    if isinstance(source, QgsProcessingFeatureSource):
+        return source.getFeatures(request,
+                                  QgsProcessingFeatureSource.FlagSkipGeometryValidityChecks)
+    return source.getFeatures(request.setInvalidGeometryCheck(QgsFeatureRequest.GeometryNoCheck))
+
+
+def _layer_label(name, source):
+    """``name`` with the layer's name when it has none yet: "INPUT 'roads'"."""
+    layer = source.sourceName()
+    return f"{name} '{layer}'" if layer and "'" not in name else name
+
+
+def invalid_geometry_check(source, context):
+    """The invalid-feature setting for ``source``: its own override, else the context's."""
+    check = getattr(source, "geotri_invalid_check", None)
+    return context.invalidGeometryCheck() if check is None else check
+
+
+def check_validity(geoms, fids, check, name, feedback):
+    """A mask of the geometries to keep under the invalid-feature setting ``check``.
+
+    GEOS validity, as QGIS's own check, but of the geometry geotri gets (in
+    the working CRS, curves segmentized).  "Stop" raises naming the features
+    and why, "skip" drops them with a warning, "do not check" keeps them
+    (geotri's own validation then decides).
+    """
+    import shapely
+
+    keep = np.ones(len(geoms), dtype=bool)
+    if check == QgsFeatureRequest.GeometryNoCheck or len(geoms) == 0:
+        return keep
+    keep = shapely.is_valid(geoms)
+    if keep.all():
+        return keep
+    bad = np.flatnonzero(~keep)
+    if check == QgsFeatureRequest.GeometrySkipInvalid:
+        feedback.pushWarning(f"{name}: skipped {len(bad)} feature(s) with an invalid geometry: "
+                             f"ids {_ids(fids[bad])}")
+        return keep
+    reasons = shapely.is_valid_reason(geoms[bad[:3]])
+    detail = "; ".join(f"feature {int(fids[i])}: {r}" for i, r in zip(bad, reasons))
+    raise QgsProcessingException(
+        f"{name}: {len(bad)} feature(s) with an invalid geometry (ids {_ids(fids[bad])}): "
+        f"{detail}. Repair them (Fix geometries), or set Processing's invalid feature "
+        "filtering to skip them or not to check")
+
+
+def linearized(wkbs, name, feedback):
+    """Shapely geometries of ``wkbs``, curves segmentized with QGIS's default tolerance.
+
+    Shapely (GEOS) reads no curve types (CircularString, CompoundCurve,
+    CurvePolygon, MultiSurface …); QGIS's ``segmentize`` turns them into
+    LineString/Polygon/Multi… ones, at most one degree of arc per segment
+    (its default tolerance).
+    """
+    import shapely
+
+    try:
+        return shapely.from_wkb(np.array(wkbs, dtype=object))
+    except NotImplementedError:      # "Nonlinear geometry types are not … supported"
+        pass
+    count = 0
+    wkbs = list(wkbs)
+    for i, wkb in enumerate(wkbs):
+        geom = _from_wkb(wkb)
+        if QgsWkbTypes.isCurvedType(geom.wkbType()):
+            wkbs[i] = QgsGeometry(geom.constGet().segmentize()).asWkb().data()
+            count += 1
+    feedback.pushInfo(f"{name}: {count} curved feature(s) segmentized (at most 1° of arc "
+                      "per segment)")
+    return shapely.from_wkb(np.array(wkbs, dtype=object))
 
 
 def points_of(features, z_field_values=None):
@@ -244,8 +333,9 @@ def field_values(source, field, name):
     if idx < 0:
         raise QgsProcessingException(f"{name}: no field named {field!r}")
     values = {}
-    request = QgsFeatureRequest().setSubsetOfAttributes([idx])
-    for feature in source.getFeatures(request):
+    request = QgsFeatureRequest().setFlags(QgsFeatureRequest.NoGeometry) \
+        .setSubsetOfAttributes([idx])
+    for feature in unchecked_features(source, request):
         v = feature.attribute(idx)
         try:
             values[feature.id()] = float(v)

@@ -2,9 +2,10 @@
 import warnings
 
 from qgis.core import (QgsProcessingAlgorithm, QgsProcessingException,
-                       QgsProcessingParameterCrs, QgsProcessingParameterNumber)
+                       QgsProcessingFeatureSourceDefinition, QgsProcessingParameterCrs,
+                       QgsProcessingParameterNumber)
 
-from .. import bridge
+from .. import bridge, outputs
 
 _compiled_message_shown = False
 
@@ -83,7 +84,7 @@ class GeotriAlgorithm(QgsProcessingAlgorithm):
         try:
             with warnings.catch_warnings(record=True) as caught:
                 warnings.simplefilter("always")
-                result = self.compute(geotri, parameters, context, feedback)
+                result = self.compute_into_outputs(geotri, parameters, context, feedback)
         except bridge.Canceled:
             raise QgsProcessingException("Canceled") from None
         except geotri.GeotriError as exc:
@@ -92,6 +93,43 @@ class GeotriAlgorithm(QgsProcessingAlgorithm):
             if issubclass(w.category, geotri.GeotriWarning):
                 feedback.pushWarning(str(w.message))
         return result
+
+    # --- outputs ----------------------------------------------------------------
+    # While compute runs, the parameterAs* calls for outputs return staged sinks
+    # and paths (outputs.py): nothing reaches an output's path unless the whole
+    # run succeeds, and a failed or canceled run leaves no file behind.
+
+    _outputs = None
+
+    def compute_into_outputs(self, geotri, parameters, context, feedback):
+        """``compute`` with every file output checked first and written aside."""
+        staged = outputs.Outputs(self, parameters, context)
+        staged.check()
+        self._outputs = staged
+        try:
+            result = self.compute(geotri, parameters, context, feedback)
+            staged.commit()
+        except OSError as exc:
+            where = staged.final(exc.filename) or "an output"
+            raise QgsProcessingException(f"cannot write {where}: {exc.strerror}") from None
+        finally:
+            self._outputs = None
+            staged.discard()
+        return {key: staged.final(value) for key, value in result.items()}
+
+    def parameterAsSink(self, parameters, name, context, *args, **kwargs):
+        if self._outputs is None:
+            return super().parameterAsSink(parameters, name, context, *args, **kwargs)
+        return self._outputs.sink(super().parameterAsSink, parameters, name, context,
+                                  *args, **kwargs)
+
+    def parameterAsFileOutput(self, parameters, name, context):
+        path = super().parameterAsFileOutput(parameters, name, context)
+        return self._outputs.staged_file(path) if self._outputs and path else path
+
+    def parameterAsOutputLayer(self, parameters, name, context):
+        path = super().parameterAsOutputLayer(parameters, name, context)
+        return self._outputs.staged_file(path) if self._outputs and path else path
 
     # --- parameter helpers ------------------------------------------------------
 
@@ -129,6 +167,13 @@ class GeotriAlgorithm(QgsProcessingAlgorithm):
         src = self.parameterAsSource(parameters, name, context)
         if src is None and required:
             raise QgsProcessingException(self.invalidSourceError(parameters, name))
+        if src is not None:
+            # The parameter's own invalid-feature setting (the dialog's per-input
+            # option), which bridge.read_features applies itself.
+            value = parameters.get(name)
+            if isinstance(value, QgsProcessingFeatureSourceDefinition) and \
+                    value.flags & QgsProcessingFeatureSourceDefinition.FlagOverrideDefaultGeometryCheck:
+                src.geotri_invalid_check = value.geometryCheck
         return src
 
     def sources(self, parameters, name, context):

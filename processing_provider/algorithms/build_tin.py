@@ -76,7 +76,8 @@ class BuildTinAlgorithm(GeotriAlgorithm):
             "max_area": self.optional_number(parameters, "MAX_AREA", context),
             "max_steiner": self.optional_number(parameters, "MAX_STEINER", context, True),
         })
-        phases = Phases(feedback, [2, 6, 2, 1, 1, 2, 2])
+        # Writing EDGES and NODES to a GeoPackage takes about as long as OUTPUT.
+        phases = Phases(feedback, [2, 6, 2, 2, 1, 2, 2])
         _, crs, kwargs = tin_inputs.read(self, geotri, parameters, context, feedback,
                                          phases.callback(0))
         phases.done(0)
@@ -92,7 +93,8 @@ class BuildTinAlgorithm(GeotriAlgorithm):
         results["OUTPUT"] = self.write_triangles(parameters, context, feedback, crs, tin,
                                                  phases.callback(2))
         phases.done(2)
-        results.update(self.write_edges_nodes(parameters, context, feedback, crs, tin))
+        results.update(self.write_edges_nodes(parameters, context, feedback, crs, tin,
+                                              phases.callback(3)))
         phases.done(3)
         mesh = self.parameterAsFileOutput(parameters, "MESH", context)
         if mesh:
@@ -128,8 +130,12 @@ class BuildTinAlgorithm(GeotriAlgorithm):
                               feedback, progress)
         return dest
 
-    def write_edges_nodes(self, parameters, context, feedback, crs, tin):
-        """EDGES and NODES, each made only when its sink was asked for."""
+    def write_edges_nodes(self, parameters, context, feedback, crs, tin, progress):
+        """EDGES and NODES, each made only when its sink was asked for.
+
+        ``progress`` goes from 0 to 0.75 over the edges (three for every two
+        triangles) and on to 1 over the nodes.
+        """
         from geotri.tin import KIND_NAMES
         out = {}
         # Index -1 (no kind, no layer) picks the trailing "".
@@ -147,7 +153,7 @@ class BuildTinAlgorithm(GeotriAlgorithm):
             table = bridge.attribute_table(np.arange(len(e)), kinds[tin.edge_kind[e]],
                                            layers[tin.edge_layer[e]], tin.edge_fid[e])
             bridge.write_features(sink, bridge.segment_records(tin.points, tin.z, ends),
-                                  table, feedback)
+                                  table, feedback, lambda f: progress(0.75 * f))
             out["EDGES"] = dest
         sink, dest = self.parameterAsSink(parameters, "NODES", context,
                                           bridge.make_fields(NODE_FIELDS),
@@ -157,7 +163,7 @@ class BuildTinAlgorithm(GeotriAlgorithm):
             table = bridge.attribute_table(np.arange(n), kinds[tin.vertex_kind],
                                            layers[tin.vertex_layer], tin.vertex_fid, tin.z)
             bridge.write_features(sink, bridge.point_records(tin.points, tin.z), table,
-                                  feedback)
+                                  feedback, lambda f: progress(0.75 + 0.25 * f))
             out["NODES"] = dest
         return out
 
