@@ -171,8 +171,9 @@ class GeotriAlgorithm(QgsProcessingAlgorithm):
             # The parameter's own invalid-feature setting (the dialog's per-input
             # option), which bridge.read_features applies itself.
             value = parameters.get(name)
+            override = QgsProcessingFeatureSourceDefinition.FlagOverrideDefaultGeometryCheck
             if isinstance(value, QgsProcessingFeatureSourceDefinition) and \
-                    value.flags & QgsProcessingFeatureSourceDefinition.FlagOverrideDefaultGeometryCheck:
+                    value.flags & override:
                 src.geotri_invalid_check = value.geometryCheck
         return src
 

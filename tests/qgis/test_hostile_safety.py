@@ -202,17 +202,19 @@ def test_skip_invalid_drops_the_feature_with_a_warning():
 
 
 def test_no_check_hands_the_geometry_to_geotri():
-    """"Do not check": geotri's own validation (or triangulation) decides, not the bridge."""
-    import processing  # noqa: F401
+    """"Do not check": geotri's own validation decides, not the bridge."""
     from qgis.core import QgsFeatureRequest, QgsProcessingException
     layer = memory_layer("Polygon", [BOW_TIE], "bow")
-    try:
-        res = run("triangulatepolygons", {"INPUT": layer, "OUTPUT": "memory:"},
-                  QgsFeatureRequest.GeometryNoCheck)
-    except QgsProcessingException as exc:
-        assert "invalid feature filtering" not in str(exc) and "feature 1" in str(exc), exc
-    else:
-        assert res["TRIANGLES"] >= 0
+    with pytest.raises(QgsProcessingException,
+                       match=r"^INPUT feature 1: exterior is not simple"):
+        run("triangulatepolygons", {"INPUT": layer, "OUTPUT": "memory:"},
+            QgsFeatureRequest.GeometryNoCheck)
+    fb = Recorder()
+    res = run("constraineddelaunay", {"INPUT": layer, "OUTPUT": "memory:"},
+              QgsFeatureRequest.GeometryNoCheck, fb)
+    # The bow-tie's two triangles, by the even-odd rule geotri warns about.
+    assert shapely.area(triangles_of(res["OUTPUT"])).sum() == pytest.approx(5000)
+    assert any("even-odd" in w for w in fb.warnings), fb.warnings
 
 
 def test_a_source_parameters_own_setting_wins_over_the_context():
@@ -399,3 +401,23 @@ def test_progress_is_reported_while_edges_and_nodes_are_written():
     extra = sorted(set(full.values) - set(plain.values))
     assert len(extra) >= 3, (extra, sorted(set(full.values)))
     assert full.values == sorted(full.values)
+
+
+def test_the_dialogs_open_output_loads_the_final_file(tmp_path):
+    """A destination with a project (the dialog's "Open output file") names the final file."""
+    import processing
+    from qgis.core import (QgsProcessingContext, QgsProcessingFeedback,
+                           QgsProcessingOutputLayerDefinition, QgsProject)
+    out = tmp_path / "tri.gpkg"
+    context = QgsProcessingContext()
+    context.setProject(QgsProject.instance())
+    square = "POLYGON((0 0,100 0,100 100,0 100,0 0))"
+    res = processing.run("geotri:constraineddelaunay", {
+        "INPUT": memory_layer("Polygon", [square]),
+        "OUTPUT": QgsProcessingOutputLayerDefinition(str(out), QgsProject.instance())},
+        context=context, feedback=QgsProcessingFeedback())
+    to_load = context.layersToLoadOnCompletion()
+    assert list(to_load) == [res["OUTPUT"]] and res["OUTPUT"].startswith(str(out))
+    assert to_load[res["OUTPUT"]].project is QgsProject.instance() or \
+        to_load[res["OUTPUT"]].project == QgsProject.instance()
+    assert gpkg_count(out) == 2 and sorted(os.listdir(tmp_path)) == ["tri.gpkg"]
