@@ -421,3 +421,23 @@ def test_the_dialogs_open_output_loads_the_final_file(tmp_path):
     assert to_load[res["OUTPUT"]].project is QgsProject.instance() or \
         to_load[res["OUTPUT"]].project == QgsProject.instance()
     assert gpkg_count(out) == 2 and sorted(os.listdir(tmp_path)) == ["tri.gpkg"]
+
+
+def test_a_shapefile_output_moves_with_its_parts_and_drops_stale_ones(tmp_path):
+    """Every part of the new shapefile replaces the old; the old spatial index goes."""
+    square = "POLYGON((0 0,100 0,100 100,0 100,0 0))"
+    first = run("constraineddelaunay", {"INPUT": memory_layer("Polygon", [square]),
+                                        "OUTPUT": str(tmp_path / "tri.shp")})
+    assert first["TRIANGLES"] == 2
+    (tmp_path / "tri.qix").write_bytes(b"stale index")
+    (tmp_path / "tri.gpkg").write_bytes(b"not part of the shapefile")
+    fine = run("constraineddelaunay", {"INPUT": memory_layer("Polygon", [square]),
+                                       "MAX_AREA": 100.0, "OUTPUT": str(tmp_path / "tri.shp")})
+    from qgis.core import QgsVectorLayer
+    layer = QgsVectorLayer(str(tmp_path / "tri.shp"), "tri", "ogr")
+    assert layer.featureCount() == fine["TRIANGLES"] > 100
+    assert layer.crs().authid() == "EPSG:32632"
+    names = sorted(os.listdir(tmp_path))
+    assert "tri.qix" not in names and "tri.gpkg" in names
+    assert {"tri.shp", "tri.shx", "tri.dbf", "tri.prj"} <= set(names)
+    assert not [n for n in names if n.startswith(".geotri-")]
