@@ -457,9 +457,14 @@ def write_features(sink, geometries, table, feedback, progress=None, chunk=10000
 
     ``geometries`` is :class:`Records` or a list of WKB bytes (geometries of
     varying size, such as contour lines); ``table`` an :func:`attribute_table`.
+    A file sink (``outputs.StagedSink``) is closed at the end: that is when a
+    GeoPackage builds its spatial index, a good part of the writing time,
+    which so counts in this step's progress rather than after 100 %.
     """
     if sink is None:
         return
+    close = getattr(sink, "close", None)
+    share = 1.0 if close is None else WRITE_SHARE
     total = len(geometries)
     for start in range(0, total, chunk):
         if feedback.isCanceled():
@@ -479,7 +484,17 @@ def write_features(sink, geometries, table, feedback, progress=None, chunk=10000
         if not sink.addFeatures(batch, QgsFeatureSink.FastInsert):
             raise QgsProcessingException(f"could not write to the output: {sink.lastError()}")
         if progress is not None:
-            progress(stop / total)
+            progress(share * stop / total)
+    if close is not None:
+        close()
+        if progress is not None:
+            progress(1.0)
+
+
+# The part of a file sink's writing time spent adding features; closing took
+# the other 40-60 % for GeoPackages of 0.2-0.6 M features (buildtin, 200 000
+# points: OUTPUT 38 s + 25 s, EDGES 28 s + 30 s, NODES 7 s + 11 s).
+WRITE_SHARE = 0.5
 
 
 def _from_wkb(wkb):
