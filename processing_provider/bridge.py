@@ -8,7 +8,10 @@ here, with QgsCoordinateTransform, before geotri sees any coordinate.
 import importlib
 import math
 import os
+import re
 import sys
+import threading
+import warnings
 from itertools import islice
 
 import numpy as np
@@ -119,25 +122,50 @@ def utm_crs(extent, crs, context):
     return QgsCoordinateReferenceSystem(f"EPSG:{(32600 if lat >= 0 else 32700) + zone}")
 
 
+def crs_label(crs):
+    """``EPSG:4978 (WGS 84)``: how messages name a CRS."""
+    return f"{crs.authid() or 'custom CRS'} ({crs.description()})"
+
+
+def not_projected(crs):
+    """Why ``crs`` cannot be a working CRS ("geographic ...", "geocentric ..."), or None.
+
+    QGIS calls a geocentric CRS not geographic, so its PROJ string decides.
+    """
+    if crs.isGeographic():
+        return "geographic (degrees)"
+    if "+proj=geocent" in crs.toProj() or \
+            crs.toWkt(QgsCoordinateReferenceSystem.WKT2_2019).startswith("GEODCRS"):
+        return "geocentric (Earth-centred X, Y, Z)"
+    return None
+
+
 def working_crs(requested, first_source, context, feedback):
     """The projected CRS to triangulate in.
 
     ``requested`` (the WORKING_CRS parameter) when valid; else the first layer's
     CRS when projected, or its UTM zone when geographic: triangle quality and
-    areas only mean something when the axes are lengths.
+    areas only mean something when the axes are lengths.  A geographic or
+    geocentric WORKING_CRS is refused, and so is a geocentric layer without one.
     """
     if requested is not None and requested.isValid():
-        if requested.isGeographic():
+        problem = not_projected(requested)
+        if problem:
             raise QgsProcessingException(
-                f"WORKING_CRS {requested.authid() or requested.description()} is geographic "
-                "(degrees); choose a projected CRS, or leave it empty for the UTM zone")
+                f"WORKING_CRS {crs_label(requested)} is {problem}; choose a projected CRS, "
+                "or leave it empty for the UTM zone")
         return requested
     crs = first_source.sourceCrs()
     if not crs.isValid():
         raise QgsProcessingException(
             "the input layer has no valid CRS: set one on the layer or pass WORKING_CRS")
-    if not crs.isGeographic():
+    problem = not_projected(crs)
+    if problem is None:
         return crs
+    if not crs.isGeographic():
+        raise QgsProcessingException(
+            f"the input layer's CRS {crs_label(crs)} is {problem}; pass a projected "
+            "WORKING_CRS")
     extent = first_source.sourceExtent()
     if extent.isEmpty() and extent.width() == 0 and extent.height() == 0 and extent.isNull():
         raise QgsProcessingException("the input layer is empty")
@@ -145,6 +173,91 @@ def working_crs(requested, first_source, context, feedback):
     feedback.pushInfo(f"Working CRS: {utm.authid()} ({utm.description()}), the UTM zone of "
                       f"the input, which is in degrees ({crs.authid()})")
     return utm
+
+
+def layer_crs(source, name, assumed, feedback):
+    """The CRS of ``source``; ``assumed`` (with a warning) when the layer has none.
+
+    A layer without a CRS next to an INPUT with one is taken to be in the
+    INPUT's CRS (QGIS itself takes an unknown CRS to be the project's).
+    """
+    crs = source.sourceCrs()
+    if crs.isValid() or assumed is None or not assumed.isValid():
+        return crs
+    feedback.pushWarning(f"{name} has no CRS; assuming the INPUT's, {crs_label(assumed)}")
+    return assumed
+
+
+# --- messages -------------------------------------------------------------------
+# geotri warns with Python's warnings, whose state is process-wide; QGIS runs
+# several algorithms at once on worker threads.  So one showwarning hook,
+# installed once, hands each geotri warning to the RunLog of the run on the
+# thread that issued it (warnings.catch_warnings would catch every thread's).
+
+_current = threading.local()
+_previous_showwarning = None
+
+
+class RunLog:
+    """The log of one algorithm run: geotri warnings issued on its thread go to
+    its feedback, with geotri's list positions turned into QGIS feature ids.
+
+    ``positions`` (set by the algorithm when it hands geotri one list of
+    geometries from several layers) is, per list position, the text that
+    names it, e.g. ``INPUT 'parcels' fid 7``.
+    """
+
+    def __init__(self, feedback, category):
+        self.feedback, self.category, self.positions = feedback, category, None
+
+    def __enter__(self):
+        _install_hook(self.category)
+        self.outer = getattr(_current, "log", None)
+        _current.log = self
+        return self
+
+    def __exit__(self, *exc):
+        _current.log = self.outer
+        return False
+
+    def warn(self, text):
+        self.feedback.pushWarning(self.named(text))
+
+    def named(self, text):
+        """``text`` with "feature 3, 5" (geotri's list positions) as QGIS feature ids."""
+        if self.positions is None:
+            return text
+        return _FEATURES.sub(lambda m: self._names(m.group(1).split(", ")) + m.group(2), text)
+
+    def _names(self, positions):
+        labels = [self.positions[int(p)] if 0 <= int(p) < len(self.positions) else f"#{p}"
+                  for p in positions]
+        return ", ".join(labels)
+
+
+_FEATURES = re.compile(r"\bfeature (\d+(?:, \d+)*)((?:, \.\.\. \(\d+ in all\))?)")
+
+
+def _install_hook(category):
+    global _previous_showwarning
+    # Shown every time (not once per code line), so that every run hears of them.
+    warnings.filterwarnings("always", category=category)
+    if warnings.showwarning is not _show_warning:
+        _previous_showwarning = warnings.showwarning
+        warnings.showwarning = _show_warning
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None):
+    log = getattr(_current, "log", None)
+    if log is not None and issubclass(category, log.category):
+        log.warn(str(message))
+    elif _previous_showwarning is not None:
+        _previous_showwarning(message, category, filename, lineno, file, line)
+
+
+def position_names(layers):
+    """Per list position, ``"<layer> fid <id>"``, for layers (:class:`Features`) in list order."""
+    return [f"{f.name} fid {int(fid)}" for f in layers for fid in f.fids]
 
 
 # --- reading --------------------------------------------------------------------
@@ -159,7 +272,8 @@ class Features:
         return len(self.geoms)
 
 
-def read_features(source, crs, context, feedback, name, progress=None, chunk=5000):
+def read_features(source, crs, context, feedback, name, progress=None, chunk=5000,
+                  assumed_crs=None):
     """Every non-empty geometry of ``source``, reprojected to ``crs``.
 
     Null and empty geometries are skipped and reported with their feature ids;
@@ -167,11 +281,15 @@ def read_features(source, crs, context, feedback, name, progress=None, chunk=500
     says (QgsProcessingFeatureSource applies it while iterating).  Features
     come in chunks with no attributes; in the usual case (the layer already
     in ``crs``) each one costs two calls, and shapely parses the whole
-    layer's WKB at once.
+    layer's WKB at once.  A layer without a CRS is taken to be in
+    ``assumed_crs`` (see :func:`layer_crs`); a feature that cannot be
+    reprojected (an exception, or coordinates that are not finite: latitude
+    95) is an error naming the layer and its ids.
     """
     import shapely
 
-    xform = QgsCoordinateTransform(source.sourceCrs(), crs, context.transformContext())
+    xform = QgsCoordinateTransform(layer_crs(source, name, assumed_crs, feedback), crs,
+                                   context.transformContext())
     same_crs = xform.isShortCircuited()
     total = max(source.featureCount(), 1)
     request = QgsFeatureRequest().setFlags(QgsFeatureRequest.NoFlags).setNoAttributes()
@@ -202,15 +320,17 @@ def read_features(source, crs, context, feedback, name, progress=None, chunk=500
                  else [reprojected(f) for f in batch])
         if progress is not None:
             progress(len(fids) / total)
-    if failed:
-        raise QgsProcessingException(
-            f"{name}: {len(failed)} feature(s) cannot be reprojected to {crs.authid()}: "
-            f"ids {_ids(failed)}")
     fids = np.array(fids, dtype=np.int64)
     present = np.array([len(w) > 0 for w in wkbs], dtype=bool)
     geoms = np.empty(len(wkbs), dtype=object)
     if present.any():
         geoms[present] = shapely.from_wkb(np.array(wkbs, dtype=object)[present])
+    if not same_crs:
+        failed += fids[present][~_finite_features(geoms[present])].tolist()
+    if failed:
+        raise QgsProcessingException(
+            f"{name}: {len(failed)} feature(s) cannot be reprojected to {crs.authid()}: "
+            f"ids {_ids(sorted(failed))}")
     keep = present.copy()
     keep[present] = ~shapely.is_empty(geoms[present])
     if not keep.all():
@@ -218,6 +338,16 @@ def read_features(source, crs, context, feedback, name, progress=None, chunk=500
         feedback.pushWarning(f"{name}: skipped {len(skipped)} feature(s) with no geometry: "
                              f"ids {_ids(skipped)}")
     return Features(geoms[keep], fids[keep], name)
+
+
+def _finite_features(geoms):
+    """Per geometry: are all its x, y (and z) finite?"""
+    import shapely
+    coords, index = shapely.get_coordinates(geoms, include_z=True, return_index=True)
+    bad = ~np.isfinite(coords[:, :2]).all(axis=1)
+    finite = np.ones(len(geoms), dtype=bool)
+    finite[index[bad]] = False
+    return finite
 
 
 def points_of(features, z_field_values=None):
@@ -462,21 +592,42 @@ def write_2dm(path, points, z, triangles, material=None):
 
 NODATA = -9999.0
 
+# Elevation raster formats by file extension: GDAL driver and creation options.
+RASTER_FORMATS = {"tif": ("GTiff", ["COMPRESS=DEFLATE"]), "tiff": ("GTiff", ["COMPRESS=DEFLATE"]),
+                  "asc": ("AAIGrid", [])}
 
-def write_geotiff(path, raster, crs):
-    """A float32 GeoTIFF of a ``geotri.tin.Raster`` (NaN cells become nodata)."""
+
+def raster_format(path, name):
+    """(GDAL driver, options) for the extension of ``path``; an error for any other.
+
+    Checked before any work, so that a ``.png`` is refused rather than
+    written as a GeoTIFF under that name.
+    """
+    ext = os.path.splitext(path)[1].lower().lstrip(".")
+    if ext not in RASTER_FORMATS:
+        raise QgsProcessingException(
+            f"{name}: cannot write an elevation raster as '.{ext}' ({path}); use .tif "
+            "(GeoTIFF) or .asc (Arc/Info ASCII grid)")
+    return RASTER_FORMATS[ext]
+
+
+def write_geotiff(path, raster, crs, name="OUTPUT"):
+    """A float32 raster of a ``geotri.tin.Raster`` (NaN cells become nodata), in
+    the format its extension names (:data:`RASTER_FORMATS`)."""
     from osgeo import gdal
+    driver, options = raster_format(path, name)
     values = np.where(np.isfinite(raster.values), raster.values, NODATA).astype(np.float32)
     rows, cols = values.shape
-    driver = gdal.GetDriverByName("GTiff")
-    ds = driver.Create(path, cols, rows, 1, gdal.GDT_Float32, ["COMPRESS=DEFLATE"])
-    if ds is None:
-        raise QgsProcessingException(f"cannot create the raster {path}")
-    ds.SetGeoTransform(raster.transform)
-    ds.SetProjection(crs.toWkt())
-    band = ds.GetRasterBand(1)
+    # Built in memory, then copied: some drivers (AAIGrid) can only CreateCopy.
+    mem = gdal.GetDriverByName("MEM").Create("", cols, rows, 1, gdal.GDT_Float32)
+    mem.SetGeoTransform(raster.transform)
+    mem.SetProjection(crs.toWkt())
+    band = mem.GetRasterBand(1)
     band.SetNoDataValue(NODATA)
     band.WriteArray(values)
+    ds = gdal.GetDriverByName(driver).CreateCopy(path, mem, 0, options)
+    if ds is None:
+        raise QgsProcessingException(f"{name}: cannot create the raster {path}")
     ds.FlushCache()
     ds = None
     return path

@@ -23,6 +23,10 @@ class GeotriProvider(QgsProcessingProvider):
     def icon(self):
         return QIcon(os.path.join(os.path.dirname(__file__), "icon.svg"))
 
+    def supportedOutputRasterLayerExtensions(self):
+        # What bridge.write_geotiff writes; others are refused (bridge.raster_format).
+        return ["tif", "asc"]
+
     def loadAlgorithms(self):
         # Algorithms are listed even without geotri, so the Toolbox and
         # qgis_process show them; running one then fails with the install hint.

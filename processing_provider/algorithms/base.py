@@ -1,8 +1,8 @@
 """What every geotri algorithm shares: group, errors, progress and cancel."""
-import warnings
+import math
 
 from qgis.core import (QgsProcessingAlgorithm, QgsProcessingException,
-                       QgsProcessingParameterCrs, QgsProcessingParameterNumber)
+                       QgsProcessingParameterCrs, QgsProcessingParameterNumber, QgsProperty)
 
 from .. import bridge
 
@@ -80,18 +80,15 @@ class GeotriAlgorithm(QgsProcessingAlgorithm):
             feedback.pushInfo("geotri: compiled kernels are cached; the first run on a "
                               "machine compiles them (up to a minute)…")
             _compiled_message_shown = True
+        # geotri's warnings reach this run's log as they come (bridge.RunLog).
+        self.log = bridge.RunLog(feedback, geotri.GeotriWarning)
         try:
-            with warnings.catch_warnings(record=True) as caught:
-                warnings.simplefilter("always")
-                result = self.compute(geotri, parameters, context, feedback)
+            with self.log:
+                return self.compute(geotri, parameters, context, feedback)
         except bridge.Canceled:
             raise QgsProcessingException("Canceled") from None
         except geotri.GeotriError as exc:
-            raise QgsProcessingException(f"{self.DISPLAY}: {exc}") from None
-        for w in caught:
-            if issubclass(w.category, geotri.GeotriWarning):
-                feedback.pushWarning(str(w.message))
-        return result
+            raise QgsProcessingException(f"{self.DISPLAY}: {self.log.named(str(exc))}") from None
 
     # --- parameter helpers ------------------------------------------------------
 
@@ -109,12 +106,54 @@ class GeotriAlgorithm(QgsProcessingAlgorithm):
             name, text, kind, defaultValue=None, optional=True, minValue=minimum))
 
     def optional_number(self, parameters, name, context, integer=False):
-        """The value of an optional number parameter, or None when not given."""
-        if parameters.get(name) in (None, ""):
+        """The value of an optional number parameter, or None when not given.
+
+        One rule for every algorithm: a real number > 0, or for ``integer``
+        ones (MAX_STEINER) a whole number >= 0.  Text that is no number is
+        refused as written (QGIS would read 'abc' as 0), and 0 is never
+        replaced by a default.
+        """
+        raw = parameters.get(name)
+        if raw is None or (isinstance(raw, str) and not raw.strip()):
             return None
+        if isinstance(raw, QgsProperty):      # data-defined in a model: QGIS evaluates it
+            raw = self.parameterAsDouble(parameters, name, context)
+        rule = "a whole number >= 0" if integer else "a number > 0"
+        try:
+            value = float(raw)
+        except (TypeError, ValueError):
+            raise QgsProcessingException(f"{name} must be {rule}, got {raw!r}") from None
         if integer:
-            return self.parameterAsInt(parameters, name, context)
-        return self.parameterAsDouble(parameters, name, context)
+            if not (math.isfinite(value) and value >= 0 and value == int(value)):
+                raise QgsProcessingException(f"{name} must be {rule}, got {raw!r}")
+            return int(value)
+        if not (math.isfinite(value) and value > 0):
+            raise QgsProcessingException(f"{name} must be {rule}, got {raw!r}")
+        return value
+
+    def refinement(self, parameters, context):
+        """``{min_angle, max_area, max_steiner}`` keywords of the options given.
+
+        MAX_STEINER only bounds the refinement that MIN_ANGLE or MAX_AREA ask
+        for (0: none may be added), so alone it is refused.
+        """
+        refine = refinement_keywords({
+            "min_angle": self.optional_number(parameters, "MIN_ANGLE", context),
+            "max_area": self.optional_number(parameters, "MAX_AREA", context),
+            "max_steiner": self.optional_number(parameters, "MAX_STEINER", context, True),
+        })
+        if "max_steiner" in refine and len(refine) == 1:
+            raise QgsProcessingException(
+                "MAX_STEINER limits the refinement that MIN_ANGLE or MAX_AREA asks for; "
+                "give one of them too, or leave MAX_STEINER empty")
+        return refine
+
+    def raster_output(self, parameters, name, context):
+        """The path of raster output ``name`` (None if not asked for), its format checked."""
+        path = self.parameterAsOutputLayer(parameters, name, context)
+        if path:
+            bridge.raster_format(path, name)
+        return path or None
 
     def working_crs(self, parameters, context, feedback, first_source):
         crs = None

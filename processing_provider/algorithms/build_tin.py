@@ -8,7 +8,7 @@ from qgis.core import (QgsProcessing, QgsProcessingException, QgsProcessingOutpu
 
 from .. import bridge
 from . import tin_inputs
-from .base import WORKING_CRS_HELP, GeotriAlgorithm, Phases, refinement_keywords
+from .base import WORKING_CRS_HELP, GeotriAlgorithm, Phases
 
 TRIANGLE_FIELDS = [("tri_id", "int"), ("fid_a", "int"), ("fid_b", "int"), ("fid_c", "int"),
                    ("area", "double"), ("slope", "double"), ("aspect", "double"),
@@ -27,7 +27,8 @@ class BuildTinAlgorithm(GeotriAlgorithm):
         "(geotri.tin.build_tin): breaklines are kept as edges (crossings get a shared "
         "vertex), the boundary's outside and the holes are removed.\n\n" + tin_inputs.HELP +
         "<b>MIN_ANGLE</b>, <b>MAX_AREA</b>, <b>MAX_STEINER</b> (optional): quality "
-        "refinement; empty means none.\n"
+        "refinement; empty means none (MAX_STEINER, 0 or more, only bounds the refinement "
+        "MIN_ANGLE or MAX_AREA asks for).\n"
         + WORKING_CRS_HELP +
         "<b>OUTPUT</b>: PolygonZ triangles with tri_id, fid_a/fid_b/fid_c (source feature "
         "id of each corner, -1 for made vertices), area, slope and aspect (degrees), "
@@ -37,7 +38,8 @@ class BuildTinAlgorithm(GeotriAlgorithm):
         "<b>NODES</b> (optional): PointZ vertices with kind, layer, src_fid and z.\n"
         "<b>MESH</b> (optional): a .2dm mesh file (it stores no CRS: set it on the mesh "
         "layer to WORKING_CRS).\n"
-        "<b>RASTER</b> (optional): a GeoTIFF of the TIN's elevation, cell size "
+        "<b>RASTER</b> (optional): the TIN's elevation as GeoTIFF (.tif) or Arc/Info ASCII "
+        "grid (.asc), cell size "
         "<b>CELL_SIZE</b> (default: the mean point spacing).\n"
         "<b>CONTOURS</b> (optional): LineStringZ contour lines every "
         "<b>CONTOUR_INTERVAL</b> (default: a round tenth of the z range).")
@@ -71,21 +73,18 @@ class BuildTinAlgorithm(GeotriAlgorithm):
     def compute(self, geotri, parameters, context, feedback):
         from geotri import tin as tinmod
 
-        refine = refinement_keywords({
-            "min_angle": self.optional_number(parameters, "MIN_ANGLE", context),
-            "max_area": self.optional_number(parameters, "MAX_AREA", context),
-            "max_steiner": self.optional_number(parameters, "MAX_STEINER", context, True),
-        })
+        refine = self.refinement(parameters, context)
+        # Every option is checked before the (long) build.
+        cell = self.optional_number(parameters, "CELL_SIZE", context)
+        interval = self.optional_number(parameters, "CONTOUR_INTERVAL", context)
+        raster = self.raster_output(parameters, "RASTER", context)
         phases = Phases(feedback, [2, 6, 2, 1, 1, 2, 2])
         _, crs, kwargs = tin_inputs.read(self, geotri, parameters, context, feedback,
                                          phases.callback(0))
         phases.done(0)
         tin = tinmod.build_tin(progress=phases.callback(1), **kwargs, **refine)
         phases.done(1)
-        for c in tin.crossings[:20]:
-            feedback.pushWarning(f"breaklines cross at ({c.x:.3f}, {c.y:.3f}) with different z "
-                                 f"{c.z_values} (layers {c.layers}, features {c.fids}); "
-                                 f"used z={c.z:g}")
+        tin_inputs.report_conflicts(feedback, tin)
         t = tin.triangles
         results = {"TRIANGLES": len(t), "VERTICES": len(tin.points),
                    "CROSSINGS": len(tin.crossings)}
@@ -99,14 +98,12 @@ class BuildTinAlgorithm(GeotriAlgorithm):
             results["MESH"] = bridge.write_2dm(mesh, tin.points, tin.z, t,
                                                np.maximum(tin.region + 1, 0))
         phases.done(4)
-        raster = self.parameterAsOutputLayer(parameters, "RASTER", context)
         if raster:
-            cell = self.optional_number(parameters, "CELL_SIZE", context) or \
-                default_cell_size(tin)
+            cell = cell or default_cell_size(tin)
             feedback.pushInfo(f"Raster cell size {cell:g}")
-            results["RASTER"] = bridge.write_geotiff(raster, tin.to_raster(cell), crs)
+            results["RASTER"] = bridge.write_geotiff(raster, tin.to_raster(cell), crs, "RASTER")
         phases.done(5)
-        contours = self.write_contours(parameters, context, feedback, crs, tin)
+        contours = self.write_contours(parameters, context, feedback, crs, tin, interval)
         if contours:
             results["CONTOURS"] = contours
         phases.done(6)
@@ -161,14 +158,13 @@ class BuildTinAlgorithm(GeotriAlgorithm):
             out["NODES"] = dest
         return out
 
-    def write_contours(self, parameters, context, feedback, crs, tin):
+    def write_contours(self, parameters, context, feedback, crs, tin, interval):
         sink, dest = self.parameterAsSink(parameters, "CONTOURS", context,
                                           bridge.make_fields(CONTOUR_FIELDS),
                                           QgsWkbTypes.LineStringZ, crs)
         if sink is None:
             return None
-        interval = self.optional_number(parameters, "CONTOUR_INTERVAL", context) or \
-            default_interval(tin.z)
+        interval = interval or default_interval(tin.z)
         feedback.pushInfo(f"Contour interval {interval:g}")
         c = tin.contours(interval=interval)
         table = bridge.attribute_table(np.arange(len(c.lines)), np.asarray(c.levels, float))

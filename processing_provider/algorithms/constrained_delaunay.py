@@ -5,7 +5,7 @@ from qgis.core import (QgsProcessing, QgsProcessingException, QgsProcessingOutpu
                        QgsProcessingParameterMultipleLayers, QgsWkbTypes)
 
 from .. import bridge
-from .base import WORKING_CRS_HELP, GeotriAlgorithm, Phases, refinement_keywords
+from .base import WORKING_CRS_HELP, GeotriAlgorithm, Phases
 
 FIELDS = [("tri_id", "int"), ("region_fid", "int"), ("area", "double"),
           ("min_angle", "double")]
@@ -24,7 +24,9 @@ class ConstrainedDelaunayAlgorithm(GeotriAlgorithm):
         "<b>BREAKLINES</b> (optional): line layers to keep as constraint edges.\n"
         "<b>MIN_ANGLE</b>, <b>MAX_AREA</b>, <b>MAX_STEINER</b> (optional): quality "
         "refinement (smallest triangle angle in degrees, largest triangle area in CRS "
-        "units², most Steiner points added); empty means no refinement.\n"
+        "units², most Steiner points added: 0 or more, only with MIN_ANGLE or MAX_AREA); "
+        "empty means no refinement.\n"
+        "A BREAKLINES layer without a CRS is taken to be in the INPUT's CRS.\n"
         + WORKING_CRS_HELP +
         "<b>OUTPUT</b>: triangles with tri_id, region_fid (feature id of the polygon the "
         "triangle lies in), area and min_angle (degrees).")
@@ -47,11 +49,7 @@ class ConstrainedDelaunayAlgorithm(GeotriAlgorithm):
 
     def compute(self, geotri, parameters, context, feedback):
         source = self.source(parameters, "INPUT", context)
-        refine = refinement_keywords({
-            "min_angle": self.optional_number(parameters, "MIN_ANGLE", context),
-            "max_area": self.optional_number(parameters, "MAX_AREA", context),
-            "max_steiner": self.optional_number(parameters, "MAX_STEINER", context, True),
-        })
+        refine = self.refinement(parameters, context)
         crs = self.working_crs(parameters, context, feedback, source)
         lines = self.sources(parameters, "BREAKLINES", context)
         phases = Phases(feedback, [2, 1, 6, 2])
@@ -59,10 +57,13 @@ class ConstrainedDelaunayAlgorithm(GeotriAlgorithm):
                                         phases.callback(0))
         if len(polygons) == 0:
             raise QgsProcessingException("INPUT: no polygon features with a geometry")
-        line_sets = [bridge.read_features(src, crs, context, feedback, f"BREAKLINES '{name}'")
+        line_sets = [bridge.read_features(src, crs, context, feedback, f"BREAKLINES '{name}'",
+                                          assumed_crs=source.sourceCrs())
                      for name, src in lines]
         phases.done(1)
         geoms = np.concatenate([polygons.geoms] + [ls.geoms for ls in line_sets])
+        # geotri names features by their place in this list; the log shows fids.
+        self.log.positions = bridge.position_names([polygons] + line_sets)
         feedback.pushInfo(f"Triangulating {len(polygons)} polygon(s) and "
                           f"{sum(map(len, line_sets))} line(s) in {crs.authid()}"
                           + (f" with refinement {refine}" if refine else ""))

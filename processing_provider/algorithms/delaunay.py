@@ -23,6 +23,7 @@ class DelaunayAlgorithm(GeotriAlgorithm):
         "<b>Z_FIELD</b> (optional): numeric field giving each point's z; otherwise the "
         "geometry's Z is used when it has one. With z the triangles are PolygonZ.\n"
         + WORKING_CRS_HELP +
+        "Duplicate points with different z keep the first one's z; the log lists them.\n"
         "<b>OUTPUT</b>: triangles with tri_id, fid_a/fid_b/fid_c (source feature id of "
         "each corner), area (CRS units²) and min_angle (degrees).")
 
@@ -50,6 +51,7 @@ class DelaunayAlgorithm(GeotriAlgorithm):
             values = bridge.field_values(source, z_field, "INPUT")
             z_values = bridge.z_from_field(feats, values, z_field)
         xy, z, fid = bridge.points_of(feats, z_values)
+        require_finite(xy, z, fid, source.sourceName())
         if len(xy) < 3:
             raise QgsProcessingException(f"INPUT: {len(xy)} point(s); a triangulation "
                                          "needs at least 3")
@@ -60,6 +62,7 @@ class DelaunayAlgorithm(GeotriAlgorithm):
         if len(tri) == 0:
             raise QgsProcessingException("INPUT: no triangles: the points are all "
                                          "collinear or fewer than 3 are distinct")
+        report_duplicate_z(feedback, tri, z, fid)
         wkb_type = QgsWkbTypes.Polygon if tri.z is None else QgsWkbTypes.PolygonZ
         sink, dest = self.parameterAsSink(parameters, "OUTPUT", context,
                                           bridge.make_fields(FIELDS), wkb_type, crs)
@@ -75,3 +78,39 @@ class DelaunayAlgorithm(GeotriAlgorithm):
         phases.done(2)
         feedback.pushInfo(f"{len(t)} triangles, {len(tri.points)} vertices")
         return {"OUTPUT": dest, "TRIANGLES": len(t), "VERTICES": len(tri.points)}
+
+
+def require_finite(xy, z, fid, layer):
+    """An error naming the layer and fids of points with a coordinate (or z, when
+    the others have one) that is not finite; geotri would name only a row."""
+    bad = ~np.isfinite(xy).all(axis=1)
+    if z is not None:
+        bad |= ~np.isfinite(z)
+    if bad.any():
+        raise QgsProcessingException(
+            f"INPUT '{layer}': {int(bad.sum())} point(s) with a coordinate that is not finite"
+            + ("" if z is None else " or without z") + f": fids {bridge._ids(np.unique(fid[bad]))}")
+
+
+def report_duplicate_z(feedback, tri, z, fid, shown=3):
+    """Warn of points at one place with different z (the vertex keeps the first
+    one's z): how many places, and the first few with their z and fids."""
+    if z is None or len(tri.vertex_of_input) == len(tri.points):
+        return
+    vertex = tri.vertex_of_input
+    low = np.full(len(tri.points), np.inf)
+    high = np.full(len(tri.points), -np.inf)
+    np.minimum.at(low, vertex, z)
+    np.maximum.at(high, vertex, z)
+    places = np.flatnonzero(high > low)
+    if len(places) == 0:
+        return
+    first = []
+    for v in places[:shown]:
+        rows = np.flatnonzero(vertex == v)
+        x, y = tri.points[v]
+        first.append(f"({x:.3f}, {y:.3f}): z {', '.join(f'{h:g}' for h in z[rows])} from "
+                     f"fids {', '.join(str(int(f)) for f in fid[rows])} -> {tri.z[v]:g}")
+    more = f" (and {len(places) - shown} more)" if len(places) > shown else ""
+    feedback.pushWarning(f"INPUT: {len(places)} place(s) with duplicate points of different z; "
+                         f"each keeps the first point's z; first: {'; '.join(first)}{more}")

@@ -17,7 +17,13 @@ HELP = (
     "<b>BOUNDARY</b> (optional): polygons; the TIN covers only their inside.\n"
     "<b>HOLES</b> (optional): polygon layers removed from the TIN (lakes).\n"
     "<b>CROSSING_Z</b>: z where hard breaklines cross (min, max, mean, first, last, or "
-    "error: fail when they differ).\n")
+    "error: fail when they differ).\n"
+    "<b>MERGE_Z</b>: z where points and line vertices with different z fall on one spot "
+    "(duplicate points, a point on a breakline vertex); the same choices, default mean.\n"
+    "Every crossing and merge with different z is reported in the log (count and the "
+    "first few places).\n"
+    "A BREAKLINES, SOFT_BREAKLINES, BOUNDARY or HOLES layer without a CRS is taken to be "
+    "in the INPUT's CRS (with a warning).\n")
 
 
 def add_parameters(alg, crossing=True):
@@ -39,6 +45,9 @@ def add_parameters(alg, crossing=True):
     if crossing:
         alg.addParameter(QgsProcessingParameterEnum(
             "CROSSING_Z", "Z where hard breaklines cross", CROSSING_RULES, defaultValue=0))
+    alg.addParameter(QgsProcessingParameterEnum(
+        "MERGE_Z", "Z where points with different z coincide", CROSSING_RULES,
+        defaultValue=CROSSING_RULES.index("mean"), optional=True))
 
 
 def read(alg, geotri, parameters, context, feedback, progress):
@@ -58,9 +67,12 @@ def read(alg, geotri, parameters, context, feedback, progress):
         raise QgsProcessingException("INPUT: the points have no Z; choose a Z_FIELD or use "
                                      "PointZ geometries")
 
+    assumed = source.sourceCrs()
+
     def layers(name):
         return [Layer(f.geoms, f.fids, f.name)
-                for f in (bridge.read_features(src, crs, context, feedback, f"{name} '{title}'")
+                for f in (bridge.read_features(src, crs, context, feedback, f"{name} '{title}'",
+                                               assumed_crs=assumed)
                           for title, src in alg.sources(parameters, name, context))
                 if len(f)]
 
@@ -68,12 +80,30 @@ def read(alg, geotri, parameters, context, feedback, progress):
               "holes": layers("HOLES")}
     boundary = alg.source(parameters, "BOUNDARY", context, required=False)
     if boundary is not None:
-        b = bridge.read_features(boundary, crs, context, feedback, "BOUNDARY")
+        b = bridge.read_features(boundary, crs, context, feedback, "BOUNDARY",
+                                 assumed_crs=assumed)
         if len(b) == 0:
             raise QgsProcessingException("BOUNDARY: no polygon features with a geometry")
         kwargs["boundary"] = Layer(b.geoms, b.fids, "BOUNDARY")
-    if alg.parameterDefinition("CROSSING_Z") is not None:
-        kwargs["crossing_z"] = CROSSING_RULES[alg.parameterAsEnum(parameters, "CROSSING_Z",
-                                                                  context)]
+    for name in ("CROSSING_Z", "MERGE_Z"):
+        if alg.parameterDefinition(name) is not None:
+            kwargs[name.lower()] = CROSSING_RULES[alg.parameterAsEnum(parameters, name,
+                                                                      context)]
     kwargs["points"] = Layer(points.geoms, points.fids, source.sourceName() or "INPUT", z=z)
     return source, crs, kwargs
+
+
+def report_conflicts(feedback, tin, shown=3):
+    """Warn of the TIN's breakline crossings and merged points with different z:
+    how many, and the first few places with their z and sources (as the CLI does)."""
+    for what, items in (("breakline crossing(s)", tin.crossings),
+                        ("merged point(s)", tin.merges)):
+        if not items:
+            continue
+        places = "; ".join(
+            f"({c.x:.3f}, {c.y:.3f}): z {', '.join(f'{v:g}' for v in c.z_values)} from "
+            + ", ".join(f"{layer} fid {fid}" for layer, fid in zip(c.layers, c.fids))
+            + f" -> {c.z:g}" for c in items[:shown])
+        more = f" (and {len(items) - shown} more)" if len(items) > shown else ""
+        feedback.pushWarning(f"{len(items)} {what} with different z, z chosen by the rule; "
+                             f"first: {places}{more}")

@@ -1,6 +1,5 @@
 """geotri:tininterpolation — points + breaklines to an elevation raster (Tin.to_raster)."""
-import math
-
+import numpy as np
 from qgis.core import (QgsProcessingException, QgsProcessingParameterExtent,
                        QgsProcessingParameterNumber, QgsProcessingParameterRasterDestination)
 
@@ -20,7 +19,8 @@ class TinInterpolationAlgorithm(GeotriAlgorithm):
         "<b>EXTENT</b> (optional): the raster's extent; default the TIN's extent grown "
         "to whole cells.\n"
         + WORKING_CRS_HELP +
-        "<b>OUTPUT</b>: the GeoTIFF (float32, nodata -9999).")
+        "<b>OUTPUT</b>: the raster (float32, nodata -9999), GeoTIFF (.tif) or Arc/Info "
+        "ASCII grid (.asc) as its extension says.")
 
     def initAlgorithm(self, config=None):
         tin_inputs.add_parameters(self)
@@ -34,9 +34,10 @@ class TinInterpolationAlgorithm(GeotriAlgorithm):
     def compute(self, geotri, parameters, context, feedback):
         from geotri.tin import build_tin
 
-        cell = self.parameterAsDouble(parameters, "CELL_SIZE", context)
-        if not (math.isfinite(cell) and cell > 0):
-            raise QgsProcessingException(f"CELL_SIZE must be > 0, got {cell!r}")
+        cell = self.optional_number(parameters, "CELL_SIZE", context)
+        if cell is None:
+            raise QgsProcessingException("CELL_SIZE must be a number > 0, got nothing")
+        path = self.raster_output(parameters, "OUTPUT", context)
         phases = Phases(feedback, [2, 5, 3])
         _, crs, kwargs = tin_inputs.read(self, geotri, parameters, context, feedback,
                                          phases.callback(0))
@@ -47,12 +48,17 @@ class TinInterpolationAlgorithm(GeotriAlgorithm):
                       extent.yMaximum())
         tin = build_tin(progress=phases.callback(1), **kwargs)
         phases.done(1)
+        tin_inputs.report_conflicts(feedback, tin)
         raster = tin.to_raster(cell, bounds)
         if feedback.isCanceled():
             raise bridge.Canceled()
         rows, cols = raster.values.shape
         feedback.pushInfo(f"TIN of {len(tin)} triangles; raster {cols} x {rows} cells")
-        path = self.parameterAsOutputLayer(parameters, "OUTPUT", context)
+        if not np.isfinite(raster.values).any():
+            lo, hi = tin.points.min(axis=0), tin.points.max(axis=0)
+            feedback.pushWarning(
+                f"EXTENT {bounds} does not overlap the TIN (x {lo[0]:g} .. {hi[0]:g}, "
+                f"y {lo[1]:g} .. {hi[1]:g} in {crs.authid()}): every cell is nodata")
         bridge.write_geotiff(path, raster, crs)
         phases.done(2)
         return {"OUTPUT": path}

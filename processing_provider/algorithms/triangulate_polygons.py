@@ -23,7 +23,10 @@ class TriangulatePolygonsAlgorithm(GeotriAlgorithm):
         "Triangulates every polygon (each part of a multipolygon on its own) with one of "
         "the classic algorithms of geotri.polygon, using only the polygon's own vertices "
         "(n + 2h − 2 triangles for n vertices and h holes).\n\n"
-        "<b>INPUT</b>: polygon layer (any CRS); rings must be simple and disjoint.\n"
+        "<b>INPUT</b>: polygon layer (any CRS); rings must be simple and disjoint. "
+        "Overlapping parts of one multipolygon are merged into their union first (with a "
+        "warning naming the feature). With PolygonZ input the triangles are PolygonZ with "
+        "the input's z at its vertices.\n"
         "<b>METHOD</b>: 0 ear clipping, 1 monotone sweep, 2 Seidel, 3 minimum weight "
         "(no holes), 4 greedy, 5 constrained Delaunay.\n"
         + WORKING_CRS_HELP +
@@ -50,16 +53,19 @@ class TriangulatePolygonsAlgorithm(GeotriAlgorithm):
         crs = self.working_crs(parameters, context, feedback, source)
         phases = Phases(feedback, [1, 4, 1])
         feats = bridge.read_features(source, crs, context, feedback, "INPUT", phases.callback(0))
+        has_z = QgsWkbTypes.hasZ(source.wkbType())
         sink, dest = self.parameterAsSink(parameters, "OUTPUT", context,
-                                          bridge.make_fields(FIELDS), QgsWkbTypes.Polygon, crs)
+                                          bridge.make_fields(FIELDS),
+                                          QgsWkbTypes.PolygonZ if has_z else QgsWkbTypes.Polygon,
+                                          crs)
         if sink is None:
             raise QgsProcessingException(self.invalidSinkError(parameters, "OUTPUT"))
         progress = phases.callback(1)
         # All parts' vertices and triangles, written at the end in one pass.
-        xys, tris, fids, parts, offset = [], [], [], [], 0
+        xys, zs, tris, fids, parts, offset = [], [], [], [], [], 0
         for i, (geom, fid) in enumerate(zip(feats.geoms, feats.fids.tolist())):
             progress(i / max(len(feats), 1))
-            for part, poly in enumerate(shapely.get_parts(geom)):
+            for part, poly in enumerate(parts_without_overlap(geom, fid, feedback)):
                 try:
                     tri = polygon.triangulate(poly, method=method)
                 except KeyError:
@@ -69,6 +75,8 @@ class TriangulatePolygonsAlgorithm(GeotriAlgorithm):
                     raise QgsProcessingException(f"INPUT feature {fid}: {exc}") from None
                 xy = polygon.vertices(poly)
                 xys.append(xy)
+                if has_z:
+                    zs.append(vertex_z(poly))
                 tris.append(np.asarray(tri, dtype=np.int64).reshape(-1, 3) + offset)
                 fids.append(np.full(len(tri), fid, dtype=np.int64))
                 parts.append(np.full(len(tri), part, dtype=np.int64))
@@ -81,7 +89,32 @@ class TriangulatePolygonsAlgorithm(GeotriAlgorithm):
             area, angle = bridge.triangle_areas_and_angles(xy, tri)
             table = bridge.attribute_table(np.arange(total), np.concatenate(fids),
                                            np.concatenate(parts), area, angle)
-            bridge.write_features(sink, bridge.triangle_records(xy, None, tri), table,
+            z = np.concatenate(zs) if has_z else None
+            bridge.write_features(sink, bridge.triangle_records(xy, z, tri), table,
                                   feedback, phases.callback(2))
         phases.done(2)
         return {"OUTPUT": dest, "TRIANGLES": total}
+
+
+def parts_without_overlap(geom, fid, feedback):
+    """The polygon parts of ``geom``; those of their union (with a warning) when
+    parts overlap, so that no area is triangulated twice."""
+    import shapely
+    parts = shapely.get_parts(geom)
+    if len(parts) < 2:
+        return parts
+    total = float(shapely.area(parts).sum())
+    union = shapely.union_all(parts)
+    overlap = total - union.area
+    if overlap <= 1e-9 * total:
+        return parts
+    feedback.pushWarning(f"INPUT fid {fid}: its parts overlap (by {overlap:g} CRS units²); "
+                         "triangulated their union")
+    return shapely.get_parts(union)
+
+
+def vertex_z(poly):
+    """z of the vertices of ``poly`` in geotri.polygon.vertices' order (NaN if none)."""
+    import shapely
+    rings = [poly.exterior, *poly.interiors]
+    return np.concatenate([shapely.get_coordinates(r, include_z=True)[:-1, 2] for r in rings])
