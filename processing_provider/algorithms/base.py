@@ -9,8 +9,9 @@ from .. import bridge
 _compiled_message_shown = False
 
 WORKING_CRS_HELP = (
-    "<b>WORKING_CRS</b> (optional): the projected CRS geotri works in; default the "
-    "input layer's CRS, or its UTM zone when that is in degrees. Every output is in it.\n")
+    "<b>WORKING_CRS</b> (optional): the projected CRS geotri works in (a geographic or "
+    "geocentric one is refused); default the input layer's CRS, or its UTM zone when that "
+    "is in degrees. Every output is in it.\n")
 
 
 class Phases:

@@ -100,10 +100,16 @@ def report_conflicts(feedback, tin, shown=3):
                         ("merged point(s)", tin.merges)):
         if not items:
             continue
-        places = "; ".join(
-            f"({c.x:.3f}, {c.y:.3f}): z {', '.join(f'{v:g}' for v in c.z_values)} from "
-            + ", ".join(f"{layer} fid {fid}" for layer, fid in zip(c.layers, c.fids))
-            + f" -> {c.z:g}" for c in items[:shown])
+        places = "; ".join(_place(c) for c in items[:shown])
         more = f" (and {len(items) - shown} more)" if len(items) > shown else ""
         feedback.pushWarning(f"{len(items)} {what} with different z, z chosen by the rule; "
                              f"first: {places}{more}")
+
+
+def _place(conflict):
+    """``(x, y): z 10, 30 from <layer> fid 3, <layer> fid 8 -> 30`` (and its kind, if told)."""
+    kind = getattr(conflict, "kind", None)
+    return (f"({conflict.x:.3f}, {conflict.y:.3f})" + (f" {kind}" if kind else "") + ": z "
+            + ", ".join(f"{v:g}" for v in conflict.z_values) + " from "
+            + ", ".join(f"{layer} fid {fid}" for layer, fid in zip(conflict.layers, conflict.fids))
+            + f" -> {conflict.z:g}")
