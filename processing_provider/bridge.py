@@ -204,11 +204,14 @@ class RunLog:
 
     ``positions`` (set by the algorithm when it hands geotri one list of
     geometries from several layers) is, per list position, the text that
-    names it, e.g. ``INPUT 'parcels' fid 7``.
+    names it, e.g. ``INPUT 'parcels' fid 7``; ``reported`` a tuple of
+    warning classes not passed on, because the algorithm reports the same
+    thing itself with the QGIS ids.
     """
 
     def __init__(self, feedback, category):
         self.feedback, self.category, self.positions = feedback, category, None
+        self.reported = ()     # warning classes the algorithm reports itself, with fids
 
     def __enter__(self):
         _install_hook(self.category)
@@ -220,8 +223,9 @@ class RunLog:
         _current.log = self.outer
         return False
 
-    def warn(self, text):
-        self.feedback.pushWarning(self.named(text))
+    def warn(self, text, category=None):
+        if category is None or not issubclass(category, self.reported):
+            self.feedback.pushWarning(self.named(text))
 
     def named(self, text):
         """``text`` with "feature 3, 5" (geotri's list positions) as QGIS feature ids."""
@@ -250,7 +254,7 @@ def _install_hook(category):
 def _show_warning(message, category, filename, lineno, file=None, line=None):
     log = getattr(_current, "log", None)
     if log is not None and issubclass(category, log.category):
-        log.warn(str(message))
+        log.warn(str(message), category)
     elif _previous_showwarning is not None:
         _previous_showwarning(message, category, filename, lineno, file, line)
 

@@ -57,6 +57,8 @@ class DelaunayAlgorithm(GeotriAlgorithm):
                                          "needs at least 3")
         feedback.pushInfo(f"Triangulating {len(xy)} points in {crs.authid()}")
         phases.done(0)
+        # geotri's own warning of duplicate z names rows; report_duplicate_z names fids.
+        self.log.reported = tuple(w for w in [getattr(geotri, "ZConflictWarning", None)] if w)
         tri = geotri.delaunay(xy if z is None else np.column_stack([xy, z]))
         phases.done(1)
         if len(tri) == 0:

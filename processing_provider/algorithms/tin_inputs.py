@@ -94,16 +94,18 @@ def read(alg, geotri, parameters, context, feedback, progress):
 
 
 def report_conflicts(feedback, tin, shown=3):
-    """Warn of the TIN's breakline crossings and merged points with different z:
-    how many, and the first few places with their z and sources (as the CLI does)."""
-    for what, items in (("breakline crossing(s)", tin.crossings),
-                        ("merged point(s)", tin.merges)):
+    """Warn of the places where different z met in the TIN (a breakline crossing
+    or touching another z, merged points): how many, and the first few with
+    their z and sources, as the CLI does."""
+    for what, items in (("place(s) where a hard breakline meets a different z "
+                         "(CROSSING_Z chose the z)", tin.crossings),
+                        ("merged point(s) with different z (MERGE_Z chose the z)",
+                         tin.merges)):
         if not items:
             continue
         places = "; ".join(_place(c) for c in items[:shown])
         more = f" (and {len(items) - shown} more)" if len(items) > shown else ""
-        feedback.pushWarning(f"{len(items)} {what} with different z, z chosen by the rule; "
-                             f"first: {places}{more}")
+        feedback.pushWarning(f"{len(items)} {what}; first: {places}{more}")
 
 
 def _place(conflict):

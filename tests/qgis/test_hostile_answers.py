@@ -1,6 +1,7 @@
 """Findings of hostile testing on parameters, CRS checks and messages (issue #20),
 each through processing.run in a real QGIS, and the behaviour that held there."""
 import math
+import re
 import threading
 import warnings
 
@@ -173,7 +174,11 @@ def test_point_on_a_breakline_vertex_follows_merge_z():
     fb = recording_feedback()
     run("tininterpolation", {"INPUT": points, "BREAKLINES": [line], "CELL_SIZE": 50,
                              "OUTPUT": "TEMPORARY_OUTPUT"}, fb)
-    assert any(w.startswith("1 merged point(s)") for w in fb.warnings), fb.warnings
+    # A merge, or (geotri deciding by the breakline's rule) a breakline meeting another z.
+    place = f"({X0 + 500:.3f}, {Y0 + 500:.3f})"
+    report = [w for w in fb.warnings if place in w]
+    assert len(report) == 1 and report[0].startswith("1 "), fb.warnings
+    assert re.search(r"z (50, 10|10, 50) from", report[0])
 
 
 def test_breakline_crossings_are_counted_with_first_places():
@@ -187,9 +192,10 @@ def test_breakline_crossings_are_counted_with_first_places():
                        ("tininterpolation", {"CELL_SIZE": 50, "OUTPUT": "TEMPORARY_OUTPUT"})):
         fb = recording_feedback()
         run(alg, {"INPUT": points, "BREAKLINES": [lines], **extra}, fb)
-        report = [w for w in fb.warnings if "breakline crossing" in w]
+        report = [w for w in fb.warnings if "hard breakline meets a different z" in w]
         assert len(report) == 1, fb.warnings
-        assert report[0].startswith("8 breakline crossing(s)") and "(and 5 more)" in report[0]
+        assert report[0].startswith("8 place(s)") and "(and 5 more)" in report[0]
+        assert "CROSSING_Z" in report[0] and "fid" in report[0]
         assert report[0].count("->") == 3
 
 
