@@ -154,6 +154,8 @@ def working_crs(requested, first_source, context, feedback):
             raise QgsProcessingException(
                 f"WORKING_CRS {crs_label(requested)} is {problem}; choose a projected CRS, "
                 "or leave it empty for the UTM zone")
+        if not first_source.sourceCrs().isValid():
+            feedback.pushWarning(f"INPUT has no CRS; assuming WORKING_CRS, {crs_label(requested)}")
         return requested
     crs = first_source.sourceCrs()
     if not crs.isValid():
@@ -196,6 +198,7 @@ def layer_crs(source, name, assumed, feedback):
 
 _current = threading.local()
 _previous_showwarning = None
+_hook_lock = threading.Lock()
 
 
 class RunLog:
@@ -244,11 +247,12 @@ _FEATURES = re.compile(r"\bfeature (\d+(?:, \d+)*)((?:, \.\.\. \(\d+ in all\))?)
 
 def _install_hook(category):
     global _previous_showwarning
-    # Shown every time (not once per code line), so that every run hears of them.
-    warnings.filterwarnings("always", category=category)
-    if warnings.showwarning is not _show_warning:
-        _previous_showwarning = warnings.showwarning
-        warnings.showwarning = _show_warning
+    with _hook_lock:
+        # Shown every time (not once per code line), so that every run hears of them.
+        warnings.filterwarnings("always", category=category)
+        if warnings.showwarning is not _show_warning:
+            _previous_showwarning = warnings.showwarning
+            warnings.showwarning = _show_warning
 
 
 def _show_warning(message, category, filename, lineno, file=None, line=None):

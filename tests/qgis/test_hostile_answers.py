@@ -269,6 +269,17 @@ def test_boundary_without_crs_is_taken_in_the_input_crs():
     assert 4000 ** 2 < area < 7000 ** 2       # about 4.3 km x 6.7 km, not 0.06 m²
 
 
+def test_input_without_crs_is_taken_in_the_working_crs():
+    xy, z = plane_points(20)
+    layer = point_layer(xy, z, crs="")
+    fb = recording_feedback()
+    res = run("delaunay", {"INPUT": layer, "WORKING_CRS": "EPSG:32632", "OUTPUT": "memory:"},
+              fb)
+    assert any("INPUT has no CRS" in w and "EPSG:32632" in w for w in fb.warnings)
+    got = vertices_of(shapes(res["OUTPUT"])[0])[:, :2]
+    assert np.array_equal(np.unique(xy, axis=0), got)
+
+
 def test_breakline_beyond_the_pole_is_a_reprojection_error_naming_layer_and_fid():
     xy, z = random_points(20, lon=7.0, lat=50.0, span=0.1)
     lines = memory_layer("LineString", "EPSG:4326", [
