@@ -16,12 +16,13 @@ HELP = (
     "surface of the points and hard breaklines.\n"
     "<b>BOUNDARY</b> (optional): polygons; the TIN covers only their inside.\n"
     "<b>HOLES</b> (optional): polygon layers removed from the TIN (lakes).\n"
-    "<b>CROSSING_Z</b>: z where hard breaklines cross (min, max, mean, first, last, or "
-    "error: fail when they differ).\n"
-    "<b>MERGE_Z</b>: z where points and line vertices with different z fall on one spot "
-    "(duplicate points, a point on a breakline vertex); the same choices, default mean.\n"
-    "Every crossing and merge with different z is reported in the log (count and the "
-    "first few places).\n"
+    "<b>CROSSING_Z</b>: z where a hard breakline meets another z: a crossing or "
+    "overlapping line, a point on it (min, max, mean, first, last, or error: fail when "
+    "they differ).\n"
+    "<b>MERGE_Z</b>: z where points alone coincide (duplicates); the same choices, "
+    "default mean.\n"
+    "Every such place with different z is reported in the log (the count and the first "
+    "few places).\n"
     "A BREAKLINES, SOFT_BREAKLINES, BOUNDARY or HOLES layer without a CRS is taken to be "
     "in the INPUT's CRS (with a warning).\n")
 
@@ -44,9 +45,10 @@ def add_parameters(alg, crossing=True):
         "HOLES", "Hole polygons (optional)", QgsProcessing.TypeVectorPolygon, optional=True))
     if crossing:
         alg.addParameter(QgsProcessingParameterEnum(
-            "CROSSING_Z", "Z where hard breaklines cross", CROSSING_RULES, defaultValue=0))
+            "CROSSING_Z", "Z where a hard breakline meets another z", CROSSING_RULES,
+            defaultValue=0))
     alg.addParameter(QgsProcessingParameterEnum(
-        "MERGE_Z", "Z where points with different z coincide", CROSSING_RULES,
+        "MERGE_Z", "Z where points alone coincide", CROSSING_RULES,
         defaultValue=CROSSING_RULES.index("mean"), optional=True))
 
 

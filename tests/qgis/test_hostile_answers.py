@@ -159,7 +159,7 @@ def test_buildtin_reports_merged_z_and_follows_merge_z():
             "different z|conflict")
 
 
-def test_point_on_a_breakline_vertex_follows_merge_z():
+def test_point_on_a_breakline_vertex_follows_the_rules():
     points = tin_points(30)
     line = memory_layer("LineStringZ", "EPSG:32632", [
         f"LINESTRING Z ({X0 + 100} {Y0 + 500} 10, {X0 + 500} {Y0 + 500} 10, "
