@@ -450,6 +450,29 @@ def test_constraineddelaunay_warnings_name_layer_and_fid():
     assert "feature 4" not in zero[0]
 
 
+def test_constraineddelaunay_errors_name_layer_and_fid(tmp_path):
+    """geotri names the list position of a bad feature; the message names the fid."""
+    import json
+    from qgis.core import QgsVectorLayer
+    path = tmp_path / "lines.geojson"
+    lines = [[[10, 10], [20, 20]], [[30, 30], [40, 40]], [[50, 10], [1e999, 20]]]
+    crs = {"type": "name", "properties": {"name": "urn:ogc:def:crs:EPSG::3857"}}
+    path.write_text(json.dumps({"type": "FeatureCollection", "crs": crs, "features": [
+        {"type": "Feature", "id": i + 1, "properties": {},
+         "geometry": {"type": "LineString", "coordinates": c}} for i, c in enumerate(lines)]})
+        .replace("Infinity", "1e999"))
+    layer = QgsVectorLayer(str(path), "lines", "ogr")
+    assert layer.isValid() and layer.featureCount() == 3
+    assert layer.crs().authid() == "EPSG:3857"
+    polygons = memory_layer("Polygon", "EPSG:3857", [
+        "POLYGON ((0 0, 100 0, 100 100, 0 100, 0 0))",
+        "POLYGON ((200 0, 300 0, 300 100, 200 100, 200 0))"])
+    message = refused("constraineddelaunay", {"INPUT": polygons, "BREAKLINES": [layer],
+                                              "OUTPUT": "memory:"}, "not finite")
+    fids = [f.id() for f in layer.getFeatures()]
+    assert f"BREAKLINES 'lines' fid {fids[2]}" in message and "feature 4" not in message
+
+
 def test_warnings_of_three_runs_at_once_land_in_their_own_log():
     """Three runs on three threads wait for each other inside the run, then each
     issues its own warning (a different MIN_ANGLE above the safe bound)."""
