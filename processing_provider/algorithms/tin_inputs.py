@@ -16,8 +16,15 @@ HELP = (
     "surface of the points and hard breaklines.\n"
     "<b>BOUNDARY</b> (optional): polygons; the TIN covers only their inside.\n"
     "<b>HOLES</b> (optional): polygon layers removed from the TIN (lakes).\n"
-    "<b>CROSSING_Z</b>: z where hard breaklines cross (min, max, mean, first, last, or "
-    "error: fail when they differ).\n")
+    "<b>CROSSING_Z</b>: z where a hard breakline meets another z: a crossing or "
+    "overlapping line, a point on it (min, max, mean, first, last, or error: fail when "
+    "they differ).\n"
+    "<b>MERGE_Z</b>: z where points alone coincide (duplicates); the same choices, "
+    "default mean.\n"
+    "Every such place with different z is reported in the log (the count and the first "
+    "few places).\n"
+    "A BREAKLINES, SOFT_BREAKLINES, BOUNDARY or HOLES layer without a CRS is taken to be "
+    "in the INPUT's CRS (with a warning).\n")
 
 
 def add_parameters(alg, crossing=True):
@@ -38,7 +45,11 @@ def add_parameters(alg, crossing=True):
         "HOLES", "Hole polygons (optional)", QgsProcessing.TypeVectorPolygon, optional=True))
     if crossing:
         alg.addParameter(QgsProcessingParameterEnum(
-            "CROSSING_Z", "Z where hard breaklines cross", CROSSING_RULES, defaultValue=0))
+            "CROSSING_Z", "Z where a hard breakline meets another z", CROSSING_RULES,
+            defaultValue=0))
+    alg.addParameter(QgsProcessingParameterEnum(
+        "MERGE_Z", "Z where points alone coincide", CROSSING_RULES,
+        defaultValue=CROSSING_RULES.index("mean"), optional=True))
 
 
 def read(alg, geotri, parameters, context, feedback, progress):
@@ -58,9 +69,12 @@ def read(alg, geotri, parameters, context, feedback, progress):
         raise QgsProcessingException("INPUT: the points have no Z; choose a Z_FIELD or use "
                                      "PointZ geometries")
 
+    assumed = source.sourceCrs()
+
     def layers(name):
         return [Layer(f.geoms, f.fids, f.name)
-                for f in (bridge.read_features(src, crs, context, feedback, f"{name} '{title}'")
+                for f in (bridge.read_features(src, crs, context, feedback, f"{name} '{title}'",
+                                               assumed_crs=assumed)
                           for title, src in alg.sources(parameters, name, context))
                 if len(f)]
 
@@ -68,12 +82,38 @@ def read(alg, geotri, parameters, context, feedback, progress):
               "holes": layers("HOLES")}
     boundary = alg.source(parameters, "BOUNDARY", context, required=False)
     if boundary is not None:
-        b = bridge.read_features(boundary, crs, context, feedback, "BOUNDARY")
+        b = bridge.read_features(boundary, crs, context, feedback, "BOUNDARY",
+                                 assumed_crs=assumed)
         if len(b) == 0:
             raise QgsProcessingException("BOUNDARY: no polygon features with a geometry")
         kwargs["boundary"] = Layer(b.geoms, b.fids, "BOUNDARY")
-    if alg.parameterDefinition("CROSSING_Z") is not None:
-        kwargs["crossing_z"] = CROSSING_RULES[alg.parameterAsEnum(parameters, "CROSSING_Z",
-                                                                  context)]
+    for name in ("CROSSING_Z", "MERGE_Z"):
+        if alg.parameterDefinition(name) is not None:
+            kwargs[name.lower()] = CROSSING_RULES[alg.parameterAsEnum(parameters, name,
+                                                                      context)]
     kwargs["points"] = Layer(points.geoms, points.fids, source.sourceName() or "INPUT", z=z)
     return source, crs, kwargs
+
+
+def report_conflicts(feedback, tin, shown=3):
+    """Warn of the places where different z met in the TIN (a breakline crossing
+    or touching another z, merged points): how many, and the first few with
+    their z and sources, as the CLI does."""
+    for what, items in (("place(s) where a hard breakline meets a different z "
+                         "(CROSSING_Z chose the z)", tin.crossings),
+                        ("merged point(s) with different z (MERGE_Z chose the z)",
+                         tin.merges)):
+        if not items:
+            continue
+        places = "; ".join(_place(c) for c in items[:shown])
+        more = f" (and {len(items) - shown} more)" if len(items) > shown else ""
+        feedback.pushWarning(f"{len(items)} {what}; first: {places}{more}")
+
+
+def _place(conflict):
+    """``(x, y): z 10, 30 from <layer> fid 3, <layer> fid 8 -> 30`` (and its kind, if told)."""
+    kind = getattr(conflict, "kind", None)
+    return (f"({conflict.x:.3f}, {conflict.y:.3f})" + (f" {kind}" if kind else "") + ": z "
+            + ", ".join(f"{v:g}" for v in conflict.z_values) + " from "
+            + ", ".join(f"{layer} fid {fid}" for layer, fid in zip(conflict.layers, conflict.fids))
+            + f" -> {conflict.z:g}")
