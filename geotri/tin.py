@@ -48,11 +48,11 @@ from . import _pslg
 from ._kernels import tin as kernels
 from .constrained import triangulate
 from .refine import refine as refine_mesh
-from .errors import DegenerateInputError, GeotriError, InputError
+from .errors import DegenerateInputError, GeotriError, GeotriWarning, InputError
 from .triangulation import Triangulation
 
 __all__ = ["Layer", "Tin", "Crossing", "MergeConflict", "Contours", "Raster", "Volume",
-           "build_tin", "raster_grid", "CROSSING_RULES"]
+           "ExtrapolatedZWarning", "build_tin", "raster_grid", "CROSSING_RULES", "SOURCE_NAMES"]
 
 #: The rules that choose one z where several values meet.
 CROSSING_RULES = ("min", "max", "mean", "first", "last", "error")
@@ -371,43 +371,90 @@ def _hole_seeds(domain, xy):
     return np.array(seeds, dtype=np.float64).reshape(-1, 2)
 
 
-# --- merging and z ------------------------------------------------------------
+# --- where z values meet ----------------------------------------------------------
+#
+# Every z value offered for a vertex is a *claim*: each point and hard
+# breakline row with z claims its vertex (rows merged by ``tolerance``, or
+# exact duplicates, share one), and each hard breakline segment claims,
+# with its own z interpolated there, every vertex lying inside it (an
+# overlapping line's end, a T junction, a point on the line, a crossing).
+# Where the claims of a vertex differ, one rule picks its z: ``crossing_z``
+# if a hard breakline takes part, ``merge_z`` if only points do.
 
 class MergeConflict(NamedTuple):
-    """Rows with different z merged into one vertex (within ``tolerance``)."""
+    """Points with different z that became one vertex (z chosen by ``merge_z``)."""
 
     vertex: int          # the output vertex (-1 if it was cut away)
     x: float
     y: float
     z: float             # the z chosen by ``merge_z``
-    z_values: tuple      # the z of each merged row, in input order
+    z_values: tuple      # the z of each point, in input order
     layers: tuple        # their layer names
     fids: tuple          # their feature ids
+    kind: str = "duplicate"   # "duplicate" (same x, y) or "merged" (within tolerance)
+    sources: tuple = ()       # what each z value is: "point" (see SOURCE_NAMES)
 
 
 class Crossing(NamedTuple):
-    """A vertex where hard breaklines with different z cross."""
+    """A vertex where a hard breakline meets a different z (chosen by ``crossing_z``).
 
-    vertex: int
+    ``kind`` says how they met: "crossing" (breaklines cross at a vertex
+    geotri made), "on breakline" (a point or another line's vertex lies
+    inside a hard breakline's segment: overlapping lines, a T junction),
+    "duplicate" (rows at the same x, y: a point on a breakline vertex, two
+    lines sharing a vertex) or "merged" (rows within ``tolerance``).
+    """
+
+    vertex: int          # the output vertex (-1 if it was cut away)
     x: float
     y: float
     z: float             # the z chosen by ``crossing_z``
-    z_values: tuple      # each line's own z there, in input order
-    layers: tuple
-    fids: tuple
+    z_values: tuple      # each value there, in input order
+    layers: tuple        # the layer of each value
+    fids: tuple          # the feature of each value
+    kind: str = "crossing"
+    sources: tuple = ()  # per value: "point", "breakline vertex" or "breakline"
+    #                      (a line's own z inside one of its segments)
+
+
+#: What a claimed z value is (``Crossing.sources``, ``MergeConflict.sources``).
+SOURCE_NAMES = ("point", "breakline vertex", "breakline")
+_FROM_POINT, _FROM_VERTEX, _FROM_LINE = 0, 1, 2
+
+
+class _Graph(NamedTuple):
+    """The TIN's input after merging: rows, the clusters they form, segments."""
+
+    xy: np.ndarray              # (r, 2) per row
+    z: np.ndarray               # (r,) NaN for rows without z
+    kind: np.ndarray            # (r,) POINT, HARD, SOFT, BOUNDARY
+    layer: np.ndarray           # (r,) index into names
+    fid: np.ndarray             # (r,)
+    names: list
+    cluster_of_row: np.ndarray  # (r,) as geotri._pslg.merge_vertices
+    first_row: np.ndarray       # (c,)
+    seg: np.ndarray             # (k, 2) segments in clusters
+    seg_kind: np.ndarray        # (k,) HARD, SOFT, BOUNDARY
+    seg_rows: np.ndarray        # (k, 2) the rows each segment joins
+
+    @property
+    def n_clusters(self):
+        return len(self.first_row)
+
+
+class _Claims(NamedTuple):
+    """z values claimed for sites: a cluster, or ``n_clusters + v`` for a
+    vertex v that geotri made."""
+
+    site: np.ndarray
+    value: np.ndarray
+    row: np.ndarray      # the row the value comes from (a segment: its first row)
+    source: np.ndarray   # _FROM_POINT, _FROM_VERTEX, _FROM_LINE
 
 
 def _check_rule(rule, what):
     if rule not in CROSSING_RULES:
         raise InputError(f"{what}: expected one of {CROSSING_RULES}, got {rule!r}")
-
-
-def _grouped(cluster, values, rows):
-    """Rows sorted by (cluster, row) and the start of each cluster's run."""
-    order = np.lexsort((rows, cluster))
-    c = cluster[order]
-    starts = np.flatnonzero(np.r_[True, c[1:] != c[:-1]])
-    return order, starts, c[starts]
 
 
 def _pick(values, starts, rule):
@@ -424,20 +471,96 @@ def _pick(values, starts, rule):
     return values[starts]          # "first", and "error" once checked
 
 
-def _merge_z(cluster_of_row, z, has_z, n_clusters, rule, z_tolerance):
-    """z per cluster from its rows with z; the clusters whose rows disagree."""
-    rows = np.flatnonzero(has_z)
-    out = np.full(n_clusters, np.nan)
-    if len(rows) == 0:
+def _own_claims(g):
+    """A claim per point or hard breakline row: its own z, for its cluster."""
+    rows = np.flatnonzero(np.isfinite(g.z) & ((g.kind == POINT) | (g.kind == HARD)))
+    source = np.where(g.kind[rows] == POINT, _FROM_POINT, _FROM_VERTEX).astype(np.int8)
+    return _Claims(g.cluster_of_row[rows], g.z[rows], rows, source)
+
+
+def _line_claims(tin, tri, g, site_of_vertex):
+    """A claim per hard segment and vertex inside it: the line's own z there.
+
+    The triangulation decided (exactly) which vertices a segment passes
+    through: its chain of edges.  The line's z comes from its own rows,
+    not from the (perhaps conflicting) z of its end vertices.
+    """
+    v, s = _vertices_on_segments(tri, g.seg_kind == HARD)
+    ends = tri.vertex_of_input[g.seg[s]].reshape(-1, 2)
+    inside = (v != ends[:, 0]) & (v != ends[:, 1])
+    v, s = v[inside], s[inside]
+    cxy = g.xy[g.first_row]
+    t = _parameter(tin.points[v], cxy[g.seg[s, 0]], cxy[g.seg[s, 1]])
+    za, zb = g.z[g.seg_rows[s, 0]], g.z[g.seg_rows[s, 1]]
+    return _Claims(site_of_vertex[v], za + t * (zb - za), g.seg_rows[s, 0],
+                   np.full(len(v), _FROM_LINE, np.int8))
+
+
+def _joined(a, b):
+    return _Claims(*(np.concatenate([x, y]) for x, y in zip(a, b)))
+
+
+def _resolve_z(claims, n_sites, crossing_z, merge_z, z_tolerance):
+    """z per site from its claims, and the sites whose claims disagree.
+
+    Returns ``(z, groups)``: z is NaN for a site without claims; groups
+    are ``(site, claim indices in input order, decided by crossing_z)``
+    for every site whose values spread more than ``z_tolerance``.
+    """
+    out = np.full(n_sites, np.nan)
+    if len(claims.site) == 0:
         return out, []
-    order, starts, clusters = _grouped(cluster_of_row[rows], z[rows], rows)
-    values = z[rows][order]
-    spread = np.maximum.reduceat(values, starts) - np.minimum.reduceat(values, starts)
-    out[clusters] = _pick(values, starts, rule)
-    ends = np.r_[starts[1:], len(values)]
-    bad = np.flatnonzero(spread > z_tolerance)
-    groups = [(int(clusters[k]), rows[order[starts[k]:ends[k]]]) for k in bad]
+    order = np.lexsort((claims.row, claims.site))
+    site, values = claims.site[order], claims.value[order]
+    starts = np.flatnonzero(np.r_[True, site[1:] != site[:-1]])
+    ends = np.r_[starts[1:], len(site)]
+    lo, hi = np.minimum.reduceat(values, starts), np.maximum.reduceat(values, starts)
+    by_line = np.maximum.reduceat(claims.source[order] != _FROM_POINT, starts)
+    chosen = np.where(by_line, _pick(values, starts, crossing_z), _pick(values, starts, merge_z))
+    # Equal claims keep their value exactly (a mean of equal floats need not).
+    out[site[starts]] = np.where(hi == lo, lo, np.clip(chosen, lo, hi))
+    groups = [(int(site[starts[k]]), order[starts[k]:ends[k]], bool(by_line[k]))
+              for k in np.flatnonzero(hi - lo > z_tolerance)]
     return out, groups
+
+
+def _conflict_reports(groups, claims, site_z, site_vertex, site_xy, g):
+    """``(crossings, merges)``: a Crossing or MergeConflict per disagreeing site."""
+    crossings, merges = [], []
+    for site, members, by_line in groups:
+        rows, sources = claims.row[members], claims.source[members]
+        own_xy = g.xy[rows[sources != _FROM_LINE]]
+        if site >= g.n_clusters:
+            kind = "crossing"
+        elif (sources == _FROM_LINE).any():
+            kind = "on breakline"
+        else:
+            kind = "merged" if (own_xy != own_xy[0]).any() else "duplicate"
+        report = (Crossing if by_line else MergeConflict)(
+            int(site_vertex[site]), float(site_xy[site, 0]), float(site_xy[site, 1]),
+            float(site_z[site]), tuple(claims.value[members].tolist()),
+            tuple(g.names[i] for i in g.layer[rows]), tuple(g.fid[rows].tolist()), kind,
+            tuple(SOURCE_NAMES[s] for s in sources))
+        (crossings if by_line else merges).append(report)
+    return crossings, merges
+
+
+def _raise_for_error_rules(crossings, merges, crossing_z, merge_z):
+    if merge_z == "error" and merges:
+        raise GeotriError(_conflict_message("merge_z", "merged points with different z",
+                                            merges))
+    if crossing_z == "error" and crossings:
+        raise GeotriError(_conflict_message(
+            "crossing_z", "place(s) where a hard breakline meets a different z "
+            "(a crossing line, an overlapping line, a point on it)", crossings))
+
+
+def _conflict_message(rule, what, reports):
+    shown = [f"at ({c.x:.6g}, {c.y:.6g}), {c.kind}: " + " vs ".join(
+        f"layer '{n}' feature {f} z={v:g}" for n, f, v in zip(c.layers, c.fids, c.z_values))
+        for c in reports[:_SHOWN]]
+    more = f" and {len(reports) - _SHOWN} more" if len(reports) > _SHOWN else ""
+    return f"{rule}='error': {len(reports)} {what}: " + "; ".join(shown) + more
 
 
 # --- the surface used for soft vertices ----------------------------------------
@@ -474,10 +597,15 @@ class _Locator:
 
 
 def _surface_z(hard_xy, hard_z, hard_seg, query_xy):
-    """z of the surface of the hard data at ``query_xy``; nearest outside it."""
+    """z of the surface of the hard data at ``query_xy``; nearest outside it.
+
+    Returns ``(z, outside)``: ``outside`` marks the queries beyond the
+    surface (its convex hull, or all of them when the hard data has no
+    triangles), which take the z of the nearest hard vertex.
+    """
     out = np.full(len(query_xy), np.nan)
     if len(query_xy) == 0:
-        return out
+        return out, np.zeros(0, bool)
     if len(hard_xy) >= 3:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")   # degenerate hard data: nearest below
@@ -487,13 +615,27 @@ def _surface_z(hard_xy, hard_z, hard_seg, query_xy):
             values, _ = _Locator(surface.points, surface.triangles, surface.z)(
                 query_xy[:, 0], query_xy[:, 1])
             out[:] = values
-    missing = np.flatnonzero(np.isnan(out))
+    outside = np.isnan(out)
+    missing = np.flatnonzero(outside)
     if len(missing) and len(hard_xy):
         tree = shapely.STRtree(shapely.points(hard_xy))
         pairs = tree.query_nearest(shapely.points(query_xy[missing]))
         _, first = np.unique(pairs[0], return_index=True)
         out[missing[pairs[0][first]]] = hard_z[pairs[1][first]]
-    return out
+    return out, outside
+
+
+class ExtrapolatedZWarning(GeotriWarning):
+    """TIN vertices without z of their own lie beyond the points and hard
+    breaklines: they take the z of the nearest point or breakline vertex.
+
+    Attributes: ``count`` (vertices), ``layers`` (``(layer, role, count)``
+    per layer they lie on) and ``locations`` (the first few ``(x, y)``).
+    """
+
+    def __init__(self, message, count=0, layers=(), locations=()):
+        super().__init__(message)
+        self.count, self.layers, self.locations = count, tuple(layers), tuple(locations)
 
 
 # --- the TIN ------------------------------------------------------------------
@@ -928,8 +1070,8 @@ def build_tin(points, *, z=None, breaklines=(), soft_breaklines=(), boundary=Non
     if domain is not None:
         domain = _ring_through(domain, all_ends, float(np.ptp(data_xy, axis=0).max()))
         _add_rings(rows, domain, boundary_layers, hole_layers)
-    return _build(rows, domain, boundary_layers, crossing_z, merge_z, z_tolerance, max_edge,
-                  tolerance, progress, refine)
+    return _build(rows, domain, boundary_layers, hole_layers, crossing_z, merge_z, z_tolerance,
+                  max_edge, tolerance, progress, refine)
 
 
 def _non_negative(value, what):
@@ -957,44 +1099,128 @@ def _add_rings(rows, domain, boundary_layers, hole_layers):
             rows.seg_kind.append(np.full(len(xy), BOUNDARY, np.int8))
 
 
-def _build(rows, domain, boundary_layers, crossing_z, merge_z, z_tolerance, max_edge,
-           tolerance, progress, refine):
+def _build(rows, domain, boundary_layers, hole_layers, crossing_z, merge_z, z_tolerance,
+           max_edge, tolerance, progress, refine):
     xy, z, kind, layer, fid, seg, seg_kind = rows.arrays()
     tolerance = _non_negative(tolerance, "tolerance")
     cluster_of_row, first_row = _pslg.merge_vertices(xy, tolerance)
-    n_clusters = len(first_row)
-    has_z = np.isfinite(z) & ((kind == POINT) | (kind == HARD))
-    cz, conflicts = _merge_z(cluster_of_row, z, has_z, n_clusters, merge_z, z_tolerance)
-    if merge_z == "error" and conflicts:
-        raise GeotriError(_conflict_message("merged points", conflicts, z, layer, fid,
-                                            rows.names))
+    cseg, seg_kind, seg_rows = _cluster_segments(cluster_of_row, seg, seg_kind)
+    g = _Graph(xy, z, kind, layer, fid, rows.names, cluster_of_row, first_row, cseg, seg_kind,
+               seg_rows)
     cxy = xy[first_row]
-    cseg, seg_kind, seg_row = _cluster_segments(cluster_of_row, seg, seg_kind)
-    hard = np.isfinite(cz)
-    soft = np.flatnonzero(~hard)
-    hard_ids = np.flatnonzero(hard)
-    hard_seg = _segments_within(cseg[seg_kind == HARD], hard, hard_ids)
-    surface = _SurfaceCache(cxy[hard_ids], cz[hard_ids], hard_seg)
-    cz[soft] = surface(cxy[soft])
     seeds = _hole_seeds(domain, cxy) if domain is not None else None
-    tri = _triangulate(np.column_stack([cxy, cz]), cseg, seeds, domain is not None, progress)
+    tri = _triangulate(cxy, cseg, seeds, domain is not None, progress)
     if len(tri) == 0:
         raise DegenerateInputError("no TIN: fewer than 3 distinct points, or all collinear")
     tin = Tin.__new__(Tin)
     tin._adopt(tri)
     _set_identity(tin, tri, first_row, cluster_of_row, kind, layer, fid, rows.names)
-    _set_crossing_z(tin, tri, cxy, cz, cseg, seg_kind, seg_row, rows.names, crossing_z,
-                    z_tolerance, surface, layer, fid)
-    _set_edges(tin, seg_kind, seg_row, layer, fid)
-    tin.merges = _merge_reports(conflicts, cz, cluster_of_row, tri, xy, z, layer, fid,
-                                rows.names)
+    _mark_crossings(tin, tri)
+    far = _set_z(tin, tri, g, crossing_z, merge_z, z_tolerance)
+    _check_far_vertices(tin, tri, g, far, boundary_layers, hole_layers)
+    _set_edges(tin, seg_kind, seg_rows[:, 0], layer, fid)
     if boundary_layers:
         tin.region = _regions(tin, boundary_layers)
     if max_edge is not None:
         _peel(tin, _non_negative(max_edge, "max_edge"))
     if refine:
-        tin = _refined(tin, refine, seg_kind, seg_row, layer, fid, progress)
+        tin = _refined(tin, refine, seg_kind, seg_rows[:, 0], layer, fid, progress)
     return tin
+
+
+def _set_z(tin, tri, g, crossing_z, merge_z, z_tolerance):
+    """Every vertex's z: the rules over its claims, else the hard-data surface.
+
+    Sets ``tin.z``, ``tin.crossings`` and ``tin.merges``; raises for an
+    ``"error"`` rule with conflicts.  Returns the vertices that lie beyond
+    the surface (their z is the nearest hard vertex's).
+    """
+    n_vertices = len(tin.points)
+    made = tri.source_index < 0
+    site_of_vertex = np.where(made, g.n_clusters + np.arange(n_vertices), tri.source_index)
+    claims = _joined(_own_claims(g), _line_claims(tin, tri, g, site_of_vertex))
+    site_z, groups = _resolve_z(claims, g.n_clusters + n_vertices, crossing_z, merge_z,
+                                z_tolerance)
+    site_vertex = np.concatenate([tri.vertex_of_input[:g.n_clusters],
+                                  np.arange(n_vertices)])
+    site_xy = np.concatenate([g.xy[g.first_row], tin.points])
+    tin.crossings, tin.merges = _conflict_reports(groups, claims, site_z, site_vertex,
+                                                  site_xy, g)
+    _raise_for_error_rules(tin.crossings, tin.merges, crossing_z, merge_z)
+    z = site_z[site_of_vertex]
+    soft = np.flatnonzero(np.isnan(z))
+    hard = np.flatnonzero(np.isfinite(site_z[:g.n_clusters]))
+    hard_seg = _segments_within(g.seg[g.seg_kind == HARD], np.isfinite(site_z[:g.n_clusters]),
+                                hard)
+    z[soft], outside = _surface_z(site_xy[hard], site_z[hard], hard_seg, tin.points[soft])
+    tin.z = z
+    return soft[outside]
+
+
+def _check_far_vertices(tin, tri, g, far, boundary_layers, hole_layers):
+    """Warn about vertices with extrapolated z; refuse a TIN made only of them."""
+    if len(far) == 0:
+        return
+    if len(far) == len(tin.points):
+        n = int((g.kind == POINT).sum())
+        raise InputError(f"{_domain_label(boundary_layers, hole_layers)} holds none of the "
+                         f"{n} points and no hard breakline, and lies beyond them (outside "
+                         "their convex hull), so every z of the TIN would be invented; is "
+                         "the layer in the right place and CRS?")
+    layers = _layers_of_far_vertices(tin, tri, g, far, boundary_layers, hole_layers)
+    where = ", ".join(f"{count} on layer '{name}' ({role})" for name, role, count in layers)
+    first = "; ".join(f"({x:.6g}, {y:.6g})" for x, y in tin.points[far[:_SHOWN]])
+    warnings.warn(ExtrapolatedZWarning(
+        f"{len(far)} TIN vertices lie beyond the points and hard breaklines (outside their "
+        f"convex hull) and take the z of the nearest of them: {where}; first at {first}",
+        len(far), layers, [tuple(p) for p in tin.points[far[:_SHOWN]].tolist()]),
+        stacklevel=4)
+
+
+def _domain_label(boundary_layers, hole_layers):
+    names = (lambda layers: ", ".join(f"'{layer.name}'" for layer in layers))
+    if boundary_layers and hole_layers:
+        return f"boundary {names(boundary_layers)} minus holes {names(hole_layers)}"
+    if boundary_layers:
+        return f"boundary {names(boundary_layers)}"
+    return f"holes {names(hole_layers)}"
+
+
+def _layers_of_far_vertices(tin, tri, g, far, boundary_layers, hole_layers):
+    """``[(layer, role, count)]``: the soft lines and rings the vertices ``far`` lie on."""
+    is_far = np.zeros(len(tin.points), bool)
+    is_far[far] = True
+    # Input vertices: their rows without z; made ones: the segments through them.
+    vertex_of_row = tri.vertex_of_input[g.cluster_of_row]
+    rows = np.flatnonzero((vertex_of_row >= 0) & is_far[np.maximum(vertex_of_row, 0)]
+                          & ((g.kind == SOFT) | (g.kind == BOUNDARY)))
+    v, s = _vertices_on_segments(tri, np.ones(len(g.seg), bool))
+    on = is_far[v] & (tri.source_index[v] < 0)
+    vertex = np.concatenate([vertex_of_row[rows], v[on]])
+    row = np.concatenate([rows, g.seg_rows[s[on], 0]])
+    names = np.array([g.names[i] for i in g.layer[row]], dtype=object)
+    roles = np.where(g.kind[row] == BOUNDARY, "", "soft breakline").astype(object)
+    ring = np.flatnonzero(g.kind[row] == BOUNDARY)
+    if len(ring):
+        names[ring], roles[ring] = _ring_layers(tin.points[vertex[ring]], boundary_layers,
+                                                hole_layers)
+    counts = {}
+    for key in set(zip(names.tolist(), roles.tolist(), vertex.tolist())):
+        counts[key[:2]] = counts.get(key[:2], 0) + 1
+    return [(name, role, n) for (name, role), n in sorted(counts.items())]
+
+
+def _ring_layers(xy, boundary_layers, hole_layers):
+    """The boundary or hole layer whose outline is nearest to each ring vertex."""
+    layers = boundary_layers + hole_layers
+    outlines = [shapely.boundary(shapely.union_all(shapely.make_valid(
+        np.array(_present_geometries([layer]), dtype=object)))) for layer in layers]
+    points = shapely.points(xy)
+    nearest = np.argmin([shapely.distance(line, points) for line in outlines], axis=0)
+    names = np.array([layer.name for layer in layers], dtype=object)
+    roles = np.array(["boundary"] * len(boundary_layers) + ["hole"] * len(hole_layers),
+                     dtype=object)
+    return names[nearest], roles[nearest]
 
 
 def _refined(tin, options, seg_kind, seg_row, layer, fid, progress):
@@ -1027,22 +1253,13 @@ def _triangulate(xyz, seg, seeds, clip, progress):
                        progress=progress)
 
 
-class _SurfaceCache:
-    """The hard-data surface, triangulated on first use only."""
-
-    def __init__(self, xy, z, seg):
-        self.xy, self.z, self.seg = xy, z, seg
-
-    def __call__(self, query):
-        return _surface_z(self.xy, self.z, self.seg, np.asarray(query, np.float64).reshape(-1, 2))
-
-
 def _cluster_segments(cluster_of_row, seg, seg_kind):
-    """Segments in cluster indices, their kind and first row (for layer and
-    feature); zero-length ones (both ends merged) dropped."""
+    """Segments in cluster indices, their kind and the rows they join (the
+    first gives layer and feature); zero-length ones (both ends merged)
+    dropped."""
     cseg = cluster_of_row[seg] if len(seg) else np.zeros((0, 2), np.int64)
     keep = cseg[:, 0] != cseg[:, 1]
-    return np.ascontiguousarray(cseg[keep]), seg_kind[keep], seg[keep, 0]
+    return np.ascontiguousarray(cseg[keep]), seg_kind[keep], seg[keep].reshape(-1, 2)
 
 
 def _segments_within(seg, member, ids):
@@ -1065,57 +1282,24 @@ def _set_identity(tin, tri, first_row, cluster_of_row, kind, layer, fid, names):
     tin.vertex_kind = np.where(made, STEINER, kind[np.maximum(row, 0)]).astype(np.int8)
 
 
-def _set_crossing_z(tin, tri, cxy, cz, cseg, seg_kind, seg_row, names, rule, z_tolerance,
-                    surface, layer, fid):
-    """z of vertices made where segments cross: the rule over the hard lines there."""
-    vertex, segment = _segments_at_made_vertices(tin, tri)
-    if len(vertex) == 0:
-        return
-    counts = np.bincount(vertex, minlength=len(tin.points))
-    crossing = np.flatnonzero(counts >= 2)
-    tin.vertex_kind[crossing] = CROSSING
-    p = tin.points[vertex]
-    a, b = cseg[segment, 0], cseg[segment, 1]
-    along = _parameter(p, cxy[a], cxy[b])
-    line_z = np.where(seg_kind[segment] == HARD, cz[a] + along * (cz[b] - cz[a]), np.nan)
-    at_crossing = counts[vertex] >= 2
-    z = tin.z.copy()
-    hard = at_crossing & np.isfinite(line_z)
-    reports = []
-    if hard.any():
-        v, s, values = vertex[hard], segment[hard], line_z[hard]
-        order = np.lexsort((s, v))
-        v, s, values = v[order], s[order], values[order]
-        starts = np.flatnonzero(np.r_[True, v[1:] != v[:-1]])
-        z[v[starts]] = _pick(values, starts, "first" if rule == "error" else rule)
-        spread = np.maximum.reduceat(values, starts) - np.minimum.reduceat(values, starts)
-        ends = np.r_[starts[1:], len(v)]
-        for k in np.flatnonzero(spread > z_tolerance):
-            sl = slice(starts[k], ends[k])
-            r = seg_row[s[sl]]
-            reports.append(Crossing(int(v[starts[k]]), float(tin.points[v[starts[k]], 0]),
-                                    float(tin.points[v[starts[k]], 1]), float(z[v[starts[k]]]),
-                                    tuple(values[sl].tolist()),
-                                    tuple(names[i] for i in layer[r]),
-                                    tuple(fid[r].tolist())))
-        if rule == "error" and reports:
-            raise GeotriError(_crossing_message(reports))
-    only_soft = np.setdiff1d(crossing, vertex[hard])
-    if len(only_soft):
-        z[only_soft] = surface(tin.points[only_soft])
-    tin.z = z
-    tin.crossings = reports
+def _mark_crossings(tin, tri):
+    """Vertices geotri made where two or more segments meet have kind CROSSING."""
+    v, _ = _vertices_on_segments(tri, None)
+    made = v[tri.source_index[v] < 0]
+    counts = np.bincount(made, minlength=len(tin.points))
+    tin.vertex_kind[counts >= 2] = CROSSING
 
 
-def _segments_at_made_vertices(tin, tri):
-    """Distinct (vertex, segment) pairs for the vertices geotri made."""
+def _vertices_on_segments(tri, segment_mask):
+    """Distinct (vertex, segment) pairs: the vertices of each segment's chain
+    of edges (its ends included), for the segments in ``segment_mask``
+    (all if None)."""
     es = edge_segments(tri)
     e = np.flatnonzero(es >= 0)
-    starts = tri._tri[e]
-    ends = tri._tri[e - e % 3 + (e % 3 + 1) % 3]
-    made = tin.source_index < 0
-    v = np.concatenate([starts[made[starts]], ends[made[ends]]])
-    s = np.concatenate([es[e][made[starts]], es[e][made[ends]]])
+    if segment_mask is not None:
+        e = e[segment_mask[es[e]]]
+    v = np.concatenate([tri._tri[e], tri._tri[e - e % 3 + (e % 3 + 1) % 3]])
+    s = np.concatenate([es[e], es[e]])
     if len(v) == 0:
         return v, s
     pairs = np.unique(np.stack([v, s], axis=1), axis=0)
@@ -1145,37 +1329,6 @@ def _lookup(values, index):
     has = index >= 0
     out[has] = values[index[has]]
     return out
-
-
-def _merge_reports(conflicts, cz, cluster_of_row, tri, xy, z, layer, fid, names):
-    reports = []
-    for cluster, members in conflicts:
-        vertex = int(tri.vertex_of_input[cluster])
-        x, y = xy[members[0]]
-        reports.append(MergeConflict(vertex, float(x), float(y), float(cz[cluster]),
-                                     tuple(z[members].tolist()),
-                                     tuple(names[i] for i in layer[members]),
-                                     tuple(fid[members].tolist())))
-    return reports
-
-
-def _conflict_message(what, conflicts, z, layer, fid, names):
-    shown = []
-    for _, members in conflicts[:_SHOWN]:
-        shown.append(" vs ".join(f"layer '{names[layer[r]]}' feature {int(fid[r])} "
-                                 f"z={z[r]:g}" for r in members))
-    more = f" and {len(conflicts) - _SHOWN} more" if len(conflicts) > _SHOWN else ""
-    return f"{len(conflicts)} {what} with different z: " + "; ".join(shown) + more
-
-
-def _crossing_message(reports):
-    shown = []
-    for c in reports[:_SHOWN]:
-        shown.append(f"at ({c.x:.6g}, {c.y:.6g}): " + " vs ".join(
-            f"layer '{n}' feature {f} z={v:g}" for n, f, v in zip(c.layers, c.fids, c.z_values)))
-    more = f" and {len(reports) - _SHOWN} more" if len(reports) > _SHOWN else ""
-    return (f"crossing_z='error': {len(reports)} breakline crossing(s) with different z: "
-            + "; ".join(shown) + more)
 
 
 def _regions(tin, boundary_layers):
