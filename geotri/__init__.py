@@ -6,7 +6,7 @@
 (3, 3)
 """
 from . import predicates
-from .delaunay import DegenerateInputWarning, delaunay
+from .delaunay import DegenerateInputWarning, ZConflictWarning, delaunay
 from .errors import (DegenerateInputError, GeotriError, GeotriWarning, InputError,
                      ValidationError)
 from .triangulation import Triangulation
@@ -21,5 +21,5 @@ __version__ = "0.1.0"
 __all__ = [
     "DegenerateInputError", "DegenerateInputWarning", "GeotriError", "GeotriWarning",
     "InputError", "RefinementWarning", "Triangulation", "ValidationError", "delaunay",
-    "polygon", "predicates", "refine", "testing", "tin", "triangulate",
+    "polygon", "predicates", "refine", "testing", "tin", "triangulate", "ZConflictWarning",
 ]

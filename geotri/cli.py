@@ -218,8 +218,10 @@ def _run_info(args):
 _TIN_EPILOG = """\
 Breakline layers with z (3D lines, or |zfield=) are hard: the TIN follows
 their z.  Lines without z are soft: their shape becomes edges, their z comes
-from the surface.  Where breaklines cross, --crossing-z picks the z and the
-command reports crossings whose z differ (a bridge over a river).  Geographic
+from the surface.  Where a hard breakline meets another z (a crossing line,
+an overlapping one, a point on it) --crossing-z picks the z, where points
+alone coincide --merge-z does, and the command reports each place whose z
+differ (a bridge over a river).  Geographic
 inputs are reprojected to the UTM zone of the points (or --working-crs);
 a layer without a CRS needs --crs.
 
@@ -256,9 +258,10 @@ def _add_tin_inputs(parser):
                         help="polygon layer of areas to leave out (repeatable)")
     _add_crs_options(parser)
     parser.add_argument("--crossing-z", choices=geotri.tin.CROSSING_RULES, default="min",
-                        help="z where hard breaklines cross (default: min)")
+                        help="z where a hard breakline meets another z: a crossing or "
+                        "overlapping line, a point on it (default: min)")
     parser.add_argument("--merge-z", choices=geotri.tin.CROSSING_RULES, default="mean",
-                        help="z where points are merged (default: mean)")
+                        help="z where points alone coincide or merge (default: mean)")
     parser.add_argument("--z-tolerance", type=float, default=0.0, metavar="DZ",
                         help="z differences up to this are not reported")
     parser.add_argument("--tolerance", type=float, default=0.0, metavar="D",
@@ -382,12 +385,26 @@ def _build_tin(args):
         progress=None if args.quiet else _progress_bar())
 
 
+# How each kind of z conflict is named in the note (geotri.tin.Crossing.kind).
+_CONFLICT_WORDS = {
+    "crossing_z": {"crossing": "breakline crossing(s)",
+                   "on breakline": "vertex(es) lying on a breakline",
+                   "duplicate": "breakline vertex(es) at a point or another line's vertex",
+                   "merged": "breakline vertex(es) merged with a point or another line"},
+    "merge_z": {"duplicate": "duplicate point(s)", "merged": "merged point(s)"},
+}
+
+
 def _report_conflicts(tin):
-    for what, items in (("breakline crossing(s)", tin.crossings),
-                        ("merged point(s)", tin.merges)):
+    for rule, items in (("crossing_z", tin.crossings), ("merge_z", tin.merges)):
         if not items:
             continue
-        _say(f"note: {len(items)} {what} with different z (z chosen by the rule); first: "
+        counts = {}
+        for c in items:
+            counts[c.kind] = counts.get(c.kind, 0) + 1
+        what = ", ".join(f"{n} {_CONFLICT_WORDS[rule].get(kind, kind)}"
+                         for kind, n in counts.items())
+        _say(f"note: {what} with different z (z chosen by {rule.replace('_', '-')}); first: "
              + "; ".join(f"({c.x:.2f}, {c.y:.2f}) z {list(c.z_values)} -> {c.z:g}"
                          for c in items[:3]))
 

@@ -13,6 +13,22 @@ class DegenerateInputWarning(GeotriWarning):
     """The input has no triangles: fewer than 3 distinct points, or all collinear."""
 
 
+class ZConflictWarning(GeotriWarning):
+    """Exact duplicate points with different z: the vertex has the first row's z.
+
+    Attributes: ``count`` (vertices whose rows disagree) and ``locations``
+    (the first few ``(x, y, (z, ...))``, the z of each row in input order).
+    """
+
+    def __init__(self, message, count=0, locations=()):
+        super().__init__(message)
+        self.count, self.locations = count, tuple(locations)
+
+
+# Conflicts shown in a warning's message.
+_SHOWN = 5
+
+
 def delaunay(points):
     """Delaunay triangulation of a point set, with exact predicates.
 
@@ -26,8 +42,9 @@ def delaunay(points):
     Triangulation
         Exact duplicate points become one vertex (``source_index`` gives the
         first input row of each vertex, ``vertex_of_input`` the vertex of
-        every row).  Where points are cocircular (a regular grid, say) one of
-        the valid Delaunay triangulations is returned.
+        every row); its z is the first row's.  Where points are cocircular
+        (a regular grid, say) one of the valid Delaunay triangulations is
+        returned.
 
     Raises
     ------
@@ -42,6 +59,11 @@ def delaunay(points):
         The result then has every distinct point as a vertex and no
         triangles: a batch of GIS features is not stopped by one degenerate
         feature.
+    ZConflictWarning
+        If duplicate points have different z (the first row's z is kept);
+        the message gives the count and the first few locations.  For a
+        choice of rule and a full report, use :func:`geotri.tin.build_tin`
+        (``merge_z``, ``Tin.merges``).
 
     Examples
     --------
@@ -60,11 +82,33 @@ def delaunay(points):
     if status in (1, 2):
         duplicate_of = _duplicates_of(xy)
     result = _compact(xy, z, tri, half, duplicate_of)
+    if z is not None and len(result.points) < len(xy):
+        _warn_z_conflicts(xy, z, result.vertex_of_input)
     if status in (1, 2):
         distinct = len(result.points)
         why = f"only {distinct} distinct point(s)" if distinct < 3 else "all points are collinear"
         warnings.warn(f"delaunay: no triangles: {why}", DegenerateInputWarning, stacklevel=2)
     return result
+
+
+def _warn_z_conflicts(xy, z, vertex_of_input):
+    """A ZConflictWarning if rows of one vertex have different z."""
+    first_z = np.full(vertex_of_input.max() + 1, np.nan)
+    first_z[vertex_of_input[::-1]] = z[::-1]           # the first row's z wins
+    kept = first_z[vertex_of_input]
+    differs = (z != kept) & ~(np.isnan(z) & np.isnan(kept))
+    if not differs.any():
+        return
+    bad = np.unique(vertex_of_input[differs])
+    locations = []
+    for v in bad[:_SHOWN]:
+        rows = np.flatnonzero(vertex_of_input == v)
+        locations.append((float(xy[rows[0], 0]), float(xy[rows[0], 1]), tuple(z[rows].tolist())))
+    shown = "; ".join(f"({x:.6g}, {y:.6g}) z {list(values)}" for x, y, values in locations)
+    more = f" and {len(bad) - _SHOWN} more" if len(bad) > _SHOWN else ""
+    warnings.warn(ZConflictWarning(
+        f"delaunay: {len(bad)} duplicate point(s) with different z; each vertex keeps "
+        f"the first row's z: {shown}{more}", len(bad), locations), stacklevel=3)
 
 
 def _duplicates_of(xy):

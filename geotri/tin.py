@@ -47,6 +47,7 @@ import shapely
 from . import _pslg
 from ._kernels import tin as kernels
 from .constrained import triangulate
+from .predicates import orient2d
 from .refine import refine as refine_mesh
 from .errors import DegenerateInputError, GeotriError, GeotriWarning, InputError
 from .triangulation import Triangulation
@@ -486,6 +487,8 @@ def _line_claims(tin, tri, g, site_of_vertex):
     not from the (perhaps conflicting) z of its end vertices.
     """
     v, s = _vertices_on_segments(tri, g.seg_kind == HARD)
+    v, s = _with_overlapping(v, s, tin.points, g.xy[g.first_row], g.seg,
+                             _overlapping_pairs(g.xy[g.first_row], g.seg, g.seg_kind == HARD))
     ends = tri.vertex_of_input[g.seg[s]].reshape(-1, 2)
     inside = (v != ends[:, 0]) & (v != ends[:, 1])
     v, s = v[inside], s[inside]
@@ -494,6 +497,63 @@ def _line_claims(tin, tri, g, site_of_vertex):
     za, zb = g.z[g.seg_rows[s, 0]], g.z[g.seg_rows[s, 1]]
     return _Claims(site_of_vertex[v], za + t * (zb - za), g.seg_rows[s, 0],
                    np.full(len(v), _FROM_LINE, np.int8))
+
+
+def _overlapping_pairs(xy, seg, member):
+    """Pairs ``(s, t)``, both ways, of member segments that overlap along a
+    stretch: exactly collinear, their spans sharing more than a point.
+
+    The triangulation gives shared edges one segment only; these pairs
+    restore the other one.
+    """
+    ids = np.flatnonzero(member)
+    if len(ids) < 2:
+        return np.zeros((0, 2), np.int64)
+    a, b = xy[seg[ids, 0]], xy[seg[ids, 1]]
+    tree = shapely.STRtree(shapely.linestrings(np.stack([a, b], axis=1)))
+    i, j = tree.query(tree.geometries)               # bounding boxes meet
+    keep = i < j
+    i, j = i[keep], j[keep]
+    collinear = (orient2d(a[i], b[i], a[j]) == 0) & (orient2d(a[i], b[i], b[j]) == 0)
+    i, j = i[collinear], j[collinear]
+    axis = _span_axis(a[i], b[i])
+    rows = np.arange(len(i))
+    lo_i, hi_i = _span(a[i], b[i], axis, rows)
+    lo_j, hi_j = _span(a[j], b[j], axis, rows)
+    overlap = np.maximum(lo_i, lo_j) < np.minimum(hi_i, hi_j)
+    pairs = np.stack([ids[i[overlap]], ids[j[overlap]]], axis=1)
+    return np.concatenate([pairs, pairs[:, ::-1]])
+
+
+def _span_axis(a, b):
+    """0 where a segment is not vertical (its x span decides), else 1."""
+    return (a[:, 0] == b[:, 0]).astype(np.int64)
+
+
+def _span(a, b, axis, rows):
+    return (np.minimum(a[rows, axis], b[rows, axis]), np.maximum(a[rows, axis], b[rows, axis]))
+
+
+def _with_overlapping(v, s, points, xy, seg, pairs):
+    """The (vertex, segment) pairs plus, for each, the segments overlapping
+    ``s`` whose span holds the vertex strictly inside."""
+    if len(pairs) == 0 or len(v) == 0:
+        return v, s
+    pairs = pairs[np.argsort(pairs[:, 0], kind="stable")]
+    first = np.searchsorted(pairs[:, 0], s, side="left")
+    count = np.searchsorted(pairs[:, 0], s, side="right") - first
+    pv = np.repeat(v, count)
+    pick = np.repeat(first - np.cumsum(count) + count, count) + np.arange(count.sum())
+    other = pairs[pick, 1]
+    a, b = xy[seg[other, 0]], xy[seg[other, 1]]
+    axis = _span_axis(a, b)
+    rows = np.arange(len(other))
+    lo, hi = _span(a, b, axis, rows)
+    at = points[pv, axis]
+    inside = (lo < at) & (at < hi)
+    both = np.unique(np.stack([np.concatenate([v, pv[inside]]),
+                               np.concatenate([s, other[inside]])], axis=1), axis=0)
+    return both[:, 0], both[:, 1]
 
 
 def _joined(a, b):

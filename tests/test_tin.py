@@ -1,5 +1,6 @@
 """geotri.tin.build_tin and the Tin products, against independent oracles."""
 import math
+import warnings
 
 import numpy as np
 import pytest
@@ -7,7 +8,8 @@ import shapely
 
 import geotri
 from geotri.errors import GeotriError, InputError
-from geotri.tin import CROSSING, HARD, SOFT, STEINER, Layer, build_tin
+from geotri.tin import (BOUNDARY, CROSSING, HARD, SOFT, STEINER, ExtrapolatedZWarning, Layer,
+                        build_tin)
 
 SQUARE = [[0, 0, 0], [10, 0, 0], [10, 10, 0], [0, 10, 0]]
 
@@ -238,16 +240,198 @@ def test_merged_points_with_different_z_are_reported():
     assert conflict.z_values == (10.0, 20.0) and conflict.z == 15.0
     assert tin.z[conflict.vertex] == 15.0
     assert tin.vertex_of_input[4] == tin.vertex_of_input[5]
+    assert conflict.kind == "merged" and conflict.sources == ("point", "point")
     with pytest.raises(GeotriError, match="merged points with different z"):
         build_tin(pts, tolerance=0.01, merge_z="error")
 
 
-def test_point_on_a_breakline_vertex_follows_merge_rule():
+def test_tolerance_merge_of_points_only_is_kind_merged_and_ignores_crossing_z():
+    pts = SQUARE + [[5, 5, 10.0], [5.001, 5, 20.0]]
+    tin = build_tin(pts, tolerance=0.01, crossing_z="error", merge_z="max").validate()
+    (conflict,) = tin.merges
+    assert conflict.kind == "merged" and conflict.sources == ("point", "point")
+    assert tin.z[conflict.vertex] == 20.0 and tin.crossings == []
+
+
+@pytest.mark.parametrize("rule, expected", [("min", -100.0), ("max", 100.0), ("mean", 0.0),
+                                            ("first", 100.0), ("last", -100.0)])
+def test_duplicate_points_follow_merge_z(rule, expected):
+    pts = SQUARE + [[5, 5, 100.0], [5, 5, -100.0]]
+    tin = build_tin(pts, merge_z=rule).validate()
+    (conflict,) = tin.merges
+    assert conflict.kind == "duplicate" and conflict.z_values == (100.0, -100.0)
+    assert conflict.z == expected and tin.z[conflict.vertex] == expected
+    assert (conflict.x, conflict.y) == (5.0, 5.0) and conflict.fids == (4, 5)
+
+
+def test_duplicate_points_with_equal_z_keep_it_exactly():
+    pts = SQUARE + [[5, 5, 0.1]] * 3
+    tin = build_tin(pts).validate()           # a mean of three 0.1 is not 0.1 in floats
+    assert tin.merges == [] and tin.z[tin.vertex_of_input[4]] == 0.1
+
+
+# --- where a hard breakline meets another z ---------------------------------------------
+
+BIG = [[0, 0, 0], [100, 0, 0], [100, 100, 0], [0, 100, 0]]
+LOW = shapely.from_wkt("LINESTRING Z (10 50 1, 60 50 1)")
+HIGH = shapely.from_wkt("LINESTRING Z (40 50 9, 90 50 9)")      # overlaps LOW from 40 to 60
+
+
+def z_at(tin, x, y):
+    (v,) = np.flatnonzero((tin.points == [x, y]).all(axis=1))
+    return float(tin.z[v])
+
+
+@pytest.mark.parametrize("rule, expected", [("min", 1.0), ("max", 9.0), ("mean", 5.0),
+                                            ("first", 1.0), ("last", 9.0)])
+def test_overlapping_hard_lines_follow_crossing_z(rule, expected):
+    tin = build_tin(BIG, breaklines=[LOW, HIGH], crossing_z=rule).validate()
+    assert z_at(tin, 40, 50) == expected and z_at(tin, 60, 50) == expected
+    # The overlap is one edge; the surface along it is the rule's z.
+    assert np.allclose(tin.interpolate([45, 50, 55], [50, 50, 50]), expected, atol=1e-12)
+    at_40, at_60 = sorted(tin.crossings, key=lambda c: c.x)
+    for c, x in ((at_40, 40.0), (at_60, 60.0)):
+        assert (c.x, c.y, c.z) == (x, 50.0, expected) and c.kind == "on breakline"
+        assert c.z_values == (1.0, 9.0) and c.fids == (0, 1)      # input order: LOW first
+        assert tin.z[c.vertex] == expected
+    assert at_40.sources == ("breakline", "breakline vertex")     # LOW's z inside its segment
+    assert at_60.sources == ("breakline vertex", "breakline")
+    assert tin.merges == []
+
+
+def test_overlapping_hard_lines_with_error_rule_raise_naming_both():
+    low = Layer([LOW], fid=[3], name="dykes")
+    high = Layer([HIGH], fid=[8], name="roads")
+    with pytest.raises(GeotriError, match=r"crossing_z='error': 2 place\(s\).*at \(60, 50\), "
+                       r"on breakline: layer 'dykes' feature 3 z=1 vs layer 'roads' feature 8 z=9"):
+        build_tin(BIG, breaklines=[low, high], crossing_z="error")
+
+
+def test_a_line_ending_on_another_line_follows_crossing_z():
+    stem = shapely.from_wkt("LINESTRING Z (30 90 7, 30 50 7)")     # a T: ends inside LOW
+    tin = build_tin(BIG, breaklines=[LOW, stem], crossing_z="max").validate()
+    (c,) = tin.crossings
+    assert (c.x, c.y, c.z, c.kind) == (30.0, 50.0, 7.0, "on breakline")
+    assert c.z_values == (1.0, 7.0) and z_at(tin, 30, 50) == 7.0
+    with pytest.raises(GeotriError, match="crossing_z='error'"):
+        build_tin(BIG, breaklines=[LOW, stem], crossing_z="error")
+
+
+@pytest.mark.parametrize("rule, expected", [("min", 1.0), ("max", 5.0), ("mean", 3.0),
+                                            ("first", 5.0), ("last", 1.0)])
+def test_point_on_a_hard_line_follows_crossing_z(rule, expected):
+    pts = BIG + [[30, 50, 5.0]]
+    tin = build_tin(pts, breaklines=[LOW], crossing_z=rule, merge_z="error").validate()
+    assert z_at(tin, 30, 50) == expected
+    (c,) = tin.crossings
+    assert c.kind == "on breakline" and c.sources == ("point", "breakline")
+    assert c.z_values == (5.0, 1.0) and c.layers == ("points", "breaklines")
+    assert c.fids == (4, 0) and tin.merges == []
+
+
+def test_point_on_a_hard_line_with_error_rule_raises():
+    with pytest.raises(GeotriError, match=r"layer 'points' feature 4 z=5 vs "
+                                          r"layer 'breaklines' feature 0 z=1"):
+        build_tin(BIG + [[30, 50, 5.0]], breaklines=[LOW], crossing_z="error")
+
+
+@pytest.mark.parametrize("rule, expected", [("max", 3.0), ("first", 1.0), ("last", 3.0)])
+def test_point_on_a_breakline_vertex_follows_crossing_z(rule, expected):
     pts = SQUARE + [[5, 5, 1.0]]
     line = shapely.LineString([(2, 5, 3), (5, 5, 3), (8, 5, 3)])
-    tin = build_tin(pts, breaklines=[line], merge_z="max").validate()
-    (conflict,) = tin.merges
-    assert conflict.z_values == (1.0, 3.0) and tin.z[conflict.vertex] == 3.0
+    tin = build_tin(pts, breaklines=[line], crossing_z=rule, merge_z="error").validate()
+    (c,) = tin.crossings
+    assert c.kind == "duplicate" and c.sources == ("point", "breakline vertex")
+    assert c.z_values == (1.0, 3.0) and tin.z[c.vertex] == expected and tin.merges == []
+    with pytest.raises(GeotriError, match=r"crossing_z='error': 1 place"):
+        build_tin(pts, breaklines=[line], crossing_z="error")
+
+
+def test_lines_sharing_a_vertex_merged_by_tolerance_follow_crossing_z():
+    a = shapely.from_wkt("LINESTRING Z (10 10 2, 50 50 2)")
+    b = shapely.from_wkt("LINESTRING Z (50.001 50 6, 90 10 6)")
+    tin = build_tin(BIG, breaklines=[a, b], tolerance=0.01, crossing_z="mean").validate()
+    (c,) = tin.crossings
+    assert c.kind == "merged" and c.sources == ("breakline vertex", "breakline vertex")
+    assert c.z == 4.0 and tin.z[c.vertex] == 4.0
+
+
+def test_a_point_where_two_lines_cross_meets_three_z():
+    cross = shapely.from_wkt("LINESTRING Z (50 10 7, 50 90 7)")    # crosses LOW? no: at x 50
+    pts = BIG + [[50, 50, 4.0]]
+    tin = build_tin(pts, breaklines=[LOW, cross], crossing_z="max").validate()
+    (c,) = tin.crossings
+    assert c.kind == "on breakline" and c.z_values == (4.0, 1.0, 7.0)
+    assert c.sources == ("point", "breakline", "breakline") and z_at(tin, 50, 50) == 7.0
+    assert (tin.vertex_kind == CROSSING).sum() == 0      # the point is the vertex there
+
+
+def test_a_point_inside_an_overlap_meets_both_lines():
+    # The two lines share the edges of the overlap; the vertex still sees both.
+    tin = build_tin(BIG + [[50, 50, 4.0]], breaklines=[LOW, HIGH], crossing_z="mean").validate()
+    (c,) = [c for c in tin.crossings if c.x == 50]
+    assert c.z_values == (4.0, 1.0, 9.0) and c.sources == ("point", "breakline", "breakline")
+    assert z_at(tin, 50, 50) == pytest.approx(14 / 3, abs=1e-12)
+    assert len(tin.crossings) == 3
+
+
+def test_agreeing_values_on_a_line_are_not_reported():
+    sloped = shapely.from_wkt("LINESTRING Z (0 20 0, 100 20 10)")
+    pts = BIG + [[30, 20, 3.0], [70, 20, 7.05]]          # on the line, the second 0.05 off
+    tin = build_tin(pts, breaklines=[sloped], z_tolerance=0.1, crossing_z="error").validate()
+    assert tin.crossings == [] and tin.merges == []
+    # Within the tolerance "error" takes the first value (the point's).
+    assert z_at(tin, 30, 20) == 3.0 and z_at(tin, 70, 20) == 7.05
+
+
+def test_soft_vertices_take_the_surface_of_the_resolved_z():
+    soft = shapely.LineString([(50, 20), (50, 80)])           # crosses the overlap at (50, 50)
+    tin = build_tin(BIG, breaklines=[LOW, HIGH], soft_breaklines=[soft],
+                    crossing_z="max").validate()
+    made = np.flatnonzero(tin.vertex_kind == CROSSING)
+    assert tin.points[made].tolist() == [[50.0, 50.0]]
+    # Both hard lines claim z there (1 and 9): the rule picks 9, as at the ends.
+    assert tin.z[made].tolist() == [9.0]
+    kinds = sorted(c.kind for c in tin.crossings)
+    assert kinds == ["crossing", "on breakline", "on breakline"]
+
+
+# --- z beyond the points -----------------------------------------------------------------
+
+CORNERS = [[0, 0, 0], [10, 0, 1], [10, 10, 2], [0, 10, 3]]
+
+
+def test_boundary_away_from_all_points_is_an_error():
+    site = Layer([shapely.box(200, 200, 210, 210)], name="site")
+    with pytest.raises(InputError, match="boundary 'site' holds none of the 4 points"):
+        build_tin(CORNERS, boundary=site)
+
+
+def test_boundary_inside_a_triangle_takes_the_interpolated_surface_quietly():
+    plane = [[x, y, 2 * x + y] for x, y in ((0, 0), (10, 0), (10, 10), (0, 10))]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        tin = build_tin(plane, boundary=shapely.box(4, 4, 6, 6)).validate()
+    assert len(tin.points) == 4 and (tin.vertex_kind == BOUNDARY).all()
+    assert np.allclose(tin.z, 2 * tin.points[:, 0] + tin.points[:, 1], rtol=0, atol=1e-12)
+
+
+def test_vertices_beyond_the_points_warn_naming_each_layer():
+    site = Layer([shapely.box(-5, -5, 15, 15)], name="site")
+    lakes = Layer([shapely.box(12, 4, 14, 6)], name="lakes")
+    streams = Layer([shapely.LineString([(2, 2), (2, 13)])], name="streams")
+    with pytest.warns(ExtrapolatedZWarning) as record:
+        tin = build_tin(CORNERS, boundary=site, holes=lakes, soft_breaklines=streams).validate()
+    (w,) = [r.message for r in record if isinstance(r.message, ExtrapolatedZWarning)]
+    assert w.layers == (("lakes", "hole", 4), ("site", "boundary", 4),
+                        ("streams", "soft breakline", 1))
+    assert w.count == 9 and "layer 'site' (boundary)" in str(w)
+    # Each takes the z of the nearest point.
+    nearest = np.argmin(np.hypot(*(tin.points[:, None] - np.array(CORNERS)[None, :, :2]).T),
+                        axis=0)
+    far = ~shapely.covers(shapely.box(0, 0, 10, 10), shapely.points(tin.points))
+    assert far.sum() == 9
+    assert np.array_equal(tin.z[far], np.array(CORNERS)[nearest[far], 2])
 
 
 # --- products ------------------------------------------------------------------------
