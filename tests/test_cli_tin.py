@@ -252,6 +252,49 @@ def test_bad_breakline_layer_exits_2(files, capsys):
     assert os.listdir(out) == []
 
 
+def test_z_conflicts_are_noted_with_their_kind_and_error_exits_2(files, tmp_path, capsys):
+    x0, y0 = ORIGIN
+    low = [(x0 + 100, y0 + 500, 101.0), (x0 + 600, y0 + 500, 101.0)]
+    high = [(x0 + 400, y0 + 500, 109.0), (x0 + 900, y0 + 500, 109.0)]   # overlaps low
+    lines = write_lines(tmp_path / "dykes.gpkg", [low, high])
+    xy = np.vstack([files["xy"], [files["xy"][0]]])          # a duplicate point ...
+    z = np.append(files["z"], files["z"][0] + 50)            # ... 50 m higher
+    points = write_points(tmp_path / "dup.gpkg", xy, z)
+    out = files["out"]
+    assert run("tin", points, "--breaklines", lines, "-o", out / "t.gpkg",
+               "--crossing-z", "max", "--merge-z", "first") == 0
+    err = capsys.readouterr().err
+    assert ("note: 2 vertex(es) lying on a breakline with different z (z chosen by "
+            "crossing-z); first: ") in err
+    assert f"-> 109" in err and "z [101.0, 109.0]" in err
+    assert "note: 1 duplicate point(s) with different z (z chosen by merge-z)" in err
+    os.remove(out / "t.gpkg")
+    assert run("tin", points, "--breaklines", lines, "-o", out / "t.gpkg",
+               "--crossing-z", "error") == 2
+    err = capsys.readouterr().err
+    assert err.startswith("geotri: error: crossing_z='error': 2 place(s)") and \
+        "layer 'dykes' feature" in err and len(err.strip().splitlines()) == 1
+    assert os.listdir(out) == []
+
+
+def test_boundary_away_from_the_points_exits_2_naming_it(files, tmp_path, capsys):
+    far = write_polygon(tmp_path / "far.gpkg", shapely.box(*(ORIGIN + 5000), *(ORIGIN + 6000)))
+    out = files["out"]
+    assert run("tin", files["points"], "--boundary", far, "-o", out / "t.gpkg") == 2
+    err = capsys.readouterr().err
+    assert "geotri: error: boundary 'far' holds none of the 200 points" in err
+    assert len(err.strip().splitlines()) == 1 and os.listdir(out) == []
+
+
+def test_boundary_beyond_the_points_warns_naming_it(files, tmp_path, capsys):
+    wide = write_polygon(tmp_path / "wide.gpkg", shapely.box(*(ORIGIN - 100), *(ORIGIN + 500)))
+    assert run("tin", files["points"], "--boundary", wide, "-o", files["out"] / "t.gpkg") == 0
+    err = capsys.readouterr().err
+    assert "geotri: warning: " in err
+    assert "lie beyond the points and hard breaklines" in err
+    assert "on layer 'wide' (boundary)" in err
+
+
 def test_no_crs_is_fine_when_the_user_names_one(files, tmp_path):
     no_crs = write_points(tmp_path / "nocrs.gpkg", files["xy"], files["z"], crs=None)
     assert run("tin", no_crs, "--crs", UTM, "-o", files["out"] / "t.gpkg") == 0

@@ -587,10 +587,39 @@ def test_z_of_merged_duplicates_is_first_row():
     np.testing.assert_array_equal(tri.vertex_of_input, [0, 1, 2, 1, 3, 0, 2, 4])
 
 
+def test_duplicates_with_different_z_warn_with_count_and_places():
+    p = np.array([[0, 0, 10], [1, 0, 11], [0, 1, 12], [1, 0, 99], [1, 1, 13],
+                  [0, 0, 98], [0, 1, 12], [2, 2, 14]], dtype=np.float64)
+    with pytest.warns(geotri.ZConflictWarning, match=r"2 duplicate point\(s\) with different "
+                      r"z; each vertex keeps the first row's z: \(0, 0\) z \[10.0, 98.0\]"):
+        tri = geotri.delaunay(p).validate()
+    np.testing.assert_array_equal(tri.z, [10, 11, 12, 13, 14])
+    caught = [w for w in _warnings_of(geotri.delaunay, p) if w.category is geotri.ZConflictWarning]
+    assert caught[0].message.count == 2
+    assert caught[0].message.locations == ((0.0, 0.0, (10.0, 98.0)), (1.0, 0.0, (11.0, 99.0)))
+
+
+def test_duplicates_with_equal_z_do_not_warn():
+    p = np.array([[0, 0, 10], [1, 0, 11], [0, 1, 12], [0, 0, 10], [0, 1, 12]], dtype=np.float64)
+    assert not [w for w in _warnings_of(geotri.delaunay, p)
+                if w.category is geotri.ZConflictWarning]
+    assert not [w for w in _warnings_of(geotri.delaunay, p[:, :2])]
+
+
+def _warnings_of(function, *args):
+    with warnings.catch_warnings(record=True) as record:
+        warnings.simplefilter("always")
+        function(*args).validate()
+    return record
+
+
 def test_z_in_degenerate_input():
     p = np.array([[0, 0, 1], [1, 1, 2], [0, 0, 3], [2, 2, 4]], dtype=np.float64)
-    with pytest.warns(geotri.DegenerateInputWarning):
+    with warnings.catch_warnings(record=True) as record:
+        warnings.simplefilter("always")
         tri = geotri.delaunay(p)
+    assert {w.category for w in record} == {geotri.DegenerateInputWarning,
+                                            geotri.ZConflictWarning}
     np.testing.assert_array_equal(tri.points, [[0, 0], [1, 1], [2, 2]])
     np.testing.assert_array_equal(tri.z, [1, 2, 4])
     np.testing.assert_array_equal(tri.vertex_of_input, [0, 1, 0, 2])
