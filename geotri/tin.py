@@ -11,21 +11,28 @@ layer and feature it came from.  The steps:
    that no constraint pokes out of it.
 2. *Merging.*  Rows closer than ``tolerance`` become one vertex
    (``geotri._pslg.merge_vertices``, the rule of ``geotri.triangulate``).
-   When several rows with z meet in one vertex, ``merge_z`` picks its z and
-   every disagreement larger than ``z_tolerance`` is reported in
-   ``Tin.merges``.
-3. *Soft z.*  Vertices with no z of their own (soft breaklines, boundary
-   rings) get the z of the surface made by the points and hard breaklines
-   alone (linear interpolation; the nearest such vertex outside it).  So a
-   soft breakline changes the triangles but not the surface it lies on.
-4. *Triangulation.*  ``geotri.triangulate`` in its vertex + segment form:
-   crossings get a new vertex; the exterior of the boundary and the holes
-   are cut away (hole seeds for the pieces of the convex hull outside the
-   domain).
-5. *Crossings.*  A vertex made where breaklines cross takes, from the hard
-   breaklines there, the z that ``crossing_z`` says; ``Tin.crossings``
-   lists every crossing whose hard z values differ by more than
-   ``z_tolerance`` (a bridge over a river).  Soft lines take the surface.
+3. *Triangulation.*  ``geotri.triangulate`` in its vertex + segment form:
+   crossings get a new vertex, a segment through a vertex is split there;
+   the exterior of the boundary and the holes are cut away (hole seeds for
+   the pieces of the convex hull outside the domain).
+4. *z where values meet.*  Each point and hard breakline vertex offers its
+   own z to its vertex; each hard breakline offers its own z (linear along
+   the segment) to every vertex lying inside one of its segments: where
+   lines cross, where they overlap, where a line ends on another, where a
+   point lies on a line (decided by the triangulation, exactly; for
+   overlapping lines, which share edges, by exact collinearity).  Where a
+   vertex is offered several values, ``crossing_z`` picks its z if a hard
+   breakline is among them, ``merge_z`` if only points are; every place
+   whose values differ by more than ``z_tolerance`` is listed, in
+   ``Tin.crossings`` or ``Tin.merges`` respectively.
+5. *Soft z.*  Vertices offered no z (soft breaklines, boundary rings,
+   crossings of soft lines) get the z of the surface made by the points
+   and hard breaklines alone, with their z as decided in step 4 (linear
+   interpolation).  So a soft breakline changes the triangles but not the
+   surface it lies on.  Beyond that surface (outside the convex hull of
+   the points and hard breaklines) a vertex takes the z of the nearest
+   point or hard breakline vertex, with an :class:`ExtrapolatedZWarning`
+   naming the layers; a TIN all of whose vertices are so is refused.
 6. *max_edge.*  Hull triangles with an unconstrained boundary edge longer
    than ``max_edge`` are peeled away (the chi-shape rule, see
    ``geotri._kernels.tin``); no vertex is lost.
@@ -779,9 +786,13 @@ class Tin(Triangulation):
     edge_kind : (3m,) int8
         Per half-edge: -1 ordinary, else ``HARD``, ``SOFT`` or ``BOUNDARY``.
     crossings : list of Crossing
-        Crossings whose hard z values differ by more than ``z_tolerance``.
+        Every vertex where a hard breakline meets a z differing by more than
+        ``z_tolerance`` (``kind``: crossing, on breakline, duplicate,
+        merged), with the z ``crossing_z`` chose.
     merges : list of MergeConflict
-        Merged rows whose z differ by more than ``z_tolerance``.
+        Every vertex where points alone (duplicates, or merged by
+        ``tolerance``) have z differing by more than ``z_tolerance``, with
+        the z ``merge_z`` chose.
     crs : pyproj.CRS or None
         Set by :mod:`geotri.io` when the TIN comes from files.
     """
@@ -1053,19 +1064,29 @@ def build_tin(points, *, z=None, breaklines=(), soft_breaklines=(), boundary=Non
         is kept along them.  A feature without z is a soft breakline.
     soft_breaklines : as ``breaklines``
         Lines whose shape is kept as edges but whose z comes from the
-        surface of the points and hard breaklines.
+        surface of the points and hard breaklines (beyond it: the nearest
+        point's or hard breakline vertex's z, with a warning).
     boundary : Polygon(s) or Layer, optional
-        The TIN covers only the inside (clipping points and lines).
+        The TIN covers only the inside (clipping points and lines).  Its
+        vertices take z from the surface of the points and hard breaklines
+        (also those outside it), as soft breaklines do.
     holes : Polygon(s) or Layers, optional
         Areas removed from the TIN (lakes); also without a boundary.
     crossing_z : {"min", "max", "mean", "first", "last", "error"}
-        z of a vertex where hard breaklines cross ("first"/"last": by input
-        order); "error" raises if their z differ by more than ``z_tolerance``.
+        z of a vertex where a hard breakline meets another z: breaklines
+        crossing or overlapping there, a line's vertex on another line, a
+        point on a line or at a line's vertex.  Each line offers its own z
+        there (interpolated inside a segment), each point and line vertex
+        its own.  "first"/"last": by input order (points, then the
+        breakline layers in order, so "last" lets a breakline win over a
+        point); "error" raises if the values differ by more than
+        ``z_tolerance`` (within it, the first value is kept).
     merge_z : same choices
-        z of a vertex where rows with z were merged (``tolerance``, or
-        exact duplicates), e.g. a point on a breakline vertex.
+        z of a vertex where only points meet: exact duplicates, or points
+        merged by ``tolerance``.
     z_tolerance : float
-        Differences up to this are not reported as conflicts.
+        Differences up to this are not conflicts: not reported, and no
+        error for the "error" rule.
     max_edge : float, optional
         Peel hull triangles whose unconstrained boundary edge is longer
         (a concave outline).  Boundary and breakline edges are never peeled.
@@ -1086,11 +1107,25 @@ def build_tin(points, *, z=None, breaklines=(), soft_breaklines=(), boundary=Non
     ------
     InputError
         Bad geometry types, points without z, non-finite values, unknown
-        rules; the message names the layer and feature.
+        rules; the message names the layer and feature.  Also a boundary
+        (or holes) leaving no vertex with z from the data: holding none of
+        the points and no hard breakline, and lying outside their convex
+        hull, every z would be invented.
     GeotriError
-        ``crossing_z="error"`` / ``merge_z="error"`` with conflicting z.
+        ``crossing_z="error"`` / ``merge_z="error"`` with conflicting z;
+        the message gives the count and the first few places, naming the
+        layers and features.
     DegenerateInputError
         Fewer than 3 distinct points, or all collinear.
+
+    Warns
+    -----
+    ExtrapolatedZWarning
+        Vertices without z of their own (boundary, holes, soft breaklines)
+        outside the convex hull of the points and hard breaklines: they
+        take the z of the nearest point or hard breakline vertex (a
+        constant, not an extrapolated slope).  The warning names each
+        layer with its count and the first few places.
 
     Examples
     --------
@@ -1252,8 +1287,13 @@ def _layers_of_far_vertices(tin, tri, g, far, boundary_layers, hole_layers):
     is_far[far] = True
     # Input vertices: their rows without z; made ones: the segments through them.
     vertex_of_row = tri.vertex_of_input[g.cluster_of_row]
-    rows = np.flatnonzero((vertex_of_row >= 0) & is_far[np.maximum(vertex_of_row, 0)]
-                          & ((g.kind == SOFT) | (g.kind == BOUNDARY)))
+    far_row = (vertex_of_row >= 0) & is_far[np.maximum(vertex_of_row, 0)]
+    # A ring vertex that is also a soft line's (a clipped end, a corner of
+    # the hull that stands in for a missing boundary) is the line's.
+    on_soft = np.zeros(len(tin.points), bool)
+    on_soft[vertex_of_row[far_row & (g.kind == SOFT)]] = True
+    rows = np.flatnonzero(far_row & ((g.kind == SOFT) | (
+        (g.kind == BOUNDARY) & ~on_soft[np.maximum(vertex_of_row, 0)])))
     v, s = _vertices_on_segments(tri, np.ones(len(g.seg), bool))
     on = is_far[v] & (tri.source_index[v] < 0)
     vertex = np.concatenate([vertex_of_row[rows], v[on]])
@@ -1272,14 +1312,14 @@ def _layers_of_far_vertices(tin, tri, g, far, boundary_layers, hole_layers):
 
 def _ring_layers(xy, boundary_layers, hole_layers):
     """The boundary or hole layer whose outline is nearest to each ring vertex."""
-    layers = boundary_layers + hole_layers
+    layers = [layer for layer in boundary_layers + hole_layers if _present_geometries([layer])]
     outlines = [shapely.boundary(shapely.union_all(shapely.make_valid(
         np.array(_present_geometries([layer]), dtype=object)))) for layer in layers]
     points = shapely.points(xy)
     nearest = np.argmin([shapely.distance(line, points) for line in outlines], axis=0)
     names = np.array([layer.name for layer in layers], dtype=object)
-    roles = np.array(["boundary"] * len(boundary_layers) + ["hole"] * len(hole_layers),
-                     dtype=object)
+    roles = np.array(["boundary" if any(layer is b for b in boundary_layers) else "hole"
+                      for layer in layers], dtype=object)
     return names[nearest], roles[nearest]
 
 
@@ -1300,7 +1340,8 @@ def _refined(tin, options, seg_kind, seg_row, layer, fid, progress):
 
 
 def _triangulate(xyz, seg, seeds, clip, progress):
-    """``geotri.triangulate`` of vertices + segments; plain Delaunay without any.
+    """``geotri.triangulate`` of vertices (xy or xyz) + segments; plain
+    Delaunay without any.
 
     (Without segments the two are the same triangulation; ``delaunay`` also
     sidesteps triangulate's segment-row lookup, which fails on zero segments

@@ -303,7 +303,8 @@ def test_overlapping_hard_lines_with_error_rule_raise_naming_both():
     low = Layer([LOW], fid=[3], name="dykes")
     high = Layer([HIGH], fid=[8], name="roads")
     with pytest.raises(GeotriError, match=r"crossing_z='error': 2 place\(s\).*at \(60, 50\), "
-                       r"on breakline: layer 'dykes' feature 3 z=1 vs layer 'roads' feature 8 z=9"):
+                       r"on breakline: layer 'dykes' feature 3 z=1 vs "
+                       r"layer 'roads' feature 8 z=9"):
         build_tin(BIG, breaklines=[low, high], crossing_z="error")
 
 
