@@ -558,9 +558,7 @@ def _with_overlapping(v, s, points, xy, seg, pairs):
     lo, hi = _span(a, b, axis, rows)
     at = points[pv, axis]
     inside = (lo < at) & (at < hi)
-    both = np.unique(np.stack([np.concatenate([v, pv[inside]]),
-                               np.concatenate([s, other[inside]])], axis=1), axis=0)
-    return both[:, 0], both[:, 1]
+    return _distinct_pairs(np.concatenate([v, pv[inside]]), np.concatenate([s, other[inside]]))
 
 
 def _joined(a, b):
@@ -1401,10 +1399,16 @@ def _vertices_on_segments(tri, segment_mask):
         e = e[segment_mask[es[e]]]
     v = np.concatenate([tri._tri[e], tri._tri[e - e % 3 + (e % 3 + 1) % 3]])
     s = np.concatenate([es[e], es[e]])
+    return _distinct_pairs(v, s)
+
+
+def _distinct_pairs(v, s):
+    """The distinct (v, s) pairs, sorted by v then s."""
     if len(v) == 0:
         return v, s
-    pairs = np.unique(np.stack([v, s], axis=1), axis=0)
-    return pairs[:, 0], pairs[:, 1]
+    width = np.int64(s.max()) + 1
+    key = np.unique(v.astype(np.int64) * width + s)
+    return key // width, key % width
 
 
 def _parameter(p, a, b):
