@@ -358,7 +358,7 @@ def test_lines_sharing_a_vertex_merged_by_tolerance_follow_crossing_z():
 
 
 def test_a_point_where_two_lines_cross_meets_three_z():
-    cross = shapely.from_wkt("LINESTRING Z (50 10 7, 50 90 7)")    # crosses LOW? no: at x 50
+    cross = shapely.from_wkt("LINESTRING Z (50 10 7, 50 90 7)")    # crosses LOW at (50, 50)
     pts = BIG + [[50, 50, 4.0]]
     tin = build_tin(pts, breaklines=[LOW, cross], crossing_z="max").validate()
     (c,) = tin.crossings
