@@ -24,10 +24,11 @@ from qgis.core import (QgsProcessingException, QgsProcessingOutputLayerDefinitio
                        QgsProcessingParameterRasterDestination, QgsProperty,
                        QgsProviderRegistry)
 
+from . import bridge
+
 # Files a dataset leaves next to itself; stale ones of the replaced file are removed.
 _SIDECARS = ("-journal", "-wal", "-shm", ".aux.xml")
 _SHAPEFILE_PARTS = (".shx", ".dbf", ".prj", ".cpg", ".qpj", ".qix", ".sbn", ".sbx", ".shp.xml")
-_RASTER_EXTENSIONS = ("tif", "tiff")      # bridge.write_geotiff writes GeoTIFF only
 
 
 def plain_path(value):
@@ -223,7 +224,7 @@ def _check_writable(name, path):
 def _check_extension(definition, name, path):
     extension = os.path.splitext(path)[1][1:].lower()
     if isinstance(definition, QgsProcessingParameterRasterDestination):
-        allowed = _RASTER_EXTENSIONS
+        allowed = tuple(bridge.RASTER_FORMATS)       # what bridge.write_geotiff writes
     elif isinstance(definition, QgsProcessingParameterFileDestination):
         allowed = tuple(e.lower() for e in re.findall(r"\*\.(\w+)", definition.fileFilter()))
     elif isinstance(definition, QgsProcessingParameterFeatureSink):
