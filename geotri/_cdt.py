@@ -8,11 +8,13 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ._kernels import cdt
-from ._kernels.delaunay_sweep import delaunay_sweep_room
+from ._kernels import deferred
 from ._pslg import merge_vertices
 from .delaunay import first_rows
 from .errors import GeotriError
+
+cdt = deferred("cdt")
+sweep = deferred("delaunay_sweep")
 
 BUDGET = 20_000  # segments per kernel call, between progress reports
 SNAP = 1e-12     # crossings this close to a vertex, relative to the extent, use it
@@ -64,8 +66,8 @@ def vertex_room(n_segments):
 
 
 def _sweep(xy, spare):
-    return delaunay_sweep_room(np.ascontiguousarray(xy[:, 0], dtype=np.float64),
-                               np.ascontiguousarray(xy[:, 1], dtype=np.float64), spare)
+    return sweep.delaunay_sweep_room(np.ascontiguousarray(xy[:, 0], dtype=np.float64),
+                                     np.ascontiguousarray(xy[:, 1], dtype=np.float64), spare)
 
 
 def _vertices_of(duplicate_of):

@@ -17,13 +17,13 @@ from typing import NamedTuple
 
 import numpy as np
 import shapely
-from numba import njit, types
-from numba.typed import Dict
 
+from ._kernels import deferred
 from .errors import GeotriWarning, InputError
 
+_snap = deferred("snap")
+
 POINT, LINESTRING, LINEARRING, POLYGON = 0, 1, 2, 3
-_CELL = types.UniTuple(types.int64, 2)
 _COLLECTIONS = (4, 5, 6, 7)
 
 
@@ -38,6 +38,7 @@ class Pslg(NamedTuple):
     part_feature: np.ndarray   # (P,) int64 input feature of each polygon part
     from_rings: np.ndarray     # (k,) bool: a piece of a ring or line (not a PSLG row pair)
     polygons: np.ndarray = None  # (P,) the polygon parts (shapely), for the crossing check
+    row_feature: np.ndarray = None  # (N,) int64 input feature of each row (geometry input)
 
 
 def from_input(source, segments=None):
@@ -50,6 +51,34 @@ def from_input(source, segments=None):
         return _from_arrays(xy if z is None else np.column_stack([xy, z]),
                             np.zeros((0, 2), np.int64))
     return _from_geometries(geoms)
+
+
+def from_each(geometries):
+    """One :class:`Pslg` per geometry of ``geometries`` (None allowed), all read and
+    checked in one pass; their feature numbers are indices into ``geometries``."""
+    if isinstance(geometries, (list, tuple)) and len(geometries) == 0:
+        return []
+    geoms = _as_geometries(geometries)
+    if geoms is None:
+        raise InputError("geometries: expected a sequence of shapely geometries, got "
+                         f"{type(geometries).__name__} of numbers")
+    has_z = shapely.has_z(np.where([g is None for g in geoms], shapely.Point(), geoms))
+    return list(_split_features(_from_geometries(geoms), has_z))
+
+
+def _split_features(pslg, has_z):
+    """The rows, segments and parts of each feature: contiguous runs, in feature order."""
+    bounds = np.arange(len(has_z) + 1)
+    rows = np.searchsorted(pslg.row_feature, bounds)
+    segs = np.searchsorted(pslg.segment_feature, bounds)
+    parts = np.searchsorted(pslg.part_feature, bounds)
+    for i in range(len(has_z)):
+        (r0, r1), (s0, s1), (p0, p1) = rows[i:i + 2], segs[i:i + 2], parts[i:i + 2]
+        part = pslg.segment_part[s0:s1]
+        yield Pslg(pslg.xy[r0:r1], pslg.z[r0:r1] if has_z[i] and pslg.z is not None else None,
+                   pslg.segments[s0:s1] - r0, pslg.segment_feature[s0:s1],
+                   np.where(part >= 0, part - p0, -1), pslg.part_feature[p0:p1],
+                   pslg.from_rings[s0:s1], pslg.polygons[p0:p1], pslg.row_feature[r0:r1])
 
 
 def _points(source):
@@ -128,14 +157,15 @@ def _from_geometries(geoms):
         leaves, polys, shapely.get_rings, feature, part_of_leaf, kind)
     has_z = bool(shapely.has_z(leaves).any()) if len(leaves) else False
     coords, owner = shapely.get_coordinates(leaves, include_z=has_z, return_index=True)
-    _check_finite(coords[:, :2], feature[owner])
+    row_feature = feature[owner].astype(np.int64, copy=False)
+    _check_finite(coords[:, :2], row_feature)
     xy = np.ascontiguousarray(coords[:, :2], dtype=np.float64)
     z = np.ascontiguousarray(coords[:, 2], dtype=np.float64) if has_z else None
     rows = np.flatnonzero((owner[:-1] == owner[1:]) & (kind[owner[:-1]] != POINT))
     seg = np.stack([rows, rows + 1], axis=1).astype(np.int64)
     leaf = owner[rows]
     return Pslg(xy, z, seg, feature[leaf].astype(np.int64), part[leaf].astype(np.int64),
-                part_feature.astype(np.int64), np.ones(len(seg), bool), polygons)
+                part_feature.astype(np.int64), np.ones(len(seg), bool), polygons, row_feature)
 
 
 def _flatten(geoms):
@@ -276,50 +306,5 @@ def _snap_rows(xy, centre, tolerance):
         raise InputError(f"tolerance {tolerance!r} is below the float64 resolution of "
                          f"coordinates spanning {span!r}")
     cells = np.floor((xy - lo) / tolerance).astype(np.int64)
-    return _snap_kernel(xy[:, 0].copy(), xy[:, 1].copy(), cells[:, 0].copy(),
-                        cells[:, 1].copy(), centre, float(tolerance))
-
-
-@njit(cache=True)
-def _snap_kernel(x, y, cx, cy, centre, tol):
-    """Greedy clustering on a grid of cell ``tol``: at most 4 centres per cell.
-
-    (Centres are more than ``tol`` apart; a square of side ``tol`` holds at
-    most four such points, one per quarter.)
-    """
-    slots = Dict.empty(key_type=_CELL, value_type=types.int64)
-    table = np.full((x.size, 4), -1, np.int64)
-    used = 0
-    out = centre.copy()
-    tol2 = tol * tol
-    for i in range(x.size):
-        if centre[i] != i:
-            out[i] = out[centre[i]]       # exact duplicate of an earlier row
-            continue
-        best, best_d = -1, tol2
-        for dx in range(-1, 2):
-            for dy in range(-1, 2):
-                key = (cx[i] + dx, cy[i] + dy)
-                if key not in slots:
-                    continue
-                row = slots[key]
-                for j in range(4):
-                    c = table[row, j]
-                    if c < 0:
-                        break
-                    d = (x[c] - x[i]) ** 2 + (y[c] - y[i]) ** 2
-                    if d <= best_d:
-                        best, best_d = c, d
-        if best >= 0:
-            out[i] = best
-            continue
-        key = (cx[i], cy[i])
-        if key not in slots:
-            slots[key] = used
-            used += 1
-        row = slots[key]
-        for j in range(4):
-            if table[row, j] < 0:
-                table[row, j] = i
-                break
-    return out
+    return _snap.snap_rows(xy[:, 0].copy(), xy[:, 1].copy(), cells[:, 0].copy(),
+                           cells[:, 1].copy(), centre, float(tolerance))

@@ -25,10 +25,12 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ._kernels import polygon_check as _check
+from ._kernels import deferred
 from .errors import InputError
-from ._kernels.predicates import orient2d
 from .predicates import orient2d as orient2d_many
+
+_check = deferred("polygon_check")
+_kernel_predicates = deferred("predicates")
 
 
 class Layout(NamedTuple):
@@ -148,7 +150,7 @@ def _ccw_order(px, py, targets):
         hs, ht = half(s), half(t)
         if hs != ht:
             return hs - ht
-        o = orient2d(px, py, *targets[s], *targets[t])
+        o = _kernel_predicates.orient2d(px, py, *targets[s], *targets[t])
         return -1 if o > 0 else (1 if o < 0 else 0)
     return sorted(range(len(targets)), key=functools.cmp_to_key(cmp))
 
@@ -236,7 +238,7 @@ def _moves(x, y, nxt, prv, groups):
         still = 0
         for o in g.tolist():
             p, a, b = (x[o], y[o]), (x[prv[o]], y[prv[o]]), (x[nxt[o]], y[nxt[o]])
-            if orient2d(*a, *p, *b) <= 0:
+            if _kernel_predicates.orient2d(*a, *p, *b) <= 0:
                 still += 1
                 continue
             u = np.array(a) - p

@@ -21,13 +21,15 @@ import shapely
 
 from . import _pslg
 from ._cdt import constrained_mesh, distinct_delaunay
-from ._kernels import parity
+from ._kernels import deferred
 from .delaunay import DegenerateInputWarning
 from .errors import GeotriError, GeotriWarning, InputError
 from .refine import refine
 from .triangulation import Triangulation
 
-__all__ = ["triangulate"]
+parity = deferred("parity")
+
+__all__ = ["triangulate", "triangulate_each"]
 
 EXTERIOR_MODES = ("auto", "keep", "remove")
 
@@ -144,34 +146,111 @@ def triangulate(source, segments=None, *, holes=None, exterior="auto", tolerance
     >>> len(tri.segments)
     4
     """
+    exterior, tolerance = _check_options(exterior, tolerance)
+    pslg = _pslg.from_input(source, segments)
+    out = _constrained(pslg, _pslg.as_seeds(holes), exterior, tolerance, progress)
+    if min_angle is None and max_area is None and not conforming:
+        return out
+    return refine(out, min_angle=min_angle, max_area=max_area, max_steiner=max_steiner,
+                  conforming=conforming, progress=progress)
+
+
+def triangulate_each(geometries, *, holes=None, exterior="auto", tolerance=0.0,
+                     min_angle=None, max_area=None, max_steiner=None, conforming=False,
+                     progress=None):
+    """Triangulate each geometry on its own: ``[triangulate(g, ...) for g in geometries]``.
+
+    The same results, faster: the geometries are read, checked and cut into
+    rings in one pass for all of them, then each gets its own constrained
+    triangulation (and refinement).  For the many small polygons of a layer
+    (one call per feature) that pass was most of the time.
+
+    Parameters
+    ----------
+    geometries : sequence of shapely geometries (None allowed)
+        Each is triangulated alone, as :func:`triangulate` would.
+    holes, exterior, tolerance, min_angle, max_area, max_steiner, conforming
+        As in :func:`triangulate`, applied to each geometry (``region`` 0 is
+        the geometry itself, so ``max_area={0: a}`` bounds every one).
+    progress : callable(fraction, message), optional
+        Called after each geometry.
+
+    Returns
+    -------
+    list of Triangulation
+        One per input geometry, in order, each as ``triangulate(g, ...)``
+        returns it: ``region`` 0 inside the geometry, ``source_index`` rows
+        of that geometry's coordinates.  A missing or empty geometry gives
+        a triangulation with no triangles (and a warning), not refined.
+
+    Raises
+    ------
+    InputError, GeotriError
+        As :func:`triangulate`, naming the geometry by its index in
+        ``geometries`` ("feature i"); also where ``geometries`` holds
+        something that is not a geometry, or ``max_area`` names a region
+        that a geometry without polygons does not have.
+
+    Examples
+    --------
+    >>> import shapely, geotri
+    >>> squares = [shapely.box(0, 0, 1, 1), None, shapely.box(5, 0, 7, 1)]
+    >>> with warnings.catch_warnings():
+    ...     warnings.simplefilter("ignore")      # feature 1 is missing
+    ...     tris = geotri.triangulate_each(squares)
+    >>> [len(t.validate()) for t in tris]
+    [2, 0, 2]
+    >>> tris[2].points.min(axis=0).tolist(), tris[2].region.tolist()
+    ([5.0, 0.0], [0, 0])
+    """
+    exterior, tolerance = _check_options(exterior, tolerance)
+    pieces = _pslg.from_each(geometries)
+    seeds = _pslg.as_seeds(holes)
+    refined = min_angle is not None or max_area is not None or conforming
+    out = []
+    for i, pslg in enumerate(pieces):
+        try:
+            tri = _constrained(pslg, seeds, exterior, tolerance, None)
+            np.subtract(tri.region, i, out=tri.region, where=tri.region >= 0)
+            if refined and len(tri):
+                tri = refine(tri, min_angle=min_angle, max_area=max_area,
+                             max_steiner=max_steiner, conforming=conforming)
+        except GeotriError as error:
+            raise type(error)(f"feature {i}: {error}") from error
+        out.append(tri)
+        if progress is not None:
+            progress((i + 1) / len(pieces), f"triangulated {i + 1} of {len(pieces)}")
+    return out
+
+
+def _check_options(exterior, tolerance):
     if exterior not in EXTERIOR_MODES:
         raise InputError(f"exterior: expected one of {EXTERIOR_MODES}, got {exterior!r}")
-    tolerance = _as_tolerance(tolerance)
-    pslg = _pslg.from_input(source, segments)
-    seeds = _pslg.as_seeds(holes)
+    return exterior, _as_tolerance(tolerance)
+
+
+def _constrained(pslg, seeds, exterior, tolerance, progress):
+    """The constrained triangulation of a PSLG, cut to its domain (no refinement)."""
     vertex_of_row, first_row, dt = distinct_delaunay(pslg.xy, tolerance, len(pslg.segments))
     xy = pslg.xy if len(first_row) == len(pslg.xy) else pslg.xy[first_row]
     seg, seg_row = _vertex_segments(pslg, vertex_of_row)
     if dt is None:
-        _pslg.warn_self_intersections(pslg, stacklevel=3)
+        _pslg.warn_self_intersections(pslg, stacklevel=4)
         return _empty(pslg, xy, first_row, vertex_of_row)
     try:
         mesh = constrained_mesh(xy, seg, np.arange(len(seg), dtype=np.int64), dt,
                                 progress=progress)
     except GeotriError:
-        _pslg.warn_self_intersections(pslg, stacklevel=3)
+        _pslg.warn_self_intersections(pslg, stacklevel=4)
         raise
     _pslg.warn_self_intersections(pslg, _suspect_parts(mesh, pslg, seg, seg_row),
-                                  stacklevel=3)
+                                  stacklevel=4)
     keep, region = _classify(mesh, pslg, xy, vertex_of_row, seeds, exterior)
     out = _assemble(mesh, pslg, xy, seg, first_row, vertex_of_row, keep, region, seeds,
                     exterior)
     if len(seg_row) < len(pslg.segments):          # zero-length pieces were dropped
         out.edge_segment = np.where(out.edge_segment >= 0, seg_row[out.edge_segment], -1)
-    if min_angle is None and max_area is None and not conforming:
-        return out
-    return refine(out, min_angle=min_angle, max_area=max_area, max_steiner=max_steiner,
-                  conforming=conforming, progress=progress)
+    return out
 
 
 def _as_tolerance(tolerance):
@@ -194,7 +273,7 @@ def _vertex_segments(pslg, vertex_of_row):
         where = ("of feature " + _pslg._list(feats)) if (feats >= 0).any() else \
             "of rows " + _pslg._list(np.flatnonzero(zero))
         warnings.warn(f"triangulate: skipped {int(zero.sum())} zero-length segment piece(s) "
-                      f"{where} (repeated or snapped vertices)", GeotriWarning, stacklevel=3)
+                      f"{where} (repeated or snapped vertices)", GeotriWarning, stacklevel=4)
     if not zero.any():
         return np.ascontiguousarray(seg, dtype=np.int64), np.arange(len(seg))
     return np.ascontiguousarray(seg[~zero], dtype=np.int64), np.flatnonzero(~zero)
@@ -213,7 +292,7 @@ def _suspect_parts(mesh, pslg, seg, seg_row):
 
 def _empty(pslg, xy, first_row, vertex_of_row):
     warnings.warn("triangulate: no triangles: fewer than 3 distinct vertices or all "
-                  "collinear", DegenerateInputWarning, stacklevel=3)
+                  "collinear", DegenerateInputWarning, stacklevel=4)
     z = None if pslg.z is None else pslg.z[first_row]
     return Triangulation(xy, np.zeros(0, np.int64), np.zeros(0, np.int64), z=z,
                          source_index=first_row, vertex_of_input=vertex_of_row)

@@ -3,10 +3,12 @@ import warnings
 
 import numpy as np
 
-from ._kernels.delaunay_sweep import delaunay_sweep
+from ._kernels import deferred
 from ._validate import as_points
 from .errors import GeotriError, GeotriWarning
 from .triangulation import Triangulation
+
+_sweep = deferred("delaunay_sweep")
 
 
 class DegenerateInputWarning(GeotriWarning):
@@ -54,7 +56,7 @@ def delaunay(points):
     xy, z = as_points(points)
     x = np.ascontiguousarray(xy[:, 0])
     y = np.ascontiguousarray(xy[:, 1])
-    tri, half, duplicate_of, status = delaunay_sweep(x, y)
+    tri, half, duplicate_of, status = _sweep.delaunay_sweep(x, y)
     if status == 3:
         raise GeotriError("internal error: a point fell outside the hull during the sweep")
     if status in (1, 2):

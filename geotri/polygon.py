@@ -41,21 +41,23 @@ from typing import NamedTuple
 import numpy as np
 import shapely
 
-from ._kernels import earclip as _earclip
-from ._kernels import diagonal as _diagonal
-from ._kernels import fan as _fan
-from ._kernels import graham as _graham
-from ._kernels import greedy as _greedy
-from ._kernels import monotone as _monotone
-from ._kernels import mwt as _mwt
-from ._kernels import polygon_check as _check
-from ._kernels import polygon_common as _common
-from ._kernels import pseudo as _pseudo
-from ._kernels import seidel as _seidel
+from ._kernels import deferred
 from . import _touching
 from ._touching import ring_name as _ring_name
 from .errors import DegenerateInputError, GeotriError, InputError
 from .predicates import orient2d
+
+_earclip = deferred("earclip")
+_diagonal = deferred("diagonal")
+_fan = deferred("fan")
+_graham = deferred("graham")
+_greedy = deferred("greedy")
+_monotone = deferred("monotone")
+_mwt = deferred("mwt")
+_check = deferred("polygon_check")
+_common = deferred("polygon_common")
+_pseudo = deferred("pseudo")
+_seidel = deferred("seidel")
 
 __all__ = ["METHODS", "Quality", "count_triangulations", "dual_tree", "flip", "generations",
            "greedy_points", "improve", "pseudo_triangulate", "quality", "triangulate", "vertices"]
@@ -239,7 +241,7 @@ def triangulate(polygon, method="earclip", *, holes=None, **options):
     if method not in METHODS:
         raise InputError(f"method: unknown {method!r}; expected one of {', '.join(METHODS)}")
     try:
-        if method in _ONE_CALL:
+        if method in _RING_KERNELS:
             return _one_call(method, polygon, holes, **options)
         poly = prepare(polygon, holes, allow_holes=method not in _NO_HOLES)
     except _RingsTouch as touch:
@@ -263,7 +265,7 @@ def _one_call(method, polygon, holes, **options):
     extra = (_seed(options.pop("seed", 0)),) if method == "seidel" else ()
     _no_options(method, options)
     coords, lens, strip = _coords_of(polygon, holes)
-    code, tri, ok = _ONE_CALL[method](coords, lens, strip, *extra)
+    code, tri, ok = _RING_KERNELS[method].triangulate_rings(coords, lens, strip, *extra)
     if code != _check.OK:
         prepare(polygon, holes)     # raises, with the details of the violation
     if code != _check.OK or not ok:
@@ -450,8 +452,6 @@ def _run_diagonal(poly, **options):
 
 
 _RING_KERNELS = {"earclip": _earclip, "monotone": _monotone, "seidel": _seidel}
-_ONE_CALL = {"earclip": _earclip.triangulate_rings, "monotone": _monotone.triangulate_rings,
-             "seidel": _seidel.triangulate_rings}
 _METHOD_RUNNERS = {"diagonal": _run_diagonal, "graham": _run_graham, "fan": _run_fan,
                    "optimal": _run_optimal, "greedy": _run_greedy, "delaunay": _run_delaunay}
 _NO_HOLES = {"diagonal", "fan", "optimal"}

@@ -20,9 +20,11 @@ more than ~1e139 for incircle, ~1e295 for orient2d).
 """
 import numpy as np
 
-from ._kernels import predicates as _k
+from ._kernels import deferred
 from ._validate import require_finite
 from .errors import InputError
+
+_k = deferred("predicates")
 
 __all__ = ["orient2d", "incircle"]
 

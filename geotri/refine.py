@@ -13,10 +13,12 @@ import warnings
 import numpy as np
 
 from ._cdt import padded
-from ._kernels import ruppert
-from ._kernels.mesh import new_stack
+from ._kernels import deferred
 from .errors import GeotriError, GeotriWarning, InputError
 from .triangulation import Triangulation
+
+ruppert = deferred("ruppert")
+_mesh = deferred("mesh")
 
 __all__ = ["refine", "RefinementWarning"]
 
@@ -34,8 +36,10 @@ class RefinementWarning(GeotriWarning):
     """Refinement stopped at its Steiner budget, or left triangles it could not fix."""
 
 
-REASONS = {ruppert.BAD: "budget", ruppert.PROTECTED: "small input angle",
-           ruppert.TOO_SMALL: "resolution"}
+def _reasons():
+    """The name of each kind of bad triangle the kernel leaves."""
+    return {ruppert.BAD: "budget", ruppert.PROTECTED: "small input angle",
+            ruppert.TOO_SMALL: "resolution"}
 
 
 def refine(tri, *, min_angle=None, max_area=None, max_steiner=None, conforming=False,
@@ -269,7 +273,7 @@ class _State:
         self.mark = np.zeros(cap_t, INDEX)
         self.stamp = np.zeros(1, np.int64)
         self.cavity = np.empty(cap_t, INDEX)
-        self.stack = new_stack(cap_v)
+        self.stack = _mesh.new_stack(cap_v)
         self.given_up = np.zeros((cap_t, 3), INDEX)   # see ruppert.give_up
 
     def arrays(self):
@@ -304,7 +308,7 @@ class _State:
         self.mark = padded(self.mark, cap_t)
         self.given_up = padded(self.given_up, cap_t)
         self.cavity = np.empty(cap_t, INDEX)
-        self.stack = new_stack(cap_v)
+        self.stack = _mesh.new_stack(cap_v)
         if queues:
             size = 2 * len(self.queue_key)
             self.queue_key = np.empty(size)
@@ -338,7 +342,7 @@ def _result(tri, state, added, status, params):
     out.unrefined = np.flatnonzero(kinds != ruppert.GOOD)
     # A bad triangle left when the work ran out is the budget's; left when
     # the work was finished, the kernel could not place a vertex for it.
-    reasons = dict(REASONS)
+    reasons = _reasons()
     if out.refinement_complete:
         reasons[ruppert.BAD] = "resolution"
     out.unrefined_reason = np.array([reasons[k] for k in kinds[out.unrefined]], dtype=object)

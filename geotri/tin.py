@@ -45,11 +45,13 @@ import numpy as np
 import shapely
 
 from . import _pslg
-from ._kernels import tin as kernels
+from ._kernels import deferred
 from .constrained import triangulate
 from .refine import refine as refine_mesh
 from .errors import DegenerateInputError, GeotriError, InputError
 from .triangulation import Triangulation
+
+kernels = deferred("tin")
 
 __all__ = ["Layer", "Tin", "Crossing", "MergeConflict", "Contours", "Raster", "Volume",
            "build_tin", "raster_grid", "CROSSING_RULES"]

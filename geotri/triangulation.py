@@ -3,8 +3,11 @@ import math
 
 import numpy as np
 
-from ._kernels import checks, parity
+from ._kernels import deferred
 from .errors import ValidationError
+
+checks = deferred("checks")
+parity = deferred("parity")
 
 #: Relative distance (to the segment length) within which a vertex created at
 #: a crossing counts as lying on its segment (plus a few ulps of the

@@ -1,0 +1,77 @@
+"""Start-up: ``import geotri`` loads no compiled kernels; the public names still all work."""
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+import geotri
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def fresh_python(code):
+    """Run ``code`` in a new interpreter importing this checkout's geotri; its stdout."""
+    done = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True,
+                          text=True, check=True)
+    return done.stdout
+
+
+def modules_after(code):
+    return set(json.loads(fresh_python(code + "\nimport json, sys\n"
+                                       "print(json.dumps(sorted(sys.modules)))")))
+
+
+def test_import_geotri_loads_no_kernels_nor_heavy_modules():
+    loaded = modules_after("import geotri")
+    heavy = {m for m in loaded if m.split(".")[0] in {"numba", "llvmlite", "scipy", "fiona",
+                                                      "rasterio", "pyproj", "pyogrio"}}
+    assert heavy == set()
+    assert {m for m in loaded if m.startswith("geotri._kernels.")} == set()
+    assert "geotri.tin" not in loaded and "geotri.polygon" not in loaded
+
+
+def test_a_first_call_loads_only_the_kernels_it_needs():
+    loaded = modules_after("import geotri\ngeotri.delaunay([[0, 0], [1, 0], [0, 1]]).validate()")
+    assert "numba" in loaded and "geotri._kernels.delaunay_sweep" in loaded
+    assert "geotri._kernels.ruppert" not in loaded and "geotri._kernels.seidel" not in loaded
+
+
+def test_every_public_name_is_reachable_and_listed():
+    assert set(geotri.__all__) <= set(dir(geotri))
+    for name in geotri.__all__:
+        assert getattr(geotri, name) is not None
+    names = json.loads(fresh_python("from geotri import *\nimport json\n"
+                                    "print(json.dumps(sorted(k for k in dir() if k[0] != '_')))"))
+    assert set(geotri.__all__) <= set(names)
+    assert geotri.tin.build_tin is not None and callable(geotri.delaunay)
+    assert callable(geotri.refine)     # not shadowed by the submodule of the same name
+
+
+def test_lazy_submodules_are_the_real_modules():
+    import importlib
+    for name in ("polygon", "predicates", "testing", "tin"):
+        assert getattr(geotri, name) is importlib.import_module(f"geotri.{name}")
+
+
+def test_unknown_attribute_is_an_attribute_error():
+    try:
+        geotri.no_such_thing
+    except AttributeError as error:
+        assert "no_such_thing" in str(error)
+    else:
+        raise AssertionError("geotri.no_such_thing did not raise")
+
+
+def test_deferred_kernels_work_from_a_fresh_interpreter():
+    out = fresh_python(
+        "import geotri, numpy as np\n"
+        "tri = geotri.triangulate(np.array([[0, 0], [4, 0], [4, 4], [0, 4.]]),"
+        " segments=[[0, 1], [1, 2], [2, 3], [3, 0]], min_angle=25)\n"
+        "tri.validate()\n"
+        "print(len(tri.triangles), geotri.predicates.orient2d([0, 0], [1, 0], [0, 1]) > 0)")
+    count, positive = out.split()
+    assert int(count) >= 2 and positive == "True"
+    tri = geotri.delaunay(np.random.default_rng(1).random((30, 2)))
+    tri.validate()
