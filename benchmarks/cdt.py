@@ -12,8 +12,14 @@ Two workloads, medians of 3 runs, time ratios against geotri in one run:
    (random straight roads and meandering rivers): geotri vs Triangle
    ``'pQ'`` (which also splits crossings), reporting whether every input
    segment is present in each output (as a chain of output segments).
+3. One call per polygon, as a script or a QGIS algorithm does it: each
+   world-map polygon part, and a 10-vertex polygon with a hole (2,000
+   calls), triangulated alone by Triangle ``'pQ'`` (vertices, segments,
+   hole seeds), by ``geotri.triangulate`` on the same arrays, on the
+   shapely polygon, and by one ``geotri.triangulate_each`` call for all;
+   times per call, in ratios to Triangle's.
 
-Run: ``.venv/bin/python benchmarks/cdt.py [--quick]``.  Skips the world map
+Run: ``.venv/bin/python benchmarks/cdt.py [--quick] [--per-call]``.  Skips the world map
 with a message if the file is absent (``apt-get install qgis-common``).
 """
 import argparse
@@ -275,14 +281,80 @@ def bench_network(n_roads, n_rivers, repeat):
     report(rows)
 
 
+# ------------------------------------------------------------------ one call per polygon
+
+
+def ring_arrays(poly):
+    """Triangle's input for one polygon: distinct vertices, ring segments, hole seeds."""
+    xy, seg, holes = pslg_of([poly])
+    return {"vertices": xy, "segments": seg, **({"holes": holes} if len(holes) else {})}
+
+
+def small_polygon():
+    """The 10-vertex polygon with a square hole of the per-call case."""
+    return shapely.Polygon([(0, 0), (6, 0), (8, 3), (6, 6), (0, 6), (-2, 3)],
+                           [[(2, 2), (2, 4), (4, 4), (4, 2)]])
+
+
+def bench_per_call(name, polys, repeat):
+    """Per-call times of Triangle and of geotri's three forms on ``polys``, one by one."""
+    inputs = [ring_arrays(p) for p in polys]
+    polys = list(polys)
+
+    def with_triangle():
+        return sum(len(triangle.triangulate(d, "pQ")["triangles"]) for d in inputs)
+
+    def with_arrays():
+        return sum(len(geotri.triangulate(d["vertices"], d["segments"], holes=d.get("holes"),
+                                          exterior="remove")) for d in inputs)
+
+    def with_shapely():
+        return sum(len(geotri.triangulate(p)) for p in polys)
+
+    def with_each():
+        return sum(len(t) for t in geotri.triangulate_each(polys))
+
+    import triangle
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", geotri.GeotriWarning)
+        timings = timed_in_turn([with_triangle, with_arrays, with_shapely, with_each], repeat)
+    base = timings[0][0]
+    print(f"{name}: {len(polys)} calls; per call, medians of {repeat} runs taken in turn")
+    print(f"  {'method':40s} {'us/call':>9s} {'x Triangle':>11s}  triangles")
+    labels = ["triangle 'pQ' (vertices, segments, seeds)", "geotri.triangulate(arrays)",
+              "geotri.triangulate(polygon)", "geotri.triangulate_each(polygons)"]
+    for label, (t, count) in zip(labels, timings):
+        print(f"  {label:40s} {t / len(polys) * 1e6:9.1f} {t / base:11.2f}  {count}")
+
+
+def bench_calls(repeat, quick):
+    geoms = load_countries()
+    if geoms is None:
+        print("world map: world_map.gpkg not found; per-polygon case skipped")
+    else:
+        polys = polygons_of(geoms)
+        bench_per_call("world map polygons, one call each", polys[:400] if quick else polys,
+                       repeat)
+    bench_per_call("10-vertex polygon with a hole", [small_polygon()] * (200 if quick else 2000),
+                   repeat)
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--quick", action="store_true", help="smaller network, 1 run")
+    parser.add_argument("--per-call", action="store_true",
+                        help="only the one-call-per-polygon case")
     args = parser.parse_args(argv)
     repeat = 1 if args.quick else 3
     geotri.triangulate(np.array([[0, 0], [1, 0], [0, 1], [1, 1]], float),
                        np.array([[0, 3], [1, 2]]))          # compile the kernels first
+    geotri.triangulate(small_polygon())
+    if args.per_call:
+        bench_calls(repeat, args.quick)
+        return 0
     bench_world(repeat)
+    print()
+    bench_calls(repeat, args.quick)
     print()
     if args.quick:
         bench_network(2_000, 20, repeat)
