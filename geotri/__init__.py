@@ -7,7 +7,8 @@
 
 ``import geotri`` is quick: the submodules ``polygon``, ``predicates``,
 ``testing`` and ``tin`` are imported when first used, and the compiled
-kernels (numba) when a function first needs one.
+kernels (numba) when a function first needs one; ``geotri.warmup()``
+compiles them all ahead (into numba's cache, for later processes too).
 """
 import importlib
 
@@ -24,6 +25,7 @@ __all__ = [
     "DegenerateInputError", "DegenerateInputWarning", "GeotriError", "GeotriWarning",
     "InputError", "RefinementWarning", "Triangulation", "ValidationError", "delaunay",
     "polygon", "predicates", "refine", "testing", "tin", "triangulate", "triangulate_each",
+    "warmup",
 ]
 
 _SUBMODULES = ("polygon", "predicates", "testing", "tin")
@@ -34,6 +36,8 @@ def __getattr__(name):
     # is imported once (importing it also binds it here).
     if name in _SUBMODULES:
         return importlib.import_module(f"{__name__}.{name}")
+    if name == "warmup":
+        return importlib.import_module(f"{__name__}._warmup").warmup
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 

@@ -214,6 +214,8 @@ def warn_self_intersections(pslg, suspects=None, stacklevel=4):
     if polygons is None or len(polygons) == 0:
         return
     if suspects is not None:
+        if len(suspects) == 0:
+            return
         polygons, part_feature = polygons[suspects], part_feature[suspects]
     bad = ~shapely.is_valid(polygons)
     if bad.any():

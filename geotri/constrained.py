@@ -32,6 +32,7 @@ parity = deferred("parity")
 __all__ = ["triangulate", "triangulate_each"]
 
 EXTERIOR_MODES = ("auto", "keep", "remove")
+FEW_PARTS = 8          # polygon parts up to which no STRtree is built for the classification
 
 
 def triangulate(source, segments=None, *, holes=None, exterior="auto", tolerance=0.0,
@@ -370,7 +371,8 @@ def _component_regions(x, y, tri, comp, count, pslg, xy_of_row):
 
 
 class _Rings:
-    """Ring segments grouped by polygon part (snapped coordinates), with bounds.
+    """Ring segments grouped by polygon part (snapped coordinates), and a tree of
+    the parts' bounds when they are many.
 
     ``xy_of_row`` gives each input row's merged/snapped coordinates.
     """
@@ -386,22 +388,34 @@ class _Rings:
         a, b = xy_of_row[rows[:, 0]], xy_of_row[rows[:, 1]]
         self.x1, self.y1 = a[:, 0].copy(), a[:, 1].copy()
         self.x2, self.y2 = b[:, 0].copy(), b[:, 1].copy()
-        lo = np.minimum(a, b)
-        hi = np.maximum(a, b)
-        nonempty = self.start[1:] > self.start[:-1]
-        starts = np.minimum(self.start[:-1], max(len(rows) - 1, 0))
-        self.lo = np.where(nonempty[:, None], np.minimum.reduceat(lo, starts), np.inf) \
-            if len(rows) else np.full((n_parts, 2), np.inf)
-        self.hi = np.where(nonempty[:, None], np.maximum.reduceat(hi, starts), -np.inf) \
-            if len(rows) else np.full((n_parts, 2), -np.inf)
-        self.tree = shapely.STRtree(shapely.box(self.lo[:, 0], self.lo[:, 1],
-                                                self.hi[:, 0], self.hi[:, 1]))
+        # Few parts (one polygon, say): every point is tested against every
+        # part, which is cheaper than building and querying a tree.
+        self.tree = None if n_parts <= FEW_PARTS else self._bounds_tree(a, b)
+
+    def _bounds_tree(self, a, b):
+        """An STRtree of the parts' bounding boxes (segments ``a`` -> ``b``)."""
+        n_parts, n_rows = len(self.feature), len(a)
+        if n_rows == 0:
+            lo, hi = np.full((n_parts, 2), np.inf), np.full((n_parts, 2), -np.inf)
+        else:
+            nonempty = (self.start[1:] > self.start[:-1])[:, None]
+            starts = np.minimum(self.start[:-1], n_rows - 1)
+            lo = np.where(nonempty, np.minimum.reduceat(np.minimum(a, b), starts), np.inf)
+            hi = np.where(nonempty, np.maximum.reduceat(np.maximum(a, b), starts), -np.inf)
+        return shapely.STRtree(shapely.box(lo[:, 0], lo[:, 1], hi[:, 0], hi[:, 1]))
+
+    def candidates(self, px, py):
+        """(point, part) pairs to test: the parts whose bounds hold the point."""
+        if self.tree is None:
+            pair = np.arange(len(px) * len(self.feature), dtype=np.int64)
+            return np.divmod(pair, len(self.feature))
+        pairs = self.tree.query(shapely.points(px, py))
+        return pairs[0].astype(np.int64), pairs[1].astype(np.int64)
 
 
 def _first_containing(px, py, rings):
     """First feature containing each point; and which points lay on a ring."""
-    pairs = rings.tree.query(shapely.points(px, py))
-    point, part = pairs[0].astype(np.int64), pairs[1].astype(np.int64)
+    point, part = rings.candidates(px, py)
     inside = parity.crossing_parity(px, py, point, part, rings.start,
                                     rings.x1, rings.y1, rings.x2, rings.y2)
     found = np.full(len(px), np.iinfo(np.int64).max, np.int64)

@@ -8,7 +8,11 @@ and ``numpy<2``, so QGIS's own GDAL bindings keep working):
 2. writes ``geotri_site.txt`` there: the folders of this Python holding
    geotri, numba and their dependencies, which the plugin puts in front of
    QGIS's ``sys.path`` before importing geotri;
-3. enables the plugin in the profile's ``QGIS/QGIS3.ini``.
+3. enables the plugin in the profile's ``QGIS/QGIS3.ini``;
+4. compiles geotri's kernels into the numba cache the plugin uses
+   (``<profile>/geotri/numba-cache``, or ``NUMBA_CACHE_DIR`` when set), in a
+   new Python process, so that the first algorithm run in QGIS does not
+   spend a minute compiling (``--no-compile`` leaves that to the first run).
 
 ``--zip PATH`` instead writes a zip for "Plugins > Install from ZIP" (then
 geotri must be importable in QGIS some other way, e.g. ``GEOTRI_SITE``).
@@ -17,6 +21,7 @@ This module imports nothing from QGIS.
 import argparse
 import os
 import shutil
+import subprocess
 import sys
 import sysconfig
 import zipfile
@@ -60,6 +65,30 @@ def site_folders():
     folders = [sysconfig.get_paths()["purelib"], sysconfig.get_paths()["platlib"],
                str(Path(geotri.__file__).resolve().parent.parent)]
     return list(dict.fromkeys(folders))
+
+
+def kernel_cache(profile="default", config_path=None):
+    """The numba cache of the plugin in this profile (the rule of its bridge.py)."""
+    return Path(os.environ.get("NUMBA_CACHE_DIR")
+                or profile_dir(profile, config_path) / "geotri" / "numba-cache")
+
+
+def compile_kernels(cache):
+    """Compile every kernel into ``cache``: ``geotri._warmup`` in a new Python.
+
+    A new process, because numba reads ``NUMBA_CACHE_DIR`` once, when it is
+    first imported; the geotri it imports is this one (the same files, so
+    the plugin finds the cached code under the same source paths).
+    """
+    import geotri
+    root = str(Path(geotri.__file__).resolve().parent.parent)
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(cache))
+    env["PYTHONPATH"] = os.pathsep.join([root] + ([env["PYTHONPATH"]]
+                                                  if env.get("PYTHONPATH") else []))
+    done = subprocess.run([sys.executable, "-m", "geotri._warmup"], env=env)
+    if done.returncode != 0:
+        raise GeotriError(f"compiling the kernels into {cache} failed (exit "
+                          f"{done.returncode}); the first run in QGIS will compile them")
 
 
 def _copy_plugin(target):
@@ -127,6 +156,9 @@ def add_arguments(parser):
     parser.add_argument("--config-path", help="QGIS settings folder (default: "
                         "$QGIS_CUSTOM_CONFIG_PATH, else QGIS's standard one)")
     parser.add_argument("--zip", metavar="PATH", help="write the plugin zip instead")
+    parser.add_argument("--no-compile", action="store_true",
+                        help="do not compile the kernels into the plugin's cache now "
+                             "(the first run in QGIS then takes a minute longer)")
 
 
 def run(args):
@@ -134,7 +166,13 @@ def run(args):
         print(build_zip(args.zip))
         return 0
     target = install(args.profile, args.config_path)
-    print(f"installed {target} and enabled it; restart QGIS (Processing Toolbox: geotri)")
+    print(f"installed {target} and enabled it", flush=True)
+    if not args.no_compile:
+        cache = kernel_cache(args.profile, args.config_path)
+        print(f"compiling kernels into {cache} (first run only, about a minute)...",
+              flush=True)
+        compile_kernels(cache)
+    print("restart QGIS (Processing Toolbox: geotri)")
     return 0
 
 

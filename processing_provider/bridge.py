@@ -60,9 +60,7 @@ def geotri_module():
     global _geotri, _import_error
     if _geotri is None and _import_error is None:
         _add_sites(_extra_sites())
-        # site-packages may be read-only: numba's cache goes to the QGIS profile.
-        os.environ.setdefault("NUMBA_CACHE_DIR", os.path.join(
-            QgsApplication.qgisSettingsDirPath(), "geotri", "numba-cache"))
+        os.environ.setdefault("NUMBA_CACHE_DIR", kernel_cache_dir())
         # QGIS has already loaded the system GEOS into the process's global symbol
         # scope; a shapely wheel's own (newer) GEOS would then get its calls
         # resolved half to the system copy (GEOSException on the first call that
@@ -79,6 +77,19 @@ def geotri_module():
         finally:
             sys.setdlopenflags(flags)
     return _geotri
+
+
+def kernel_cache_dir():
+    """numba's cache of compiled kernels: ``NUMBA_CACHE_DIR``, else in the QGIS
+    profile (site-packages may be read-only); ``geotri qgis-install`` fills it."""
+    return os.environ.get("NUMBA_CACHE_DIR") or os.path.join(
+        QgsApplication.qgisSettingsDirPath(), "geotri", "numba-cache")
+
+
+def kernels_cached():
+    """Whether compiled kernels are in the cache (if not, the first run compiles them)."""
+    return any(name.endswith(".nbi")
+               for _, _, files in os.walk(kernel_cache_dir()) for name in files)
 
 
 def import_error():

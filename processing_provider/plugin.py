@@ -1,13 +1,18 @@
-"""The plugin object QGIS creates: registers the provider, nothing else."""
-from qgis.core import QgsApplication
+"""The plugin object QGIS creates: registers the provider; in the GUI, on a first
+load with an empty kernel cache, compiles the kernels in a background task."""
+from qgis.core import QgsApplication, QgsTask
 
+from . import bridge
 from .provider import GeotriProvider
+
+COMPILING = "compiling kernels (first run only)..."
 
 
 class GeotriPlugin:
     def __init__(self, iface):
         self.iface = iface
         self.provider = None
+        self.warmup_task = None
 
     def initProcessing(self):
         """Called by QGIS and by qgis_process (which never calls initGui)."""
@@ -20,8 +25,22 @@ class GeotriPlugin:
 
     def initGui(self):
         self.initProcessing()
+        if bridge.geotri_module() is not None and not bridge.kernels_cached():
+            self.iface.messageBar().pushInfo("geotri", COMPILING)
+            self.warmup_task = start_warmup()
 
     def unload(self):
         if self.provider is not None:
             QgsApplication.processingRegistry().removeProvider(self.provider)
             self.provider = None
+
+
+def start_warmup():
+    """A QgsTask, started, that compiles every kernel (``geotri.warmup``) into the cache."""
+    task = QgsTask.fromFunction(f"geotri: {COMPILING}", _warm_up)
+    QgsApplication.taskManager().addTask(task)
+    return task
+
+
+def _warm_up(task):
+    bridge.geotri_module().warmup(lambda fraction, message: task.setProgress(100 * fraction))

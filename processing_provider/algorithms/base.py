@@ -76,10 +76,9 @@ class GeotriAlgorithm(QgsProcessingAlgorithm):
     def processAlgorithm(self, parameters, context, feedback):
         geotri = bridge.require_geotri()
         global _compiled_message_shown
-        if not _compiled_message_shown:
-            feedback.pushInfo("geotri: compiled kernels are cached; the first run on a "
-                              "machine compiles them (up to a minute)…")
-            _compiled_message_shown = True
+        if not _compiled_message_shown and not bridge.kernels_cached():
+            feedback.pushInfo("geotri: compiling kernels (first run only)...")
+        _compiled_message_shown = True
         try:
             with warnings.catch_warnings(record=True) as caught:
                 warnings.simplefilter("always")

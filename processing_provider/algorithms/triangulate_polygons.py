@@ -41,7 +41,6 @@ class TriangulatePolygonsAlgorithm(GeotriAlgorithm):
         self.addOutput(QgsProcessingOutputNumber("TRIANGLES", "Number of triangles"))
 
     def compute(self, geotri, parameters, context, feedback):
-        import shapely
         polygon = bridge.optional_module("polygon")
         if polygon is None:
             raise QgsProcessingException("this geotri has no geotri.polygon module yet")
@@ -57,22 +56,14 @@ class TriangulatePolygonsAlgorithm(GeotriAlgorithm):
         progress = phases.callback(1)
         # All parts' vertices and triangles, written at the end in one pass.
         xys, tris, fids, parts, offset = [], [], [], [], 0
-        for i, (geom, fid) in enumerate(zip(feats.geoms, feats.fids.tolist())):
-            progress(i / max(len(feats), 1))
-            for part, poly in enumerate(shapely.get_parts(geom)):
-                try:
-                    tri = polygon.triangulate(poly, method=method)
-                except KeyError:
-                    raise QgsProcessingException(
-                        f"method {method!r} is not available in this geotri yet") from None
-                except geotri.GeotriError as exc:
-                    raise QgsProcessingException(f"INPUT feature {fid}: {exc}") from None
-                xy = polygon.vertices(poly)
-                xys.append(xy)
-                tris.append(np.asarray(tri, dtype=np.int64).reshape(-1, 3) + offset)
-                fids.append(np.full(len(tri), fid, dtype=np.int64))
-                parts.append(np.full(len(tri), part, dtype=np.int64))
-                offset += len(xy)
+        pieces = (_delaunay_pieces(geotri, feats, progress) if method == "delaunay"
+                  else _classic_pieces(geotri, polygon, method, feats, progress))
+        for xy, tri, fid, part in pieces:
+            xys.append(xy)
+            tris.append(tri + offset)
+            fids.append(np.full(len(tri), fid, dtype=np.int64))
+            parts.append(np.full(len(tri), part, dtype=np.int64))
+            offset += len(xy)
         phases.done(1)
         xy = np.concatenate(xys) if xys else np.zeros((0, 2))
         tri = np.concatenate(tris) if tris else np.zeros((0, 3), np.int64)
@@ -85,3 +76,39 @@ class TriangulatePolygonsAlgorithm(GeotriAlgorithm):
                                   feedback, phases.callback(2))
         phases.done(2)
         return {"OUTPUT": dest, "TRIANGLES": total}
+
+
+def _classic_pieces(geotri, polygon, method, feats, progress):
+    """(vertices, triangles, fid, part) of every polygon part, one call each."""
+    import shapely
+    for i, (geom, fid) in enumerate(zip(feats.geoms, feats.fids.tolist())):
+        progress(i / max(len(feats), 1))
+        for part, poly in enumerate(shapely.get_parts(geom)):
+            try:
+                tri = polygon.triangulate(poly, method=method)
+            except KeyError:
+                raise QgsProcessingException(
+                    f"method {method!r} is not available in this geotri yet") from None
+            except geotri.GeotriError as exc:
+                raise QgsProcessingException(f"INPUT feature {fid}: {exc}") from None
+            yield polygon.vertices(poly), np.asarray(tri, dtype=np.int64).reshape(-1, 3), fid, part
+
+
+def _delaunay_pieces(geotri, feats, progress):
+    """As ``_classic_pieces``, by one ``geotri.triangulate_each`` call for all
+    parts (one call per part cost more in Python than in the kernels); the
+    rings must be valid, as for the other methods."""
+    import shapely
+    polys, owner = shapely.get_parts(np.asarray(feats.geoms, dtype=object), return_index=True)
+    part = np.arange(len(owner)) - np.searchsorted(owner, owner)   # part number in its feature
+    fids = np.asarray(feats.fids)[owner]
+    bad = np.flatnonzero(~shapely.is_valid(polys))
+    if len(bad):
+        raise QgsProcessingException(f"INPUT feature {int(fids[bad[0]])}: "
+                                     f"{shapely.is_valid_reason(polys[bad[0]])}")
+    try:
+        result = geotri.triangulate_each(polys, progress=lambda f, m: progress(f))
+    except geotri.GeotriError as exc:
+        raise QgsProcessingException(f"INPUT (polygon parts in layer order): {exc}") from None
+    for tri, fid, k in zip(result, fids.tolist(), part.tolist()):
+        yield tri.points, tri.triangles, fid, k

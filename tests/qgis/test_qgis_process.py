@@ -151,23 +151,58 @@ def test_without_geotri_the_message_says_how_to_install(env, tmp_path):
     assert "geotri qgis-install" in out.stdout + out.stderr
 
 
+def cache_files(folder):
+    return sorted(p.relative_to(folder) for p in folder.rglob("*") if p.is_file())
+
+
 def test_qgis_install_into_a_profile_then_run(tmp_path):
-    """python -m geotri.qgis_install: copy, record this venv, enable; no PYTHONPATH."""
+    """python -m geotri.qgis_install: copy, record this venv, enable, compile the
+    kernels into the plugin's cache; then QGIS runs without PYTHONPATH and
+    without compiling anything (numba writes no new cache file)."""
     config = tmp_path / "qgis"
+    base = {k: v for k, v in os.environ.items()
+            if k not in ("PYTHONPATH", "QGIS_PLUGINPATH", "GEOTRI_SITE", "NUMBA_CACHE_DIR")}
     out = subprocess.run([sys.executable, "-m", "geotri.qgis_install", "--config-path",
-                          str(config)], capture_output=True, text=True, cwd=tmp_path)
+                          str(config)], capture_output=True, text=True, cwd=tmp_path,
+                         env=dict(base, PYTHONPATH=str(REPO)), timeout=1800)
     assert out.returncode == 0, out.stderr
+    assert "compiling kernels" in out.stdout
     plugin = config / "profiles" / "default" / "python" / "plugins" / "geotri_processing"
     assert (plugin / "metadata.txt").exists() and (plugin / "geotri_site.txt").exists()
     assert "geotri_processing=true" in (config / "profiles/default/QGIS/QGIS3.ini").read_text()
-    env = {k: v for k, v in os.environ.items()
-           if k not in ("PYTHONPATH", "QGIS_PLUGINPATH", "GEOTRI_SITE")}
-    env.update(QT_QPA_PLATFORM="offscreen", QGIS_CUSTOM_CONFIG_PATH=str(config),
+    cache = config / "profiles" / "default" / "geotri" / "numba-cache"
+    compiled = cache_files(cache)
+    assert sum(p.suffix == ".nbc" for p in compiled) > 20     # every kernel module's code
+    env = dict(base, QT_QPA_PLATFORM="offscreen", QGIS_CUSTOM_CONFIG_PATH=str(config),
                XDG_RUNTIME_DIR=str(tmp_path))
     src = feature_collection(tmp_path / "p.geojson",
                              shapely.points([(7, 50), (7.1, 50), (7, 50.1), (7.1, 50.1)]))
     res = run_json(env, "delaunay", INPUT=src, OUTPUT=tmp_path / "d.gpkg")
     assert res["results"]["TRIANGLES"] == 2
+    rng = np.random.default_rng(3)
+    xy = 0.01 * rng.random((200, 2)) + [7.0, 50.0]
+    pts = feature_collection(tmp_path / "z.geojson", shapely.points(xy),
+                             [{"h": float(100 + 10 * x)} for x, _ in xy])
+    line = feature_collection(tmp_path / "l.geojson", [shapely.LineString(
+        [(7.002, 50.002, 170.0), (7.008, 50.008, 170.0)])])
+    res = run_json(env, "buildtin", INPUT=pts, Z_FIELD="h", BREAKLINES=line, MIN_ANGLE=20,
+                   OUTPUT=tmp_path / "t.gpkg", RASTER=tmp_path / "t.tif", CELL_SIZE=50,
+                   CONTOURS=tmp_path / "k.gpkg", CONTOUR_INTERVAL=0.01,
+                   EDGES=tmp_path / "e.gpkg", NODES=tmp_path / "n.gpkg", MESH=tmp_path / "t.2dm")
+    assert res["results"]["TRIANGLES"] > 0
+    assert not any("compiling kernels" in line for line in res["log"]["info"])
+    holed = feature_collection(tmp_path / "h.geojson", [shapely.Polygon(
+        [(0, 0), (40, 0), (40, 40), (0, 40)], [[(10, 10), (20, 10), (20, 20)]])])
+    square = feature_collection(tmp_path / "s.geojson", [shapely.box(0, 0, 40, 40)])
+    for method in range(6):
+        res = run_json(env, "triangulatepolygons", INPUT=holed if method != 3 else square,
+                       METHOD=method, WORKING_CRS="EPSG:3857", OUTPUT=tmp_path / f"m{method}.gpkg")
+        assert res["results"]["TRIANGLES"] == (2 if method == 3 else 7 + 2 - 2)
+    res = run_json(env, "tininterpolation", INPUT=pts, Z_FIELD="h", CELL_SIZE=100,
+                   OUTPUT=tmp_path / "i.tif")
+    res = run_json(env, "constraineddelaunay", INPUT=holed, WORKING_CRS="EPSG:3857",
+                   MIN_ANGLE=25, OUTPUT=tmp_path / "c.gpkg")
+    assert cache_files(cache) == compiled        # loaded from the cache, none compiled
 
 
 def test_plugin_zip(tmp_path):

@@ -1,0 +1,156 @@
+"""Compile every kernel once, on tiny inputs, so that later runs load them from the cache.
+
+numba compiles a kernel the first time it is called and, with ``cache=True``,
+writes the machine code to ``NUMBA_CACHE_DIR`` (or ``__pycache__``); a later
+process with the same geotri files loads it from there in milliseconds.  A
+first call of the whole library compiles for about a minute, which is why
+``geotri qgis-install`` runs this into the QGIS plugin's cache.
+
+Run as ``python -m geotri._warmup`` (prints each step).
+"""
+import sys
+import warnings
+
+import numpy as np
+
+STEPS = ("predicates", "delaunay", "constrained", "refinement", "tin", "tin products",
+         "polygon methods", "polygon tools")
+
+
+def warmup(progress=None):
+    """Compile (or load from numba's cache) every geotri kernel, on tiny inputs.
+
+    Parameters
+    ----------
+    progress : callable(fraction, message), optional
+        Called before each step, with the fraction done and the step's name.
+
+    Examples
+    --------
+    >>> import geotri
+    >>> geotri.warmup(lambda fraction, message: None)
+    """
+    import geotri
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")            # degenerate tiny inputs warn
+        for i, (name, step) in enumerate(zip(STEPS, _STEPS)):
+            if progress is not None:
+                progress(i / len(STEPS), name)
+            step(geotri)
+    if progress is not None:
+        progress(1.0, "done")
+
+
+def _predicates(geotri):
+    geotri.predicates.orient2d([0, 0], [1, 0], [0, 1])
+    geotri.predicates.incircle([0, 0], [1, 0], [0, 1], [0.3, 0.3])
+
+
+def _delaunay(geotri):
+    for xy in (_square(), np.vstack([_square(), _square()])):      # with duplicates
+        geotri.delaunay(xy).validate()
+
+
+def _constrained(geotri):
+    import shapely
+    square = shapely.Polygon(_square() * 4, [_square() + 1.5])
+    lines = [shapely.LineString([(0, 0), (4, 4)]), shapely.LineString([(0, 4), (4, 0)])]
+    geotri.triangulate([square, *lines]).validate()
+    geotri.triangulate(square, exterior="keep", tolerance=1e-9).validate()
+    geotri.triangulate(_square() * 4, [[0, 1], [1, 2]], holes=[[3.9, 0.5]],
+                       exterior="remove").validate()
+    geotri.triangulate(shapely.MultiLineString([[(0, 0), (4, 0), (4, 4), (0, 0)]])).validate()
+    geotri.triangulate_each([square, None])[0].validate()
+
+
+def _refinement(geotri):
+    import shapely
+    square = shapely.Polygon(_square() * 4, [_square() + 1.5])
+    geotri.triangulate(square, min_angle=30, max_area=0.5).validate()
+    geotri.triangulate(square, max_area={0: 0.5}, conforming=True).validate()
+    geotri.triangulate(square, min_angle=30, max_steiner=2).validate()
+
+
+def _tin(geotri):
+    return _a_tin(geotri).validate()
+
+
+def _a_tin(geotri):
+    import shapely
+    rng = np.random.default_rng(0)
+    points = np.column_stack([rng.random((40, 2)) * 10, rng.random(40)])
+    road = shapely.LineString([(1, 1, 5), (9, 9, 5)])
+    river = shapely.LineString([(1, 9, 1), (9, 1, 2)])
+    return geotri.tin.build_tin(points, breaklines=[road, river],
+                                soft_breaklines=[shapely.LineString([(1, 5), (9, 5)])],
+                                boundary=shapely.box(0.5, 0.5, 9.5, 9.5),
+                                holes=[shapely.box(4, 6, 5, 7)], max_edge=8.0,
+                                tolerance=1e-6, min_angle=20)
+
+
+def _tin_products(geotri):
+    tin = _a_tin(geotri)
+    tin.slope, tin.aspect
+    tin.interpolate(np.array([5.0, 2.0]), np.array([5.0, 3.0]))
+    tin.contours(interval=0.25)
+    tin.to_raster(1.0)
+    tin.volume(0.5)
+    geotri.tin.build_tin(_square_xyz(), max_edge=0.5).validate()
+
+
+def _polygon_methods(geotri):
+    import shapely
+    square = shapely.Polygon(_square() * 4)
+    holed = shapely.Polygon(_square() * 4, [_square() + 1.5])
+    touching = shapely.Polygon(_square() * 4, [[(4, 4), (2, 3), (3, 2)]])
+    for method in geotri.polygon.METHODS:
+        for polygon in (square, holed, touching):
+            try:
+                geotri.polygon.triangulate(polygon, method)
+            except geotri.InputError:      # a method that takes no holes
+                pass
+    for objective in geotri.polygon.OBJECTIVES:
+        geotri.polygon.triangulate(square, "optimal", objective=objective)
+    for bad in (shapely.Polygon([(0, 0), (2, 2), (2, 0), (0, 2)]),           # bow-tie
+                shapely.Polygon(_square() * 4, [[(1, 1), (5, 1), (5, 2)]])):  # hole crossing out
+        try:
+            geotri.polygon.triangulate(bad, "monotone")
+        except geotri.InputError:
+            pass
+
+
+def _polygon_tools(geotri):
+    poly = geotri.polygon
+    square = [(0, 0), (4, 0), (4, 1), (0, 1)]
+    poly.count_triangulations(square)
+    poly.dual_tree([[0, 1, 2], [0, 2, 3], [0, 3, 4]])
+    poly.quality(square, [[0, 1, 3], [1, 2, 3]])
+    poly.improve(square, [[0, 1, 3], [1, 2, 3]])
+    poly.flip([(0, 0), (1, 0), (1, 1), (0, 1)], [[0, 1, 2], [0, 2, 3]], (0, 2))
+    poly.pseudo_triangulate([(0, 0), (3, 2), (0, 4), (1, 2)])
+    points = np.random.default_rng(1).random((12, 2))
+    poly.greedy_points(points)
+    poly.generations(points)
+
+
+def _square():
+    return np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
+
+
+def _square_xyz():
+    return np.column_stack([_square() * 4, np.arange(4.0)])
+
+
+_STEPS = (_predicates, _delaunay, _constrained, _refinement, _tin, _tin_products,
+          _polygon_methods, _polygon_tools)
+
+
+def main():
+    def say(fraction, message):
+        print(f"  [{fraction:4.0%}] {message}", flush=True)
+    warmup(say)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
