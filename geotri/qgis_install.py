@@ -83,8 +83,8 @@ def compile_kernels(cache):
     import geotri
     root = str(Path(geotri.__file__).resolve().parent.parent)
     env = dict(os.environ, NUMBA_CACHE_DIR=str(cache))
-    env["PYTHONPATH"] = os.pathsep.join([root] + ([env["PYTHONPATH"]]
-                                                  if env.get("PYTHONPATH") else []))
+    paths = [p for p in env.get("PYTHONPATH", "").split(os.pathsep) if p and p != root]
+    env["PYTHONPATH"] = os.pathsep.join([root, *paths])
     done = subprocess.run([sys.executable, "-m", "geotri._warmup"], env=env)
     if done.returncode != 0:
         raise GeotriError(f"compiling the kernels into {cache} failed (exit "

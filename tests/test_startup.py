@@ -75,3 +75,21 @@ def test_deferred_kernels_work_from_a_fresh_interpreter():
     assert int(count) >= 2 and positive == "True"
     tri = geotri.delaunay(np.random.default_rng(1).random((30, 2)))
     tri.validate()
+
+
+def test_warmup_runs_every_step_and_reports_progress():
+    seen = []
+    geotri.warmup(lambda fraction, message: seen.append((fraction, message)))
+    fractions = [f for f, _ in seen]
+    assert fractions == sorted(fractions) and fractions[0] == 0 and fractions[-1] == 1.0
+    from geotri._warmup import STEPS
+    assert [m for _, m in seen] == [*STEPS, "done"]
+
+
+def test_qgis_install_compiles_into_the_cache_the_plugin_reads(monkeypatch, tmp_path):
+    from geotri import qgis_install
+    monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
+    assert qgis_install.kernel_cache(config_path=tmp_path) == \
+        tmp_path / "profiles" / "default" / "geotri" / "numba-cache"
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "elsewhere"))
+    assert qgis_install.kernel_cache(config_path=tmp_path) == tmp_path / "elsewhere"
