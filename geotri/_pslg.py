@@ -180,7 +180,8 @@ def _flatten(geoms):
                       GeotriWarning, stacklevel=4)
     geoms, feature = geoms[~empty], feature[~empty]
     while True:
-        multi = np.isin(shapely.get_type_id(geoms), _COLLECTIONS)
+        kind = shapely.get_type_id(geoms)
+        multi = (kind >= _COLLECTIONS[0]) & (kind <= _COLLECTIONS[-1])   # cheaper than np.isin
         if not multi.any():
             break
         geoms, (feature,) = _expand(geoms, multi, shapely.get_parts, feature)
