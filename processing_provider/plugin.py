@@ -27,7 +27,8 @@ class GeotriPlugin:
         self.initProcessing()
         if bridge.geotri_module() is not None and not bridge.kernels_cached():
             self.iface.messageBar().pushInfo("geotri", COMPILING)
-            self.warmup_task = start_warmup()
+            self.warmup_task = warmup_task()
+            QgsApplication.taskManager().addTask(self.warmup_task)
 
     def unload(self):
         if self.provider is not None:
@@ -35,11 +36,9 @@ class GeotriPlugin:
             self.provider = None
 
 
-def start_warmup():
-    """A QgsTask, started, that compiles every kernel (``geotri.warmup``) into the cache."""
-    task = QgsTask.fromFunction(f"geotri: {COMPILING}", _warm_up)
-    QgsApplication.taskManager().addTask(task)
-    return task
+def warmup_task():
+    """A QgsTask that compiles every kernel (``geotri.warmup``) into the cache."""
+    return QgsTask.fromFunction(f"geotri: {COMPILING}", _warm_up)
 
 
 def _warm_up(task):
