@@ -52,13 +52,15 @@ import numpy as np
 import shapely
 
 from . import _pslg
-from ._kernels import tin as kernels
+from ._kernels import deferred
 from .constrained import triangulate
 from .predicates import orient2d
 from .refine import refine as refine_mesh
 from ._options import CROSSING_RULES
 from .errors import DegenerateInputError, GeotriError, GeotriWarning, InputError
 from .triangulation import Triangulation
+
+kernels = deferred("tin")
 
 __all__ = ["Layer", "Tin", "Crossing", "MergeConflict", "Contours", "Raster", "Volume",
            "ExtrapolatedZWarning", "build_tin", "raster_grid", "CROSSING_RULES", "SOURCE_NAMES"]

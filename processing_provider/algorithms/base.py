@@ -78,10 +78,9 @@ class GeotriAlgorithm(QgsProcessingAlgorithm):
     def processAlgorithm(self, parameters, context, feedback):
         geotri = bridge.require_geotri()
         global _compiled_message_shown
-        if not _compiled_message_shown:
-            feedback.pushInfo("geotri: compiled kernels are cached; the first run on a "
-                              "machine compiles them (up to a minute)…")
-            _compiled_message_shown = True
+        if not _compiled_message_shown and not bridge.kernels_cached():
+            feedback.pushInfo("geotri: compiling kernels (first run only)...")
+        _compiled_message_shown = True
         # geotri's warnings reach this run's log as they come (bridge.RunLog).
         self.log = bridge.RunLog(feedback, geotri.GeotriWarning)
         try:

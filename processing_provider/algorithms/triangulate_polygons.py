@@ -44,7 +44,6 @@ class TriangulatePolygonsAlgorithm(GeotriAlgorithm):
         self.addOutput(QgsProcessingOutputNumber("TRIANGLES", "Number of triangles"))
 
     def compute(self, geotri, parameters, context, feedback):
-        import shapely
         polygon = bridge.optional_module("polygon")
         if polygon is None:
             raise QgsProcessingException("this geotri has no geotri.polygon module yet")
@@ -63,24 +62,16 @@ class TriangulatePolygonsAlgorithm(GeotriAlgorithm):
         progress = phases.callback(1)
         # All parts' vertices and triangles, written at the end in one pass.
         xys, zs, tris, fids, parts, offset = [], [], [], [], [], 0
-        for i, (geom, fid) in enumerate(zip(feats.geoms, feats.fids.tolist())):
-            progress(i / max(len(feats), 1))
-            for part, poly in enumerate(parts_without_overlap(geom, fid, feedback)):
-                try:
-                    tri = polygon.triangulate(poly, method=method)
-                except KeyError:
-                    raise QgsProcessingException(
-                        f"method {method!r} is not available in this geotri yet") from None
-                except geotri.GeotriError as exc:
-                    raise QgsProcessingException(f"INPUT feature {fid}: {exc}") from None
-                xy = polygon.vertices(poly)
-                xys.append(xy)
-                if has_z:
-                    zs.append(vertex_z(poly))
-                tris.append(np.asarray(tri, dtype=np.int64).reshape(-1, 3) + offset)
-                fids.append(np.full(len(tri), fid, dtype=np.int64))
-                parts.append(np.full(len(tri), part, dtype=np.int64))
-                offset += len(xy)
+        every_part = list(polygon_parts(feats, feedback))
+        pieces = (_delaunay_pieces(geotri, every_part, progress) if method == "delaunay"
+                  else _classic_pieces(geotri, polygon, method, every_part, progress))
+        for xy, z, tri, fid, part in pieces:
+            xys.append(xy)
+            zs.append(z)
+            tris.append(tri + offset)
+            fids.append(np.full(len(tri), fid, dtype=np.int64))
+            parts.append(np.full(len(tri), part, dtype=np.int64))
+            offset += len(xy)
         phases.done(1)
         xy = np.concatenate(xys) if xys else np.zeros((0, 2))
         tri = np.concatenate(tris) if tris else np.zeros((0, 3), np.int64)
@@ -118,3 +109,44 @@ def vertex_z(poly):
     import shapely
     rings = [poly.exterior, *poly.interiors]
     return np.concatenate([shapely.get_coordinates(r, include_z=True)[:-1, 2] for r in rings])
+
+
+def polygon_parts(feats, feedback):
+    """(polygon, fid, part number) of every feature's parts, overlapping ones unioned."""
+    for geom, fid in zip(feats.geoms, feats.fids.tolist()):
+        for part, poly in enumerate(parts_without_overlap(geom, fid, feedback)):
+            yield poly, fid, part
+
+
+def _classic_pieces(geotri, polygon, method, every_part, progress):
+    """(vertices, z, triangles, fid, part) of every polygon part, one call each."""
+    for i, (poly, fid, part) in enumerate(every_part):
+        progress(i / max(len(every_part), 1))
+        try:
+            tri = polygon.triangulate(poly, method=method)
+        except KeyError:
+            raise QgsProcessingException(
+                f"method {method!r} is not available in this geotri yet") from None
+        except geotri.GeotriError as exc:
+            raise QgsProcessingException(f"INPUT feature {fid}: {exc}") from None
+        yield (polygon.vertices(poly), vertex_z(poly),
+               np.asarray(tri, dtype=np.int64).reshape(-1, 3), fid, part)
+
+
+def _delaunay_pieces(geotri, every_part, progress):
+    """As ``_classic_pieces``, by one ``geotri.triangulate_each`` call for all
+    parts (one call per part cost more in Python than in the kernels); the
+    rings must be valid, as for the other methods."""
+    import shapely
+    polys = np.array([poly for poly, _, _ in every_part], dtype=object)
+    bad = np.flatnonzero(~shapely.is_valid(polys)) if len(polys) else []
+    if len(bad):
+        raise QgsProcessingException(f"INPUT feature {every_part[bad[0]][1]}: "
+                                     f"{shapely.is_valid_reason(polys[bad[0]])}")
+    try:
+        result = geotri.triangulate_each(polys, progress=lambda f, m=None: progress(f))
+    except geotri.GeotriError as exc:
+        raise QgsProcessingException(f"INPUT (polygon parts in layer order): {exc}") from None
+    for tri, (_, fid, part) in zip(result, every_part):
+        z = np.full(len(tri.points), np.nan) if tri.z is None else np.asarray(tri.z)
+        yield tri.points, z, np.asarray(tri.triangles, dtype=np.int64), fid, part
