@@ -12,13 +12,14 @@ import warnings
 
 import numpy as np
 
+from . import _memory
 from ._cdt import padded
 from ._kernels import ruppert
 from ._kernels.mesh import new_stack
 from .errors import GeotriError, GeotriWarning, InputError
 from .triangulation import Triangulation
 
-__all__ = ["refine", "RefinementWarning"]
+__all__ = ["refine", "RefinementWarning", "steiner_memory_limit"]
 
 STEPS = 20_000         # kernel steps between progress reports
 SAFE_ANGLE = 33.9      # above this, refinement may not terminate before the budget
@@ -28,6 +29,9 @@ MAX_ANGLE = 60.0
 RESOLUTION = 64 * np.finfo(float).eps
 OFF_CENTRE_MARGIN = 0.95   # off-centres a little closer than the bound needs
 INDEX = np.int32           # the kernel's vertex, edge and triangle numbers
+# Bytes of a mesh vertex at its peak (see _peak_bytes_per_vertex): the
+# result's int64 arrays and classification, per vertex (about two triangles).
+RESULT_BYTES_PER_VERTEX = 2 * (3 * 8 * 3 + 8 + 8) + 16 + 8 + 8 + 8
 
 
 class RefinementWarning(GeotriWarning):
@@ -61,8 +65,14 @@ def refine(tri, *, min_angle=None, max_area=None, max_steiner=None, conforming=F
     max_steiner : int, optional
         A hard limit on the Steiner points added.  Default: ``20 * n +
         10_000`` for n vertices, plus four times the domain area over the
-        smallest area bound.  When reached, the result has
+        smallest area bound; but never more than a mesh that fits in half
+        the memory available (about 1.2 kB per vertex, see
+        :func:`steiner_memory_limit`).  When reached, the result has
         ``refinement_complete = False`` and a :class:`RefinementWarning`.
+        A larger ``max_steiner`` is lowered to that limit too, unless the
+        refinement would need more points than fit: then an
+        :class:`InputError` gives the estimated vertex count and memory
+        before anything is allocated.
     conforming : bool
         Also split every constraint subsegment that is not a Delaunay edge,
         so the result is a conforming Delaunay triangulation (alone, it adds
@@ -198,18 +208,60 @@ def _positive_area(value, name):
 
 
 def _budget(max_steiner, n, tri, region_area):
-    if max_steiner is not None:
-        if not isinstance(max_steiner, numbers.Integral) or max_steiner < 0:
-            raise InputError(f"max_steiner: expected an integer >= 0, got {max_steiner!r}")
-        return int(max_steiner)
-    budget = 20 * n + 10_000
+    """The Steiner budget: the given or default one, within what memory holds."""
+    if max_steiner is not None and (not isinstance(max_steiner, numbers.Integral)
+                                    or max_steiner < 0):
+        raise InputError(f"max_steiner: expected an integer >= 0, got {max_steiner!r}")
+    needed = _expected_steiner(n, tri, region_area)
+    limit = steiner_memory_limit(n)
+    if max_steiner is None:
+        return min(needed, limit)
+    if max_steiner > limit and needed > limit:
+        wanted = n + min(int(max_steiner), needed)
+        raise InputError(
+            f"refine: max_steiner {max_steiner:,} with this max_area allows a mesh of about "
+            f"{wanted:,} vertices, which would need about "
+            f"{_memory.format_bytes(wanted * _peak_bytes_per_vertex())} of memory; "
+            f"{_memory.format_bytes(_memory.available_bytes())} is available, enough for "
+            f"about {limit:,} Steiner points: lower max_steiner or raise max_area")
+    # A larger limit could only be reached by an estimate gone wrong; stop
+    # at what fits rather than fail in the middle.
+    return min(int(max_steiner), limit)
+
+
+def _expected_steiner(n, tri, region_area):
+    """Steiner points a refinement typically needs: 20 per vertex + 10,000 for
+    the angle bound, and four per smallest area bound over the domain."""
+    expected = 20 * n + 10_000
     smallest = region_area.min()
     if np.isfinite(smallest):
         corners = tri.points[tri.triangles]
         d1, d2 = corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]
         area = 0.5 * np.abs(d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]).sum()
-        budget += int(min(4 * area / smallest, 1e9))
-    return budget
+        expected += int(min(4 * area / smallest, 2.0 ** 62))
+    return expected
+
+
+def steiner_memory_limit(n):
+    """The most Steiner points a refinement of ``n`` vertices may add: the
+    mesh must fit in the memory one result may take (half the available
+    memory, :mod:`geotri._memory`) and in the kernel's int32 indices.
+
+    Examples
+    --------
+    >>> steiner_memory_limit(1000) > 10_000
+    True
+    """
+    vertices = min(_memory.usable_bytes() // _peak_bytes_per_vertex(),
+                   np.iinfo(INDEX).max // 12)       # see _require_index_room and grow
+    return max(int(vertices) - n, 0)
+
+
+def _peak_bytes_per_vertex():
+    """Memory per mesh vertex at the peak of a refinement: the kernel's
+    arrays (_State) at up to twice the vertex count (capacity doubles), old
+    and new copies at once while they grow, then the result's arrays."""
+    return 3 * _State.bytes_per_capacity() + RESULT_BYTES_PER_VERTEX
 
 
 def _grown(a, size, dtype=None):
@@ -271,6 +323,16 @@ class _State:
         self.cavity = np.empty(cap_t, INDEX)
         self.stack = new_stack(cap_v)
         self.given_up = np.zeros((cap_t, 3), INDEX)   # see ruppert.give_up
+
+    @staticmethod
+    def bytes_per_capacity():
+        """Bytes of all the arrays per vertex of capacity (a triangle
+        capacity of two per vertex), as ``__init__`` and ``grow`` size them."""
+        i, f = np.dtype(INDEX).itemsize, 8
+        per_vertex = 3 * f + i + 3 * i + i + 8             # x y z, hull_tri, root, vert_edge, stack
+        per_triangle = (3 * 3 * i + i + 2 * f + 2 * 5 * i  # tri half fixed, region, queue
+                        + 4 * i + i + i + 3 * i)           # seg_queue, mark, cavity, given_up
+        return per_vertex + 2 * per_triangle
 
     def arrays(self):
         return (self.x, self.y, self.z, self.tri, self.half, self.fixed, self.hull_tri,
@@ -343,7 +405,7 @@ def _result(tri, state, added, status, params):
         reasons[ruppert.BAD] = "resolution"
     out.unrefined_reason = np.array([reasons[k] for k in kinds[out.unrefined]], dtype=object)
     if not out.refinement_complete:
-        warnings.warn(f"refine: stopped at the Steiner budget ({added} points); "
-                      f"{len(out.unrefined)} triangles still break a bound "
+        warnings.warn(f"refine: stopped at the Steiner budget ({added:,} points, see "
+                      f"max_steiner); {len(out.unrefined):,} triangles still break a bound "
                       "(see .unrefined)", RefinementWarning, stacklevel=3)
     return out

@@ -651,6 +651,69 @@ def test_budget_zero_on_good_mesh_is_complete():
     assert tri.refinement_complete and tri.steiner_count == 0
 
 
+# A child process under ``ulimit -v``: its budget must follow the room left.
+LIMITED_MEMORY_CHILD = """
+import resource, sys, warnings
+import shapely, geotri
+geotri.triangulate(shapely.box(0, 0, 1, 1), max_area=0.01).validate()   # compiled, loaded
+with open("/proc/self/status") as f:
+    used = next(int(l.split()[1]) * 1024 for l in f if l.startswith("VmSize:"))
+room = int(sys.argv[1])
+resource.setrlimit(resource.RLIMIT_AS, (used + room, resource.RLIM_INFINITY))
+with warnings.catch_warnings(record=True) as caught:
+    warnings.simplefilter("always")
+    mesh = geotri.triangulate(shapely.box(0, 0, 1, 1), max_area=1e-10)
+mesh.validate()
+print(mesh.refinement_complete, mesh.steiner_count, len(mesh.unrefined),
+      [str(w.message) for w in caught if issubclass(w.category, geotri.RefinementWarning)])
+"""
+
+
+def test_default_budget_stops_where_memory_ends():
+    """#14.9: max_area 1e-10 on a unit square asks for 4e10 points; the
+    default budget must stop at what the memory left holds (here under a
+    ulimit of 300 MB more than in use), with the warning, not MemoryError."""
+    import subprocess
+    from pathlib import Path
+    room = 300_000_000
+    run = subprocess.run([sys.executable, "-c", LIMITED_MEMORY_CHILD, str(room)],
+                         capture_output=True, text=True, timeout=600,
+                         cwd=Path(__file__).resolve().parents[1])
+    assert run.returncode == 0, run.stderr[-2000:]
+    complete, added, unrefined, messages = run.stdout.split(" ", 3)
+    assert complete == "False" and int(unrefined) > 0
+    # Half of the room, at the documented peak bytes per vertex.
+    expected = room // 2 // REFINE_MODULE._peak_bytes_per_vertex()
+    assert 0.5 * expected < int(added) <= expected
+    assert "stopped at the Steiner budget" in messages
+
+
+def test_max_steiner_beyond_memory_is_refused_before_allocating():
+    with pytest.raises(InputError, match=r"max_steiner 10,000,000,000,000 .* about "
+                                         r"4,000,000,[0-9,]+ vertices, .* [0-9.]+ [TP]B of memory"):
+        geotri.triangulate(shapely.box(0, 0, 1, 1), max_area=1e-12,
+                           max_steiner=10 ** 13)
+
+
+def test_max_steiner_beyond_memory_is_fine_when_the_mesh_needs_little():
+    """A large max_steiner is a limit, not a request: a mesh needing little runs."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RefinementWarning)
+        mesh = geotri.triangulate(SQUARE, max_area=1.0, max_steiner=10 ** 13)
+    mesh.validate()
+    assert mesh.refinement_complete and mesh.areas.max() <= 1.0
+
+
+def test_peak_memory_estimate_counts_every_kernel_array():
+    """bytes_per_capacity is what _State really allocates per vertex of capacity."""
+    base = geotri.triangulate(shapely.Point(0, 0).buffer(10, 2000))
+    base.validate()
+    state = REFINE_MODULE._State(base)
+    arrays = [v for v in vars(state).values() if isinstance(v, np.ndarray)]
+    per_vertex = sum(a.nbytes for a in arrays) / len(state.x)
+    assert per_vertex == pytest.approx(REFINE_MODULE._State.bytes_per_capacity(), rel=0.01)
+
+
 # ====================================================================== z
 
 

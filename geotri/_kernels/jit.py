@@ -9,8 +9,13 @@ create or return arrays; functions it calls are compiled with the same
 setting unless they were compiled on their own beforehand (the exact
 predicates are, through explicit signatures, since their rare fallback
 allocates a work array).
+
+Both release the GIL (``nogil``): kernels touch only their array arguments,
+so a QGIS GUI thread, or a thread reporting progress, runs while one
+computes.  Only the outermost call matters; a kernel called from another
+runs inside the caller's GIL-free region.
 """
 from numba import njit
 
-kernel = njit(cache=True, _nrt=True)
-noalloc = njit(cache=True, _nrt=False)
+kernel = njit(cache=True, nogil=True, _nrt=True)
+noalloc = njit(cache=True, nogil=True, _nrt=False)
