@@ -26,10 +26,10 @@ import geotri
 from geotri.errors import DegenerateInputError, GeotriError, InputError
 from geotri.io import (as_crs, check_output, driver_for, layer_info, plot_mesh,
                        project_layer, read_points, write_triangles)
-from geotri.io import (LINES, POLYGONS, build_tin_from_inputs, parse_layer_spec,
-                       project_features, raster_in_crs, read_features, read_tin_inputs,
-                       tin_layer_paths, working_crs, write_2dm, write_contours, write_raster,
-                       write_tin)
+from geotri.io import (LINES, POLYGONS, build_tin_from_inputs, check_raster_size,
+                       parse_layer_spec, project_features, raster_in_crs, read_features,
+                       read_tin_inputs, tin_layer_paths, working_crs, write_2dm,
+                       write_contours, write_raster, write_tin)
 
 EXIT_OK = 0
 EXIT_INTERNAL = 1
@@ -375,6 +375,9 @@ def _build_tin(args):
                              soft_breaklines=args.soft_breaklines, boundary=args.boundary,
                              holes=args.holes, assume_crs=args.crs,
                              working_crs=args.working_crs)
+    if args.run is _run_raster or getattr(args, "raster", None):
+        # A raster too big for memory is refused now, not after the TIN is built.
+        check_raster_size(inputs, args.cell_size, args.output_crs)
     return build_tin_from_inputs(
         inputs, crossing_z=args.crossing_z, merge_z=args.merge_z,
         z_tolerance=args.z_tolerance, tolerance=args.tolerance, max_edge=args.max_edge,
@@ -532,7 +535,8 @@ def _add_refine_options(parser):
                         help="refine: no triangle area above A (working CRS units squared)")
     parser.add_argument("--max-steiner", type=int, metavar="N",
                         help="refine: add at most N Steiner points (default: 20 per vertex "
-                             "+ 10,000)")
+                             "+ 10,000, plus 4 per --max-area in the domain's area, at most "
+                             "what fits in half the available memory)")
 
 
 def _add_qgis_install(subparsers):

@@ -44,7 +44,7 @@ from typing import NamedTuple
 import numpy as np
 import shapely
 
-from . import _pslg
+from . import _memory, _pslg
 from ._kernels import tin as kernels
 from .constrained import triangulate
 from .refine import refine as refine_mesh
@@ -52,7 +52,8 @@ from .errors import DegenerateInputError, GeotriError, InputError
 from .triangulation import Triangulation
 
 __all__ = ["Layer", "Tin", "Crossing", "MergeConflict", "Contours", "Raster", "Volume",
-           "build_tin", "raster_grid", "CROSSING_RULES"]
+           "build_tin", "raster_grid", "raster_shape", "sample_raster", "interval_levels",
+           "CROSSING_RULES"]
 
 #: The rules that choose one z where several values meet.
 CROSSING_RULES = ("min", "max", "mean", "first", "last", "error")
@@ -66,6 +67,10 @@ _POLYGON_TYPES = ("Polygon", "MultiPolygon")
 _POINT_TYPES = ("Point", "MultiPoint")
 # Conflicts listed in an error message before "and N more".
 _SHOWN = 5
+
+MAX_LEVELS = 10_000                 # contour levels allowed by default
+RASTER_BYTES_PER_CELL = 8 + 4       # float64 values, and the float32 copy for GeoTIFF
+CHUNK_CELLS = 1 << 20               # raster cells sampled between progress reports
 
 
 def edge_segments(tri):
@@ -665,7 +670,8 @@ class Tin(Triangulation):
         values, _ = self._locator(x.ravel(), y.ravel(), self.z)
         return values.reshape(x.shape)
 
-    def contours(self, interval=None, levels=None, base=0.0):
+    def contours(self, interval=None, levels=None, base=0.0, *, max_levels=MAX_LEVELS,
+                 progress=None):
         """Contour lines by marching triangles, joined into continuous lines.
 
         Parameters
@@ -677,6 +683,13 @@ class Tin(Triangulation):
             Explicit levels instead.
         base : float
             A level the interval grid passes through.
+        max_levels : int
+            More levels than this (10,000 by default) raise an
+            :class:`InputError` giving their count: usually an interval
+            in the wrong unit.  Each level is one pass over the triangles.
+        progress : callable(fraction, message), optional
+            Called after each level; an exception it raises (a cancel)
+            stops the work and propagates.
 
         Returns
         -------
@@ -696,12 +709,14 @@ class Tin(Triangulation):
         the lowest z gives no line (here 0), one equal to the highest runs
         along the top (here the east edge).
         """
-        levels = self._levels(interval, levels, base)
+        levels = self._levels(interval, levels, base, max_levels)
         x = np.ascontiguousarray(self.points[:, 0])
         y = np.ascontiguousarray(self.points[:, 1])
         z = np.ascontiguousarray(self.z, dtype=np.float64)
         lines, out_levels = [], []
-        for level in levels:
+        for k, level in enumerate(levels):
+            if progress is not None:
+                progress(k / len(levels), "contours")
             px, py, start = kernels.contour_level(x, y, z, self._tri, self.halfedges,
                                                   float(level))
             for a, b in zip(start[:-1], start[1:]):
@@ -713,25 +728,21 @@ class Tin(Triangulation):
         geoms[:] = [shapely.LineString(c) for c in lines]
         return Contours(geoms, np.array(out_levels, dtype=np.float64))
 
-    def _levels(self, interval, levels, base):
+    def _levels(self, interval, levels, base, max_levels):
         if (interval is None) == (levels is None):
             raise InputError("contours: give either interval or levels")
         if levels is not None:
             values = np.unique(np.asarray(levels, dtype=np.float64).ravel())
             if not np.isfinite(values).all():
                 raise InputError("contours: levels must be finite numbers")
+            if len(values) > max_levels:
+                raise InputError(f"contours: {len(values):,} levels, more than max_levels="
+                                 f"{max_levels:,}")
             return values
-        interval = float(interval)
-        if not (math.isfinite(interval) and interval > 0):
-            raise InputError(f"contours: interval must be > 0, got {interval!r}")
-        lo, hi = float(np.min(self.z)), float(np.max(self.z))
-        first, last = math.ceil((lo - base) / interval), math.floor((hi - base) / interval)
-        if last - first > 100_000:
-            raise InputError(f"contours: interval {interval!r} gives {last - first + 1} "
-                             "levels; choose a larger one")
-        return base + np.arange(first, last + 1) * interval
+        return interval_levels(float(np.min(self.z)), float(np.max(self.z)), interval, base,
+                               max_levels)
 
-    def to_raster(self, cell_size, bounds=None):
+    def to_raster(self, cell_size, bounds=None, *, progress=None):
         """An elevation grid sampled at cell centres (NaN outside the TIN).
 
         Parameters
@@ -741,11 +752,20 @@ class Tin(Triangulation):
         bounds : (xmin, ymin, xmax, ymax), optional
             The grid's extent; by default the TIN's extent grown to whole
             multiples of ``cell_size``.
+        progress : callable(fraction, message), optional
+            Called between blocks of rows (about a million cells each); an
+            exception it raises (a cancel) stops the work and propagates.
 
         Returns
         -------
         Raster
             Write it with :func:`geotri.io.write_raster` (GeoTIFF).
+
+        Raises
+        ------
+        InputError
+            A grid that would not fit in memory (see :func:`raster_grid`),
+            before any of it is allocated.
 
         Examples
         --------
@@ -759,8 +779,8 @@ class Tin(Triangulation):
             grid = raster_grid((lo[0], lo[1], hi[0], hi[1]), cell_size, snap=True)
         else:
             grid = raster_grid(bounds, cell_size)
-        cx, cy = grid.cell_centres()
-        return grid._replace(values=self.interpolate(cx, cy), crs=getattr(self, "crs", None))
+        sample_raster(grid, self.interpolate, progress)
+        return grid._replace(crs=getattr(self, "crs", None))
 
     def volume(self, reference_z=0.0):
         """Cut and fill volumes between the TIN and the plane z = ``reference_z``.
@@ -786,7 +806,28 @@ def raster_grid(bounds, cell_size, snap=False, crs=None):
     """A :class:`Raster` laid over ``bounds`` (values not yet filled in).
 
     With ``snap``, the bounds grow outwards to whole multiples of the cell
-    size (grids of neighbouring runs then line up).
+    size (grids of neighbouring runs then line up).  A grid that would not
+    fit in memory (``RASTER_BYTES_PER_CELL`` per cell: its float64 values
+    and the float32 copy written to GeoTIFF) raises an :class:`InputError`
+    giving its size, before anything is allocated.
+
+    Examples
+    --------
+    >>> raster_grid((0, 0, 10, 5), 2.5).values.shape
+    (2, 4)
+    """
+    xmin, ymax, rows, cols = raster_shape(bounds, cell_size, snap)
+    return Raster(np.empty((rows, cols)), xmin, ymax, float(cell_size), crs)
+
+
+def raster_shape(bounds, cell_size, snap=False):
+    """``(west, north, rows, cols)`` of :func:`raster_grid`, checked that it
+    fits in memory, without allocating it.
+
+    Examples
+    --------
+    >>> raster_shape((0, 0, 10, 5), 2.5)
+    (0.0, 5.0, 2, 4)
     """
     cell = float(cell_size)
     if not (math.isfinite(cell) and cell > 0):
@@ -799,10 +840,47 @@ def raster_grid(bounds, cell_size, snap=False, crs=None):
         raise InputError(f"raster: bounds {tuple(bounds)} are empty")
     cols = max(int(round((xmax - xmin) / cell)), 1)
     rows = max(int(round((ymax - ymin) / cell)), 1)
-    if rows * cols > 400_000_000:
-        raise InputError(f"raster: {rows} x {cols} cells is too many; "
-                         "choose a larger cell size")
-    return Raster(np.empty((rows, cols)), float(xmin), float(ymax), cell, crs)
+    _memory.require_memory(rows * cols * RASTER_BYTES_PER_CELL,
+                           f"raster: {rows:,} x {cols:,} cells ({rows * cols:,}) of {cell:g}")
+    return float(xmin), float(ymax), rows, cols
+
+
+def sample_raster(grid, sample, progress=None):
+    """Fill ``grid.values`` with ``sample(x, y)`` at the cell centres, a
+    block of rows at a time (``CHUNK_CELLS`` cells), calling ``progress``
+    between blocks: the memory beyond the grid stays small, and a cancel
+    (an exception from ``progress``) acts within a block."""
+    rows, cols = grid.values.shape
+    x = grid.x0 + (np.arange(cols) + 0.5) * grid.cell_size
+    step = max(CHUNK_CELLS // cols, 1)
+    for r0 in range(0, rows, step):
+        if progress is not None:
+            progress(r0 / rows, "raster")
+        r1 = min(r0 + step, rows)
+        y = grid.y0 - (np.arange(r0, r1) + 0.5) * grid.cell_size
+        cx, cy = np.meshgrid(x, y)
+        grid.values[r0:r1] = sample(cx, cy)
+    return grid
+
+
+def interval_levels(lo, hi, interval, base=0.0, max_levels=MAX_LEVELS):
+    """The contour levels ``base + k * interval`` in ``lo .. hi``; more than
+    ``max_levels`` raise an :class:`InputError` giving the count.
+
+    Examples
+    --------
+    >>> interval_levels(0.0, 10.0, 2.5).tolist()
+    [0.0, 2.5, 5.0, 7.5, 10.0]
+    """
+    interval = float(interval)
+    if not (math.isfinite(interval) and interval > 0):
+        raise InputError(f"contours: interval must be > 0, got {interval!r}")
+    first, last = math.ceil((lo - base) / interval), math.floor((hi - base) / interval)
+    if last - first + 1 > max_levels:
+        raise InputError(f"contours: interval {interval:g} gives {last - first + 1:,} "
+                         f"levels over z {lo:g} .. {hi:g}, more than max_levels="
+                         f"{max_levels:,}; choose a larger interval (or raise max_levels)")
+    return base + np.arange(first, last + 1) * interval
 
 
 def _positive_volume(h, area):

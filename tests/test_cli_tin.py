@@ -207,6 +207,24 @@ def test_contours_and_raster_commands(files):
     assert (out / "r.tif").stat().st_size > 0
 
 
+@pytest.mark.parametrize("command", ["raster", "tin"])
+def test_raster_too_big_is_refused_before_the_tin_is_built(files, command, capsys):
+    """#14.10: exit 2 with the grid's size and memory, before any TIN work:
+    these breaklines cross with different z, which --crossing-z error would
+    refuse while building, so the raster's message shows it came first."""
+    out = files["out"]
+    target = ["-o", out / "r.tif"] if command == "raster" else \
+        ["-o", out / "tin.gpkg", "--raster", out / "r.tif"]
+    code = run(command, files["points"], "--breaklines", files["lines"], "--crossing-z",
+               "error", "--cell-size", 1e-4, *target)
+    err = capsys.readouterr().err
+    assert code == 2, err
+    (line,) = err.strip().splitlines()
+    assert line.startswith("geotri: error: raster: ") and " x " in line
+    assert "of memory" in line and "cross" not in line
+    assert list(out.iterdir()) == []
+
+
 def test_triangulate_command_on_polygons_and_lines(files, tmp_path):
     out = files["out"] / "cdt.gpkg"
     assert run("triangulate", files["boundary"], files["lines"], "-o", out) == 0

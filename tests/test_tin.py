@@ -338,6 +338,111 @@ def test_raster_agrees_with_interpolate():
     assert grid.x0 <= pts[:, 0].min() and grid.y0 >= pts[:, 1].max()
 
 
+class StopAt:
+    """A progress callback that raises on its k-th call (a user's cancel)."""
+
+    class Canceled(Exception):
+        pass
+
+    def __init__(self, k):
+        self.k, self.calls = k, 0
+
+    def __call__(self, fraction, message=None):
+        assert 0.0 <= fraction <= 1.0
+        self.calls += 1
+        if self.calls == self.k:
+            raise self.Canceled
+
+
+def test_raster_is_sampled_in_blocks_and_a_raising_progress_stops_it(monkeypatch):
+    """#20.3: a cancel (progress raising) acts between blocks of rows."""
+    import geotri.tin as tinmod
+    monkeypatch.setattr(tinmod, "CHUNK_CELLS", 1000)
+    tin = build_tin(random_points(300, seed=15)).validate()
+    every = StopAt(0)
+    grid = tin.to_raster(1.0, progress=every)          # 100 x 100 cells, blocks of 10 rows
+    assert every.calls == 10
+    cx, cy = grid.cell_centres()
+    assert np.array_equal(grid.values, tin.interpolate(cx, cy), equal_nan=True)
+    stop = StopAt(3)
+    with pytest.raises(StopAt.Canceled):
+        tin.to_raster(1.0, progress=stop)
+    assert stop.calls == 3
+
+
+def test_raster_too_big_for_memory_is_refused_with_its_size():
+    """#14.10: refused before allocating, with the cells and bytes it needs."""
+    corners = [[0, 0, 0], [100, 0, 0], [100, 100, 0], [0, 100, 0]]
+    tin = build_tin(np.vstack([random_points(300, seed=15), corners])).validate()
+    with pytest.raises(InputError, match=r"raster: 1,000,000 x 1,000,000 cells "
+                                         r"\(1,000,000,000,000\) of 0.0001 would need about "
+                                         r"12 TB of memory"):
+        tin.to_raster(1e-4)
+
+
+# A child process under ``ulimit -v``: a raster must fit in the room left,
+# or be refused with its size before anything is allocated.
+LIMITED_MEMORY_RASTER = """
+import resource, sys
+import numpy as np
+from geotri.errors import InputError
+from geotri.tin import build_tin
+rng = np.random.default_rng(0)
+corners = [[0, 0, 0], [100, 0, 0], [100, 100, 0], [0, 100, 0]]
+tin = build_tin(np.vstack([np.column_stack([rng.random((300, 2)) * 100, rng.random(300)]),
+                           corners]))
+tin.to_raster(10.0)                                    # compiled and loaded
+with open("/proc/self/status") as f:
+    used = next(int(l.split()[1]) * 1024 for l in f if l.startswith("VmSize:"))
+resource.setrlimit(resource.RLIMIT_AS, (used + 500_000_000, resource.RLIM_INFINITY))
+grid = tin.to_raster(0.025)                            # 16 M cells: 192 MB at 12 per cell
+print(grid.values.shape, int(np.isfinite(grid.values).sum()))
+try:
+    tin.to_raster(0.005)                               # 400 M cells: 4.8 GB
+except InputError as exc:
+    print(exc)
+"""
+
+
+def test_raster_under_a_memory_limit_is_made_in_blocks_or_refused():
+    """#14.10: a grid that fits is made without whole-grid temporaries (the
+    cell centres, the interpolation's copies), one that does not is refused."""
+    import subprocess
+    import sys
+    from pathlib import Path
+    run = subprocess.run([sys.executable, "-c", LIMITED_MEMORY_RASTER], capture_output=True,
+                         text=True, timeout=600, cwd=Path(__file__).resolve().parents[1])
+    assert run.returncode == 0, run.stderr[-2000:]
+    made, refused = run.stdout.splitlines()
+    assert made.startswith("(4000, 4000) ") and int(made.split()[-1]) > 8_000_000
+    assert refused.startswith("raster: 20,000 x 20,000 cells") and "GB of memory" in refused
+
+
+def test_contours_refuse_absurd_level_counts_with_the_count():
+    """#20.3: an interval in the wrong unit is refused, saying how many levels."""
+    tin = build_tin(random_points(200, seed=14, z=lambda xy: xy[:, 0] / 2)).validate()
+    z_range = tin.z.max() - tin.z.min()
+    count = math.floor(tin.z.max() / 0.001) - math.ceil(tin.z.min() / 0.001) + 1
+    assert count > 40_000 and z_range < 50
+    with pytest.raises(InputError, match=f"gives {count:,} levels .* max_levels=10,000"):
+        tin.contours(interval=0.001)
+    with pytest.raises(InputError, match="20,001 levels, more than max_levels=10,000"):
+        tin.contours(levels=np.arange(20_001) * 0.001)
+    fine = tin.contours(interval=0.004, max_levels=20_000)
+    assert 10_000 < len(np.unique(fine.levels)) <= 20_000
+
+
+def test_contours_report_each_level_and_a_raising_progress_stops_them():
+    tin = build_tin(random_points(200, seed=14)).validate()
+    every = StopAt(0)
+    tin.contours(interval=1.0, progress=every)
+    assert every.calls == math.floor(tin.z.max()) - math.ceil(tin.z.min()) + 1 > 40
+    stop = StopAt(5)
+    with pytest.raises(StopAt.Canceled):
+        tin.contours(interval=1.0, progress=stop)
+    assert stop.calls == 5
+
+
 # --- bad input -----------------------------------------------------------------------
 
 def test_points_without_z_are_an_error():

@@ -24,7 +24,7 @@ from geotri.io.write import (atomic_path, check_output, driver_for, tin_layer_pa
                              write_2dm, write_contours, write_points, write_raster,
                              write_tin, write_triangles)
 from geotri.io.tin import (LayerSpec, build_tin_from_files, build_tin_from_inputs,
-                           parse_layer_spec, raster_in_crs, read_tin_inputs)
+                           check_raster_size, parse_layer_spec, raster_in_crs, read_tin_inputs)
 
 __all__ = [
     "PointLayer", "LayerInfo", "read_points", "layer_info",
@@ -34,5 +34,5 @@ __all__ = [
     "LINES", "POLYGONS", "FeatureLayer", "read_features", "project_features", "reproject_geometries",
     "write_tin", "write_2dm", "write_raster", "write_contours", "tin_layer_paths",
     "LayerSpec", "parse_layer_spec", "read_tin_inputs", "build_tin_from_files",
-    "build_tin_from_inputs", "raster_in_crs",
+    "build_tin_from_inputs", "raster_in_crs", "check_raster_size",
 ]

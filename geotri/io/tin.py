@@ -18,10 +18,11 @@ import shapely
 from geotri.errors import InputError
 from geotri.io.read import LINES, POLYGONS, read_features, read_points
 from geotri.io.reproject import as_crs, project_features, project_layer
-from geotri.tin import Layer, build_tin, raster_grid
+from geotri.tin import Layer, build_tin, raster_grid, raster_shape, sample_raster
 
 __all__ = ["LayerSpec", "TinInputs", "parse_layer_spec", "read_tin_inputs",
-           "build_tin_from_files", "build_tin_from_inputs", "raster_in_crs"]
+           "build_tin_from_files", "build_tin_from_inputs", "raster_in_crs",
+           "check_raster_size"]
 
 _OPTIONS = ("layername", "zfield")
 
@@ -168,7 +169,7 @@ def build_tin_from_inputs(inputs, **options):
     return tin
 
 
-def raster_in_crs(tin, cell_size, output_crs=None):
+def raster_in_crs(tin, cell_size, output_crs=None, *, progress=None):
     """An elevation grid of a TIN laid out in `output_crs` (default ``tin.crs``).
 
     The grid's rows and columns follow the output CRS and `cell_size` is in
@@ -176,6 +177,9 @@ def raster_in_crs(tin, cell_size, output_crs=None):
     centre is transformed back into the TIN's CRS and the TIN interpolated
     there: the cells get the TIN's own values, not a resampling of a grid
     made in another CRS (what warping a finished raster would give).
+    A grid too big for memory raises an :class:`InputError` before it is
+    allocated; ``progress(fraction, message)`` is called between blocks of
+    rows (see :meth:`geotri.tin.Tin.to_raster`).
 
     Examples
     --------
@@ -187,22 +191,61 @@ def raster_in_crs(tin, cell_size, output_crs=None):
     """
     target = as_crs(output_crs, "output CRS")
     if target is None or target == tin.crs:
-        return tin.to_raster(cell_size)
-    if tin.crs is None:
+        return tin.to_raster(cell_size, progress=progress)
+    bounds = _bounds_in(tin.crs, target, *tin.points.min(axis=0), *tin.points.max(axis=0))
+    grid = raster_grid(bounds, cell_size, snap=True, crs=target)
+    backward = pyproj.Transformer.from_crs(target, tin.crs, always_xy=True)
+
+    def sample(cx, cy):
+        x, y = backward.transform(cx, cy, errcheck=False)
+        values = np.full(cx.shape, np.nan)
+        known = np.isfinite(x) & np.isfinite(y)
+        values[known] = tin.interpolate(x[known], y[known])
+        return values
+
+    return sample_raster(grid, sample, progress)
+
+
+def _bounds_in(crs, target, xmin, ymin, xmax, ymax):
+    """The extent (xmin, ymin, xmax, ymax) in ``crs``, transformed to ``target``."""
+    if target is None or target == crs:
+        return xmin, ymin, xmax, ymax
+    if crs is None:
         raise InputError(f"output CRS '{target.name}': the TIN has no CRS to transform from")
-    forward = pyproj.Transformer.from_crs(tin.crs, target, always_xy=True)
-    (xmin, ymin), (xmax, ymax) = tin.points.min(axis=0), tin.points.max(axis=0)
+    forward = pyproj.Transformer.from_crs(crs, target, always_xy=True)
     # Densified edges: a straight side of the extent may bulge in the output CRS.
     bounds = forward.transform_bounds(xmin, ymin, xmax, ymax, densify_pts=21, errcheck=False)
     if not np.isfinite(bounds).all():
         raise InputError(f"raster: the TIN's extent cannot be transformed from "
-                         f"'{tin.crs.name}' to '{target.name}'; is it outside the "
+                         f"'{crs.name}' to '{target.name}'; is it outside the "
                          "output CRS's area?")
-    grid = raster_grid(bounds, cell_size, snap=True, crs=target)
-    cx, cy = grid.cell_centres()
-    backward = pyproj.Transformer.from_crs(target, tin.crs, always_xy=True)
-    x, y = backward.transform(cx, cy, errcheck=False)
-    values = np.full(cx.shape, np.nan)
-    known = np.isfinite(x) & np.isfinite(y)
-    values[known] = tin.interpolate(x[known], y[known])
-    return grid._replace(values=values)
+    return bounds
+
+
+def check_raster_size(inputs, cell_size, output_crs=None):
+    """Refuse, before the TIN is built, a raster of it that would not fit
+    in memory (:func:`geotri.tin.raster_shape`); returns ``(rows, cols)``.
+
+    The TIN's extent is not known yet: the extent of every vertex it can
+    have (points, breaklines and boundary rings) bounds it.
+
+    Examples
+    --------
+    >>> inputs = read_tin_inputs("sample_data/rhine_basin/elevation_points.gpkg")
+    >>> check_raster_size(inputs, 0.01)       # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    geotri.errors.InputError: raster: ... cells ... would need about ... of memory; ...
+    """
+    lo, hi = _inputs_extent(inputs)
+    bounds = _bounds_in(inputs.crs, as_crs(output_crs, "output CRS"), *lo, *hi)
+    _, _, rows, cols = raster_shape(bounds, cell_size, snap=True)
+    return rows, cols
+
+
+def _inputs_extent(inputs):
+    """(lower-left, upper-right) of the vertices a TIN of ``inputs`` can have."""
+    xy = [np.asarray(inputs.points.xy, float).reshape(-1, 2)]
+    for layer in (*inputs.breaklines, *inputs.soft_breaklines, *inputs.boundary):
+        xy.append(shapely.get_coordinates(layer.geometries))
+    xy = np.concatenate(xy)
+    return xy.min(axis=0), xy.max(axis=0)
