@@ -190,7 +190,7 @@ def _to_input(poly, tri):
 # ---------------------------------------------------------------- triangulate
 
 
-def triangulate(polygon, method="earclip", *, holes=None, **options):
+def triangulate(polygon, method="earclip", *, holes=None, progress=None, **options):
     """Triangulate a polygon with one of the classic algorithms.
 
     Parameters
@@ -214,6 +214,14 @@ def triangulate(polygon, method="earclip", *, holes=None, **options):
         ``"delaunay"`` the constrained Delaunay triangulation (:func:`geotri.triangulate`).
     holes : sequence of arrays, optional
         Hole rings, with an array ``polygon``.
+    progress : callable(fraction, message), optional
+        Called between bounded steps of the long methods (``"optimal"``,
+        ``"greedy"``: their O(n^2) diagonal test and their main loop, each
+        call a bounded share of work, well under a second; ``"delaunay"``:
+        as :func:`geotri.triangulate`), and at the start and end of the
+        others (linear to quadratic, one compiled call).  An exception it
+        raises (a cancel) stops the work and propagates.  The kernels
+        release the GIL, so other threads run meanwhile.
 
     Returns
     -------
@@ -238,13 +246,48 @@ def triangulate(polygon, method="earclip", *, holes=None, **options):
     """
     if method not in METHODS:
         raise InputError(f"method: unknown {method!r}; expected one of {', '.join(METHODS)}")
+    _report(progress, 0.0, method)
     try:
         if method in _ONE_CALL:
-            return _one_call(method, polygon, holes, **options)
-        poly = prepare(polygon, holes, allow_holes=method not in _NO_HOLES)
+            tri = _one_call(method, polygon, holes, **options)
+        else:
+            poly = prepare(polygon, holes, allow_holes=method not in _NO_HOLES)
+            tri = _METHOD_RUNNERS[method](poly, progress=progress, **options)
     except _RingsTouch as touch:
-        return _triangulate_touching(method, polygon, holes, touch.rings, **options)
-    return _METHOD_RUNNERS[method](poly, **options)
+        tri = _triangulate_touching(method, polygon, holes, touch.rings, progress, **options)
+    _report(progress, 1.0, method)
+    return tri
+
+
+# Inner steps of a long kernel between two progress reports: about a tenth
+# of a second, so that a cancel acts quickly.
+WORK_PER_CALL = 20_000_000
+
+
+def _report(progress, fraction, message):
+    if progress is not None:
+        progress(fraction, message)
+
+
+def _valid_diagonals(x, y, ring_start, progress, span=(0.0, 1.0)):
+    """The (n, n) valid-diagonal matrix, a band of rows per kernel call.
+
+    Returns (valid, nxt): the matrix and the kernel's next-vertex links.
+    """
+    n = len(x)
+    nxt, prv = _common.ring_links(ring_start)
+    valid = np.zeros((n, n), np.bool_)
+    rows_per_call = max(WORK_PER_CALL // max(n * n, 1), 1)    # a row: n - i pairs x n edges
+    for row in range(0, n, rows_per_call):
+        left = n - row                      # share of the pairs not done yet
+        _report(progress, _within(span, 1 - left * (left - 1) / max(n * (n - 1), 1)),
+                "diagonals")
+        _common.diagonal_rows(x, y, nxt, prv, valid, row, row + rows_per_call)
+    return valid, nxt
+
+
+def _within(span, fraction):
+    return span[0] + (span[1] - span[0]) * fraction
 
 
 def _no_options(method, options):
@@ -280,48 +323,76 @@ def _seed(seed):
     return (int(seed) * 2654435761 + 0x7F4A7C15) % 0xFFFFFFFF + 1
 
 
-def _run_optimal(poly, objective="weight", **options):
+def _run_optimal(poly, objective="weight", progress=None, **options):
     _no_options("optimal", options)
     if objective not in OBJECTIVES:
         raise InputError(f"objective: unknown {objective!r}; expected one of "
                          f"{', '.join(OBJECTIVES)}")
     x, y = poly.x, poly.y
-    nxt, prv = _common.ring_links(poly.ring_start)
-    valid = _common.diagonal_matrix(x, y, nxt, prv)
-    tri, _, ok = _mwt.optimal(x, y, valid, OBJECTIVES.index(objective))
+    valid, _ = _valid_diagonals(x, y, poly.ring_start, progress, (0.0, 0.4))
+    tri, ok = _optimal_by_gaps(x, y, valid, OBJECTIVES.index(objective), progress)
     if not ok:
         raise _kernel_failed("optimal")
     return _to_input(poly, tri)
 
 
-def _greedy_triangles(x, y, ring_start):
+def _optimal_by_gaps(x, y, valid, objective, progress):
+    """Klincsek's DP, a band of gaps j - i per kernel call: (triangles, ok)."""
+    n = len(x)
+    value, apex = _mwt.new_tables(n, objective)
+    total, done, gap = max((n - 2) ** 3 / 6, 1.0), 0, 2
+    while gap < n:
+        end, work = gap, 0
+        while end < n and work < WORK_PER_CALL:      # gap g: n - g spans, g - 1 apexes
+            work += (n - end) * (end - 1)
+            end += 1
+        _report(progress, _within((0.4, 1.0), min(done / total, 1.0)), "optimal")
+        _mwt.fill_gaps(x, y, valid, objective, value, apex, gap, end)
+        done, gap = done + work, end
+    tri, _, ok = _mwt.solution(value, apex, n)
+    return tri, ok
+
+
+def _greedy_run(x, y, pairs, target, progress, span):
+    """The greedy edges of sorted candidate pairs, a bounded number of
+    conflict tests per kernel call: (kept (k, 2), positions in pairs)."""
+    kept, where, adj, deg, count = _greedy.greedy_state(len(x), target)
+    while not _greedy.greedy_steps(x, y, pairs, target, kept, where, adj, deg, count,
+                                   WORK_PER_CALL):
+        _report(progress, _within(span, count[1] / len(pairs)), "greedy")
+    m = int(count[0])
+    return kept[:m].copy(), where[:m].copy()
+
+
+def _greedy_triangles(x, y, ring_start, progress=None):
     """Greedy triangulation of kernel rings: (triangles, diagonals)."""
     n, h = len(x), len(ring_start) - 2
-    nxt, prv = _common.ring_links(ring_start)
-    pairs = _greedy.sort_pairs(x, y, _greedy.valid_pairs(_common.diagonal_matrix(x, y, nxt, prv)))
-    kept, _ = _greedy.greedy_edges(x, y, pairs, n + 3 * h - 3)
+    valid, nxt = _valid_diagonals(x, y, ring_start, progress, (0.0, 0.4))
+    pairs = _greedy.sort_pairs(x, y, _greedy.valid_pairs(valid))
+    _report(progress, 0.5, "greedy")
+    kept, _ = _greedy_run(x, y, pairs, n + 3 * h - 3, progress, (0.5, 1.0))
     face_start, face_vertex = _common.faces_of(x, y, nxt, kept)
     if len(kept) != n + 3 * h - 3 or not (np.diff(face_start) == 3).all():
         raise _kernel_failed("greedy")
     return face_vertex.reshape(-1, 3), kept
 
 
-def _run_greedy(poly, **options):
+def _run_greedy(poly, progress=None, **options):
     _no_options("greedy", options)
-    tri, _ = _greedy_triangles(poly.x, poly.y, poly.ring_start)
+    tri, _ = _greedy_triangles(poly.x, poly.y, poly.ring_start, progress)
     return _to_input(poly, tri)
 
 
-def _run_delaunay(poly, **options):
+def _run_delaunay(poly, progress=None, **options):
     _no_options("delaunay", options)
     rings = [poly.xy[poly.order[a:b]] for a, b in zip(poly.ring_start[:-1], poly.ring_start[1:])]
-    return _delaunay(poly, shapely.Polygon(rings[0], rings[1:]))
+    return _delaunay(poly, shapely.Polygon(rings[0], rings[1:]), progress)
 
 
-def _delaunay(poly, source):
+def _delaunay(poly, source, progress=None):
     """The CDT of the shapely polygon ``source``, in ``poly``'s numbers."""
     from .constrained import triangulate as cdt
-    tri = cdt(source)
+    tri = cdt(source, progress=progress)
     if (tri.source_index < 0).any():
         raise _kernel_failed("delaunay")
     kernel_xy = poly.xy[poly.order]
@@ -368,7 +439,7 @@ def _inside_only(tri, poly):
     return tri[keep]
 
 
-def _run_ring_kernel(method, poly, **options):
+def _run_ring_kernel(method, poly, progress=None, **options):
     """earclip, monotone or seidel on a checked polygon (the touching path)."""
     extra = ()
     if method == "seidel":
@@ -380,7 +451,7 @@ def _run_ring_kernel(method, poly, **options):
     return _to_input(poly, tri)
 
 
-def _triangulate_touching(method, polygon, holes, rings, **options):
+def _triangulate_touching(method, polygon, holes, rings, progress=None, **options):
     """Rings touching at points (valid OGC): moved apart by a tiny eps, then
     triangulated and checked exactly (see :mod:`geotri._touching`)."""
     lay = _touching.layout(*rings)
@@ -390,7 +461,7 @@ def _triangulate_touching(method, polygon, holes, rings, **options):
         _no_options(method, options)
         poly = _Polygon(xy, lay.number, lay.ring_start, h, lay.x, lay.y)
         given = _rings_of(polygon, holes)
-        tri = _delaunay(poly, shapely.Polygon(given[0], given[1:]))
+        tri = _delaunay(poly, shapely.Polygon(given[0], given[1:]), progress)
         if lay.accepts(tri, xy):
             return tri
         raise _kernel_failed(method)
@@ -404,7 +475,7 @@ def _triangulate_touching(method, polygon, holes, rings, **options):
         if method in _RING_KERNELS:
             tri = _run_ring_kernel(method, poly, **options)
         else:
-            tri = _METHOD_RUNNERS[method](poly, **options)
+            tri = _METHOD_RUNNERS[method](poly, progress=progress, **options)
         tri = _touching.unflatten(tri, xy)
         if tri is not None and lay.accepts(tri, xy):
             return tri
@@ -415,7 +486,7 @@ def _triangulate_touching(method, polygon, holes, rings, **options):
                       "report this polygon)")
 
 
-def _run_graham(poly, **options):
+def _run_graham(poly, progress=None, **options):
     _no_options("graham", options)
     tri, ok = _graham.triangulate(poly.x, poly.y, poly.ring_start)
     if not ok:
@@ -423,7 +494,7 @@ def _run_graham(poly, **options):
     return _to_input(poly, tri)
 
 
-def _run_fan(poly, apex=None, **options):
+def _run_fan(poly, apex=None, progress=None, **options):
     _no_options("fan", options)
     x, y = poly.x, poly.y
     if apex is None:
@@ -441,7 +512,7 @@ def _run_fan(poly, apex=None, **options):
     return _to_input(poly, _fan.fan(len(x), v))
 
 
-def _run_diagonal(poly, **options):
+def _run_diagonal(poly, progress=None, **options):
     _no_options("diagonal", options)
     tri, ok = _diagonal.triangulate(poly.x, poly.y)
     if not ok:

@@ -667,3 +667,77 @@ def test_random_touching_rings(method):
         run(poly, method)
         done += 1
     assert done >= 30
+
+
+# ====================================================================== progress and cancel
+
+
+class StopAt:
+    """A progress callback that raises on its k-th call (a user's cancel)."""
+
+    class Canceled(Exception):
+        pass
+
+    def __init__(self, k):
+        self.k, self.calls = k, 0
+
+    def __call__(self, fraction, message=None):
+        assert 0.0 <= fraction <= 1.0
+        self.calls += 1
+        if self.calls == self.k:
+            raise self.Canceled
+
+
+@pytest.mark.parametrize("method", ALL)
+def test_progress_is_reported_and_a_raising_progress_stops_the_method(method, monkeypatch):
+    """#20.2: the long methods report between bounded steps (here steps of
+    2,000 inner iterations), the others at start and end; a callback that
+    raises stops the work there, and the result does not depend on the steps."""
+    poly = random_polygon(np.random.default_rng(3), 160)
+    plain = run(poly, method)
+    monkeypatch.setattr(gp, "WORK_PER_CALL", 2_000)
+    every = StopAt(0)
+    tri = gp.triangulate(poly, method, progress=every)
+    assert_triangulates(poly, tri)
+    assert np.array_equal(tri, plain)
+    if method in ("optimal", "greedy"):
+        assert every.calls > 50
+    else:
+        assert every.calls >= 2
+    k = max(every.calls // 2, 1)
+    stop = StopAt(k)
+    with pytest.raises(StopAt.Canceled):
+        gp.triangulate(poly, method, progress=stop)
+    assert stop.calls == k
+
+
+def test_kernels_release_the_gil():
+    """#20.2: a Python thread keeps running while a long kernel computes
+    (here Klincsek's DP over all gaps of a 700-vertex polygon, in one call)."""
+    import threading
+    import time
+    from geotri._kernels import mwt, polygon_common
+    poly = gp.prepare(random_polygon(np.random.default_rng(5), 700, kind="convex"))
+    nxt, prv = polygon_common.ring_links(poly.ring_start)
+    valid = polygon_common.diagonal_matrix(poly.x, poly.y, nxt, prv)
+    value, apex = mwt.new_tables(len(poly.x), 0)
+    mwt.fill_gaps(poly.x, poly.y, valid, 0, value, apex, 2, 10)      # compiled
+    ticks, running = [0], threading.Event()
+
+    def tick():
+        running.set()
+        while running.is_set():
+            ticks[0] += 1
+            time.sleep(0.0005)
+
+    ticker = threading.Thread(target=tick)
+    ticker.start()
+    running.wait()
+    started, at_start = time.perf_counter(), ticks[0]
+    mwt.fill_gaps(poly.x, poly.y, valid, 0, value, apex, 10, len(poly.x))
+    during, seconds = ticks[0] - at_start, time.perf_counter() - started
+    running.clear()
+    ticker.join()
+    # Held GIL: the ticker gets a tick or two in; released: one per ~0.5 ms
+    # over the kernel's few hundred milliseconds.
+    assert during > 20, f"{during} ticks in {seconds:.2f} s"

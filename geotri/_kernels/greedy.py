@@ -31,6 +31,8 @@ from .jit import kernel
 from .polygon_common import segments_cross_inside
 from .predicates import orient2d
 
+ADJACENCY_WIDTH = 16    # neighbours kept per point for the quick rejection
+
 
 @kernel
 def _conflict(x, y, a, b, c, d):
@@ -94,28 +96,53 @@ def greedy_edges(x, y, candidates, target):
 
     Returns (kept (k, 2), kept_index (k,) positions in candidates).
     """
-    n = len(x)
+    kept, where, adj, deg, count = greedy_state(len(x), target)
+    greedy_steps(x, y, candidates, target, kept, where, adj, deg, count, 1 << 62)
+    m = count[0]
+    return kept[:m].copy(), where[:m].copy()
+
+
+@kernel
+def greedy_state(n, target):
+    """The state ``greedy_steps`` works on: kept edges, their candidate
+    positions, a short adjacency list per point (the quick rejection) and
+    ``count`` = [edges kept, next candidate]."""
     kept = np.empty((max(target, 0), 2), np.int64)
     where = np.empty(max(target, 0), np.int64)
-    width = 16
-    adj = np.empty((n, width), np.int64)
+    adj = np.empty((n, ADJACENCY_WIDTH), np.int64)
     deg = np.zeros(n, np.int64)
-    m = 0
-    for c in range(len(candidates)):
-        if m >= target:
-            break
+    count = np.zeros(2, np.int64)
+    return kept, where, adj, deg, count
+
+
+@kernel
+def greedy_steps(x, y, candidates, target, kept, where, adj, deg, count, work):
+    """Take the candidates from ``count[1]`` on, until ``target`` edges are
+    kept, the candidates end, or about ``work`` conflict tests are spent
+    (a bounded call, so the caller can report progress); returns whether
+    it is finished."""
+    width = adj.shape[1]
+    m, c = count[0], count[1]
+    spent = 0
+    while c < len(candidates) and m < target and spent < work:
         a, b = candidates[c, 0], candidates[c, 1]
-        if deg[a] < width and deg[b] < width and _conflicts_near(x, y, adj, deg, a, b):
-            continue
+        c += 1
+        spent += 1
+        if deg[a] < width and deg[b] < width:
+            spent += deg[a] * width + deg[b] * width
+            if _conflicts_near(x, y, adj, deg, a, b):
+                continue
         ok = True
         for k in range(m):
             if _conflict(x, y, a, b, kept[k, 0], kept[k, 1]):
                 ok = False
+                spent += k
                 break
         if not ok:
             continue
+        spent += m
         kept[m, 0], kept[m, 1] = a, b
-        where[m] = c
+        where[m] = c - 1
         m += 1
         for end, other in ((a, b), (b, a)):
             if deg[end] < width:
@@ -123,7 +150,8 @@ def greedy_edges(x, y, candidates, target):
                 deg[end] += 1
             else:
                 deg[end] = width + 1      # too many to track: skip the shortcut
-    return kept[:m].copy(), where[:m].copy()
+    count[0], count[1] = m, c
+    return c >= len(candidates) or m >= target
 
 
 @kernel

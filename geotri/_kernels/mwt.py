@@ -6,7 +6,8 @@ the best triangulation of the sub-polygon i..j closed by the diagonal ij
 is the best over apexes k of triangle (i, k, j) plus the best
 triangulations of i..k and k..j.  Only valid diagonals (``valid[i, j]``,
 exact, see ``polygon_common.diagonal_matrix``) close sub-polygons, so every
-triangle is inside the polygon.  O(n^3) time, O(n^2) space.
+triangle is inside the polygon.  O(n^3) time, O(n^2) space; ``fill_gaps``
+does it a band of gaps j - i at a time, so a caller can report progress.
 
 Objectives (decomposable, so the DP is exact for them):
 
@@ -65,16 +66,25 @@ def _better(objective, a, b):
 
 
 @kernel
-def optimal_split(x, y, valid, objective):
-    """The DP tables: value[i, j] and apex[i, j] (-1: no triangulation)."""
-    n = len(x)
+def new_tables(n, objective):
+    """The DP tables value[i, j] and apex[i, j] (-1: no triangulation yet),
+    with the ring edges (gap 1) filled in."""
     value = np.zeros((n, n))
     apex = np.full((n, n), -1, np.int64)
     empty = math.inf if objective == MAX_MIN_ANGLE else 0.0
-    worst = -math.inf if objective == MAX_MIN_ANGLE else math.inf
     for i in range(n - 1):
         value[i, i + 1] = empty
-    for gap in range(2, n):
+    return value, apex
+
+
+@kernel
+def fill_gaps(x, y, valid, objective, value, apex, gap_from, gap_to):
+    """Fill the tables for the sub-polygons i..j with ``gap_from <= j - i <
+    gap_to`` (the smaller gaps must be done): a bounded share of the
+    O(n^3) work, so the caller can report progress between calls."""
+    n = len(x)
+    worst = -math.inf if objective == MAX_MIN_ANGLE else math.inf
+    for gap in range(gap_from, min(gap_to, n)):
         for i in range(n - gap):
             j = i + gap
             if not (valid[i, j] or (i == 0 and j == n - 1)):
@@ -96,6 +106,14 @@ def optimal_split(x, y, valid, objective):
                 best += math.hypot(x[j] - x[i], y[j] - y[i])
             value[i, j] = best
             apex[i, j] = best_k
+
+
+@kernel
+def optimal_split(x, y, valid, objective):
+    """The DP tables: value[i, j] and apex[i, j] (-1: no triangulation)."""
+    n = len(x)
+    value, apex = new_tables(n, objective)
+    fill_gaps(x, y, valid, objective, value, apex, 2, n)
     return value, apex
 
 
@@ -126,6 +144,12 @@ def optimal(x, y, valid, objective):
     """((n - 2, 3) triangles, objective value, ok)."""
     n = len(x)
     value, apex = optimal_split(x, y, valid, objective)
+    return solution(value, apex, n)
+
+
+@kernel
+def solution(value, apex, n):
+    """((n - 2, 3) triangles, objective value, ok) of filled tables."""
     if apex[0, n - 1] < 0:
         return np.empty((0, 3), np.int64), 0.0, False
     return triangles_of(apex, n), value[0, n - 1], True

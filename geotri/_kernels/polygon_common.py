@@ -153,12 +153,21 @@ def diagonal_matrix(x, y, nxt, prv):
     """(n, n) bool matrix of valid diagonals; O(n^3) worst, bbox-filtered."""
     n = len(x)
     valid = np.zeros((n, n), np.bool_)
-    for i in range(n):
+    diagonal_rows(x, y, nxt, prv, valid, 0, n)
+    return valid
+
+
+@kernel
+def diagonal_rows(x, y, nxt, prv, valid, row_from, row_to):
+    """Rows ``row_from .. row_to - 1`` of ``diagonal_matrix`` (and their
+    mirror entries), into ``valid``: O(n^2) work per row at most, so a
+    caller can report progress between bands of rows."""
+    n = len(x)
+    for i in range(row_from, min(row_to, n)):
         for j in range(i + 1, n):
             if diagonal_is_valid(x, y, nxt, prv, i, j):
                 valid[i, j] = True
                 valid[j, i] = True
-    return valid
 
 
 # ---------------------------------------------------------------- faces
