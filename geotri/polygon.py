@@ -216,11 +216,12 @@ def triangulate(polygon, method="earclip", *, holes=None, progress=None, **optio
         Hole rings, with an array ``polygon``.
     progress : callable(fraction, message), optional
         Called between bounded steps of the long methods (``"optimal"``,
-        ``"greedy"``: their O(n^2) diagonal test and their main loop, each
-        call a bounded share of work, well under a second; ``"delaunay"``:
-        as :func:`geotri.triangulate`), and at the start and end of the
-        others (linear to quadratic, one compiled call).  An exception it
-        raises (a cancel) stops the work and propagates.  The kernels
+        ``"greedy"``: their O(n^2) diagonal test and their main loop;
+        ``"earclip"``: batches of ear tests; each a bounded share of work,
+        well under a second; ``"delaunay"``: as :func:`geotri.triangulate`),
+        and at the start and end of the others (one compiled call each:
+        seconds only for polygons of 10^5 vertices or more).  An exception
+        it raises (a cancel) stops the work and propagates.  The kernels
         release the GIL, so other threads run meanwhile.
 
     Returns
@@ -248,11 +249,12 @@ def triangulate(polygon, method="earclip", *, holes=None, progress=None, **optio
         raise InputError(f"method: unknown {method!r}; expected one of {', '.join(METHODS)}")
     _report(progress, 0.0, method)
     try:
-        if method in _ONE_CALL:
+        if method in _ONE_CALL and (progress is None or method not in _IN_STEPS):
             tri = _one_call(method, polygon, holes, **options)
         else:
             poly = prepare(polygon, holes, allow_holes=method not in _NO_HOLES)
-            tri = _METHOD_RUNNERS[method](poly, progress=progress, **options)
+            run = _IN_STEPS.get(method) if progress is not None else None
+            tri = (run or _METHOD_RUNNERS[method])(poly, progress=progress, **options)
     except _RingsTouch as touch:
         tri = _triangulate_touching(method, polygon, holes, touch.rings, progress, **options)
     _report(progress, 1.0, method)
@@ -288,6 +290,29 @@ def _valid_diagonals(x, y, ring_start, progress, span=(0.0, 1.0)):
 
 def _within(span, fraction):
     return span[0] + (span[1] - span[0]) * fraction
+
+
+def _earclip_in_steps(poly, progress, **options):
+    """Ear clipping of a checked polygon, a bounded number of ear tests per
+    kernel call (the one-call path is faster on small polygons)."""
+    _no_options("earclip", options)
+    (ok, node_vert, nx, ny, nxt, prv, twin, is_reflex, cell_start, cell_live, cell_item,
+     geometry, state, out) = _earclip.clip_setup(poly.x, poly.y, poly.ring_start)
+    if not ok:
+        raise _kernel_failed("earclip")
+    # An ear test scans the reflex vertices in the ear's grid cells: up to a
+    # few thousand inner steps on spiky polygons.
+    tests_per_call = max(WORK_PER_CALL // 5000, 1)
+    total = max(len(out), 1)
+    while True:
+        m = _earclip.clip_steps(nx, ny, nxt, prv, twin, is_reflex, cell_start, cell_live,
+                                cell_item, geometry, state, out, tests_per_call)
+        if m != _earclip.UNFINISHED:
+            break
+        _report(progress, state[3] / total, "earclip")
+    if m < 0:
+        raise _kernel_failed("earclip")
+    return _to_input(poly, _earclip.clipped_triangles(node_vert, out, m))
 
 
 def _no_options(method, options):
@@ -526,6 +551,8 @@ _ONE_CALL = {"earclip": _earclip.triangulate_rings, "monotone": _monotone.triang
 _METHOD_RUNNERS = {"diagonal": _run_diagonal, "graham": _run_graham, "fan": _run_fan,
                    "optimal": _run_optimal, "greedy": _run_greedy, "delaunay": _run_delaunay}
 _NO_HOLES = {"diagonal", "fan", "optimal"}
+# One-call methods that also run in bounded steps, when progress is asked for.
+_IN_STEPS = {"earclip": _earclip_in_steps}
 
 
 # ---------------------------------------------------------------- pseudo-triangles

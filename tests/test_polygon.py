@@ -700,7 +700,7 @@ def test_progress_is_reported_and_a_raising_progress_stops_the_method(method, mo
     tri = gp.triangulate(poly, method, progress=every)
     assert_triangulates(poly, tri)
     assert np.array_equal(tri, plain)
-    if method in ("optimal", "greedy"):
+    if method in ("optimal", "greedy", "earclip"):
         assert every.calls > 50
     else:
         assert every.calls >= 2
@@ -738,6 +738,7 @@ def test_kernels_release_the_gil():
     during, seconds = ticks[0] - at_start, time.perf_counter() - started
     running.clear()
     ticker.join()
-    # Held GIL: the ticker gets a tick or two in; released: one per ~0.5 ms
-    # over the kernel's few hundred milliseconds.
-    assert during > 20, f"{during} ticks in {seconds:.2f} s"
+    # Held GIL: a few ticks a second get in (at the interpreter's switch
+    # points around the call); released: one per ~0.5 ms, less what a busy
+    # machine takes.  At least 100 a second tells the two apart.
+    assert during > max(20, 100 * seconds), f"{during} ticks in {seconds:.2f} s"

@@ -35,6 +35,8 @@ from .polygon_check import prepare_rings, to_input_numbers
 from .polygon_common import edge_touches_segment, in_cone, ring_links, segments_cross_inside
 from .predicates import orient2d
 
+UNFINISHED = -2     # clip_steps: its steps ran out before the last ear
+
 
 @kernel
 def _orient_nodes(nx, ny, a, b, c):
@@ -323,11 +325,21 @@ def clip(nx, ny, nxt, prv, twin, start, size, out):
     full turn (broken assumptions).
     """
     is_reflex, cstart, live, item, geometry = reflex_grid(nx, ny, nxt, prv)
-    remaining = size
-    m = 0
-    ear = start
-    stop = ear
-    while remaining > 3:
+    state = np.array([start, start, size, 0], np.int64)
+    return clip_steps(nx, ny, nxt, prv, twin, is_reflex, cstart, live, item, geometry, state,
+                      out, 1 << 62)
+
+
+@kernel
+def clip_steps(nx, ny, nxt, prv, twin, is_reflex, cstart, live, item, geometry, state, out,
+               steps):
+    """``clip`` for at most ``steps`` ear tests, from ``state`` = [ear, stop,
+    nodes remaining, triangles written] (updated): a bounded call, so a
+    caller can report progress.  Returns ``clip``'s result, or ``UNFINISHED``."""
+    ear, stop, remaining, m = state[0], state[1], state[2], state[3]
+    for _ in range(steps):
+        if remaining <= 3:
+            break
         if is_ear_grid(nx, ny, nxt, prv, twin, is_reflex, cstart, live, item, geometry, ear):
             a, c = prv[ear], nxt[ear]
             out[m, 0], out[m, 1], out[m, 2] = a, ear, c
@@ -354,11 +366,43 @@ def clip(nx, ny, nxt, prv, twin, start, size, out):
         ear = nxt[ear]
         if ear == stop:
             return -1
+    state[0], state[1], state[2], state[3] = ear, stop, remaining, m
+    if remaining > 3:
+        return UNFINISHED
     a, c = prv[ear], nxt[ear]
     if _orient_nodes(nx, ny, a, ear, c) <= 0:
         return -1
     out[m, 0], out[m, 1], out[m, 2] = a, ear, c
     return m + 1
+
+
+@kernel
+def clip_setup(x, y, ring_start):
+    """Everything ``clip_steps`` works on, for checked rings: (ok, node_vert,
+    nx, ny, nxt, prv, twin, is_reflex, cell_start, cell_live, cell_item,
+    geometry, state, out)."""
+    node_vert, nxt, prv, start = bridge_holes(x, y, ring_start)
+    size = len(node_vert)
+    out = np.empty((max(size - 2, 0), 3), np.int64)
+    nx, ny = node_coords(x, y, node_vert)
+    twin = np.zeros(size, np.bool_)
+    for v in range(len(x), size):
+        twin[v] = True
+        twin[node_vert[v]] = True
+    is_reflex, cstart, live, item, geometry = reflex_grid(nx, ny, nxt, prv)
+    state = np.array([start, start, size, 0], np.int64)
+    return (start >= 0, node_vert, nx, ny, nxt, prv, twin, is_reflex, cstart, live, item,
+            geometry, state, out)
+
+
+@kernel
+def clipped_triangles(node_vert, out, m):
+    """The first m rows of ``out`` (nodes) as vertex numbers."""
+    tri = np.empty((max(m, 0), 3), np.int64)
+    for t in range(m):
+        for k in range(3):
+            tri[t, k] = node_vert[out[t, k]]
+    return tri
 
 
 @kernel
@@ -380,11 +424,7 @@ def triangulate(x, y, ring_start):
     m = clip(nx, ny, nxt, prv, twin, start, size, out)
     if m < 0:
         return out[:0], False
-    tri = np.empty((m, 3), np.int64)
-    for t in range(m):
-        for k in range(3):
-            tri[t, k] = node_vert[out[t, k]]
-    return tri, True
+    return clipped_triangles(node_vert, out, m), True
 
 
 @kernel
