@@ -104,9 +104,11 @@ class BuildTinAlgorithm(GeotriAlgorithm):
             cell = self.optional_number(parameters, "CELL_SIZE", context) or \
                 default_cell_size(tin)
             feedback.pushInfo(f"Raster cell size {cell:g}")
-            results["RASTER"] = bridge.write_geotiff(raster, tin.to_raster(cell), crs)
+            results["RASTER"] = bridge.write_geotiff(
+                raster, tin.to_raster(cell, progress=phases.callback(5)), crs)
         phases.done(5)
-        contours = self.write_contours(parameters, context, feedback, crs, tin)
+        contours = self.write_contours(parameters, context, feedback, crs, tin,
+                                       phases.callback(6))
         if contours:
             results["CONTOURS"] = contours
         phases.done(6)
@@ -161,7 +163,7 @@ class BuildTinAlgorithm(GeotriAlgorithm):
             out["NODES"] = dest
         return out
 
-    def write_contours(self, parameters, context, feedback, crs, tin):
+    def write_contours(self, parameters, context, feedback, crs, tin, progress):
         sink, dest = self.parameterAsSink(parameters, "CONTOURS", context,
                                           bridge.make_fields(CONTOUR_FIELDS),
                                           QgsWkbTypes.LineStringZ, crs)
@@ -170,7 +172,7 @@ class BuildTinAlgorithm(GeotriAlgorithm):
         interval = self.optional_number(parameters, "CONTOUR_INTERVAL", context) or \
             default_interval(tin.z)
         feedback.pushInfo(f"Contour interval {interval:g}")
-        c = tin.contours(interval=interval)
+        c = tin.contours(interval=interval, progress=progress)
         table = bridge.attribute_table(np.arange(len(c.lines)), np.asarray(c.levels, float))
         bridge.write_features(sink, bridge.geometries_wkb(c.lines), table, feedback)
         return dest

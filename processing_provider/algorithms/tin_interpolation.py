@@ -47,9 +47,7 @@ class TinInterpolationAlgorithm(GeotriAlgorithm):
                       extent.yMaximum())
         tin = build_tin(progress=phases.callback(1), **kwargs)
         phases.done(1)
-        raster = tin.to_raster(cell, bounds)
-        if feedback.isCanceled():
-            raise bridge.Canceled()
+        raster = tin.to_raster(cell, bounds, progress=phases.callback(2))
         rows, cols = raster.values.shape
         feedback.pushInfo(f"TIN of {len(tin)} triangles; raster {cols} x {rows} cells")
         path = self.parameterAsOutputLayer(parameters, "OUTPUT", context)

@@ -58,10 +58,12 @@ class TriangulatePolygonsAlgorithm(GeotriAlgorithm):
         # All parts' vertices and triangles, written at the end in one pass.
         xys, tris, fids, parts, offset = [], [], [], [], 0
         for i, (geom, fid) in enumerate(zip(feats.geoms, feats.fids.tolist())):
-            progress(i / max(len(feats), 1))
+            def within_feature(fraction=0.0, message=None, i=i):
+                progress((i + fraction) / max(len(feats), 1))
+            within_feature()
             for part, poly in enumerate(shapely.get_parts(geom)):
                 try:
-                    tri = polygon.triangulate(poly, method=method)
+                    tri = polygon.triangulate(poly, method=method, progress=within_feature)
                 except KeyError:
                     raise QgsProcessingException(
                         f"method {method!r} is not available in this geotri yet") from None

@@ -1,0 +1,176 @@
+"""Cancel acts within seconds in every geotri:* algorithm (issue #20, findings 2-4).
+
+Each algorithm runs with an input big enough to take far longer than the
+test, in a worker thread as QGIS runs a background task; the main thread
+waits until the run has reached the phase under test, lets it compute a
+little, then cancels through the feedback, as the Cancel button does.  The
+run must end with "Canceled" within a generous bound (CANCEL_BOUND) of the
+cancel: the kernels report progress between bounded steps, and release the
+GIL so that the main thread can cancel at all while they compute.
+"""
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from test_algorithms import memory_layer, point_layer
+
+pytestmark = pytest.mark.usefixtures("qgis_app")
+
+CANCEL_BOUND = 5.0      # seconds from cancel to return (the target is 1 s)
+IN_PHASE = 0.5          # seconds the run computes inside the phase before the cancel
+
+
+class PhaseFeedback:
+    """A QgsProcessingFeedback that tells when progress reaches ``start`` percent."""
+
+    def __new__(cls, start):
+        from qgis.core import QgsProcessingFeedback
+
+        class Feedback(QgsProcessingFeedback):
+            def __init__(self):
+                super().__init__()
+                self.reached = threading.Event()
+
+            def setProgress(self, value):
+                super().setProgress(value)
+                if value >= start:
+                    self.reached.set()
+
+        return Feedback()
+
+
+def cancel_in_phase(alg, params, start):
+    """Run geotri:alg in a worker thread, cancel once it has spent IN_PHASE
+    seconds past ``start`` percent; returns (seconds from cancel to return,
+    the exception it ended with)."""
+    import processing
+    from qgis.core import QgsProcessingContext
+
+    feedback = PhaseFeedback(start)
+    ended = {}
+
+    def work():
+        try:
+            processing.run(f"geotri:{alg}", params, feedback=feedback,
+                           context=QgsProcessingContext())
+            ended["error"] = None
+        except Exception as exc:        # what a canceled run raises
+            ended["error"] = exc
+
+    worker = threading.Thread(target=work, daemon=True)
+    worker.start()
+    assert feedback.reached.wait(120), f"{alg} never reached {start}%"
+    # The main thread must get the GIL back while the kernels compute.
+    time.sleep(IN_PHASE)
+    assert worker.is_alive(), f"{alg} finished before the cancel: make its input bigger"
+    canceled = time.perf_counter()
+    feedback.cancel()
+    worker.join(120)
+    took = time.perf_counter() - canceled
+    assert not worker.is_alive(), f"{alg} still running 120 s after the cancel"
+    return took, ended["error"]
+
+
+def assert_canceled_quickly(took, error):
+    assert error is not None and "Canceled" in str(error), error
+    assert took < CANCEL_BOUND, f"returned {took:.1f} s after the cancel"
+
+
+# --- inputs -------------------------------------------------------------------
+
+def utm_points(n, seed=0, span=10_000.0):
+    rng = np.random.default_rng(seed)
+    xy = 400_000 + span * rng.random((n, 2))
+    return xy, 100 + 50 * rng.random(n)
+
+
+@pytest.fixture(scope="module")
+def many_points():
+    xy, z = utm_points(100_000)
+    return point_layer(xy, z, crs="EPSG:32632")
+
+
+def ring_wkt(n, seed=0, radius=1000.0):
+    """A star-shaped polygon of n vertices (random radii), as WKT."""
+    rng = np.random.default_rng(seed)
+    angle = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    r = radius * (0.6 + 0.4 * rng.random(n))
+    xy = np.column_stack([r * np.cos(angle), r * np.sin(angle)]) + 500_000
+    coords = ", ".join(f"{x!r} {y!r}" for x, y in np.vstack([xy, xy[:1]]))
+    return f"POLYGON (({coords}))"
+
+
+@pytest.fixture(scope="module", autouse=True)
+def compiled():
+    """Every algorithm once on a small input: the kernels are compiled (or
+    loaded from numba's cache) before any cancel is timed."""
+    import processing
+    points = point_layer(*utm_points(300, span=100.0), crs="EPSG:32632")
+    polygon = memory_layer("Polygon", "EPSG:32632", [ring_wkt(40)])
+    runs = [("delaunay", {"INPUT": points}),
+            ("constraineddelaunay", {"INPUT": polygon, "MAX_AREA": 10_000.0}),
+            ("buildtin", {"INPUT": points, "CONTOURS": "memory:", "CONTOUR_INTERVAL": 10.0}),
+            ("tininterpolation", {"INPUT": points, "CELL_SIZE": 10.0,
+                                  "OUTPUT": "TEMPORARY_OUTPUT"})]
+    runs += [("triangulatepolygons", {"INPUT": polygon, "METHOD": m}) for m in range(6)]
+    for alg, params in runs:
+        processing.run(f"geotri:{alg}", {"OUTPUT": "memory:", **params})
+
+
+# --- the algorithms -------------------------------------------------------------
+
+def test_cancel_delaunay(many_points):
+    # Phases 2, 5, 3: the kernel runs from 20 %; the writing follows.
+    took, error = cancel_in_phase("delaunay", {"INPUT": many_points, "OUTPUT": "memory:"},
+                                  20)
+    assert_canceled_quickly(took, error)
+
+
+def test_cancel_constrained_delaunay_refining_a_runaway_max_area():
+    """#20.4: MAX_AREA far below the extent refines for long: cancel acts."""
+    layer = memory_layer("Polygon", "EPSG:32632", [ring_wkt(2000)])
+    took, error = cancel_in_phase("constraineddelaunay",
+                                  {"INPUT": layer, "MAX_AREA": 0.01, "OUTPUT": "memory:"},
+                                  100 * 3 / 11)      # phases 2, 1, 6, 2: refining from 27 %
+    assert_canceled_quickly(took, error)
+
+
+def test_cancel_build_tin_in_its_contours(many_points):
+    """#20.3: 9,000 contour levels (under the 10,000 limit) take long; cancel acts."""
+    took, error = cancel_in_phase("buildtin", {"INPUT": many_points, "OUTPUT": "memory:",
+                                               "CONTOURS": "memory:",
+                                               "CONTOUR_INTERVAL": 50 / 9000},
+                                  100 * 14 / 16)     # phases 2, 6, 2, 1, 1, 2, 2
+    assert_canceled_quickly(took, error)
+
+
+def test_cancel_tin_interpolation_of_a_huge_raster(many_points, tmp_path):
+    """#20.3: 10^8 cells take long to interpolate; cancel acts between rows."""
+    took, error = cancel_in_phase("tininterpolation",
+                                  {"INPUT": many_points, "CELL_SIZE": 1.0,
+                                   "OUTPUT": str(tmp_path / "dem.tif")},
+                                  70)                # phases 2, 5, 3: the raster from 70 %
+    assert_canceled_quickly(took, error)
+    assert not (tmp_path / "dem.tif").exists()
+
+
+# METHOD: (features, vertices each) that take far longer than the test.  The
+# sweeps and ear clipping are one compiled call per polygon (well under a
+# second at this size), so many polygons; the O(n^2) and O(n^3) methods
+# report inside one polygon.
+POLYGON_RUNS = {0: (120, 2000), 1: (120, 2000), 2: (120, 2000), 3: (1, 3000), 4: (1, 10_000),
+                5: (20, 20_000)}
+
+
+@pytest.mark.parametrize("method", sorted(POLYGON_RUNS))
+def test_cancel_triangulate_polygons(method):
+    """#20.2: cancel acts inside each method (METHOD 3 on 3,000 vertices froze
+    QGIS for 11.6 s, METHOD 4 on 10,000 ignored cancel for over 100 s)."""
+    count, n = POLYGON_RUNS[method]
+    layer = memory_layer("Polygon", "EPSG:32632", [ring_wkt(n, seed) for seed in range(count)])
+    took, error = cancel_in_phase("triangulatepolygons",
+                                  {"INPUT": layer, "METHOD": method, "OUTPUT": "memory:"},
+                                  100 / 6)           # phases 1, 4, 1: triangulating from 17 %
+    assert_canceled_quickly(took, error)
