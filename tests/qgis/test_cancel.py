@@ -156,11 +156,13 @@ def test_cancel_tin_interpolation_of_a_huge_raster(many_points, tmp_path):
     assert not (tmp_path / "dem.tif").exists()
 
 
-# METHOD: (features, vertices each) that take far longer than the test.  The
-# sweeps and ear clipping are one compiled call per polygon (well under a
-# second at this size), so many polygons; the O(n^2) and O(n^3) methods
-# report inside one polygon.
-POLYGON_RUNS = {0: (120, 2000), 1: (120, 2000), 2: (120, 2000), 3: (1, 3000), 4: (1, 10_000),
+# METHOD: (features, vertices each) that take far longer than the test.  Ear
+# clipping (in batches of ear tests), the O(n^2) greedy and the O(n^3)
+# optimal report inside one polygon; the sweeps are one compiled call per
+# polygon (milliseconds at 2,000 vertices), so many polygons; the constrained
+# Delaunay reports between its phases.  (The door's simplicity check is one
+# call too: about 9 s for a spiky ring of 150,000 vertices, hence 40,000.)
+POLYGON_RUNS = {0: (1, 40_000), 1: (120, 2000), 2: (120, 2000), 3: (1, 3000), 4: (1, 10_000),
                 5: (20, 20_000)}
 
 
