@@ -162,7 +162,7 @@ def test_cancel_tin_interpolation_of_a_huge_raster(many_points, tmp_path):
 # polygon (milliseconds at 2,000 vertices), so many polygons; the constrained
 # Delaunay reports between its phases.  (The door's simplicity check is one
 # call too: about 9 s for a spiky ring of 150,000 vertices, hence 40,000.)
-POLYGON_RUNS = {0: (1, 40_000), 1: (120, 2000), 2: (120, 2000), 3: (1, 3000), 4: (1, 10_000),
+POLYGON_RUNS = {0: (1, 40_000), 1: (120, 2000), 2: (120, 2000), 3: (1, 5000), 4: (1, 10_000),
                 5: (20, 20_000)}
 
 
