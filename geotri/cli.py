@@ -387,7 +387,8 @@ def _tin_inputs(args):
 
 
 def _build_tin(args):
-    from geotri.io import build_tin_from_inputs, parse_layer_spec, read_tin_inputs
+    from geotri.io import (build_tin_from_inputs, check_raster_size, parse_layer_spec,
+                           read_tin_inputs)
 
     spec = parse_layer_spec(args.input, args.z_field)
     if args.layer:
@@ -396,6 +397,9 @@ def _build_tin(args):
                              soft_breaklines=args.soft_breaklines, boundary=args.boundary,
                              holes=args.holes, assume_crs=args.crs,
                              working_crs=args.working_crs)
+    if args.run is _run_raster or getattr(args, "raster", None):
+        # A raster too big for memory is refused now, not after the TIN is built.
+        check_raster_size(inputs, args.cell_size, args.output_crs)
     return build_tin_from_inputs(
         inputs, crossing_z=args.crossing_z, merge_z=args.merge_z,
         z_tolerance=args.z_tolerance, tolerance=args.tolerance, max_edge=args.max_edge,
@@ -582,7 +586,8 @@ def _add_refine_options(parser):
                         help="refine: no triangle area above A (working CRS units squared)")
     parser.add_argument("--max-steiner", type=_count, metavar="N",
                         help="refine: add at most N Steiner points (default: 20 per vertex "
-                             "+ 10,000)")
+                             "+ 10,000, plus 4 per --max-area in the domain's area, at most "
+                             "what fits in half the available memory)")
 
 
 def _add_qgis_install(subparsers):

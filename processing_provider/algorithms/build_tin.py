@@ -103,9 +103,11 @@ class BuildTinAlgorithm(GeotriAlgorithm):
         if raster:
             cell = cell or default_cell_size(tin)
             feedback.pushInfo(f"Raster cell size {cell:g}")
-            results["RASTER"] = bridge.write_geotiff(raster, tin.to_raster(cell), crs, "RASTER")
+            results["RASTER"] = bridge.write_geotiff(
+                raster, tin.to_raster(cell, progress=phases.callback(5)), crs, "RASTER")
         phases.done(5)
-        contours = self.write_contours(parameters, context, feedback, crs, tin, interval)
+        contours = self.write_contours(parameters, context, feedback, crs, tin, interval,
+                                       phases.callback(6))
         if contours:
             results["CONTOURS"] = contours
         phases.done(6)
@@ -164,7 +166,7 @@ class BuildTinAlgorithm(GeotriAlgorithm):
             out["NODES"] = dest
         return out
 
-    def write_contours(self, parameters, context, feedback, crs, tin, interval):
+    def write_contours(self, parameters, context, feedback, crs, tin, interval, progress):
         sink, dest = self.parameterAsSink(parameters, "CONTOURS", context,
                                           bridge.make_fields(CONTOUR_FIELDS),
                                           QgsWkbTypes.LineStringZ, crs)
@@ -172,7 +174,7 @@ class BuildTinAlgorithm(GeotriAlgorithm):
             return None
         interval = interval or default_interval(tin.z)
         feedback.pushInfo(f"Contour interval {interval:g}")
-        c = tin.contours(interval=interval)
+        c = tin.contours(interval=interval, progress=progress)
         table = bridge.attribute_table(np.arange(len(c.lines)), np.asarray(c.levels, float))
         bridge.write_features(sink, bridge.geometries_wkb(c.lines), table, feedback)
         return dest

@@ -49,9 +49,7 @@ class TinInterpolationAlgorithm(GeotriAlgorithm):
         tin = build_tin(progress=phases.callback(1), **kwargs)
         phases.done(1)
         tin_inputs.report_conflicts(feedback, tin)
-        raster = tin.to_raster(cell, bounds)
-        if feedback.isCanceled():
-            raise bridge.Canceled()
+        raster = tin.to_raster(cell, bounds, progress=phases.callback(2))
         rows, cols = raster.values.shape
         feedback.pushInfo(f"TIN of {len(tin)} triangles; raster {cols} x {rows} cells")
         if not np.isfinite(raster.values).any():

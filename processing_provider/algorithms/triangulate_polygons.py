@@ -121,9 +121,11 @@ def polygon_parts(feats, feedback):
 def _classic_pieces(geotri, polygon, method, every_part, progress):
     """(vertices, z, triangles, fid, part) of every polygon part, one call each."""
     for i, (poly, fid, part) in enumerate(every_part):
-        progress(i / max(len(every_part), 1))
+        def within_part(fraction=0.0, message=None, i=i):
+            progress((i + fraction) / max(len(every_part), 1))
+        within_part()
         try:
-            tri = polygon.triangulate(poly, method=method)
+            tri = polygon.triangulate(poly, method=method, progress=within_part)
         except KeyError:
             raise QgsProcessingException(
                 f"method {method!r} is not available in this geotri yet") from None
