@@ -20,6 +20,7 @@ import shapely
 from numba import njit, types
 from numba.typed import Dict
 
+from ._validate import require_in_range
 from .errors import GeotriWarning, InputError
 
 POINT, LINESTRING, LINEARRING, POLYGON = 0, 1, 2, 3
@@ -130,6 +131,7 @@ def _from_geometries(geoms):
     coords, owner = shapely.get_coordinates(leaves, include_z=has_z, return_index=True)
     _check_finite(coords[:, :2], feature[owner])
     xy = np.ascontiguousarray(coords[:, :2], dtype=np.float64)
+    require_in_range(xy, "source", feature[owner])
     z = np.ascontiguousarray(coords[:, 2], dtype=np.float64) if has_z else None
     rows = np.flatnonzero((owner[:-1] == owner[1:]) & (kind[owner[:-1]] != POINT))
     seg = np.stack([rows, rows + 1], axis=1).astype(np.int64)
@@ -226,6 +228,7 @@ def as_seeds(holes):
     bad = ~np.isfinite(arr).all(axis=1)
     if bad.any():
         raise InputError(f"holes: row {int(np.flatnonzero(bad)[0])} is not finite")
+    require_in_range(arr, "holes")
     return arr
 
 

@@ -3,6 +3,18 @@ import numpy as np
 
 from .errors import InputError
 
+#: Nonzero coordinates must have magnitudes in [2**-COORD_EXPONENT,
+#: 2**COORD_EXPONENT] (about 6.2e-61 .. 1.6e60).  Why: incircle is exact while
+#: the largest magnitude M and the least significant bit b of any nonzero
+#: coordinate keep M / b < 2**517 (see geotri._kernels.predicates); inside the
+#: window M / b <= 2**(200 + 200 + 52) = 2**452.  The window also keeps the
+#: plain floating-point geometry of the kernels (squared distances in the
+#: sweep, circumcentres, the degree-4 angle test of the refinement) free of
+#: overflow and of underflow into loss, which it is not at 2**+-300.
+COORD_EXPONENT = 200
+COORD_MAX = 2.0 ** COORD_EXPONENT
+COORD_MIN = 2.0 ** -COORD_EXPONENT
+
 
 def as_points(points, name="points"):
     """Return (xy, z) from array-like (n, 2) or (n, 3) points.
@@ -19,6 +31,7 @@ def as_points(points, name="points"):
         raise InputError(f"{name}: expected shape (n, 2) or (n, 3), got {arr.shape}")
     require_finite(arr, name)
     xy = np.ascontiguousarray(arr[:, :2])
+    require_in_range(xy, name)
     z = np.ascontiguousarray(arr[:, 2]) if arr.shape[1] == 3 else None
     return xy, z
 
@@ -34,6 +47,25 @@ def require_finite(arr, what):
     raise InputError(
         f"{what}: row {row} is not finite ({arr[row].tolist()}); "
         f"{int(bad.sum())} row(s) contain NaN or infinity")
+
+
+def require_in_range(xy, what, feature_of_row=None):
+    """Raise :class:`InputError` naming the first row of ``xy`` (n, 2) with a
+    nonzero coordinate outside [COORD_MIN, COORD_MAX] in magnitude (the range
+    in which every geotri triangulation is exact); ``feature_of_row`` names
+    the feature of each row for geometry input."""
+    mag = np.abs(xy)
+    if mag.size == 0 or (mag.max() <= COORD_MAX and not ((mag < COORD_MIN) & (mag > 0)).any()):
+        return
+    bad = ((mag > COORD_MAX) | ((mag < COORD_MIN) & (mag > 0))).any(axis=1)
+    row = int(np.flatnonzero(bad)[0])
+    where = f"row {row}" if feature_of_row is None else \
+        f"feature {int(feature_of_row[row])} (row {row})"
+    raise InputError(
+        f"{what}: {where} has a coordinate outside the range geotri triangulates "
+        f"exactly ({xy[row].tolist()}); nonzero coordinates need magnitudes between "
+        f"2**-{COORD_EXPONENT} (~{COORD_MIN:.1e}) and 2**{COORD_EXPONENT} (~{COORD_MAX:.1e}); "
+        f"{int(bad.sum())} row(s) are outside (rescale the data, or set tiny values to 0)")
 
 
 def _first_bad_row(points):

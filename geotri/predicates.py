@@ -13,10 +13,27 @@ Every argument is array-like of shape ``(2,)`` (one point) or ``(n, 2)``
 float64; integers that float64 cannot represent exactly are rejected rather
 than silently rounded.
 
-The compiled scalar kernels (for use inside numba code) live in
-:mod:`geotri._kernels.predicates`; see there for the exactness range (in
-short: exact unless one call mixes coordinates whose magnitudes differ by
-more than ~1e139 for incircle, ~1e295 for orient2d).
+Exactness range.  Both functions are exact for any finite doubles except
+where one row mixes magnitudes so different that the exact expansions would
+underflow into loss; such rows raise :class:`~geotri.errors.InputError`
+instead of returning a sign that might be wrong.  Precisely, for one row let
+``2**(e - 1) <= M < 2**e`` be its largest coordinate magnitude, ``px`` and
+``py`` the exponents of the least significant set bit of its nonzero x and
+y coordinates (``+inf`` if there are none) and ``p = min(px, py)``.  The
+exact fallback scales the row by ``2**k`` and multiplies two (orient2d) or
+four (incircle) coordinate differences, whose bits must stay above the
+smallest subnormal ``2**-1074``:
+
+* orient2d (``k = 500 - e``): ``px + py + 2k >= -1074`` and
+  ``p + k >= -1074``;
+* incircle (``k = 250 - e``): ``2p + px + py + 4k >= -1074``.
+
+That holds e.g. when the nonzero coordinates of a row are within a factor
+2**980 (orient2d, ~1e295) or 2**465 (incircle, ~1e139) of each other, and
+for any single magnitude regime from subnormals to 1e308;
+``orient2d([0, 0], [1, 0], [0.5, 1e-300])`` is in range (1e-300 is a y,
+multiplied only by x differences of size 1).  The compiled scalar kernels (for use inside numba
+code, without this check) live in :mod:`geotri._kernels.predicates`.
 """
 import numpy as np
 
@@ -84,6 +101,48 @@ def _prepare(named):
     return arrays, n, all_1d
 
 
+#: Smallest exponent of a product's least significant bit that the exact
+#: expansions represent (the smallest subnormal, 2**-1074).
+_LEAST_BIT = -1074
+#: Exponents that the exact fallbacks scale the largest magnitude to
+#: (ORIENT_SCALE_TARGET, INCIRCLE_SCALE_TARGET in the kernels).
+_ORIENT_TARGET = _k.ORIENT_SCALE_TARGET
+_INCIRCLE_TARGET = _k.INCIRCLE_SCALE_TARGET
+_NO_BIT = 1 << 20            # "no nonzero coordinate": no constraint
+
+
+def _low_bit_exponent(v):
+    """Exponent of the least significant set bit of each float in ``v``
+    (``_NO_BIT`` for zeros)."""
+    mant, exp = np.frexp(v)                  # exact, subnormals included
+    digits = np.abs(mant * 2.0 ** 53).astype(np.int64)
+    low = digits & -digits
+    trailing = np.frexp(low.astype(np.float64))[1] - 1
+    return np.where(v == 0, _NO_BIT, exp - 53 + trailing)
+
+
+def _require_exact_range(arrays, n, name):
+    """Raise InputError naming the first row outside the exactness range."""
+    rows = np.stack([np.broadcast_to(a, (n, 2)) for a in arrays], axis=1)  # (n, k, 2)
+    bits = _low_bit_exponent(rows)
+    px = bits[:, :, 0].min(axis=1)
+    py = bits[:, :, 1].min(axis=1)
+    e = np.frexp(np.abs(rows).max(axis=(1, 2)))[1]
+    if name == "orient2d":
+        k = _ORIENT_TARGET - e
+        ok = (px + py + 2 * k >= _LEAST_BIT) & (np.minimum(px, py) + k >= _LEAST_BIT)
+    else:
+        k = _INCIRCLE_TARGET - e
+        ok = 2 * np.minimum(px, py) + px + py + 4 * k >= _LEAST_BIT
+    if ok.all():
+        return
+    row = int(np.flatnonzero(~ok)[0])
+    raise InputError(
+        f"{name}: row {row} mixes coordinate magnitudes too different for exact "
+        f"arithmetic ({rows[row].tolist()}); {int((~ok).sum())} row(s) are outside "
+        "the exactness range (see geotri.predicates)")
+
+
 def orient2d(a, b, c):
     """Orientation of the triangle (a, b, c), with exact sign.
 
@@ -104,8 +163,9 @@ def orient2d(a, b, c):
     ------
     geotri.errors.InputError
         If an argument is not numeric, has the wrong shape, contains NaN or
-        infinity (the message names the argument and row), or the arguments
-        do not broadcast.
+        infinity (the message names the argument and row), the arguments
+        do not broadcast, or a row lies outside the exactness range (see
+        the module docstring).
 
     Examples
     --------
@@ -120,6 +180,7 @@ def orient2d(a, b, c):
     (pa, pb, pc), n, all_1d = _prepare((("a", a), ("b", b), ("c", c)))
     out = np.empty(n, dtype=np.float64)
     if n:
+        _require_exact_range((pa, pb, pc), n, "orient2d")
         _k.orient2d_many(pa, pb, pc, out)
     return float(out[0]) if all_1d else out
 
@@ -146,8 +207,9 @@ def incircle(a, b, c, d):
     ------
     geotri.errors.InputError
         If an argument is not numeric, has the wrong shape, contains NaN or
-        infinity (the message names the argument and row), or the arguments
-        do not broadcast.
+        infinity (the message names the argument and row), the arguments
+        do not broadcast, or a row lies outside the exactness range (see
+        the module docstring).
 
     Examples
     --------
@@ -163,5 +225,6 @@ def incircle(a, b, c, d):
         (("a", a), ("b", b), ("c", c), ("d", d)))
     out = np.empty(n, dtype=np.float64)
     if n:
+        _require_exact_range((pa, pb, pc, pd), n, "incircle")
         _k.incircle_many(pa, pb, pc, pd, out)
     return float(out[0]) if all_1d else out

@@ -15,6 +15,7 @@ import numpy as np
 from ._cdt import padded
 from ._kernels import ruppert
 from ._kernels.mesh import new_stack
+from ._validate import require_in_range
 from .errors import GeotriError, GeotriWarning, InputError
 from .triangulation import Triangulation
 
@@ -93,6 +94,7 @@ def refine(tri, *, min_angle=None, max_area=None, max_steiner=None, conforming=F
     """
     if not isinstance(tri, Triangulation):
         raise InputError(f"refine: expected a geotri.Triangulation, got {type(tri).__name__}")
+    require_in_range(tri.points, "refine: tri.points")
     cos_bound, off_factor = _angle_bound(min_angle)
     region_area = _area_bounds(max_area, tri.region)
     if min_angle is None and max_area is None and not conforming:

@@ -589,17 +589,18 @@ def test_float_segment_soup_far_from_origin(segs):
     check(quiet(xy, segments=seg))
 
 
-# Found by test_float_segment_soup with subnormal coordinates; failures of the
-# CDT kernel (geotri._kernels.cdt), reported to its author.
-@pytest.mark.xfail(strict=True, raises=(geotri.GeotriError, AssertionError),
-                   reason="CDT kernel with subnormal coordinates")
+# Found by test_float_segment_soup with subnormal coordinates (the CDT kernel
+# failed on them); such coordinates next to ordinary ones are outside the exact
+# range (geotri._validate.COORD_MIN) and are refused at the door.
 @pytest.mark.parametrize("segs", [
     [((0.0, 0.0), (0.0, 2.225073858507203e-309)), ((0.0, 0.0), (1.7305913403331594e-201, 0.0))],
     [((0.0, 0.0), (0.0, 2.220446049250313e-16)), ((0.0, 0.0), (0.0, 2.225073858507203e-309))],
-], ids=["not-locally-delaunay", "walk-left-the-mesh"])
-def test_subnormal_segments_kernel_bugs(segs):
+    [((0.0, 0.0), (0.0, 1.7305913403331594e-201))],
+], ids=["not-locally-delaunay", "walk-left-the-mesh", "tiny-segment"])
+def test_subnormal_and_tiny_segments_are_refused(segs):
     xy, seg = segments_to_pslg(segs, FLOAT_FRAME)
-    check(quiet(xy, segments=seg))
+    with pytest.raises(geotri.InputError, match=r"source: row \d+ .*outside the range"):
+        geotri.triangulate(xy, segments=seg)
 
 
 def test_vertex_on_segment_after_crossing():
@@ -614,7 +615,7 @@ def test_vertex_on_segment_after_crossing():
 
 @pytest.mark.parametrize("segs", [
     [((0.0, 0.0), (1.0, 1.175494351e-38)), ((0.0, 1.0), (1.0, 0.0))],
-    [((0.0, 0.0), (0.0, 1.7305913403331594e-201))],
+    [((0.0, 0.0), (0.0, 1.7305913403331594e-60))],
 ], ids=["crossing-rounds-to-vertex", "tiny-segment"])
 def test_tiny_float_segments(segs):
     xy, seg = segments_to_pslg(segs, FLOAT_FRAME)
@@ -733,3 +734,39 @@ def test_edge_segment_names_the_input_row_despite_dropped_pieces():
         b = tri.triangles.flat[e - e % 3 + (e + 1) % 3]
         want = {tri.vertex_of_input[segs[row, 0]], tri.vertex_of_input[segs[row, 1]]}
         assert {a, b} == want
+
+
+# ---------------------------------------------------------- the exact range
+
+
+def test_geometries_outside_the_exact_range_are_refused():
+    # Used to return no triangles (box) or a triangulation failing validate().
+    with pytest.raises(geotri.InputError, match=r"source: feature 0 \(row 0\).*2\*\*200"):
+        geotri.triangulate(shapely.box(0, 0, 1e300, 1e300))
+    lines = [shapely.LineString([(0, 0), (1, 1)]), shapely.LineString([(1e-300, 0), (1e300, 1)])]
+    with pytest.raises(geotri.InputError, match=r"source: feature 1 \(row 2\)"):
+        geotri.triangulate(lines)
+    with pytest.raises(geotri.InputError, match=r"holes: row 1 "):
+        geotri.triangulate(shapely.box(0, 0, 1, 1), holes=[[0.5, 0.5], [1e-100, 0.5]])
+
+
+def test_refine_refuses_a_triangulation_outside_the_exact_range():
+    tri = geotri.Triangulation(np.array([[0, 0], [1e300, 0], [0, 1e300]], float),
+                               np.array([0, 1, 2]), np.array([-1, -1, -1]))
+    with pytest.raises(geotri.InputError, match=r"refine: tri.points: row 1"):
+        geotri.refine(tri, min_angle=20)
+
+
+@pytest.mark.parametrize("exponent", [-200, 199])
+def test_refined_mesh_at_the_edges_of_the_exact_range(exponent):
+    # At 2**+-300 the refinement silently stopped (overflowing squares) or
+    # divided by zero; the door keeps the kernels inside the range they handle.
+    s = 2.0 ** exponent
+    poly = shapely.Polygon([(1, 1), (2, 1), (2, 2), (1.5, 1.4), (1, 2)],
+                           [[(1.1, 1.1), (1.2, 1.1), (1.2, 1.2)]])
+    mesh = geotri.triangulate(shapely.affinity.scale(poly, s, s, origin=(0, 0)), min_angle=25)
+    check(mesh)
+    assert mesh.refinement_complete and mesh.steiner_count > 0
+    assert mesh.min_angles.min() >= 25
+    unscaled = check(geotri.triangulate(poly, min_angle=25))
+    assert len(mesh) == len(unscaled)

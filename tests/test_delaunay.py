@@ -926,3 +926,31 @@ def test_regression(path):
     if "triangles" in expected:
         assert len(tri) == expected["triangles"]
     check_all(p)
+
+
+# ------------------------------------------------------- the exact range
+
+
+@pytest.mark.parametrize("points, row", [
+    ([[0, 0], [1e160, 0], [0, 1e160]], 1),                  # squares overflow
+    ([[1, 1], [0, 0], [1e-300, 0], [1e300, 0], [0, 1e300]], 2),  # differences span 1e600
+    ([[0, 0], [1, 0], [0, 1], [5e-324, 0.5]], 3),           # a subnormal next to 1
+])
+def test_coordinates_outside_the_exact_range_are_refused(points, row):
+    # Used to give no triangles with a false "all points are collinear"
+    # warning, or a triangulation failing validate().
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(geotri.InputError, match=rf"points: row {row} .*2\*\*-200.*2\*\*200"):
+            geotri.delaunay(points)
+
+
+@pytest.mark.parametrize("exponent", [-200, -150, 150, 199])
+def test_the_edges_of_the_exact_range_triangulate(exponent):
+    # Power-of-two scaling is exact and keeps every predicate's sign: the
+    # triangles are those of the unscaled points.
+    p = np.random.default_rng(7).random((300, 2)) + 1.0     # in [1, 2): scaled, in range
+    scaled = p * 2.0 ** exponent
+    tri = check_all(scaled)
+    assert geotri_triangle_set(tri) == geotri_triangle_set(check_all(p))
+    assert (tri.points == scaled).all()

@@ -716,3 +716,79 @@ def test_hot_path_returns_plain_determinant():
         assert kp.orient2d(*p[:6]) == naive_orient(*p[:6])
         assert kp.incircle(*p) == naive_incircle(*p)
 
+
+
+# ------------------------------------------------- the API's exactness range
+
+
+def test_api_refuses_rows_outside_the_exactness_range():
+    # 1e-300 next to 1 in an incircle row: lifts of 1e-600 underflow.  The
+    # kernels alone may answer such rows wrongly; the API says so instead.
+    with pytest.raises(InputError, match=r"incircle: row 0 mixes coordinate magnitudes"):
+        api.incircle([0, 0], [1, 0], [0, 1], [1e-300, 0])
+    d = [[0.5, 0.5], [0.25, 0.25], [1e-300, 0.0]]
+    with pytest.raises(InputError, match=r"incircle: row 2 .* 1 row\(s\)"):
+        api.incircle([0, 0], [1, 0], [0, 1], d)
+    with pytest.raises(InputError, match=r"orient2d: row 0 mixes"):
+        api.orient2d([0, 0], [1e300, 1e-300], [1e-300, 1e300])
+    # in range: a tiny y multiplied only by x differences of size 1
+    assert api.orient2d([0, 0], [1, 0], [0.5, 1e-300]) > 0
+    assert api.incircle([0, 0], [2.0 ** -1070, 0], [0, 2.0 ** -1070], [5e-324, 5e-324]) > 0
+
+
+magnitude = st.integers(-1074, 1000)
+
+
+@st.composite
+def wide_degenerate(draw, npts):
+    """Exactly collinear (3 points) or cocircular (4) points whose x, y, offset
+    and radius have independent magnitudes over the whole double range, one
+    coordinate then moved by an ulp or not at all."""
+    def num(e):
+        return math.ldexp(draw(st.integers(1, 2 ** 20)) * draw(st.sampled_from([-1, 1])), e)
+    ex, ey, eo = draw(magnitude), draw(magnitude), draw(magnitude)
+    if npts == 3:
+        ox, oy, dx, dy = num(eo), num(draw(magnitude)), num(ex), num(ey)
+        p = [ox, oy, ox + dx, oy + dy, ox + 2 * dx, oy + 2 * dy]
+    else:
+        r = math.ldexp(1.0, min(ex, 1000))
+        ox, oy = num(eo), num(ey)
+        p = [ox + r, oy, ox, oy + r, ox - r, oy, ox, oy - r]
+    assume(all(math.isfinite(v) for v in p))
+    i, k = draw(st.integers(0, len(p) - 1)), draw(st.integers(-1, 1))
+    p[i] = nudge(p[i], k)
+    return p
+
+
+def answers_or_refuses(fn, p, oracle):
+    pts = [p[i:i + 2] for i in range(0, len(p), 2)]
+    try:
+        got = fn(*pts)
+    except InputError:
+        return None
+    assert sign(got) == oracle(*p), p
+    return got
+
+
+@hyp
+@given(wide_degenerate(3))
+def test_api_orient2d_exact_wherever_it_answers(p):
+    answers_or_refuses(api.orient2d, p, orient_oracle)
+
+
+@hyp
+@given(wide_degenerate(4))
+def test_api_incircle_exact_wherever_it_answers(p):
+    answers_or_refuses(api.incircle, p, incircle_oracle)
+
+
+def test_api_answers_within_the_documented_factors():
+    # Within 2**980 (orient2d) / 2**465 (incircle) the API always answers.
+    rng = np.random.default_rng(11)
+    for _ in range(200):
+        for fn, oracle, n, f in ((api.orient2d, orient_oracle, 6, 980),
+                                 (api.incircle, incircle_oracle, 8, 465)):
+            base = int(rng.integers(-1074 + f + 53, 1000))
+            p = [math.ldexp(float(rng.uniform(0.5, 1)) * rng.choice([-1, 1]),
+                            base - int(rng.integers(0, f))) for _ in range(n)]
+            assert answers_or_refuses(fn, p, oracle) is not None, p
