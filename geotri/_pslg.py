@@ -20,12 +20,13 @@ import shapely
 from numba import njit, types
 from numba.typed import Dict
 
-from ._validate import require_in_range
+from ._validate import as_real_array, require_in_range
 from .errors import GeotriWarning, InputError
 
 POINT, LINESTRING, LINEARRING, POLYGON = 0, 1, 2, 3
 _CELL = types.UniTuple(types.int64, 2)
 _COLLECTIONS = (4, 5, 6, 7)
+_FIRST_CURVE = 8          # shapely type ids 8..12: CircularString .. MultiSurface
 
 
 class Pslg(NamedTuple):
@@ -87,8 +88,9 @@ def _as_geometries(source):
 def _from_arrays(vertices, segments):
     """Triangle's PSLG form: (n, 2|3) vertices and (k, 2) row-index pairs."""
     xy, z = _points(vertices)
+    raw = as_real_array(segments, "segments")
     try:
-        seg = np.array(segments, copy=True)
+        seg = np.array(raw, copy=True)
     except (TypeError, ValueError) as exc:
         raise InputError(f"segments: not an integer (k, 2) array ({exc})") from None
     if seg.size == 0:
@@ -107,11 +109,8 @@ def _from_arrays(vertices, segments):
         row = int(np.flatnonzero(out.any(axis=1))[0])
         raise InputError(f"segments: row {row} ({seg[row].tolist()}) names a vertex "
                          f"outside 0..{n - 1}")
-    same = seg[:, 0] == seg[:, 1]
-    if same.any():
-        row = int(np.flatnonzero(same)[0])
-        raise InputError(f"segments: row {row} joins vertex {seg[row, 0]} to itself")
-    k = len(seg)
+    k = len(seg)     # (segments joining a row to itself are dropped later, with the others
+    #                   of zero length: see geotri.constrained._vertex_segments)
     return Pslg(xy, z, seg, np.full(k, -1, np.int64), np.full(k, -1, np.int64),
                 np.zeros(0, np.int64), np.zeros(k, bool))
 
@@ -144,6 +143,7 @@ def _flatten(geoms):
     """Leaves (points, lines, rings, polygons) in coordinate order, with their feature."""
     feature = np.arange(len(geoms), dtype=np.int64)
     missing = np.array([g is None for g in geoms], bool)
+    _refuse_curves(geoms, missing)
     empty = missing | shapely.is_empty(np.where(missing, shapely.Point(), geoms))
     if empty.any():
         idx = np.flatnonzero(empty)
@@ -162,6 +162,18 @@ def _flatten(geoms):
                       f"{_list(np.unique(feature[inner_empty]))}", GeotriWarning,
                       stacklevel=4)
     return geoms[~inner_empty], feature[~inner_empty]
+
+
+def _refuse_curves(geoms, missing):
+    """InputError naming the first curve geometry (GEOS cannot split them
+    into rings and lines; GDAL's readers linearise them, see geotri.io)."""
+    kind = shapely.get_type_id(np.where(missing, shapely.Point(), geoms))
+    curve = np.flatnonzero(kind >= _FIRST_CURVE)
+    if len(curve):
+        i = int(curve[0])
+        raise InputError(f"source: feature {i} is a {geoms[i].geom_type}, a curve geometry; "
+                         "geotri needs straight segments: linearise it first (e.g. "
+                         "ogr2ogr -nlt CONVERT_TO_LINEAR, or read it with geotri.io)")
 
 
 def _expand(geoms, mask, split, *labels):
@@ -217,8 +229,7 @@ def as_seeds(holes):
     """Hole seed points as an (h, 2) float64 array (h may be 0)."""
     if holes is None:
         return np.zeros((0, 2))
-    arr = np.asarray(holes, dtype=np.float64) if not isinstance(holes, np.ndarray) else holes
-    arr = np.array(arr, dtype=np.float64, copy=True)
+    arr = np.array(as_real_array(holes, "holes"), dtype=np.float64, copy=True)
     if arr.size == 0:
         return np.zeros((0, 2))
     if arr.ndim == 1 and arr.shape[0] == 2:

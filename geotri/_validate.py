@@ -23,8 +23,9 @@ def as_points(points, name="points"):
     never aliased); ``z`` is a float64 (n,) array or None.  Raises
     :class:`InputError` naming the first bad row.
     """
+    raw = as_real_array(points, name)
     try:
-        arr = np.array(points, dtype=np.float64, copy=True)
+        arr = np.array(raw, dtype=np.float64, copy=True)
     except (TypeError, ValueError) as exc:
         raise InputError(f"{name}: {_first_bad_row(points) or exc}") from None
     if arr.ndim != 2 or arr.shape[1] not in (2, 3):
@@ -34,6 +35,73 @@ def as_points(points, name="points"):
     require_in_range(xy, name)
     z = np.ascontiguousarray(arr[:, 2]) if arr.shape[1] == 3 else None
     return xy, z
+
+
+def as_real_array(value, name):
+    """``value`` as an ndarray of real numbers (not yet cast), or InputError.
+
+    Refused, rather than converted with a loss: complex numbers (numpy would
+    drop the imaginary part with only a ComplexWarning), text (numpy parses
+    "1.5" silently), and masked arrays with masked values (``np.asarray``
+    ignores the mask; geotri does not guess what a masked value means).
+    The message names the dtype or the first bad row.
+    """
+    if np.ma.isMaskedArray(value):
+        _refuse_masked(value, name)
+        value = value.data
+    try:
+        raw = np.asarray(value)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"{name}: {_first_bad_row(value) or exc}") from None
+    kind = raw.dtype.kind
+    if kind == "c":
+        raise InputError(f"{name}: complex numbers (dtype {raw.dtype}); expected real "
+                         "coordinates")
+    if kind in "US" or (kind == "O" and raw.size and _has_text(raw)):
+        rows = raw.reshape(len(raw), -1) if raw.ndim else raw.reshape(1, 1)
+        text = _is_text(rows).any(axis=1) if kind == "O" else np.ones(len(rows), bool)
+        row = int(np.flatnonzero(text)[0]) if text.any() else 0
+        raise InputError(f"{name}: row {row} is text, not numbers ({rows[row].tolist()}); "
+                         f"{int(text.sum())} row(s) hold text")
+    return raw
+
+
+def _is_text(values):
+    return np.vectorize(lambda v: isinstance(v, (str, bytes)), otypes=[bool])(values)
+
+
+def _has_text(raw):
+    return bool(_is_text(raw).any())
+
+
+def _refuse_masked(value, name):
+    mask = np.ma.getmaskarray(value)
+    if not mask.any():
+        return
+    rows = mask.reshape(len(mask), -1).any(axis=1) if mask.ndim else mask.reshape(1)
+    raise InputError(f"{name}: row {int(np.flatnonzero(rows)[0])} is masked "
+                     f"({int(rows.sum())} masked row(s)); geotri does not guess masked "
+                     f"values: drop those rows first (numpy.ma.compress_rows) or fill them")
+
+
+def as_values(values, name, owner="row"):
+    """A 1-D float64 copy of ``values`` (z values, say), or InputError naming
+    the first entry that is text, complex or masked."""
+    raw = as_real_array(values, name)
+    try:
+        return np.array(raw, dtype=np.float64, copy=True).reshape(-1)
+    except (TypeError, ValueError):
+        flat = raw.reshape(-1)
+        bad = next(i for i, v in enumerate(flat) if not _is_number(v))
+        raise InputError(f"{name}: {owner} {bad} is not a number ({flat[bad]!r})") from None
+
+
+def _is_number(v):
+    try:
+        float(v)
+    except (TypeError, ValueError):
+        return False
+    return True
 
 
 def require_finite(arr, what):

@@ -88,9 +88,10 @@ def triangulate(source, segments=None, *, holes=None, exterior="auto", tolerance
     Raises
     ------
     InputError
-        Non-finite coordinates, wrong shapes, segment indices out of range,
-        a segment joining a vertex to itself, an unknown ``exterior``, a
-        negative tolerance; the message names the feature or row.
+        Non-finite coordinates or coordinates outside the exact range
+        (nonzero magnitudes from 2**-200 to 2**200), wrong shapes, segment
+        indices out of range, an unknown ``exterior``, a negative tolerance;
+        the message names the feature or row.
     GeotriError
         If crossings cannot be resolved (snap the input with ``tolerance``).
 
@@ -98,8 +99,10 @@ def triangulate(source, segments=None, *, holes=None, exterior="auto", tolerance
     -----
     GeotriWarning
         Empty geometries skipped (naming the feature), self-intersecting
-        rings (the even-odd rule decides), zero-length ring or line pieces
-        skipped.
+        rings (the even-odd rule decides), zero-length segments dropped
+        (naming the segment rows, or the features whose whole line or ring
+        has zero length; a repeated vertex inside a line or ring is dropped
+        silently).
     DegenerateInputWarning
         Fewer than three distinct vertices, or all collinear: no triangles.
 
@@ -167,7 +170,8 @@ def triangulate(source, segments=None, *, holes=None, exterior="auto", tolerance
     out = _assemble(mesh, pslg, xy, seg, first_row, vertex_of_row, keep, region, seeds,
                     exterior)
     if len(seg_row) < len(pslg.segments):          # zero-length pieces were dropped
-        out.edge_segment = np.where(out.edge_segment >= 0, seg_row[out.edge_segment], -1)
+        named = out.edge_segment >= 0
+        out.edge_segment[named] = seg_row[out.edge_segment[named]]
     if min_angle is None and max_area is None and not conforming:
         return out
     return refine(out, min_angle=min_angle, max_area=max_area, max_steiner=max_steiner,
@@ -185,19 +189,42 @@ def _as_tolerance(tolerance):
 
 
 def _vertex_segments(pslg, vertex_of_row):
-    """Segments in vertex indices, and their input rows; zero-length ones dropped
-    with a warning."""
+    """Segments in vertex indices, and their input rows; zero-length ones dropped.
+
+    Zero-length segments (both ends the same vertex: the same row, equal
+    coordinates or snapped together) are routine in real data and carry no
+    constraint.  Dropping them warns once, naming the segment rows (array
+    input) or the features whose line or ring has nothing but zero-length
+    pieces (geometry input: a repeated vertex inside a line is dropped
+    silently, its line keeps its shape).
+    """
     seg = vertex_of_row[pslg.segments] if len(pslg.segments) else np.zeros((0, 2), np.int64)
     zero = seg[:, 0] == seg[:, 1]
-    if zero.any():
-        feats = np.unique(pslg.segment_feature[zero])
-        where = ("of feature " + _pslg._list(feats)) if (feats >= 0).any() else \
-            "of rows " + _pslg._list(np.flatnonzero(zero))
-        warnings.warn(f"triangulate: skipped {int(zero.sum())} zero-length segment piece(s) "
-                      f"{where} (repeated or snapped vertices)", GeotriWarning, stacklevel=3)
     if not zero.any():
         return np.ascontiguousarray(seg, dtype=np.int64), np.arange(len(seg))
+    _warn_zero_length(pslg, zero)
     return np.ascontiguousarray(seg[~zero], dtype=np.int64), np.flatnonzero(~zero)
+
+
+def _warn_zero_length(pslg, zero):
+    """One warning for the zero-length segments that remove a whole constraint."""
+    if not pslg.from_rings.any():
+        rows = np.flatnonzero(zero)
+        warnings.warn(f"triangulate: dropped {rows.size} zero-length segment(s) (segments "
+                      f"row {_pslg._list(rows)}: both ends are the same point)",
+                      GeotriWarning, stacklevel=4)
+        return
+    # Pieces of one line or ring follow each other, end row to start row.
+    rows = pslg.segments
+    leaf = np.concatenate([[0], np.cumsum(rows[1:, 0] != rows[:-1, 1])])
+    pieces = np.bincount(leaf)
+    gone = np.bincount(leaf, weights=zero) == pieces
+    if gone.any():
+        first = np.searchsorted(leaf, np.flatnonzero(gone))
+        feats = np.unique(pslg.segment_feature[first])
+        warnings.warn(f"triangulate: dropped {int(gone.sum())} line(s) or ring(s) of zero "
+                      f"length (feature {_pslg._list(feats)}: all their points are the "
+                      "same point)", GeotriWarning, stacklevel=4)
 
 
 def _suspect_parts(mesh, pslg, seg, seg_row):

@@ -46,6 +46,9 @@ __all__ = ["orient2d", "incircle"]
 
 def _as_points(value, name):
     """Cast one argument to a float64 (m, 2) array; return (array, was_1d)."""
+    if np.ma.isMaskedArray(value) and np.ma.getmaskarray(value).any():
+        raise InputError(f"argument {name!r}: has masked values (geotri does not guess "
+                         "them; drop or fill them first)")
     try:
         raw = np.asarray(value)
     except (TypeError, ValueError) as exc:

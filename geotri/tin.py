@@ -48,6 +48,7 @@ from . import _pslg
 from ._kernels import tin as kernels
 from .constrained import triangulate
 from .refine import refine as refine_mesh
+from ._validate import as_values
 from .errors import DegenerateInputError, GeotriError, InputError
 from .triangulation import Triangulation
 
@@ -113,7 +114,7 @@ class Layer:
                              f"{len(geoms)} geometries")
         object.__setattr__(self, "fid", fid)
         if self.z is not None:
-            z = np.asarray(self.z, dtype=np.float64).reshape(-1)
+            z = as_values(self.z, f"layer '{self.name}': z", owner="value")
             if len(z) != len(geoms):
                 raise InputError(f"layer '{self.name}': {len(z)} z values for "
                                  f"{len(geoms)} features")
@@ -217,7 +218,7 @@ def _point_layer(points, z):
         xy, values = as_points(points, "points")
         fid, name = np.arange(len(xy), dtype=np.int64), "points"
     if z is not None:
-        values = np.asarray(z, dtype=np.float64).reshape(-1)
+        values = as_values(z, "z")
         if len(values) != len(xy):
             raise InputError(f"z: {len(values)} values for {len(xy)} points")
     if values is None:
@@ -244,8 +245,12 @@ def _is_geometry_list(value):
 def _require_types(layer, allowed, role):
     kinds = shapely.get_type_id(layer.geometries)
     names = np.array(["Point", "LineString", "LinearRing", "Polygon", "MultiPoint",
-                      "MultiLineString", "MultiPolygon", "GeometryCollection"] + [""] * 8,
-                     dtype=object)
+                      "MultiLineString", "MultiPolygon", "GeometryCollection",
+                      "CircularString (a curve: linearise it first)",
+                      "CompoundCurve (a curve: linearise it first)",
+                      "CurvePolygon (a curve: linearise it first)",
+                      "MultiCurve (a curve: linearise it first)",
+                      "MultiSurface (a curve: linearise it first)"] + [""] * 3, dtype=object)
     wrong = np.flatnonzero((kinds >= 0) & ~np.isin(names[kinds], allowed))
     if len(wrong):
         i = wrong[0]
@@ -268,6 +273,8 @@ def _line_parts(layer, soft):
     z = coords[:, 2].copy()
     if layer.z is not None:
         z = layer.z[owner[part_of]]
+    elif not soft:
+        _require_z_where_3d(layer, parts, owner, part_of, z)
     if soft:
         z = np.full(len(coords), np.nan)
     bad = ~np.isfinite(coords[:, :2]).all(axis=1)
@@ -278,6 +285,19 @@ def _line_parts(layer, soft):
     cuts = np.searchsorted(part_of, np.arange(1, len(parts)))
     return [(xy, zz, int(layer.fid[o])) for xy, zz, o in
             zip(np.split(coords[:, :2], cuts), np.split(z, cuts), owner)], parts
+
+
+def _require_z_where_3d(layer, parts, owner, part_of, z):
+    """A 3D hard breakline needs a z at every vertex: NaN would quietly make
+    it soft there (z from the surface), not what its z asked for."""
+    missing = np.isnan(z) & shapely.has_z(parts)[part_of]
+    if missing.any():
+        row = int(np.flatnonzero(missing)[0])
+        vertex = row - int(np.searchsorted(part_of, part_of[row]))
+        raise InputError(f"layer '{layer.name}', feature {int(layer.fid[owner[part_of[row]]])}: "
+                         f"vertex {vertex} of a 3D breakline has z NaN "
+                         f"({int(missing.sum())} vertex/vertices in the layer); give every "
+                         "vertex a z, or give the layer as soft breaklines")
 
 
 # --- the domain ---------------------------------------------------------------

@@ -253,3 +253,30 @@ def test_command_help_has_examples(tmp_path):
     assert done.returncode == 0 and "examples:" in done.stdout and "delaunay" in done.stdout
     done = geotri_process("delaunay", "--help", cwd=tmp_path)
     assert done.returncode == 0 and "--working-crs" in done.stdout and "examples:" in done.stdout
+
+
+def write_lines_file(path, lines, crs="EPSG:32632"):
+    schema = {"geometry": "LineString", "properties": {}}
+    with fiona.open(path, "w", driver="GPKG", schema=schema, crs=crs) as dst:
+        dst.writerecords([{"geometry": shapely.geometry.mapping(g), "properties": {}}
+                          for g in lines])
+    return path
+
+
+@pytest.mark.parametrize("ends, code", [
+    ([(500000, 6e6), (500010, 6e6), (500000, 6e6 + 10)], 0),   # three distinct points
+    ([(500000, 6e6), (500010, 6e6), (500020, 6e6)], 2),        # collinear: nothing left
+])
+def test_triangulate_a_layer_of_zero_length_lines(tmp_path, capsys, ends, code):
+    # Used to end in an IndexError (exit 1).
+    lines = [shapely.LineString([p, p]) for p in ends]
+    src = write_lines_file(tmp_path / "lines.gpkg", lines)
+    assert run("triangulate", src, "-o", tmp_path / "out.gpkg") == code
+    err = capsys.readouterr().err
+    assert err.count("zero length") == 1 and "feature 0, 1, 2:" in err, err
+    assert (tmp_path / "out.gpkg").exists() == (code == 0)
+    if code == 0:
+        with fiona.open(tmp_path / "out.gpkg") as out:
+            assert len(out) == 1
+    else:
+        assert err.count("geotri: error:") == 1

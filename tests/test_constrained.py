@@ -429,12 +429,59 @@ def test_empty_geometries_warn_with_index():
     assert set(tri.region.tolist()) == {0, 2}
 
 
-def test_repeated_ring_vertex_is_skipped_with_warning():
+def test_repeated_ring_and_line_vertices_are_dropped_silently():
+    # Routine in real data: the ring and the line keep their shape.
     poly = shapely.Polygon([(0, 0), (1, 0), (1, 0), (1, 1), (0, 1)])
-    with pytest.warns(geotri.GeotriWarning, match="zero-length"):
-        tri = geotri.triangulate(poly)
-    check(tri)
+    line = shapely.LineString([(0, 0), (0, 0), (1, 1), (1, 1)])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        tri = check(geotri.triangulate([poly, line]))
     assert len(tri) == 2
+    assert {tuple(sorted(e)) for e in tri.segments.tolist()} >= {(0, 2)}
+
+
+def zero_length_warnings(record):
+    return [w for w in record if "zero-length" in str(w.message) or
+            "zero length" in str(w.message)]
+
+
+@pytest.mark.parametrize("points, segments, rows", [
+    ([[0, 0], [1, 0], [1, 0], [0, 1]], [[1, 2]], "row 0"),          # from the issue
+    ([[0, 0], [1, 0], [0, 1]], [[0, 1], [2, 2], [1, 2], [0, 0]], "row 1, 3"),
+    ([[0, 0], [1, 0], [1, 0], [0, 1]], [[0, 3], [2, 1], [3, 1]], "row 1"),
+])
+def test_zero_length_segments_are_dropped_with_one_warning(points, segments, rows):
+    # Used to raise IndexError (every segment dropped) or InputError (a
+    # segment joining a row to itself); Triangle, CGAL and CDT accept them.
+    with warnings.catch_warnings(record=True) as record:
+        warnings.simplefilter("always")
+        tri = check(geotri.triangulate(points, segments))
+    zero = zero_length_warnings(record)
+    assert len(zero) == 1 and issubclass(zero[0].category, geotri.GeotriWarning)
+    assert f"segments {rows}:" in str(zero[0].message)
+    assert len(tri) == 1
+    seg = np.asarray(segments)
+    v = tri.vertex_of_input
+    kept = np.flatnonzero(v[seg[:, 0]] != v[seg[:, 1]])
+    named = tri.edge_segment >= 0
+    assert sorted(set(tri.edge_segment[named].tolist())) == kept.tolist()
+    assert (named == tri._fixed).all()
+
+
+def test_zero_length_lines_are_dropped_with_one_warning():
+    lines = [shapely.LineString([(0, 0), (0, 0)]), shapely.LineString([(1, 0), (1, 0), (1, 0)]),
+             shapely.LineString([(0, 1), (0, 1)]), shapely.LineString([(2, 2), (3, 2)])]
+    with warnings.catch_warnings(record=True) as record:
+        warnings.simplefilter("always")
+        tri = check(geotri.triangulate(lines))
+    zero = zero_length_warnings(record)
+    assert len(zero) == 1 and "feature 0, 1, 2:" in str(zero[0].message)
+    assert len(tri.points) == 5 and len(tri.segments) == 1
+    with warnings.catch_warnings(record=True) as record:
+        warnings.simplefilter("always")
+        tri = check(geotri.triangulate(lines[:3]))
+    assert len(zero_length_warnings(record)) == 1
+    assert len(tri) == 1 and len(tri.segments) == 0
 
 
 def test_hole_seeds():
@@ -484,7 +531,6 @@ def test_degenerate_input_warns():
     ([[0, 0], [1, np.nan], [0, 1]], [[0, 1]], "row 1"),
     ([[0, 0, 0, 0]], [[0, 0]], "shape"),
     ([[0, 0], [1, 0], [0, 1]], [[0, 3]], "row 0"),
-    ([[0, 0], [1, 0], [0, 1]], [[0, 1], [2, 2]], "row 1"),
     ([[0, 0], [1, 0], [0, 1]], [[0, 1, 2]], "shape"),
     ([[0, 0], [1, 0], [0, 1]], [[0.5, 1]], "integers"),
 ])
@@ -573,7 +619,8 @@ FLOAT_FRAME = [(-0.1, -0.1), (1.1, -0.1), (0.5, 1.2)]
 
 
 @FAST
-@given(soup(st.floats(0, 1, allow_nan=False, allow_subnormal=False, width=64)))
+@given(soup(st.floats(0, 1, allow_nan=False, allow_subnormal=False, width=64).filter(
+    lambda v: v == 0 or v >= 2.0 ** -200)))           # the exact range
 def test_float_segment_soup(segs):
     xy, seg = segments_to_pslg(segs, FLOAT_FRAME)
     check(quiet(xy, segments=seg))

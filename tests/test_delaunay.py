@@ -328,7 +328,7 @@ def test_matches_scipy_gaussian():
 # other): no subnormals or values below 1e-100 mixed with large ones.
 coord = st.one_of(
     st.floats(-1e3, 1e3, allow_nan=False, allow_infinity=False).filter(
-        lambda v: v == 0.0 or abs(v) >= 1e-100),
+        lambda v: v == 0.0 or abs(v) >= 1e-60),          # the exact range: >= 2**-200
     st.integers(-20, 20).map(float),
     st.integers(-(10 ** 6), 10 ** 6).map(lambda i: i / 1024.0),
 )
@@ -694,6 +694,8 @@ def nudged_grid(n, ulps, seed, offset=0.0):
     i, j = np.meshgrid(np.arange(n, dtype=np.float64), np.arange(n, dtype=np.float64))
     p = np.stack([i.ravel(), j.ravel()], axis=1) * 0.5 + offset
     steps = rng.integers(-ulps, ulps + 1, p.shape)
+    # (a zero moved by an ulp is subnormal, outside the exact range next to 12)
+    steps[p == 0] = 0
     for _ in range(ulps):
         p = np.where(steps > 0, np.nextafter(p, np.inf), p)
         p = np.where(steps < 0, np.nextafter(p, -np.inf), p)
