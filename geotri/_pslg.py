@@ -26,7 +26,6 @@ from .errors import GeotriWarning, InputError
 POINT, LINESTRING, LINEARRING, POLYGON = 0, 1, 2, 3
 _CELL = types.UniTuple(types.int64, 2)
 _COLLECTIONS = (4, 5, 6, 7)
-_FIRST_CURVE = 8          # shapely type ids 8..12: CircularString .. MultiSurface
 
 
 class Pslg(NamedTuple):
@@ -143,7 +142,6 @@ def _flatten(geoms):
     """Leaves (points, lines, rings, polygons) in coordinate order, with their feature."""
     feature = np.arange(len(geoms), dtype=np.int64)
     missing = np.array([g is None for g in geoms], bool)
-    _refuse_curves(geoms, missing)
     empty = missing | shapely.is_empty(np.where(missing, shapely.Point(), geoms))
     if empty.any():
         idx = np.flatnonzero(empty)
@@ -162,18 +160,6 @@ def _flatten(geoms):
                       f"{_list(np.unique(feature[inner_empty]))}", GeotriWarning,
                       stacklevel=4)
     return geoms[~inner_empty], feature[~inner_empty]
-
-
-def _refuse_curves(geoms, missing):
-    """InputError naming the first curve geometry (GEOS cannot split them
-    into rings and lines; GDAL's readers linearise them, see geotri.io)."""
-    kind = shapely.get_type_id(np.where(missing, shapely.Point(), geoms))
-    curve = np.flatnonzero(kind >= _FIRST_CURVE)
-    if len(curve):
-        i = int(curve[0])
-        raise InputError(f"source: feature {i} is a {geoms[i].geom_type}, a curve geometry; "
-                         "geotri needs straight segments: linearise it first (e.g. "
-                         "ogr2ogr -nlt CONVERT_TO_LINEAR, or read it with geotri.io)")
 
 
 def _expand(geoms, mask, split, *labels):

@@ -57,6 +57,8 @@ def as_real_array(value, name):
     if kind == "c":
         raise InputError(f"{name}: complex numbers (dtype {raw.dtype}); expected real "
                          "coordinates")
+    if kind in "US" and not isinstance(value, np.ndarray):
+        raw, kind = np.array(value, dtype=object), "O"    # which entries were text
     if kind in "US" or (kind == "O" and raw.size and _has_text(raw)):
         rows = raw.reshape(len(raw), -1) if raw.ndim else raw.reshape(1, 1)
         text = _is_text(rows).any(axis=1) if kind == "O" else np.ones(len(rows), bool)

@@ -245,12 +245,8 @@ def _is_geometry_list(value):
 def _require_types(layer, allowed, role):
     kinds = shapely.get_type_id(layer.geometries)
     names = np.array(["Point", "LineString", "LinearRing", "Polygon", "MultiPoint",
-                      "MultiLineString", "MultiPolygon", "GeometryCollection",
-                      "CircularString (a curve: linearise it first)",
-                      "CompoundCurve (a curve: linearise it first)",
-                      "CurvePolygon (a curve: linearise it first)",
-                      "MultiCurve (a curve: linearise it first)",
-                      "MultiSurface (a curve: linearise it first)"] + [""] * 3, dtype=object)
+                      "MultiLineString", "MultiPolygon", "GeometryCollection"] + [""] * 8,
+                     dtype=object)
     wrong = np.flatnonzero((kinds >= 0) & ~np.isin(names[kinds], allowed))
     if len(wrong):
         i = wrong[0]

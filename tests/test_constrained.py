@@ -817,3 +817,14 @@ def test_refined_mesh_at_the_edges_of_the_exact_range(exponent):
     assert mesh.min_angles.min() >= 25
     unscaled = check(geotri.triangulate(poly, min_angle=25))
     assert len(mesh) == len(unscaled)
+
+
+def test_masked_segments_and_complex_holes_are_refused():
+    pts = [[0, 0], [1, 0], [1, 1], [0, 1]]
+    seg = np.ma.masked_array([[0, 1], [1, 2], [2, 3]], mask=[[0, 0], [0, 1], [0, 0]])
+    with pytest.raises(geotri.InputError, match=r"^segments: row 1 is masked"):
+        geotri.triangulate(pts, seg)
+    with pytest.raises(geotri.InputError, match=r"^holes: complex numbers"):
+        geotri.triangulate(shapely.box(0, 0, 1, 1), holes=np.array([[0.5, 0.5j]]))
+    with pytest.raises(geotri.InputError, match=r"^source: complex numbers"):
+        geotri.triangulate(np.array(pts, complex), [[0, 1]])

@@ -956,3 +956,33 @@ def test_the_edges_of_the_exact_range_triangulate(exponent):
     tri = check_all(scaled)
     assert geotri_triangle_set(tri) == geotri_triangle_set(check_all(p))
     assert (tri.points == scaled).all()
+
+
+# ------------------------------------------------- input types at the door
+
+SQUARE_Z = np.array([[0, 0, 1], [1, 0, 2], [0, 1, 3], [1, 1, 4]], float)
+
+
+@pytest.mark.parametrize("points, match", [
+    (SQUARE_Z.astype(complex) + 1j, r"points: complex numbers \(dtype complex128\)"),
+    ([[0, 0], [1, 0], [0, 1j]], r"points: complex numbers"),
+    (SQUARE_Z.astype(str), r"points: row 0 is text, not numbers \(\['0.0', '0.0', '1.0'\]\)"),
+    (np.array([[0, 0, 1], [1, 0, 2], [0, 1, "3 m"]], dtype=object), r"points: row 2 is text"),
+    (np.ma.masked_array(SQUARE_Z, mask=[[0, 0, 0], [0, 0, 0], [0, 0, 1], [1, 0, 0]]),
+     r"points: row 2 is masked \(2 masked row\(s\)\).*numpy.ma.compress_rows"),
+])
+def test_complex_text_and_masked_points_are_refused(points, match):
+    # Used to drop the imaginary part (a ComplexWarning only), parse text
+    # silently and ignore the mask.
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(geotri.InputError, match=match):
+            geotri.delaunay(points)
+
+
+def test_masked_arrays_without_masked_values_and_compressed_rows_are_fine():
+    masked = np.ma.masked_array(SQUARE_Z, mask=[[0, 0, 0], [0, 0, 0], [0, 0, 0], [0, 0, 1]])
+    full = geotri.delaunay(np.ma.masked_array(SQUARE_Z)).validate()
+    assert len(full) == 2 and (full.z == SQUARE_Z[:, 2]).all()
+    tri = geotri.delaunay(np.ma.compress_rows(masked)).validate()
+    assert len(tri) == 1 and (tri.points == SQUARE_Z[:3, :2]).all()

@@ -3,6 +3,7 @@
 Every fixture is a real file written with fiona into tmp_path; nothing is
 mocked except, in one test, a fiona method made to fail half-way.
 """
+import math
 import os
 import warnings
 import zipfile
@@ -536,3 +537,49 @@ def test_plot_mesh_keeps_an_existing_picture_without_overwrite(tmp_path):
         warnings.simplefilter("error")
         plot_mesh(random_triangulation(), path, overwrite=True)
     assert path.read_bytes()[:4] == b"\x89PNG"
+
+
+# --- curve geometries -------------------------------------------------------------
+
+GDAL_PYTHON = "/usr/bin/python3"      # Debian's python3-gdal: writes real curve geometries
+
+
+def write_curves(path):
+    """A GeoPackage with curve geometries written by GDAL itself (osgeo.ogr)."""
+    import subprocess
+    script = f"""
+from osgeo import ogr, osr
+ds = ogr.GetDriverByName("GPKG").CreateDataSource({os.fspath(path)!r})
+srs = osr.SpatialReference(); srs.ImportFromEPSG(32632)
+for name, wkts in [("areas", ["CURVEPOLYGON(CIRCULARSTRING(10 0,20 10,10 20,0 10,10 0))",
+                              "MULTISURFACE(CURVEPOLYGON(COMPOUNDCURVE("
+                              "CIRCULARSTRING(30 0,40 10,50 0),(50 0,30 0))))"]),
+                   ("lines", ["CIRCULARSTRING(0 30,10 40,20 30)",
+                              "COMPOUNDCURVE((0 50,10 50),CIRCULARSTRING(10 50,15 55,20 50))"])]:
+    layer = ds.CreateLayer(name, srs, ogr.wkbUnknown)
+    for wkt in wkts:
+        f = ogr.Feature(layer.GetLayerDefn())
+        f.SetGeometry(ogr.CreateGeometryFromWkt(wkt))
+        layer.CreateFeature(f)
+ds = None
+"""
+    done = subprocess.run([GDAL_PYTHON, "-c", script], capture_output=True, text=True)
+    if done.returncode != 0 and "No module named 'osgeo'" in done.stderr:
+        pytest.skip("needs GDAL's Python bindings (python3-gdal) to write curves")
+    assert done.returncode == 0, done.stderr
+    return path
+
+
+def test_curve_geometries_are_read_as_their_linear_approximation(tmp_path):
+    # GDAL (through pyogrio) replaces arcs by chords; what comes out is plain
+    # polygons and lines that triangulate like any other.
+    path = write_curves(tmp_path / "curves.gpkg")
+    areas = read_features(path, "areas", kinds=("Polygon", "MultiPolygon"), role="areas")
+    lines = read_features(path, "lines", role="lines")
+    assert list(shapely.get_type_id(areas.geometries)) == [3, 6]
+    assert list(shapely.get_type_id(lines.geometries)) == [1, 1]
+    circle, half = shapely.area(areas.geometries)
+    assert circle == pytest.approx(math.pi * 100, rel=2e-3)
+    assert half == pytest.approx(math.pi * 100 / 2, rel=2e-3)
+    tri = geotri.triangulate(np.concatenate([areas.geometries, lines.geometries])).validate()
+    assert math.fsum(shapely.area(tri.to_shapely())) == pytest.approx(circle + half, rel=1e-12)

@@ -792,3 +792,10 @@ def test_api_answers_within_the_documented_factors():
             p = [math.ldexp(float(rng.uniform(0.5, 1)) * rng.choice([-1, 1]),
                             base - int(rng.integers(0, f))) for _ in range(n)]
             assert answers_or_refuses(fn, p, oracle) is not None, p
+
+
+def test_api_refuses_masked_values():
+    c = np.ma.masked_array([[0.0, 1.0], [2.0, 0.0]], mask=[[0, 0], [0, 1]])
+    with pytest.raises(InputError, match=r"argument 'c': has masked values"):
+        api.orient2d([0, 0], [1, 0], c)
+    assert api.orient2d([0, 0], [1, 0], np.ma.masked_array([0.0, 1.0])) > 0

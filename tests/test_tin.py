@@ -402,3 +402,36 @@ def test_inputs_are_not_modified():
     build_tin(pts, breaklines=[line], tolerance=0.5).validate()
     assert np.array_equal(pts, before)
     assert line.wkt == "LINESTRING Z (5 5 1, 95 95 2)"
+
+
+# --- input types ------------------------------------------------------------------
+
+
+def test_text_z_is_refused_naming_the_row():
+    xy = random_points(10)[:, :2]
+    z = [str(v) for v in range(10)]
+    z[4] = "n/a"
+    with pytest.raises(InputError, match=r"^z: row 0 is text.*; 10 row\(s\) hold text"):
+        build_tin(xy, z=z)
+    z = np.arange(10.0).astype(object)
+    z[4] = "n/a"
+    with pytest.raises(InputError, match=r"^z: row 4 is text, not numbers \(\['n/a'\]\)"):
+        build_tin(xy, z=z)
+    line = shapely.LineString([(10, 10), (90, 90)])
+    with pytest.raises(InputError, match=r"layer 'roads': z: row 1 is text"):
+        Layer([line, line], name="roads", z=[1.0, "high"])
+
+
+def test_nan_z_in_a_3d_breakline_is_refused_naming_feature_and_vertex():
+    # Used to turn the line soft at that vertex without a word.
+    pts = random_points(50, z=lambda xy: xy[:, 0] + xy[:, 1])
+    good = shapely.LineString([(10, 10, 20), (90, 10, 100)])
+    bad = shapely.LineString([(10, 50, 60), (50, 50, 100), (90, 50, np.nan)])
+    layer = Layer([good, bad], fid=[7, 8], name="roads")
+    with pytest.raises(InputError, match=r"layer 'roads', feature 8: vertex 2 of a 3D "
+                                         r"breakline has z NaN"):
+        build_tin(pts, breaklines=layer)
+    # a 2D line among hard breaklines is soft, as documented; soft layers ignore z
+    flat = shapely.LineString([(10, 50), (90, 50)])
+    build_tin(pts, breaklines=Layer([good, flat], name="roads")).validate()
+    build_tin(pts, soft_breaklines=layer).validate()
