@@ -210,7 +210,8 @@ def read_features(source, crs, context, feedback, name, progress=None, chunk=500
     present = np.array([len(w) > 0 for w in wkbs], dtype=bool)
     geoms = np.empty(len(wkbs), dtype=object)
     if present.any():
-        geoms[present] = shapely.from_wkb(np.array(wkbs, dtype=object)[present])
+        geoms[present] = _linear_from_wkb(np.array(wkbs, dtype=object)[present], fids[present],
+                                          name, feedback)
     keep = present.copy()
     keep[present] = ~shapely.is_empty(geoms[present])
     if not keep.all():
@@ -218,6 +219,32 @@ def read_features(source, crs, context, feedback, name, progress=None, chunk=500
         feedback.pushWarning(f"{name}: skipped {len(skipped)} feature(s) with no geometry: "
                              f"ids {_ids(skipped)}")
     return Features(geoms[keep], fids[keep], name)
+
+
+def _linear_from_wkb(wkbs, fids, name, feedback):
+    """shapely geometries of WKB records; curves, which shapely cannot hold,
+    become QGIS's straight-segment approximation, with one warning naming them.
+
+    Layers without curves pay nothing: the curves are looked for only when
+    shapely refuses the batch.
+    """
+    import shapely
+
+    try:
+        return shapely.from_wkb(wkbs)
+    except NotImplementedError:
+        pass
+    curved = []
+    for i, wkb in enumerate(wkbs):
+        geom = QgsGeometry()
+        geom.fromWkb(wkb)
+        if QgsWkbTypes.isCurvedType(geom.wkbType()):
+            curved.append(int(fids[i]))
+            wkbs[i] = QgsGeometry(geom.constGet().segmentize()).asWkb().data()
+    feedback.pushWarning(f"{name}: {len(curved)} curve feature(s) replaced by straight line "
+                         "segments (QGIS's segmentize, at most 1 degree of arc each): "
+                         f"ids {_ids(curved)}")
+    return shapely.from_wkb(wkbs)
 
 
 def points_of(features, z_field_values=None):

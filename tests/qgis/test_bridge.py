@@ -137,6 +137,29 @@ def test_read_features_skips_null_and_empty_and_keeps_fids():
     assert any("skipped 3" in w and "ids 2, 3, 5" in w for w in fb.warnings), fb.warnings
 
 
+def test_read_features_replaces_curves_by_line_segments_with_a_warning():
+    # shapely cannot hold curves: from_wkb raised NotImplementedError.
+    from qgis.core import QgsCoordinateReferenceSystem, QgsProcessingContext, \
+        QgsProcessingFeatureSource
+    b = bridge()
+    wkts = ["POLYGON ((0 0, 20 0, 20 -5, 0 -5, 0 0))",
+            "CURVEPOLYGON (CIRCULARSTRING (10 0, 20 10, 10 20, 0 10, 10 0))",
+            "MULTISURFACE (CURVEPOLYGON (COMPOUNDCURVE (CIRCULARSTRING (30 0, 40 10, 50 0), "
+            "(50 0, 30 0))))"]
+    layer = memory("MultiSurface", "EPSG:32632", wkts)
+    context = QgsProcessingContext()
+    fb = Feedback()
+    feats = b.read_features(QgsProcessingFeatureSource(layer, context),
+                            QgsCoordinateReferenceSystem("EPSG:32632"), context, fb, "INPUT")
+    assert feats.fids.tolist() == [1, 2, 3]
+    assert shapely.get_type_id(feats.geoms).tolist() == [3, 3, 6]     # Polygon, MultiPolygon
+    assert shapely.area(feats.geoms).tolist() == pytest.approx(
+        [100, math.pi * 100, math.pi * 50], rel=1e-3)
+    assert [w for w in fb.warnings if "curve" in w] == [
+        "INPUT: 2 curve feature(s) replaced by straight line segments (QGIS's "
+        "segmentize, at most 1 degree of arc each): ids 2, 3"], fb.warnings
+
+
 def test_read_features_reprojects_like_qgsgeometry_transform():
     from qgis.core import (QgsCoordinateReferenceSystem, QgsCoordinateTransform, QgsGeometry,
                            QgsProcessingContext, QgsProcessingFeatureSource)
