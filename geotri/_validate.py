@@ -1,6 +1,7 @@
 """The door: cast and check inputs before any kernel sees them."""
 import numpy as np
 
+from ._kernels.ranges import count_out_of_range
 from .errors import InputError
 
 #: Nonzero coordinates must have magnitudes in [2**-COORD_EXPONENT,
@@ -124,9 +125,9 @@ def require_in_range(xy, what, feature_of_row=None):
     nonzero coordinate outside [COORD_MIN, COORD_MAX] in magnitude (the range
     in which every geotri triangulation is exact); ``feature_of_row`` names
     the feature of each row for geometry input."""
-    mag = np.abs(xy)
-    if mag.size == 0 or (mag.max() <= COORD_MAX and not ((mag < COORD_MIN) & (mag > 0)).any()):
+    if count_out_of_range(np.ascontiguousarray(xy).reshape(-1), COORD_MIN, COORD_MAX) == 0:
         return
+    mag = np.abs(xy)
     bad = ((mag > COORD_MAX) | ((mag < COORD_MIN) & (mag > 0))).any(axis=1)
     row = int(np.flatnonzero(bad)[0])
     where = f"row {row}" if feature_of_row is None else \

@@ -32,8 +32,10 @@ def delaunay(points):
     Raises
     ------
     InputError
-        If ``points`` is not a finite numeric (n, 2) or (n, 3) array; the
-        message names the first bad row.
+        If ``points`` is not a finite real (n, 2) or (n, 3) array (complex
+        numbers, text and masked values are refused too), or a nonzero
+        coordinate's magnitude lies outside the exact range 2**-200 ..
+        2**200; the message names the first bad row.
 
     Warns
     -----

@@ -38,6 +38,7 @@ code, without this check) live in :mod:`geotri._kernels.predicates`.
 import numpy as np
 
 from ._kernels import predicates as _k
+from ._kernels.ranges import rows_spanning
 from ._validate import require_finite
 from .errors import InputError
 
@@ -124,9 +125,20 @@ def _low_bit_exponent(v):
     return np.where(v == 0, _NO_BIT, exp - 53 + trailing)
 
 
+#: Rows whose nonzero coordinates lie within these factors of each other are
+#: in range (the sufficient rule of the module docstring); only the others are
+#: checked bit by bit.
+_ORIENT_SPAN = 2.0 ** 980
+_INCIRCLE_SPAN = 2.0 ** 465
+
+
 def _require_exact_range(arrays, n, name):
     """Raise InputError naming the first row outside the exactness range."""
-    rows = np.stack([np.broadcast_to(a, (n, 2)) for a in arrays], axis=1)  # (n, k, 2)
+    span = _ORIENT_SPAN if name == "orient2d" else _INCIRCLE_SPAN
+    suspects = np.flatnonzero(rows_spanning(tuple(arrays), n, span))
+    if len(suspects) == 0:
+        return
+    rows = np.stack([np.broadcast_to(a, (n, 2))[suspects] for a in arrays], axis=1)
     bits = _low_bit_exponent(rows)
     px = bits[:, :, 0].min(axis=1)
     py = bits[:, :, 1].min(axis=1)
@@ -139,10 +151,10 @@ def _require_exact_range(arrays, n, name):
         ok = 2 * np.minimum(px, py) + px + py + 4 * k >= _LEAST_BIT
     if ok.all():
         return
-    row = int(np.flatnonzero(~ok)[0])
+    first = int(np.flatnonzero(~ok)[0])
     raise InputError(
-        f"{name}: row {row} mixes coordinate magnitudes too different for exact "
-        f"arithmetic ({rows[row].tolist()}); {int((~ok).sum())} row(s) are outside "
+        f"{name}: row {int(suspects[first])} mixes coordinate magnitudes too different for "
+        f"exact arithmetic ({rows[first].tolist()}); {int((~ok).sum())} row(s) are outside "
         "the exactness range (see geotri.predicates)")
 
 

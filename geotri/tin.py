@@ -899,7 +899,8 @@ def build_tin(points, *, z=None, breaklines=(), soft_breaklines=(), boundary=Non
     Raises
     ------
     InputError
-        Bad geometry types, points without z, non-finite values, unknown
+        Bad geometry types, points without z, non-finite values, text or
+        complex z, a vertex of a 3D hard breakline with z NaN, unknown
         rules; the message names the layer and feature.
     GeotriError
         ``crossing_z="error"`` / ``merge_z="error"`` with conflicting z.

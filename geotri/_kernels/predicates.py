@@ -46,8 +46,10 @@ exact whenever ``M / b < 2**517`` -- e.g. all nonzero coordinates within a
 factor ~1e139 of each other.  Any single magnitude regime of float64 (1e-300
 .. 1e300, subnormal coordinates included) is therefore exact; only inputs
 mixing wildly different magnitudes in one call can exceed the range.
-NaN or infinite inputs give meaningless results (the public API rejects
-them).
+NaN or infinite inputs give meaningless results.  The public API
+(:mod:`geotri.predicates`) rejects them, and checks each row against a
+sharper form of this range (per-axis least significant bits) before calling
+these kernels: outside it the fallback does give wrong signs.
 
 ``orient2d_many`` / ``incircle_many`` evaluate the predicates row-wise over
 ``(n, 2)`` float64 arrays, rows of length-1 arrays being broadcast.

@@ -4,6 +4,10 @@ This is the door between files and the numeric core: everything past
 :func:`read_points` is plain numpy arrays plus a CRS, and every problem found
 here is reported as a :class:`geotri.errors.InputError` that names the file,
 the layer and, where there is one, the feature id.
+
+Curve geometries (CircularString, CompoundCurve, CurvePolygon, MultiCurve,
+MultiSurface) arrive as their straight-segment approximation: GDAL replaces
+the arcs when pyogrio reads them (shapely cannot hold curves).
 """
 from __future__ import annotations
 
