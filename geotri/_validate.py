@@ -60,7 +60,7 @@ def as_real_array(value, name):
                          "coordinates")
     if kind in "US" and not isinstance(value, np.ndarray):
         raw, kind = np.array(value, dtype=object), "O"    # which entries were text
-    if kind in "US" or (kind == "O" and raw.size and _has_text(raw)):
+    if kind in "US" or (kind == "O" and raw.size and _is_text(raw).any()):
         rows = raw.reshape(len(raw), -1) if raw.ndim else raw.reshape(1, 1)
         text = _is_text(rows).any(axis=1) if kind == "O" else np.ones(len(rows), bool)
         row = int(np.flatnonzero(text)[0]) if text.any() else 0
@@ -71,10 +71,6 @@ def as_real_array(value, name):
 
 def _is_text(values):
     return np.vectorize(lambda v: isinstance(v, (str, bytes)), otypes=[bool])(values)
-
-
-def _has_text(raw):
-    return bool(_is_text(raw).any())
 
 
 def _refuse_masked(value, name):
