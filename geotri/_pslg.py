@@ -19,6 +19,7 @@ import numpy as np
 import shapely
 
 from ._kernels import deferred
+from ._validate import as_real_array, require_in_range
 from .errors import GeotriWarning, InputError
 
 _snap = deferred("snap")
@@ -115,8 +116,9 @@ def _as_geometries(source):
 def _from_arrays(vertices, segments):
     """Triangle's PSLG form: (n, 2|3) vertices and (k, 2) row-index pairs."""
     xy, z = _points(vertices)
+    raw = as_real_array(segments, "segments")
     try:
-        seg = np.array(segments, copy=True)
+        seg = np.array(raw, copy=True)
     except (TypeError, ValueError) as exc:
         raise InputError(f"segments: not an integer (k, 2) array ({exc})") from None
     if seg.size == 0:
@@ -135,11 +137,8 @@ def _from_arrays(vertices, segments):
         row = int(np.flatnonzero(out.any(axis=1))[0])
         raise InputError(f"segments: row {row} ({seg[row].tolist()}) names a vertex "
                          f"outside 0..{n - 1}")
-    same = seg[:, 0] == seg[:, 1]
-    if same.any():
-        row = int(np.flatnonzero(same)[0])
-        raise InputError(f"segments: row {row} joins vertex {seg[row, 0]} to itself")
-    k = len(seg)
+    k = len(seg)     # (segments joining a row to itself are dropped later, with the others
+    #                   of zero length: see geotri.constrained._vertex_segments)
     return Pslg(xy, z, seg, np.full(k, -1, np.int64), np.full(k, -1, np.int64),
                 np.zeros(0, np.int64), np.zeros(k, bool))
 
@@ -160,6 +159,7 @@ def _from_geometries(geoms):
     row_feature = feature[owner].astype(np.int64, copy=False)
     _check_finite(coords[:, :2], row_feature)
     xy = np.ascontiguousarray(coords[:, :2], dtype=np.float64)
+    require_in_range(xy, "source", feature[owner])
     z = np.ascontiguousarray(coords[:, 2], dtype=np.float64) if has_z else None
     rows = np.flatnonzero((owner[:-1] == owner[1:]) & (kind[owner[:-1]] != POINT))
     seg = np.stack([rows, rows + 1], axis=1).astype(np.int64)
@@ -248,8 +248,7 @@ def as_seeds(holes):
     """Hole seed points as an (h, 2) float64 array (h may be 0)."""
     if holes is None:
         return np.zeros((0, 2))
-    arr = np.asarray(holes, dtype=np.float64) if not isinstance(holes, np.ndarray) else holes
-    arr = np.array(arr, dtype=np.float64, copy=True)
+    arr = np.array(as_real_array(holes, "holes"), dtype=np.float64, copy=True)
     if arr.size == 0:
         return np.zeros((0, 2))
     if arr.ndim == 1 and arr.shape[0] == 2:
@@ -259,6 +258,7 @@ def as_seeds(holes):
     bad = ~np.isfinite(arr).all(axis=1)
     if bad.any():
         raise InputError(f"holes: row {int(np.flatnonzero(bad)[0])} is not finite")
+    require_in_range(arr, "holes")
     return arr
 
 

@@ -296,7 +296,7 @@ def read_features(source, crs, context, feedback, name, progress=None, chunk=500
     """Every non-empty geometry of ``source``, reprojected to ``crs``.
 
     Null and empty geometries are skipped and reported with their feature ids.
-    Curves are segmentized (see :func:`linearized`).  Invalid geometries fail,
+    Curves are segmentized (see :func:`_linear_from_wkb`).  Invalid geometries fail,
     are skipped or pass as the invalid-feature setting says (see
     :func:`check_validity`).  Features come in chunks with no attributes; in
     the usual case (the layer already in ``crs``) each one costs two calls,
@@ -343,7 +343,8 @@ def read_features(source, crs, context, feedback, name, progress=None, chunk=500
     present = np.array([len(w) > 0 for w in wkbs], dtype=bool)
     geoms = np.empty(len(wkbs), dtype=object)
     if present.any():
-        geoms[present] = linearized([w for w in wkbs if w], name, feedback)
+        geoms[present] = _linear_from_wkb(np.array(wkbs, dtype=object)[present],
+                                          fids[present], name, feedback)
     if not same_crs:
         failed += fids[present][~_finite_features(geoms[present])].tolist()
     if failed:
@@ -422,32 +423,6 @@ def check_validity(geoms, fids, check, name, feedback):
         "filtering to skip them or not to check")
 
 
-def linearized(wkbs, name, feedback):
-    """Shapely geometries of ``wkbs``, curves segmentized with QGIS's default tolerance.
-
-    Shapely (GEOS) reads no curve types (CircularString, CompoundCurve,
-    CurvePolygon, MultiSurface …); QGIS's ``segmentize`` turns them into
-    LineString/Polygon/Multi… ones, at most one degree of arc per segment
-    (its default tolerance).
-    """
-    import shapely
-
-    try:
-        return shapely.from_wkb(np.array(wkbs, dtype=object))
-    except NotImplementedError:      # "Nonlinear geometry types are not … supported"
-        pass
-    count = 0
-    wkbs = list(wkbs)
-    for i, wkb in enumerate(wkbs):
-        geom = _from_wkb(wkb)
-        if QgsWkbTypes.isCurvedType(geom.wkbType()):
-            wkbs[i] = QgsGeometry(geom.constGet().segmentize()).asWkb().data()
-            count += 1
-    feedback.pushInfo(f"{name}: {count} curved feature(s) segmentized (at most 1° of arc "
-                      "per segment)")
-    return shapely.from_wkb(np.array(wkbs, dtype=object))
-
-
 def _finite_features(geoms):
     """Per geometry: are all its x, y (and z) finite?"""
     import shapely
@@ -456,6 +431,32 @@ def _finite_features(geoms):
     finite = np.ones(len(geoms), dtype=bool)
     finite[index[bad]] = False
     return finite
+
+
+def _linear_from_wkb(wkbs, fids, name, feedback):
+    """shapely geometries of WKB records; curves, which shapely cannot hold,
+    become QGIS's straight-segment approximation, with one warning naming them.
+
+    Layers without curves pay nothing: the curves are looked for only when
+    shapely refuses the batch.
+    """
+    import shapely
+
+    try:
+        return shapely.from_wkb(wkbs)
+    except NotImplementedError:
+        pass
+    curved = []
+    for i, wkb in enumerate(wkbs):
+        geom = QgsGeometry()
+        geom.fromWkb(wkb)
+        if QgsWkbTypes.isCurvedType(geom.wkbType()):
+            curved.append(int(fids[i]))
+            wkbs[i] = QgsGeometry(geom.constGet().segmentize()).asWkb().data()
+    feedback.pushWarning(f"{name}: {len(curved)} curved feature(s) segmentized into straight "
+                         "line segments (QGIS's segmentize, at most 1 degree of arc each): "
+                         f"ids {_ids(curved)}")
+    return shapely.from_wkb(wkbs)
 
 
 def points_of(features, z_field_values=None):

@@ -429,12 +429,59 @@ def test_empty_geometries_warn_with_index():
     assert set(tri.region.tolist()) == {0, 2}
 
 
-def test_repeated_ring_vertex_is_skipped_with_warning():
+def test_repeated_ring_and_line_vertices_are_dropped_silently():
+    # Routine in real data: the ring and the line keep their shape.
     poly = shapely.Polygon([(0, 0), (1, 0), (1, 0), (1, 1), (0, 1)])
-    with pytest.warns(geotri.GeotriWarning, match="zero-length"):
-        tri = geotri.triangulate(poly)
-    check(tri)
+    line = shapely.LineString([(0, 0), (0, 0), (1, 1), (1, 1)])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        tri = check(geotri.triangulate([poly, line]))
     assert len(tri) == 2
+    assert {tuple(sorted(e)) for e in tri.segments.tolist()} >= {(0, 2)}
+
+
+def zero_length_warnings(record):
+    return [w for w in record if "zero-length" in str(w.message) or
+            "zero length" in str(w.message)]
+
+
+@pytest.mark.parametrize("points, segments, rows", [
+    ([[0, 0], [1, 0], [1, 0], [0, 1]], [[1, 2]], "row 0"),          # from the issue
+    ([[0, 0], [1, 0], [0, 1]], [[0, 1], [2, 2], [1, 2], [0, 0]], "row 1, 3"),
+    ([[0, 0], [1, 0], [1, 0], [0, 1]], [[0, 3], [2, 1], [3, 1]], "row 1"),
+])
+def test_zero_length_segments_are_dropped_with_one_warning(points, segments, rows):
+    # Used to raise IndexError (every segment dropped) or InputError (a
+    # segment joining a row to itself); Triangle, CGAL and CDT accept them.
+    with warnings.catch_warnings(record=True) as record:
+        warnings.simplefilter("always")
+        tri = check(geotri.triangulate(points, segments))
+    zero = zero_length_warnings(record)
+    assert len(zero) == 1 and issubclass(zero[0].category, geotri.GeotriWarning)
+    assert f"segments {rows}:" in str(zero[0].message)
+    assert len(tri) == 1
+    seg = np.asarray(segments)
+    v = tri.vertex_of_input
+    kept = np.flatnonzero(v[seg[:, 0]] != v[seg[:, 1]])
+    named = tri.edge_segment >= 0
+    assert sorted(set(tri.edge_segment[named].tolist())) == kept.tolist()
+    assert (named == tri._fixed).all()
+
+
+def test_zero_length_lines_are_dropped_with_one_warning():
+    lines = [shapely.LineString([(0, 0), (0, 0)]), shapely.LineString([(1, 0), (1, 0), (1, 0)]),
+             shapely.LineString([(0, 1), (0, 1)]), shapely.LineString([(2, 2), (3, 2)])]
+    with warnings.catch_warnings(record=True) as record:
+        warnings.simplefilter("always")
+        tri = check(geotri.triangulate(lines))
+    zero = zero_length_warnings(record)
+    assert len(zero) == 1 and "feature 0, 1, 2:" in str(zero[0].message)
+    assert len(tri.points) == 5 and len(tri.segments) == 1
+    with warnings.catch_warnings(record=True) as record:
+        warnings.simplefilter("always")
+        tri = check(geotri.triangulate(lines[:3]))
+    assert len(zero_length_warnings(record)) == 1
+    assert len(tri) == 1 and len(tri.segments) == 0
 
 
 def test_hole_seeds():
@@ -484,7 +531,6 @@ def test_degenerate_input_warns():
     ([[0, 0], [1, np.nan], [0, 1]], [[0, 1]], "row 1"),
     ([[0, 0, 0, 0]], [[0, 0]], "shape"),
     ([[0, 0], [1, 0], [0, 1]], [[0, 3]], "row 0"),
-    ([[0, 0], [1, 0], [0, 1]], [[0, 1], [2, 2]], "row 1"),
     ([[0, 0], [1, 0], [0, 1]], [[0, 1, 2]], "shape"),
     ([[0, 0], [1, 0], [0, 1]], [[0.5, 1]], "integers"),
 ])
@@ -573,7 +619,8 @@ FLOAT_FRAME = [(-0.1, -0.1), (1.1, -0.1), (0.5, 1.2)]
 
 
 @FAST
-@given(soup(st.floats(0, 1, allow_nan=False, allow_subnormal=False, width=64)))
+@given(soup(st.floats(0, 1, allow_nan=False, allow_subnormal=False, width=64).filter(
+    lambda v: v == 0 or v >= 2.0 ** -200)))           # the exact range
 def test_float_segment_soup(segs):
     xy, seg = segments_to_pslg(segs, FLOAT_FRAME)
     check(quiet(xy, segments=seg))
@@ -589,17 +636,18 @@ def test_float_segment_soup_far_from_origin(segs):
     check(quiet(xy, segments=seg))
 
 
-# Found by test_float_segment_soup with subnormal coordinates; failures of the
-# CDT kernel (geotri._kernels.cdt), reported to its author.
-@pytest.mark.xfail(strict=True, raises=(geotri.GeotriError, AssertionError),
-                   reason="CDT kernel with subnormal coordinates")
+# Found by test_float_segment_soup with subnormal coordinates (the CDT kernel
+# failed on them); such coordinates next to ordinary ones are outside the exact
+# range (geotri._validate.COORD_MIN) and are refused at the door.
 @pytest.mark.parametrize("segs", [
     [((0.0, 0.0), (0.0, 2.225073858507203e-309)), ((0.0, 0.0), (1.7305913403331594e-201, 0.0))],
     [((0.0, 0.0), (0.0, 2.220446049250313e-16)), ((0.0, 0.0), (0.0, 2.225073858507203e-309))],
-], ids=["not-locally-delaunay", "walk-left-the-mesh"])
-def test_subnormal_segments_kernel_bugs(segs):
+    [((0.0, 0.0), (0.0, 1.7305913403331594e-201))],
+], ids=["not-locally-delaunay", "walk-left-the-mesh", "tiny-segment"])
+def test_subnormal_and_tiny_segments_are_refused(segs):
     xy, seg = segments_to_pslg(segs, FLOAT_FRAME)
-    check(quiet(xy, segments=seg))
+    with pytest.raises(geotri.InputError, match=r"source: row \d+ .*outside the range"):
+        geotri.triangulate(xy, segments=seg)
 
 
 def test_vertex_on_segment_after_crossing():
@@ -614,7 +662,7 @@ def test_vertex_on_segment_after_crossing():
 
 @pytest.mark.parametrize("segs", [
     [((0.0, 0.0), (1.0, 1.175494351e-38)), ((0.0, 1.0), (1.0, 0.0))],
-    [((0.0, 0.0), (0.0, 1.7305913403331594e-201))],
+    [((0.0, 0.0), (0.0, 1.7305913403331594e-60))],
 ], ids=["crossing-rounds-to-vertex", "tiny-segment"])
 def test_tiny_float_segments(segs):
     xy, seg = segments_to_pslg(segs, FLOAT_FRAME)
@@ -733,3 +781,50 @@ def test_edge_segment_names_the_input_row_despite_dropped_pieces():
         b = tri.triangles.flat[e - e % 3 + (e + 1) % 3]
         want = {tri.vertex_of_input[segs[row, 0]], tri.vertex_of_input[segs[row, 1]]}
         assert {a, b} == want
+
+
+# ---------------------------------------------------------- the exact range
+
+
+def test_geometries_outside_the_exact_range_are_refused():
+    # Used to return no triangles (box) or a triangulation failing validate().
+    with pytest.raises(geotri.InputError, match=r"source: feature 0 \(row 0\).*2\*\*200"):
+        geotri.triangulate(shapely.box(0, 0, 1e300, 1e300))
+    lines = [shapely.LineString([(0, 0), (1, 1)]), shapely.LineString([(1e-300, 0), (1e300, 1)])]
+    with pytest.raises(geotri.InputError, match=r"source: feature 1 \(row 2\)"):
+        geotri.triangulate(lines)
+    with pytest.raises(geotri.InputError, match=r"holes: row 1 "):
+        geotri.triangulate(shapely.box(0, 0, 1, 1), holes=[[0.5, 0.5], [1e-100, 0.5]])
+
+
+def test_refine_refuses_a_triangulation_outside_the_exact_range():
+    tri = geotri.Triangulation(np.array([[0, 0], [1e300, 0], [0, 1e300]], float),
+                               np.array([0, 1, 2]), np.array([-1, -1, -1]))
+    with pytest.raises(geotri.InputError, match=r"refine: tri.points: row 1"):
+        geotri.refine(tri, min_angle=20)
+
+
+@pytest.mark.parametrize("exponent", [-200, 199])
+def test_refined_mesh_at_the_edges_of_the_exact_range(exponent):
+    # At 2**+-300 the refinement silently stopped (overflowing squares) or
+    # divided by zero; the door keeps the kernels inside the range they handle.
+    s = 2.0 ** exponent
+    poly = shapely.Polygon([(1, 1), (2, 1), (2, 2), (1.5, 1.4), (1, 2)],
+                           [[(1.1, 1.1), (1.2, 1.1), (1.2, 1.2)]])
+    mesh = geotri.triangulate(shapely.affinity.scale(poly, s, s, origin=(0, 0)), min_angle=25)
+    check(mesh)
+    assert mesh.refinement_complete and mesh.steiner_count > 0
+    assert mesh.min_angles.min() >= 25
+    unscaled = check(geotri.triangulate(poly, min_angle=25))
+    assert len(mesh) == len(unscaled)
+
+
+def test_masked_segments_and_complex_holes_are_refused():
+    pts = [[0, 0], [1, 0], [1, 1], [0, 1]]
+    seg = np.ma.masked_array([[0, 1], [1, 2], [2, 3]], mask=[[0, 0], [0, 1], [0, 0]])
+    with pytest.raises(geotri.InputError, match=r"^segments: row 1 is masked"):
+        geotri.triangulate(pts, seg)
+    with pytest.raises(geotri.InputError, match=r"^holes: complex numbers"):
+        geotri.triangulate(shapely.box(0, 0, 1, 1), holes=np.array([[0.5, 0.5j]]))
+    with pytest.raises(geotri.InputError, match=r"^source: complex numbers"):
+        geotri.triangulate(np.array(pts, complex), [[0, 1]])

@@ -328,7 +328,7 @@ def test_matches_scipy_gaussian():
 # other): no subnormals or values below 1e-100 mixed with large ones.
 coord = st.one_of(
     st.floats(-1e3, 1e3, allow_nan=False, allow_infinity=False).filter(
-        lambda v: v == 0.0 or abs(v) >= 1e-100),
+        lambda v: v == 0.0 or abs(v) >= 1e-60),          # the exact range: >= 2**-200
     st.integers(-20, 20).map(float),
     st.integers(-(10 ** 6), 10 ** 6).map(lambda i: i / 1024.0),
 )
@@ -723,6 +723,8 @@ def nudged_grid(n, ulps, seed, offset=0.0):
     i, j = np.meshgrid(np.arange(n, dtype=np.float64), np.arange(n, dtype=np.float64))
     p = np.stack([i.ravel(), j.ravel()], axis=1) * 0.5 + offset
     steps = rng.integers(-ulps, ulps + 1, p.shape)
+    # (a zero moved by an ulp is subnormal, outside the exact range next to 12)
+    steps[p == 0] = 0
     for _ in range(ulps):
         p = np.where(steps > 0, np.nextafter(p, np.inf), p)
         p = np.where(steps < 0, np.nextafter(p, -np.inf), p)
@@ -955,3 +957,61 @@ def test_regression(path):
     if "triangles" in expected:
         assert len(tri) == expected["triangles"]
     check_all(p)
+
+
+# ------------------------------------------------------- the exact range
+
+
+@pytest.mark.parametrize("points, row", [
+    ([[0, 0], [1e160, 0], [0, 1e160]], 1),                  # squares overflow
+    ([[1, 1], [0, 0], [1e-300, 0], [1e300, 0], [0, 1e300]], 2),  # differences span 1e600
+    ([[0, 0], [1, 0], [0, 1], [5e-324, 0.5]], 3),           # a subnormal next to 1
+])
+def test_coordinates_outside_the_exact_range_are_refused(points, row):
+    # Used to give no triangles with a false "all points are collinear"
+    # warning, or a triangulation failing validate().
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(geotri.InputError, match=rf"points: row {row} .*2\*\*-200.*2\*\*200"):
+            geotri.delaunay(points)
+
+
+@pytest.mark.parametrize("exponent", [-200, -150, 150, 199])
+def test_the_edges_of_the_exact_range_triangulate(exponent):
+    # Power-of-two scaling is exact and keeps every predicate's sign: the
+    # triangles are those of the unscaled points.
+    p = np.random.default_rng(7).random((300, 2)) + 1.0     # in [1, 2): scaled, in range
+    scaled = p * 2.0 ** exponent
+    tri = check_all(scaled)
+    assert geotri_triangle_set(tri) == geotri_triangle_set(check_all(p))
+    assert (tri.points == scaled).all()
+
+
+# ------------------------------------------------- input types at the door
+
+SQUARE_Z = np.array([[0, 0, 1], [1, 0, 2], [0, 1, 3], [1, 1, 4]], float)
+
+
+@pytest.mark.parametrize("points, match", [
+    (SQUARE_Z.astype(complex) + 1j, r"points: complex numbers \(dtype complex128\)"),
+    ([[0, 0], [1, 0], [0, 1j]], r"points: complex numbers"),
+    (SQUARE_Z.astype(str), r"points: row 0 is text, not numbers \(\['0.0', '0.0', '1.0'\]\)"),
+    (np.array([[0, 0, 1], [1, 0, 2], [0, 1, "3 m"]], dtype=object), r"points: row 2 is text"),
+    (np.ma.masked_array(SQUARE_Z, mask=[[0, 0, 0], [0, 0, 0], [0, 0, 1], [1, 0, 0]]),
+     r"points: row 2 is masked \(2 masked row\(s\)\).*numpy.ma.compress_rows"),
+])
+def test_complex_text_and_masked_points_are_refused(points, match):
+    # Used to drop the imaginary part (a ComplexWarning only), parse text
+    # silently and ignore the mask.
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(geotri.InputError, match=match):
+            geotri.delaunay(points)
+
+
+def test_masked_arrays_without_masked_values_and_compressed_rows_are_fine():
+    masked = np.ma.masked_array(SQUARE_Z, mask=[[0, 0, 0], [0, 0, 0], [0, 0, 0], [0, 0, 1]])
+    full = geotri.delaunay(np.ma.masked_array(SQUARE_Z)).validate()
+    assert len(full) == 2 and (full.z == SQUARE_Z[:, 2]).all()
+    tri = geotri.delaunay(np.ma.compress_rows(masked)).validate()
+    assert len(tri) == 1 and (tri.points == SQUARE_Z[:3, :2]).all()

@@ -256,8 +256,8 @@ def test_curved_polygons_are_segmentized_with_a_message(wkt):
     assert area == pytest.approx(np.pi * 50 ** 2, rel=1e-4) and area < np.pi * 50 ** 2
     assert shapely.union_all(tris).buffer(1e-6).contains(
         shapely.Point(50, 0).buffer(49.9, quad_segs=64))
-    assert any("INPUT" in m and "1 curved feature(s) segmentized" in m for m in fb.infos), \
-        fb.infos
+    assert any("INPUT" in m and "1 curved feature(s) segmentized" in m for m in fb.warnings), \
+        fb.warnings
 
 
 def test_curved_breaklines_are_segmentized():
@@ -271,7 +271,7 @@ def test_curved_breaklines_are_segmentized():
     corners = shapely.get_coordinates(tris)
     on_arc = np.abs(np.hypot(corners[:, 0] - 50, corners[:, 1] - 50) - 40) < 1e-6
     assert len(np.unique(corners[on_arc], axis=0)) > 20         # the arc's segment ends
-    assert any("BREAKLINES 'arc'" in m and "segmentized" in m for m in fb.infos), fb.infos
+    assert any("BREAKLINES 'arc'" in m and "segmentized" in m for m in fb.warnings), fb.warnings
 
 
 # --- 5. a failed run leaves the existing output -----------------------------------
