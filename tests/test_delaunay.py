@@ -440,7 +440,11 @@ def test_property_gridded(p):
 @FAST
 @given(collinear_sets())
 def test_property_collinear_heavy(p):
-    check_all(p)
+    # No shapely union here: GEOS's floating-point overlay drops slivers of
+    # these near-collinear triangles (seen: 2.499e-08 for a hull of 2.555e-08
+    # whose exact rational area sum matched).  The exact area sum, the twin
+    # structure and the Euler count already prove the tiling.
+    check_all(p, union=False)
 
 
 @FAST
