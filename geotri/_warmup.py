@@ -103,12 +103,17 @@ def _polygon_methods(geotri):
     square = shapely.Polygon(_square() * 4)
     holed = shapely.Polygon(_square() * 4, [_square() + 1.5])
     touching = shapely.Polygon(_square() * 4, [[(4, 4), (2, 3), (3, 2)]])
+    def quiet(fraction, message=None):
+        pass
+
     for method in geotri.polygon.METHODS:
         for polygon in (square, holed, touching):
-            try:
-                geotri.polygon.triangulate(polygon, method)
-            except geotri.InputError:      # a method that takes no holes
-                pass
+            # With a progress callback (QGIS passes one) some methods run in steps.
+            for progress in (None, quiet):
+                try:
+                    geotri.polygon.triangulate(polygon, method, progress=progress)
+                except geotri.InputError:      # a method that takes no holes
+                    pass
     for objective in geotri.polygon.OBJECTIVES:
         geotri.polygon.triangulate(square, "optimal", objective=objective)
     for bad in (shapely.Polygon([(0, 0), (2, 2), (2, 0), (0, 2)]),           # bow-tie

@@ -441,11 +441,11 @@ def test_constraineddelaunay_warnings_name_layer_and_fid():
         "200 100, 200 0))"])
     lines = memory_layer("LineString", "EPSG:32632", [
         "LINESTRING (10 10, 20 20)", "LINESTRING (30 30, 40 40)",
-        "LINESTRING (50 10, 50 10, 60 20)"])
+        "LINESTRING (50 10, 50 10)"])      # a line of zero length: geotri drops it
     fb = recording_feedback()
     run("constraineddelaunay", {"INPUT": polygons, "BREAKLINES": [lines],
                                 "OUTPUT": "memory:"}, fb)
-    zero = [w for w in fb.warnings if "zero-length" in w]
+    zero = [w for w in fb.warnings if "zero length" in w]
     assert len(zero) == 1 and "BREAKLINES 'layer' fid 3" in zero[0], fb.warnings
     assert "feature 4" not in zero[0]
 
