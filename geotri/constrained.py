@@ -307,12 +307,11 @@ def _classify(mesh, pslg, xy, vertex_of_row, seeds, exterior):
         return _kept_without_polygons(mesh, seeds, exterior), None
     comp, count = parity.label_components(mesh.halfedges, mesh.edge_constraint >= 0)
     x, y = _xy(mesh.points)
-    region = _component_regions(x, y, mesh.triangles, comp, count, pslg, xy[vertex_of_row])
+    region = _component_regions(x, y, mesh.triangles, comp, count, pslg, vertex_of_row)
     # A component reaching an unconstrained hull edge touches the unbounded
     # face without crossing a ring: outside every polygon, whatever rounding
     # did to its representative point (a sliver at a nearly flat vertex).
-    open_hull = _touches_open_hull(mesh, comp, count)
-    region[open_hull] = -1
+    region[parity.open_hull_components(mesh.halfedges, mesh.edge_constraint, comp, count)] = -1
     keep = np.ones(count, bool) if exterior == "keep" else region >= 0
     if len(seeds):
         keep[comp[_triangles_at(mesh, seeds)]] = False
@@ -342,23 +341,18 @@ def _xy(points):
     return np.ascontiguousarray(points[:, 0]), np.ascontiguousarray(points[:, 1])
 
 
-def _touches_open_hull(mesh, comp, count):
-    """Components with a convex-hull edge that is not a constraint."""
-    open_hull = (mesh.halfedges < 0) & (mesh.edge_constraint < 0)
-    touches = np.zeros(count, bool)
-    touches[comp[np.flatnonzero(open_hull) // 3]] = True
-    return touches
-
-
-def _component_regions(x, y, tri, comp, count, pslg, xy_of_row):
+def _component_regions(x, y, tri, comp, count, pslg, vertex_of_row):
     """For each component, the first input polygon containing it (-1: none)."""
-    rings = _Rings(pslg, xy_of_row)
+    rings = _Rings(pslg, x, y, vertex_of_row)
+    if rings.tree is None:
+        return parity.regions_of_all_parts(x, y, tri, comp, count, rings.start, rings.feature,
+                                           rings.x1, rings.y1, rings.x2, rings.y2)
     rep = parity.largest_triangles(x, y, tri, comp, count)
     corners = tri.reshape(-1, 3)[rep]
     region = np.full(count, -1, np.int64)
     todo = np.arange(count)
     # Try a second and third interior point where the first lies on a ring.
-    for weights in ((1 / 3, 1 / 3, 1 / 3), (0.5, 0.25, 0.25), (0.25, 0.5, 0.25)):
+    for weights in parity.REPRESENTATIVE_WEIGHTS:
         w = np.asarray(weights)
         px = x[corners[todo]] @ w
         py = y[corners[todo]] @ w
@@ -374,23 +368,20 @@ class _Rings:
     """Ring segments grouped by polygon part (snapped coordinates), and a tree of
     the parts' bounds when they are many.
 
-    ``xy_of_row`` gives each input row's merged/snapped coordinates.
+    ``x, y`` are the vertices' coordinates, ``vertex_of_row`` each input
+    row's vertex.
     """
 
-    def __init__(self, pslg, xy_of_row):
-        part = pslg.segment_part
-        ring = np.flatnonzero(part >= 0)
-        order = ring[np.argsort(part[ring], kind="stable")]
-        rows = pslg.segments[order]
-        n_parts = len(pslg.part_feature)
+    def __init__(self, pslg, x, y, vertex_of_row):
         self.feature = pslg.part_feature
-        self.start = np.searchsorted(part[order], np.arange(n_parts + 1)).astype(np.int64)
-        a, b = xy_of_row[rows[:, 0]], xy_of_row[rows[:, 1]]
-        self.x1, self.y1 = a[:, 0].copy(), a[:, 1].copy()
-        self.x2, self.y2 = b[:, 0].copy(), b[:, 1].copy()
+        self.start, self.x1, self.y1, self.x2, self.y2 = parity.ring_segments(
+            pslg.segments, pslg.segment_part, len(self.feature), x, y, vertex_of_row)
         # Few parts (one polygon, say): every point is tested against every
         # part, which is cheaper than building and querying a tree.
-        self.tree = None if n_parts <= FEW_PARTS else self._bounds_tree(a, b)
+        self.tree = None
+        if len(self.feature) > FEW_PARTS:
+            self.tree = self._bounds_tree(np.stack([self.x1, self.y1], axis=1),
+                                          np.stack([self.x2, self.y2], axis=1))
 
     def _bounds_tree(self, a, b):
         """An STRtree of the parts' bounding boxes (segments ``a`` -> ``b``)."""

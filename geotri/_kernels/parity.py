@@ -152,24 +152,67 @@ def crossing_parity(px, py, pair_point, pair_part, part_start, x1, y1, x2, y2):
     out = np.zeros(q, np.int8)
     for i in range(q):
         p = pair_point[i]
-        X, Y = px[p], py[p]
-        part = pair_part[i]
-        inside = False
-        on = False
-        for s in range(part_start[part], part_start[part + 1]):
-            ay, by = y1[s], y2[s]
-            if (ay > Y) == (by > Y):
-                continue
-            side = orient2d(x1[s], ay, x2[s], by, X, Y)
-            if side == 0.0:
-                on = True
-                break
-            # An upward segment crosses the ray right of the point iff the
-            # point is on its left; a downward one iff it is on its right.
-            if (side > 0.0) == (by > ay):
-                inside = not inside
-        out[i] = -1 if on else (1 if inside else 0)
+        out[i] = point_in_part(px[p], py[p], part_start[pair_part[i]],
+                               part_start[pair_part[i] + 1], x1, y1, x2, y2)
     return out
+
+
+@noalloc
+def point_in_part(X, Y, s0, s1, x1, y1, x2, y2):
+    """Even-odd test of point (X, Y) against segments ``s0 .. s1 - 1``:
+    1 inside, 0 outside, -1 exactly on a segment."""
+    inside = False
+    for s in range(s0, s1):
+        ay, by = y1[s], y2[s]
+        if (ay > Y) == (by > Y):
+            continue
+        side = orient2d(x1[s], ay, x2[s], by, X, Y)
+        if side == 0.0:
+            return -1
+        # An upward segment crosses the ray right of the point iff the
+        # point is on its left; a downward one iff it is on its right.
+        if (side > 0.0) == (by > ay):
+            inside = not inside
+    return 1 if inside else 0
+
+
+#: The interior points tried in turn in a component's representative
+#: triangle (barycentric weights): the centroid, then two others where a
+#: point lies exactly on a ring.
+REPRESENTATIVE_WEIGHTS = ((1 / 3, 1 / 3, 1 / 3), (0.5, 0.25, 0.25), (0.25, 0.5, 0.25))
+
+
+@kernel
+def regions_of_all_parts(x, y, tri, comp, count, part_start, part_feature, x1, y1, x2, y2):
+    """For each component, the first feature containing it (-1: none),
+    testing each representative point against every part (few parts:
+    cheaper than a tree of their bounds).
+
+    As ``largest_triangles`` + ``crossing_parity`` over all (point, part)
+    pairs, point by point of ``REPRESENTATIVE_WEIGHTS`` until none lies on
+    a ring; a component whose points all lie on rings keeps what the last
+    one found.
+    """
+    rep = largest_triangles(x, y, tri, comp, count)
+    region = np.full(count, -1, np.int64)
+    for k in range(count):
+        a, b, c = tri[3 * rep[k]], tri[3 * rep[k] + 1], tri[3 * rep[k] + 2]
+        for wa, wb, wc in REPRESENTATIVE_WEIGHTS:
+            # The order of the sum is that of ``corners @ w`` in numpy.
+            X = x[a] * wa + x[b] * wb + x[c] * wc
+            Y = y[a] * wa + y[b] * wb + y[c] * wc
+            found = -1
+            unsure = False
+            for p in range(part_feature.size):
+                side = point_in_part(X, Y, part_start[p], part_start[p + 1], x1, y1, x2, y2)
+                if side < 0:
+                    unsure = True
+                elif side == 1 and (found < 0 or part_feature[p] < found):
+                    found = part_feature[p]
+            region[k] = found
+            if not unsure:
+                break
+    return region
 
 
 @kernel
@@ -525,3 +568,38 @@ def named_between(tri, half, constraint, vert_edge, a, b):
         return -1
     e = edge_around(tri, half, vert_edge[a], b)
     return constraint[e] if e >= 0 else -1
+
+
+@kernel
+def ring_segments(segments, segment_part, n_parts, x, y, vertex_of_row):
+    """The ring segments grouped by polygon part, in input order within a part:
+    ``(part_start, x1, y1, x2, y2)``, the ends at their vertex's coordinates
+    (``x[vertex_of_row[row]]``: merged or snapped).  A stable counting sort."""
+    part_start = np.zeros(n_parts + 1, np.int64)
+    for s in range(segment_part.size):
+        if segment_part[s] >= 0:
+            part_start[segment_part[s] + 1] += 1
+    for p in range(n_parts):
+        part_start[p + 1] += part_start[p]
+    k = part_start[n_parts]
+    x1, y1, x2, y2 = np.empty(k), np.empty(k), np.empty(k), np.empty(k)
+    fill = part_start[:n_parts].copy()
+    for s in range(segment_part.size):
+        p = segment_part[s]
+        if p < 0:
+            continue
+        i = fill[p]
+        fill[p] += 1
+        a, b = vertex_of_row[segments[s, 0]], vertex_of_row[segments[s, 1]]
+        x1[i], y1[i], x2[i], y2[i] = x[a], y[a], x[b], y[b]
+    return part_start, x1, y1, x2, y2
+
+
+@kernel
+def open_hull_components(half, constraint, comp, count):
+    """Per component: whether it has a convex-hull edge that is not a constraint."""
+    touches = np.zeros(count, np.bool_)
+    for e in range(half.size):
+        if half[e] < 0 and constraint[e] < 0:
+            touches[comp[e // 3]] = True
+    return touches
