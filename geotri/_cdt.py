@@ -10,7 +10,6 @@ import numpy as np
 
 from ._kernels import deferred
 from ._pslg import merge_vertices
-from .delaunay import first_rows
 from .errors import GeotriError
 
 cdt = deferred("cdt")
@@ -48,10 +47,7 @@ def distinct_delaunay(xy, tolerance, n_segments=0):
     else:
         tri, half, count, duplicate_of, status = _sweep(xy, spare)
         if status == 0:
-            vertex_of_row, first_row = _vertices_of(duplicate_of)
-            if len(first_row) < len(xy):
-                # The sweep may have kept a later copy.
-                tri[:3 * count] = vertex_of_row[tri[:3 * count]]
+            vertex_of_row, first_row = sweep.vertices_of_rows(duplicate_of, tri, 3 * count)
         else:
             vertex_of_row, first_row = merge_vertices(xy, 0.0)
     if status == 3:
@@ -68,19 +64,6 @@ def vertex_room(n_segments):
 def _sweep(xy, spare):
     return sweep.delaunay_sweep_room(np.ascontiguousarray(xy[:, 0], dtype=np.float64),
                                      np.ascontiguousarray(xy[:, 1], dtype=np.float64), spare)
-
-
-def _vertices_of(duplicate_of):
-    """(vertex_of_row, first_row) from the sweep's duplicate_of: each group of
-    equal rows is one vertex, numbered in order of its first row."""
-    if (duplicate_of < 0).all():
-        rows = np.arange(len(duplicate_of), dtype=np.int64)
-        return rows, rows.copy()
-    duplicate_of = first_rows(duplicate_of)
-    keep = duplicate_of < 0
-    new_id = np.cumsum(keep, dtype=np.int64) - 1
-    vertex_of_row = np.where(keep, new_id, new_id[np.maximum(duplicate_of, 0)])
-    return vertex_of_row, np.flatnonzero(keep).astype(np.int64)
 
 
 def constrained_mesh(xy, segments, segment_ids, dt, progress=None):
@@ -117,7 +100,7 @@ def constrained_mesh(xy, segments, segment_ids, dt, progress=None):
     n, k = len(xy), len(segments)
     state = _State(xy, *dt, room=vertex_room(k))
     # Crossings closer than this to a vertex use it (relative to the extent).
-    snap = SNAP * max(np.ptp(state.x[:n]), np.ptp(state.y[:n]))
+    snap = SNAP * state.extent
     # The queue pops its last row first: put the segments there in a
     # space-filling-curve order, so that consecutive insertions touch
     # nearby (cached) parts of the mesh.
@@ -157,18 +140,14 @@ class _State:
         self.n = n
         self.nv = np.array([n], np.int64)
         self.count = np.array([count], np.int64)
-        self.x = padded(xy[:, 0], n + room)
-        self.y = padded(xy[:, 1], n + room)
-        cap_t = 2 * (n + room)
-        m3 = 3 * count
-        # The sweep's arrays usually have the room already: no copy then.
-        self.tri = tri0 if tri0.size >= 3 * cap_t else extended(tri0[:m3], 3 * cap_t)
-        self.half = half0 if half0.size >= 3 * cap_t else extended(half0[:m3], 3 * cap_t)
-        self.fixed = np.zeros(3 * cap_t, np.int64)
-        self.hull_tri = np.full(n + room, -1, np.int64)
-        self.vert_edge = padded(cdt.vertex_edges(tri0[:m3], n), n + room, fill=-1)
-        self.created = np.full((room, 2), -1, np.int64)
-        self.workspace = cdt.new_workspace(len(self.x), cap_t)
+        # One kernel call: the sweep's arrays usually have the room already
+        # (no copy then), and a dozen numpy calls cost more than the CDT of
+        # a small polygon.
+        (self.x, self.y, self.tri, self.half, self.fixed, self.hull_tri, self.vert_edge,
+         self.created, self.extent) = cdt.new_state(np.ascontiguousarray(xy[:, 0]),
+                                                    np.ascontiguousarray(xy[:, 1]),
+                                                    tri0, half0, count, room)
+        self.workspace = cdt.new_workspace(len(self.x), 2 * (n + room))
         self.stamp = np.zeros(1, np.int64)
 
     def arrays(self):

@@ -62,7 +62,7 @@ def from_each(geometries):
     if geoms is None:
         raise InputError("geometries: expected a sequence of shapely geometries, got "
                          f"{type(geometries).__name__} of numbers")
-    has_z = shapely.has_z(np.where([g is None for g in geoms], shapely.Point(), geoms))
+    has_z = shapely.has_z(geoms)                          # False for None
     return list(_split_features(_from_geometries(geoms), has_z))
 
 
@@ -146,15 +146,14 @@ def _from_arrays(vertices, segments):
 
 def _from_geometries(geoms):
     """Flatten geometries to rings/lines/points, then rows and segments."""
-    leaves, feature = _flatten(geoms)
-    kind = shapely.get_type_id(leaves)
+    leaves, feature, kind = _flatten(geoms)
     polys = kind == POLYGON
     part_of_leaf = np.full(len(leaves), -1, np.int64)
     part_of_leaf[polys] = np.arange(int(polys.sum()))
     part_feature = feature[polys]
     polygons = leaves[polys]
     leaves, (feature, part, kind) = _expand(
-        leaves, polys, shapely.get_rings, feature, part_of_leaf, kind)
+        leaves, polys, _rings_of, feature, part_of_leaf, kind)
     has_z = bool(shapely.has_z(leaves).any()) if len(leaves) else False
     coords, owner = shapely.get_coordinates(leaves, include_z=has_z, return_index=True)
     row_feature = feature[owner].astype(np.int64, copy=False)
@@ -169,32 +168,51 @@ def _from_geometries(geoms):
 
 
 def _flatten(geoms):
-    """Leaves (points, lines, rings, polygons) in coordinate order, with their feature."""
+    """Leaves (points, lines, rings, polygons) in coordinate order, with their
+    feature and type id."""
     feature = np.arange(len(geoms), dtype=np.int64)
-    missing = np.array([g is None for g in geoms], bool)
-    empty = missing | shapely.is_empty(np.where(missing, shapely.Point(), geoms))
+    kind = shapely.get_type_id(geoms)                  # -1 for None
+    empty = (kind < 0) | shapely.is_empty(geoms)
     if empty.any():
         idx = np.flatnonzero(empty)
         warnings.warn(f"triangulate: skipped {idx.size} empty or missing geometr"
                       f"{'y' if idx.size == 1 else 'ies'} (feature {_list(idx)})",
                       GeotriWarning, stacklevel=4)
-    geoms, feature = geoms[~empty], feature[~empty]
+        geoms, feature, kind = geoms[~empty], feature[~empty], kind[~empty]
+    expanded = False
     while True:
-        kind = shapely.get_type_id(geoms)
         multi = (kind >= _COLLECTIONS[0]) & (kind <= _COLLECTIONS[-1])   # cheaper than np.isin
         if not multi.any():
             break
         geoms, (feature,) = _expand(geoms, multi, shapely.get_parts, feature)
+        kind = shapely.get_type_id(geoms)
+        expanded = True
+    if not expanded:              # the empty geometries are gone already
+        return geoms, feature, kind
     inner_empty = shapely.is_empty(geoms)
     if inner_empty.any():
         warnings.warn("triangulate: skipped empty parts of feature "
                       f"{_list(np.unique(feature[inner_empty]))}", GeotriWarning,
                       stacklevel=4)
-    return geoms[~inner_empty], feature[~inner_empty]
+    return geoms[~inner_empty], feature[~inner_empty], kind[~inner_empty]
+
+
+def _rings_of(polygons, return_index=True):
+    """As ``shapely.get_rings(polygons, return_index=True)``; a few polygons
+    read in Python (shapely's vectorised form costs 20 us even for one)."""
+    if len(polygons) > 8:
+        return shapely.get_rings(polygons, return_index=return_index)
+    rings = [(r, i) for i, p in enumerate(polygons) for r in (p.exterior, *p.interiors)]
+    out = np.empty(len(rings), dtype=object)
+    out[:] = [r for r, _ in rings]
+    return out, np.array([i for _, i in rings], dtype=np.int64)
 
 
 def _expand(geoms, mask, split, *labels):
     """Replace ``geoms[mask]`` by ``split(...)`` parts in place; carry labels along."""
+    if mask.all():                # one polygon, say: no reordering needed
+        parts, idx = split(geoms, return_index=True)
+        return parts, tuple(lab[idx] for lab in labels)
     parts, idx = split(geoms[mask], return_index=True)
     where = np.concatenate([np.flatnonzero(~mask), np.flatnonzero(mask)[idx]])
     order = np.argsort(where, kind="stable")

@@ -143,6 +143,40 @@ def interleave(cx, cy, bits):
 
 
 @kernel
+def new_state(x0, y0, tri0, half0, count, room):
+    """The arrays of a constraint insertion into the Delaunay triangulation
+    ``tri0[:3 * count]`` of the points ``(x0, y0)``, with room for ``room``
+    created vertices: ``(x, y, tri, half, fixed, hull_tri, vert_edge,
+    created)`` as ``insert_constraints`` takes them (``tri0`` and ``half0``
+    are used as they are when they have the room), and the extent of the
+    points (the larger of their x and y spans)."""
+    n = x0.size
+    cap_v = n + room
+    cap_t = 2 * cap_v
+    m3 = 3 * count
+    x, y = np.zeros(cap_v), np.zeros(cap_v)
+    x[:n] = x0
+    y[:n] = y0
+    tri, half = tri0, half0
+    if tri0.size < 3 * cap_t:
+        tri = np.empty(3 * cap_t, np.int64)
+        tri[:m3] = tri0[:m3]
+    if half0.size < 3 * cap_t:
+        half = np.empty(3 * cap_t, np.int64)
+        half[:m3] = half0[:m3]
+    fixed = np.zeros(3 * cap_t, np.int64)
+    hull_tri = np.full(cap_v, -1, np.int64)
+    vert_edge = np.full(cap_v, -1, np.int64)
+    for e in range(m3):
+        vert_edge[tri[e]] = e
+    created = np.full((room, 2), -1, np.int64)
+    extent = 0.0
+    if n:
+        extent = max(x0.max() - x0.min(), y0.max() - y0.min())
+    return x, y, tri, half, fixed, hull_tri, vert_edge, created, extent
+
+
+@kernel
 def new_workspace(vertex_room, triangle_room):
     """Scratch arrays for insert_constraints: (work, sub, mark)."""
     work = np.empty((11, 2 * vertex_room + 16), np.int64)

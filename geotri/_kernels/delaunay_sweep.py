@@ -374,3 +374,32 @@ def link_into_hull(tri, hull_tri, hull_next, hull_prev, k):
     hull_prev[k] = a
     hull_next[k] = b
     hull_prev[b] = k
+
+
+@kernel
+def vertices_of_rows(duplicate_of, tri, m3):
+    """Distinct vertices from the sweep's ``duplicate_of``: ``(vertex_of_row,
+    first_row)``, each group of equal rows one vertex named by its first row
+    (the sweep may have kept a later copy), numbered in order of first rows.
+    Renumbers the sweep's ``tri[:m3]`` (row ids) to those vertices in place."""
+    n = duplicate_of.size
+    first = np.arange(n)
+    for i in range(n):
+        g = duplicate_of[i]
+        if g >= 0 and i < first[g]:
+            first[g] = i
+    vertex_of_row = np.empty(n, np.int64)
+    first_row = np.empty(n, np.int64)
+    count = 0
+    for i in range(n):
+        g = i if duplicate_of[i] < 0 else duplicate_of[i]
+        if first[g] == i:
+            vertex_of_row[g] = count       # the kept row names the group
+            first_row[count] = i
+            count += 1
+    for i in range(n):
+        if duplicate_of[i] >= 0:
+            vertex_of_row[i] = vertex_of_row[duplicate_of[i]]
+    for e in range(m3):
+        tri[e] = vertex_of_row[tri[e]]
+    return vertex_of_row, first_row[:count].copy()
