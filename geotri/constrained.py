@@ -267,17 +267,17 @@ def _as_tolerance(tolerance):
 def _vertex_segments(pslg, vertex_of_row):
     """Segments in vertex indices, and their input rows; zero-length ones dropped
     with a warning."""
-    seg = vertex_of_row[pslg.segments] if len(pslg.segments) else np.zeros((0, 2), np.int64)
-    zero = seg[:, 0] == seg[:, 1]
-    if zero.any():
+    segments = np.ascontiguousarray(pslg.segments, dtype=np.int64).reshape(-1, 2)
+    seg, seg_row = parity.segment_vertices(segments, vertex_of_row)
+    if len(seg) < len(segments):
+        zero = np.ones(len(segments), bool)
+        zero[seg_row] = False
         feats = np.unique(pslg.segment_feature[zero])
         where = ("of feature " + _pslg._list(feats)) if (feats >= 0).any() else \
             "of rows " + _pslg._list(np.flatnonzero(zero))
         warnings.warn(f"triangulate: skipped {int(zero.sum())} zero-length segment piece(s) "
                       f"{where} (repeated or snapped vertices)", GeotriWarning, stacklevel=4)
-    if not zero.any():
-        return np.ascontiguousarray(seg, dtype=np.int64), np.arange(len(seg))
-    return np.ascontiguousarray(seg[~zero], dtype=np.int64), np.flatnonzero(~zero)
+    return seg, seg_row
 
 
 def _suspect_parts(mesh, pslg, seg, seg_row):
@@ -425,16 +425,14 @@ def _assemble(mesh, pslg, xy, seg, first_row, vertex_of_row, keep, region, seeds
     tri, half, constraint, new_id = parity.cut_mesh(mesh.triangles, mesh.halfedges,
                                                     mesh.edge_constraint, keep,
                                                     len(mesh.points))
-    used = new_id >= 0
-    n = len(xy)
-    source = np.concatenate([first_row, np.full(len(mesh.points) - n, -1, np.int64)])
-    z = _z(mesh, pslg, seg, first_row, n)
-    # np.compress: a boolean index of the (n, 2) points took six times longer.
+    points, source, vertex_of_input = parity.kept_vertices(mesh.points, first_row, new_id,
+                                                           vertex_of_row)
+    z = _z(mesh, pslg, seg, first_row, len(xy))
     out = Triangulation(
-        np.compress(used, mesh.points, axis=0), tri, half,
-        z=None if z is None else np.compress(used, z),
-        source_index=np.compress(used, source),
-        vertex_of_input=new_id[vertex_of_row],
+        points, tri, half,
+        z=None if z is None else np.compress(new_id >= 0, z),
+        source_index=source,
+        vertex_of_input=vertex_of_input,
         fixed=constraint >= 0,
         region=np.full(len(tri) // 3, -1, np.int64) if region is None else region[keep],
         clipped=len(tri) < len(mesh.triangles),

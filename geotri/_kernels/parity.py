@@ -603,3 +603,45 @@ def open_hull_components(half, constraint, comp, count):
         if half[e] < 0 and constraint[e] < 0:
             touches[comp[e // 3]] = True
     return touches
+
+
+@kernel
+def kept_vertices(points, first_row, new_id, vertex_of_row):
+    """After ``cut_mesh``: the points of the kept vertices, their input rows
+    (``first_row``; -1 for a vertex created at a crossing), and the new
+    vertex of each input row (-1: cut away)."""
+    nv = 0
+    for v in range(new_id.size):
+        if new_id[v] >= 0:
+            nv += 1
+    out = np.empty((nv, 2))
+    source = np.empty(nv, np.int64)
+    for v in range(new_id.size):
+        i = new_id[v]
+        if i >= 0:
+            out[i, 0], out[i, 1] = points[v, 0], points[v, 1]
+            source[i] = first_row[v] if v < first_row.size else -1
+    vertex_of_input = np.empty(vertex_of_row.size, np.int64)
+    for r in range(vertex_of_row.size):
+        vertex_of_input[r] = new_id[vertex_of_row[r]]
+    return out, source, vertex_of_input
+
+
+@kernel
+def segment_vertices(segments, vertex_of_row):
+    """The segments (row pairs) as vertex pairs, without those whose ends
+    merged into one vertex: ``(seg, seg_row)``, ``seg_row`` the input row
+    of each kept one."""
+    k = segments.shape[0]
+    seg = np.empty((k, 2), np.int64)
+    seg_row = np.empty(k, np.int64)
+    kept = 0
+    for s in range(k):
+        a, b = vertex_of_row[segments[s, 0]], vertex_of_row[segments[s, 1]]
+        if a != b:
+            seg[kept, 0], seg[kept, 1] = a, b
+            seg_row[kept] = s
+            kept += 1
+    if kept == k:
+        return seg, seg_row
+    return seg[:kept].copy(), seg_row[:kept].copy()
