@@ -22,6 +22,7 @@ from ._kernels import deferred
 from .errors import GeotriWarning, InputError
 
 _snap = deferred("snap")
+_leaf_kernels = deferred("pslg")
 
 POINT, LINESTRING, LINEARRING, POLYGON = 0, 1, 2, 3
 _COLLECTIONS = (4, 5, 6, 7)
@@ -156,15 +157,14 @@ def _from_geometries(geoms):
         leaves, polys, _rings_of, feature, part_of_leaf, kind)
     has_z = bool(shapely.has_z(leaves).any()) if len(leaves) else False
     coords, owner = shapely.get_coordinates(leaves, include_z=has_z, return_index=True)
-    row_feature = feature[owner].astype(np.int64, copy=False)
+    seg, seg_feature, seg_part, row_feature = _leaf_kernels.leaf_segments(
+        owner.astype(np.int64, copy=False), kind == POINT, feature.astype(np.int64, copy=False),
+        part.astype(np.int64, copy=False))
     _check_finite(coords[:, :2], row_feature)
     xy = np.ascontiguousarray(coords[:, :2], dtype=np.float64)
     z = np.ascontiguousarray(coords[:, 2], dtype=np.float64) if has_z else None
-    rows = np.flatnonzero((owner[:-1] == owner[1:]) & (kind[owner[:-1]] != POINT))
-    seg = np.stack([rows, rows + 1], axis=1).astype(np.int64)
-    leaf = owner[rows]
-    return Pslg(xy, z, seg, feature[leaf].astype(np.int64), part[leaf].astype(np.int64),
-                part_feature.astype(np.int64), np.ones(len(seg), bool), polygons, row_feature)
+    return Pslg(xy, z, seg, seg_feature, seg_part, part_feature.astype(np.int64),
+                np.ones(len(seg), bool), polygons, row_feature)
 
 
 def _flatten(geoms):
@@ -249,7 +249,10 @@ def warn_self_intersections(pslg, suspects=None, stacklevel=4):
 
 
 def _check_finite(xy, feature_of_row):
-    bad = ~np.isfinite(xy).all(axis=1)
+    finite = np.isfinite(xy)
+    if finite.all():              # (numpy's per-row all() is ten times slower)
+        return
+    bad = ~finite.all(axis=1)
     if bad.any():
         row = int(np.flatnonzero(bad)[0])
         raise InputError(f"source: feature {int(feature_of_row[row])} has a coordinate "
