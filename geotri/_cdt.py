@@ -169,7 +169,8 @@ class _State:
 
     def result(self, snap):
         nv, m3 = int(self.nv[0]), 3 * int(self.count[0])
-        points = np.stack([self.x[:nv], self.y[:nv]], axis=1)
+        points = np.empty((nv, 2))
+        points[:, 0], points[:, 1] = self.x[:nv], self.y[:nv]
         # Views, not copies (the state is done with): the spare capacity
         # is freed with the mesh.
         constraint = self.fixed[:m3]
