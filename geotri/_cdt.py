@@ -98,14 +98,13 @@ def constrained_mesh(xy, segments, segment_ids, dt, progress=None):
     segments = np.ascontiguousarray(segments, dtype=np.int64).reshape(-1, 2)
     segment_ids = np.ascontiguousarray(segment_ids, dtype=np.int64).ravel()
     n, k = len(xy), len(segments)
-    state = _State(xy, *dt, room=vertex_room(k))
-    # Crossings closer than this to a vertex use it (relative to the extent).
-    snap = SNAP * state.extent
-    # The queue pops its last row first: put the segments there in a
+    # The queue pops its last row first: the segments are put there in a
     # space-filling-curve order, so that consecutive insertions touch
     # nearby (cached) parts of the mesh.
-    queue = cdt.initial_queue(segments, segment_ids,
-                              cdt.spatial_order(state.x, state.y, segments))
+    state, queue = _State.start(xy, *dt, room=vertex_room(k), segments=segments,
+                                segment_ids=segment_ids)
+    # Crossings closer than this to a vertex use it (relative to the extent).
+    snap = SNAP * state.extent
     qn = np.array([k], np.int64)
     while True:
         queue, status = cdt.insert_constraints(*state.arrays(), queue, qn, state.created,
@@ -135,20 +134,23 @@ def constrained_mesh(xy, segments, segment_ids, dt, progress=None):
 class _State:
     """The growable arrays of the kernel (capacity beyond what is in use)."""
 
-    def __init__(self, xy, tri0, half0, count, room):
+    @classmethod
+    def start(cls, xy, tri0, half0, count, room, segments, segment_ids):
+        """The state and the queue of the segments to insert, in one kernel
+        call: the sweep's arrays usually have the room already (no copy
+        then), and a dozen numpy calls cost more than the CDT of a small
+        polygon."""
+        self = cls()
         n = len(xy)
         self.n = n
         self.nv = np.array([n], np.int64)
         self.count = np.array([count], np.int64)
-        # One kernel call: the sweep's arrays usually have the room already
-        # (no copy then), and a dozen numpy calls cost more than the CDT of
-        # a small polygon.
         (self.x, self.y, self.tri, self.half, self.fixed, self.hull_tri, self.vert_edge,
-         self.created, self.extent) = cdt.new_state(np.ascontiguousarray(xy[:, 0]),
-                                                    np.ascontiguousarray(xy[:, 1]),
-                                                    tri0, half0, count, room)
-        self.workspace = cdt.new_workspace(len(self.x), 2 * (n + room))
+         self.created, self.extent, queue, *self.workspace) = cdt.start_insertion(
+            np.ascontiguousarray(xy[:, 0]), np.ascontiguousarray(xy[:, 1]), tri0, half0,
+            count, room, segments, segment_ids)
         self.stamp = np.zeros(1, np.int64)
+        return self, queue
 
     def arrays(self):
         return (self.x, self.y, self.nv, self.tri, self.half, self.fixed, self.hull_tri,

@@ -169,6 +169,8 @@ def _flatten(geoms):
     feature and type id."""
     feature = np.arange(len(geoms), dtype=np.int64)
     kind = shapely.get_type_id(geoms)                  # -1 for None
+    if len(geoms) == 1 and 0 <= kind[0] < _COLLECTIONS[0] and not geoms[0].is_empty:
+        return geoms, feature, kind           # one simple geometry: nothing to flatten
     empty = (kind < 0) | shapely.is_empty(geoms)
     if empty.any():
         idx = np.flatnonzero(empty)

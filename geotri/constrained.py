@@ -305,13 +305,8 @@ def _classify(mesh, pslg, xy, vertex_of_row, seeds, exterior):
     """Per triangle: whether it is kept, and its region (None: -1 everywhere)."""
     if len(pslg.part_feature) == 0:
         return _kept_without_polygons(mesh, seeds, exterior), None
-    comp, count = parity.label_components(mesh.halfedges, mesh.edge_constraint >= 0)
-    x, y = _xy(mesh.points)
-    region = _component_regions(x, y, mesh.triangles, comp, count, pslg, vertex_of_row)
-    # A component reaching an unconstrained hull edge touches the unbounded
-    # face without crossing a ring: outside every polygon, whatever rounding
-    # did to its representative point (a sliver at a nearly flat vertex).
-    region[parity.open_hull_components(mesh.halfedges, mesh.edge_constraint, comp, count)] = -1
+    comp, region = _component_regions(mesh, pslg, vertex_of_row)
+    count = len(region)
     keep = np.ones(count, bool) if exterior == "keep" else region >= 0
     if len(seeds):
         keep[comp[_triangles_at(mesh, seeds)]] = False
@@ -341,12 +336,19 @@ def _xy(points):
     return np.ascontiguousarray(points[:, 0]), np.ascontiguousarray(points[:, 1])
 
 
-def _component_regions(x, y, tri, comp, count, pslg, vertex_of_row):
-    """For each component, the first input polygon containing it (-1: none)."""
+def _component_regions(mesh, pslg, vertex_of_row):
+    """The components of the mesh (separated by constraints), and for each the
+    first input polygon containing it (-1: none)."""
+    x, y = _xy(mesh.points)
+    tri = mesh.triangles
+    if len(pslg.part_feature) <= FEW_PARTS:
+        # Every point is tested against every part, which is cheaper than
+        # building and querying a tree; all in one kernel call.
+        return parity.classify_few_parts(x, y, tri, mesh.halfedges, mesh.edge_constraint,
+                                         pslg.segments, pslg.segment_part, pslg.part_feature,
+                                         vertex_of_row)
+    comp, count = parity.label_components(mesh.halfedges, mesh.edge_constraint >= 0)
     rings = _Rings(pslg, x, y, vertex_of_row)
-    if rings.tree is None:
-        return parity.regions_of_all_parts(x, y, tri, comp, count, rings.start, rings.feature,
-                                           rings.x1, rings.y1, rings.x2, rings.y2)
     rep = parity.largest_triangles(x, y, tri, comp, count)
     corners = tri.reshape(-1, 3)[rep]
     region = np.full(count, -1, np.int64)
@@ -361,12 +363,16 @@ def _component_regions(x, y, tri, comp, count, pslg, vertex_of_row):
         todo = todo[unsure]
         if todo.size == 0:
             break
-    return region
+    # A component reaching an unconstrained hull edge touches the unbounded
+    # face without crossing a ring: outside every polygon, whatever rounding
+    # did to its representative point (a sliver at a nearly flat vertex).
+    region[parity.open_hull_components(mesh.halfedges, mesh.edge_constraint, comp, count)] = -1
+    return comp, region
 
 
 class _Rings:
     """Ring segments grouped by polygon part (snapped coordinates), and a tree of
-    the parts' bounds when they are many.
+    the parts' bounds (for many parts: see ``_component_regions``).
 
     ``x, y`` are the vertices' coordinates, ``vertex_of_row`` each input
     row's vertex.
@@ -376,12 +382,8 @@ class _Rings:
         self.feature = pslg.part_feature
         self.start, self.x1, self.y1, self.x2, self.y2 = parity.ring_segments(
             pslg.segments, pslg.segment_part, len(self.feature), x, y, vertex_of_row)
-        # Few parts (one polygon, say): every point is tested against every
-        # part, which is cheaper than building and querying a tree.
-        self.tree = None
-        if len(self.feature) > FEW_PARTS:
-            self.tree = self._bounds_tree(np.stack([self.x1, self.y1], axis=1),
-                                          np.stack([self.x2, self.y2], axis=1))
+        self.tree = self._bounds_tree(np.stack([self.x1, self.y1], axis=1),
+                                      np.stack([self.x2, self.y2], axis=1))
 
     def _bounds_tree(self, a, b):
         """An STRtree of the parts' bounding boxes (segments ``a`` -> ``b``)."""
@@ -397,9 +399,6 @@ class _Rings:
 
     def candidates(self, px, py):
         """(point, part) pairs to test: the parts whose bounds hold the point."""
-        if self.tree is None:
-            pair = np.arange(len(px) * len(self.feature), dtype=np.int64)
-            return np.divmod(pair, len(self.feature))
         pairs = self.tree.query(shapely.points(px, py))
         return pairs[0].astype(np.int64), pairs[1].astype(np.int64)
 

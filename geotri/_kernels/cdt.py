@@ -177,6 +177,20 @@ def new_state(x0, y0, tri0, half0, count, room):
 
 
 @kernel
+def start_insertion(x0, y0, tri0, half0, count, room, segments, segment_ids):
+    """``new_state``, ``new_workspace`` and the ``initial_queue`` in
+    ``spatial_order`` in one call (for a small input, each call into
+    compiled code costs more than its work).  Returns the nine results of
+    ``new_state``, then the queue and the three workspace arrays."""
+    x, y, tri, half, fixed, hull_tri, vert_edge, created, extent = new_state(
+        x0, y0, tri0, half0, count, room)
+    queue = initial_queue(segments, segment_ids, spatial_order(x, y, segments))
+    work, sub, mark = new_workspace(x.size, 2 * (x0.size + room))
+    return (x, y, tri, half, fixed, hull_tri, vert_edge, created, extent, queue,
+            work, sub, mark)
+
+
+@kernel
 def new_workspace(vertex_room, triangle_room):
     """Scratch arrays for insert_constraints: (work, sub, mark)."""
     work = np.empty((11, 2 * vertex_room + 16), np.int64)
