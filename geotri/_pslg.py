@@ -197,8 +197,11 @@ def _flatten(geoms):
 
 
 def _rings_of(polygons, return_index=True):
-    """As ``shapely.get_rings(polygons, return_index=True)``; a few polygons
-    read in Python (shapely's vectorised form costs 20 us even for one)."""
+    """As ``shapely.get_rings(polygons, return_index=True)``, in fewer steps
+    (shapely's form costs 20 us even for one polygon): polygons without
+    holes are their exterior rings, a few polygons are read in Python."""
+    if not shapely.get_num_interior_rings(polygons).any():
+        return shapely.get_exterior_ring(polygons), np.arange(len(polygons), dtype=np.int64)
     if len(polygons) > 8:
         return shapely.get_rings(polygons, return_index=return_index)
     rings = [(r, i) for i, p in enumerate(polygons) for r in (p.exterior, *p.interiors)]
