@@ -200,9 +200,9 @@ def _rings_of(polygons, return_index=True):
     """As ``shapely.get_rings(polygons, return_index=True)``, in fewer steps
     (shapely's form costs 20 us even for one polygon): polygons without
     holes are their exterior rings, a few polygons are read in Python."""
-    if not shapely.get_num_interior_rings(polygons).any():
-        return shapely.get_exterior_ring(polygons), np.arange(len(polygons), dtype=np.int64)
     if len(polygons) > 8:
+        if not shapely.get_num_interior_rings(polygons).any():
+            return shapely.get_exterior_ring(polygons), np.arange(len(polygons), dtype=np.int64)
         return shapely.get_rings(polygons, return_index=return_index)
     rings = [(r, i) for i, p in enumerate(polygons) for r in (p.exterior, *p.interiors)]
     out = np.empty(len(rings), dtype=object)
