@@ -131,11 +131,14 @@ def _from_arrays(vertices, segments):
         raise InputError(f"segments: expected integer indices, got dtype {seg.dtype}")
     seg = seg.astype(np.int64, copy=False)   # a fresh copy already
     n = len(xy)
-    row, problem = _leaf_kernels.first_bad_segment(seg, n)
-    if problem == 1:
+    out = (seg < 0) | (seg >= n)
+    if out.any():
+        row = int(np.flatnonzero(out.any(axis=1))[0])
         raise InputError(f"segments: row {row} ({seg[row].tolist()}) names a vertex "
                          f"outside 0..{n - 1}")
-    if problem == 2:
+    same = seg[:, 0] == seg[:, 1]
+    if same.any():
+        row = int(np.flatnonzero(same)[0])
         raise InputError(f"segments: row {row} joins vertex {seg[row, 0]} to itself")
     k = len(seg)
     return Pslg(xy, z, seg, np.full(k, -1, np.int64), np.full(k, -1, np.int64),

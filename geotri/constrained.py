@@ -267,17 +267,17 @@ def _as_tolerance(tolerance):
 def _vertex_segments(pslg, vertex_of_row):
     """Segments in vertex indices, and their input rows; zero-length ones dropped
     with a warning."""
-    segments = np.ascontiguousarray(pslg.segments, dtype=np.int64).reshape(-1, 2)
-    seg, seg_row = parity.segment_vertices(segments, vertex_of_row)
-    if len(seg) < len(segments):
-        zero = np.ones(len(segments), bool)
-        zero[seg_row] = False
+    seg = vertex_of_row[pslg.segments] if len(pslg.segments) else np.zeros((0, 2), np.int64)
+    zero = seg[:, 0] == seg[:, 1]
+    if zero.any():
         feats = np.unique(pslg.segment_feature[zero])
         where = ("of feature " + _pslg._list(feats)) if (feats >= 0).any() else \
             "of rows " + _pslg._list(np.flatnonzero(zero))
         warnings.warn(f"triangulate: skipped {int(zero.sum())} zero-length segment piece(s) "
                       f"{where} (repeated or snapped vertices)", GeotriWarning, stacklevel=4)
-    return seg, seg_row
+    if not zero.any():
+        return np.ascontiguousarray(seg, dtype=np.int64), np.arange(len(seg))
+    return np.ascontiguousarray(seg[~zero], dtype=np.int64), np.flatnonzero(~zero)
 
 
 def _suspect_parts(mesh, pslg, seg, seg_row):

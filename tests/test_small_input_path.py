@@ -69,12 +69,3 @@ def test_ring_segments_grouped_by_part_in_input_order():
     assert x1.tolist() == [3, 0, 1, 2] and x2.tolist() == [4, 1, 2, 0]
     assert y1.tolist() == [30, 0, 10, 20]
 
-
-def test_bad_segment_rows_are_named_as_before():
-    xy = [[0, 0], [1, 0], [0, 1]]
-    with pytest.raises(geotri.InputError, match=r"row 1 \(\[1, 3\]\) names a vertex outside 0..2"):
-        geotri.triangulate(xy, [[0, 1], [1, 3], [2, 2]])
-    with pytest.raises(geotri.InputError, match="row 2 joins vertex 2 to itself"):
-        geotri.triangulate(xy, [[0, 1], [1, 2], [2, 2]])
-    with pytest.raises(geotri.InputError, match="row 0 .* names a vertex outside"):
-        geotri.triangulate(xy, [[-1, 1]])

@@ -34,18 +34,3 @@ def leaf_segments(owner, leaf_is_point, leaf_feature, leaf_part):
             s += 1
     return segments, segment_feature, segment_part, row_feature
 
-
-@kernel
-def first_bad_segment(segments, n_vertices):
-    """The first row of ``segments`` naming a vertex outside 0..n_vertices-1
-    (code 1), else the first joining a vertex to itself (code 2): ``(row,
-    code)``; ``(-1, 0)`` if all are good."""
-    k = segments.shape[0]
-    for s in range(k):
-        for j in range(2):
-            if segments[s, j] < 0 or segments[s, j] >= n_vertices:
-                return s, 1
-    for s in range(k):
-        if segments[s, 0] == segments[s, 1]:
-            return s, 2
-    return -1, 0
