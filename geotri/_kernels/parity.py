@@ -626,3 +626,25 @@ def kept_vertices(points, first_row, new_id, vertex_of_row):
         vertex_of_input[r] = new_id[vertex_of_row[r]]
     return out, source, vertex_of_input
 
+
+
+@kernel
+def classify_few_parts(x, y, tri, half, constraint, segments, segment_part, part_feature,
+                       vertex_of_row):
+    """The components of a CDT and the region of each (the first feature
+    containing it, -1: none; a component reaching an unconstrained hull
+    edge is outside) for few polygon parts, in one call: ``label_components``,
+    ``ring_segments``, ``regions_of_all_parts`` and ``open_hull_components``.
+    Returns ``(comp, region)``."""
+    blocked = np.empty(constraint.size, np.bool_)
+    for e in range(constraint.size):
+        blocked[e] = constraint[e] >= 0
+    comp, count = label_components(half, blocked)
+    start, x1, y1, x2, y2 = ring_segments(segments, segment_part, part_feature.size, x, y,
+                                          vertex_of_row)
+    region = regions_of_all_parts(x, y, tri, comp, count, start, part_feature, x1, y1, x2, y2)
+    outside = open_hull_components(half, constraint, comp, count)
+    for k in range(count):
+        if outside[k]:
+            region[k] = -1
+    return comp, region
