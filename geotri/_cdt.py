@@ -10,7 +10,6 @@ import numpy as np
 
 from ._kernels import deferred
 from ._pslg import merge_vertices
-from .delaunay import first_rows
 from .errors import GeotriError
 
 cdt = deferred("cdt")
@@ -48,10 +47,7 @@ def distinct_delaunay(xy, tolerance, n_segments=0):
     else:
         tri, half, count, duplicate_of, status = _sweep(xy, spare)
         if status == 0:
-            vertex_of_row, first_row = _vertices_of(duplicate_of)
-            if len(first_row) < len(xy):
-                # The sweep may have kept a later copy.
-                tri[:3 * count] = vertex_of_row[tri[:3 * count]]
+            vertex_of_row, first_row = sweep.vertices_of_rows(duplicate_of, tri, 3 * count)
         else:
             vertex_of_row, first_row = merge_vertices(xy, 0.0)
     if status == 3:
@@ -68,19 +64,6 @@ def vertex_room(n_segments):
 def _sweep(xy, spare):
     return sweep.delaunay_sweep_room(np.ascontiguousarray(xy[:, 0], dtype=np.float64),
                                      np.ascontiguousarray(xy[:, 1], dtype=np.float64), spare)
-
-
-def _vertices_of(duplicate_of):
-    """(vertex_of_row, first_row) from the sweep's duplicate_of: each group of
-    equal rows is one vertex, numbered in order of its first row."""
-    if (duplicate_of < 0).all():
-        rows = np.arange(len(duplicate_of), dtype=np.int64)
-        return rows, rows.copy()
-    duplicate_of = first_rows(duplicate_of)
-    keep = duplicate_of < 0
-    new_id = np.cumsum(keep, dtype=np.int64) - 1
-    vertex_of_row = np.where(keep, new_id, new_id[np.maximum(duplicate_of, 0)])
-    return vertex_of_row, np.flatnonzero(keep).astype(np.int64)
 
 
 def constrained_mesh(xy, segments, segment_ids, dt, progress=None):
@@ -115,14 +98,13 @@ def constrained_mesh(xy, segments, segment_ids, dt, progress=None):
     segments = np.ascontiguousarray(segments, dtype=np.int64).reshape(-1, 2)
     segment_ids = np.ascontiguousarray(segment_ids, dtype=np.int64).ravel()
     n, k = len(xy), len(segments)
-    state = _State(xy, *dt, room=vertex_room(k))
-    # Crossings closer than this to a vertex use it (relative to the extent).
-    snap = SNAP * max(np.ptp(state.x[:n]), np.ptp(state.y[:n]))
-    # The queue pops its last row first: put the segments there in a
+    # The queue pops its last row first: the segments are put there in a
     # space-filling-curve order, so that consecutive insertions touch
     # nearby (cached) parts of the mesh.
-    queue = cdt.initial_queue(segments, segment_ids,
-                              cdt.spatial_order(state.x, state.y, segments))
+    state, queue = _State.start(xy, *dt, room=vertex_room(k), segments=segments,
+                                segment_ids=segment_ids)
+    # Crossings closer than this to a vertex use it (relative to the extent).
+    snap = SNAP * state.extent
     qn = np.array([k], np.int64)
     while True:
         queue, status = cdt.insert_constraints(*state.arrays(), queue, qn, state.created,
@@ -152,24 +134,23 @@ def constrained_mesh(xy, segments, segment_ids, dt, progress=None):
 class _State:
     """The growable arrays of the kernel (capacity beyond what is in use)."""
 
-    def __init__(self, xy, tri0, half0, count, room):
+    @classmethod
+    def start(cls, xy, tri0, half0, count, room, segments, segment_ids):
+        """The state and the queue of the segments to insert, in one kernel
+        call: the sweep's arrays usually have the room already (no copy
+        then), and a dozen numpy calls cost more than the CDT of a small
+        polygon."""
+        self = cls()
         n = len(xy)
         self.n = n
         self.nv = np.array([n], np.int64)
         self.count = np.array([count], np.int64)
-        self.x = padded(xy[:, 0], n + room)
-        self.y = padded(xy[:, 1], n + room)
-        cap_t = 2 * (n + room)
-        m3 = 3 * count
-        # The sweep's arrays usually have the room already: no copy then.
-        self.tri = tri0 if tri0.size >= 3 * cap_t else extended(tri0[:m3], 3 * cap_t)
-        self.half = half0 if half0.size >= 3 * cap_t else extended(half0[:m3], 3 * cap_t)
-        self.fixed = np.zeros(3 * cap_t, np.int64)
-        self.hull_tri = np.full(n + room, -1, np.int64)
-        self.vert_edge = padded(cdt.vertex_edges(tri0[:m3], n), n + room, fill=-1)
-        self.created = np.full((room, 2), -1, np.int64)
-        self.workspace = cdt.new_workspace(len(self.x), cap_t)
+        (self.x, self.y, self.tri, self.half, self.fixed, self.hull_tri, self.vert_edge,
+         self.created, self.extent, queue, *self.workspace) = cdt.start_insertion(
+            np.ascontiguousarray(xy[:, 0]), np.ascontiguousarray(xy[:, 1]), tri0, half0,
+            count, room, segments, segment_ids)
         self.stamp = np.zeros(1, np.int64)
+        return self, queue
 
     def arrays(self):
         return (self.x, self.y, self.nv, self.tri, self.half, self.fixed, self.hull_tri,
@@ -190,7 +171,8 @@ class _State:
 
     def result(self, snap):
         nv, m3 = int(self.nv[0]), 3 * int(self.count[0])
-        points = np.stack([self.x[:nv], self.y[:nv]], axis=1)
+        points = np.empty((nv, 2))
+        points[:, 0], points[:, 1] = self.x[:nv], self.y[:nv]
         # Views, not copies (the state is done with): the spare capacity
         # is freed with the mesh.
         constraint = self.fixed[:m3]

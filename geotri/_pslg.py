@@ -23,6 +23,7 @@ from ._validate import as_real_array, require_in_range
 from .errors import GeotriWarning, InputError
 
 _snap = deferred("snap")
+_leaf_kernels = deferred("pslg")
 
 POINT, LINESTRING, LINEARRING, POLYGON = 0, 1, 2, 3
 _COLLECTIONS = (4, 5, 6, 7)
@@ -63,7 +64,7 @@ def from_each(geometries):
     if geoms is None:
         raise InputError("geometries: expected a sequence of shapely geometries, got "
                          f"{type(geometries).__name__} of numbers")
-    has_z = shapely.has_z(np.where([g is None for g in geoms], shapely.Point(), geoms))
+    has_z = shapely.has_z(geoms)                          # False for None
     return list(_split_features(_from_geometries(geoms), has_z))
 
 
@@ -145,56 +146,78 @@ def _from_arrays(vertices, segments):
 
 def _from_geometries(geoms):
     """Flatten geometries to rings/lines/points, then rows and segments."""
-    leaves, feature = _flatten(geoms)
-    kind = shapely.get_type_id(leaves)
+    leaves, feature, kind = _flatten(geoms)
     polys = kind == POLYGON
     part_of_leaf = np.full(len(leaves), -1, np.int64)
     part_of_leaf[polys] = np.arange(int(polys.sum()))
     part_feature = feature[polys]
     polygons = leaves[polys]
     leaves, (feature, part, kind) = _expand(
-        leaves, polys, shapely.get_rings, feature, part_of_leaf, kind)
+        leaves, polys, _rings_of, feature, part_of_leaf, kind)
     has_z = bool(shapely.has_z(leaves).any()) if len(leaves) else False
     coords, owner = shapely.get_coordinates(leaves, include_z=has_z, return_index=True)
-    row_feature = feature[owner].astype(np.int64, copy=False)
+    seg, seg_feature, seg_part, row_feature = _leaf_kernels.leaf_segments(
+        owner.astype(np.int64, copy=False), kind == POINT, feature.astype(np.int64, copy=False),
+        part.astype(np.int64, copy=False))
     _check_finite(coords[:, :2], row_feature)
     xy = np.ascontiguousarray(coords[:, :2], dtype=np.float64)
     require_in_range(xy, "source", feature[owner])
     z = np.ascontiguousarray(coords[:, 2], dtype=np.float64) if has_z else None
-    rows = np.flatnonzero((owner[:-1] == owner[1:]) & (kind[owner[:-1]] != POINT))
-    seg = np.stack([rows, rows + 1], axis=1).astype(np.int64)
-    leaf = owner[rows]
-    return Pslg(xy, z, seg, feature[leaf].astype(np.int64), part[leaf].astype(np.int64),
-                part_feature.astype(np.int64), np.ones(len(seg), bool), polygons, row_feature)
+    return Pslg(xy, z, seg, seg_feature, seg_part, part_feature.astype(np.int64),
+                np.ones(len(seg), bool), polygons, row_feature)
 
 
 def _flatten(geoms):
-    """Leaves (points, lines, rings, polygons) in coordinate order, with their feature."""
+    """Leaves (points, lines, rings, polygons) in coordinate order, with their
+    feature and type id."""
     feature = np.arange(len(geoms), dtype=np.int64)
-    missing = np.array([g is None for g in geoms], bool)
-    empty = missing | shapely.is_empty(np.where(missing, shapely.Point(), geoms))
+    kind = shapely.get_type_id(geoms)                  # -1 for None
+    if len(geoms) == 1 and 0 <= kind[0] < _COLLECTIONS[0] and not geoms[0].is_empty:
+        return geoms, feature, kind           # one simple geometry: nothing to flatten
+    empty = (kind < 0) | shapely.is_empty(geoms)
     if empty.any():
         idx = np.flatnonzero(empty)
         warnings.warn(f"triangulate: skipped {idx.size} empty or missing geometr"
                       f"{'y' if idx.size == 1 else 'ies'} (feature {_list(idx)})",
                       GeotriWarning, stacklevel=4)
-    geoms, feature = geoms[~empty], feature[~empty]
+        geoms, feature, kind = geoms[~empty], feature[~empty], kind[~empty]
+    expanded = False
     while True:
-        kind = shapely.get_type_id(geoms)
         multi = (kind >= _COLLECTIONS[0]) & (kind <= _COLLECTIONS[-1])   # cheaper than np.isin
         if not multi.any():
             break
         geoms, (feature,) = _expand(geoms, multi, shapely.get_parts, feature)
+        kind = shapely.get_type_id(geoms)
+        expanded = True
+    if not expanded:              # the empty geometries are gone already
+        return geoms, feature, kind
     inner_empty = shapely.is_empty(geoms)
     if inner_empty.any():
         warnings.warn("triangulate: skipped empty parts of feature "
                       f"{_list(np.unique(feature[inner_empty]))}", GeotriWarning,
                       stacklevel=4)
-    return geoms[~inner_empty], feature[~inner_empty]
+    return geoms[~inner_empty], feature[~inner_empty], kind[~inner_empty]
+
+
+def _rings_of(polygons, return_index=True):
+    """As ``shapely.get_rings(polygons, return_index=True)``, in fewer steps
+    (shapely's form costs 20 us even for one polygon): polygons without
+    holes are their exterior rings, a few polygons are read in Python."""
+    if len(polygons) > 8:
+        if not shapely.get_num_interior_rings(polygons).any():
+            return shapely.get_exterior_ring(polygons), np.arange(len(polygons), dtype=np.int64)
+        return shapely.get_rings(polygons, return_index=return_index)
+    rings = [(r, i) for i, p in enumerate(polygons) for r in (p.exterior, *p.interiors)]
+    out = np.empty(len(rings), dtype=object)
+    out[:] = [r for r, _ in rings]
+    return out, np.array([i for _, i in rings], dtype=np.int64)
 
 
 def _expand(geoms, mask, split, *labels):
     """Replace ``geoms[mask]`` by ``split(...)`` parts in place; carry labels along."""
+    if mask.all():                # one polygon, say: no reordering needed
+        parts, idx = split(geoms, return_index=True)
+        return parts, tuple(lab[idx] for lab in labels)
     parts, idx = split(geoms[mask], return_index=True)
     where = np.concatenate([np.flatnonzero(~mask), np.flatnonzero(mask)[idx]])
     order = np.argsort(where, kind="stable")
@@ -231,7 +254,10 @@ def warn_self_intersections(pslg, suspects=None, stacklevel=4):
 
 
 def _check_finite(xy, feature_of_row):
-    bad = ~np.isfinite(xy).all(axis=1)
+    finite = np.isfinite(xy)
+    if finite.all():              # (numpy's per-row all() is ten times slower)
+        return
+    bad = ~finite.all(axis=1)
     if bad.any():
         row = int(np.flatnonzero(bad)[0])
         raise InputError(f"source: feature {int(feature_of_row[row])} has a coordinate "

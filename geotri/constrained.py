@@ -332,14 +332,8 @@ def _classify(mesh, pslg, xy, vertex_of_row, seeds, exterior):
     """Per triangle: whether it is kept, and its region (None: -1 everywhere)."""
     if len(pslg.part_feature) == 0:
         return _kept_without_polygons(mesh, seeds, exterior), None
-    comp, count = parity.label_components(mesh.halfedges, mesh.edge_constraint >= 0)
-    x, y = _xy(mesh.points)
-    region = _component_regions(x, y, mesh.triangles, comp, count, pslg, xy[vertex_of_row])
-    # A component reaching an unconstrained hull edge touches the unbounded
-    # face without crossing a ring: outside every polygon, whatever rounding
-    # did to its representative point (a sliver at a nearly flat vertex).
-    open_hull = _touches_open_hull(mesh, comp, count)
-    region[open_hull] = -1
+    comp, region = _component_regions(mesh, pslg, vertex_of_row)
+    count = len(region)
     keep = np.ones(count, bool) if exterior == "keep" else region >= 0
     if len(seeds):
         keep[comp[_triangles_at(mesh, seeds)]] = False
@@ -369,23 +363,25 @@ def _xy(points):
     return np.ascontiguousarray(points[:, 0]), np.ascontiguousarray(points[:, 1])
 
 
-def _touches_open_hull(mesh, comp, count):
-    """Components with a convex-hull edge that is not a constraint."""
-    open_hull = (mesh.halfedges < 0) & (mesh.edge_constraint < 0)
-    touches = np.zeros(count, bool)
-    touches[comp[np.flatnonzero(open_hull) // 3]] = True
-    return touches
-
-
-def _component_regions(x, y, tri, comp, count, pslg, xy_of_row):
-    """For each component, the first input polygon containing it (-1: none)."""
-    rings = _Rings(pslg, xy_of_row)
+def _component_regions(mesh, pslg, vertex_of_row):
+    """The components of the mesh (separated by constraints), and for each the
+    first input polygon containing it (-1: none)."""
+    x, y = _xy(mesh.points)
+    tri = mesh.triangles
+    if len(pslg.part_feature) <= FEW_PARTS:
+        # Every point is tested against every part, which is cheaper than
+        # building and querying a tree; all in one kernel call.
+        return parity.classify_few_parts(x, y, tri, mesh.halfedges, mesh.edge_constraint,
+                                         pslg.segments, pslg.segment_part, pslg.part_feature,
+                                         vertex_of_row)
+    comp, count = parity.label_components(mesh.halfedges, mesh.edge_constraint >= 0)
+    rings = _Rings(pslg, x, y, vertex_of_row)
     rep = parity.largest_triangles(x, y, tri, comp, count)
     corners = tri.reshape(-1, 3)[rep]
     region = np.full(count, -1, np.int64)
     todo = np.arange(count)
     # Try a second and third interior point where the first lies on a ring.
-    for weights in ((1 / 3, 1 / 3, 1 / 3), (0.5, 0.25, 0.25), (0.25, 0.5, 0.25)):
+    for weights in parity.REPRESENTATIVE_WEIGHTS:
         w = np.asarray(weights)
         px = x[corners[todo]] @ w
         py = y[corners[todo]] @ w
@@ -394,30 +390,27 @@ def _component_regions(x, y, tri, comp, count, pslg, xy_of_row):
         todo = todo[unsure]
         if todo.size == 0:
             break
-    return region
+    # A component reaching an unconstrained hull edge touches the unbounded
+    # face without crossing a ring: outside every polygon, whatever rounding
+    # did to its representative point (a sliver at a nearly flat vertex).
+    region[parity.open_hull_components(mesh.halfedges, mesh.edge_constraint, comp, count)] = -1
+    return comp, region
 
 
 class _Rings:
     """Ring segments grouped by polygon part (snapped coordinates), and a tree of
-    the parts' bounds when they are many.
+    the parts' bounds (for many parts: see ``_component_regions``).
 
-    ``xy_of_row`` gives each input row's merged/snapped coordinates.
+    ``x, y`` are the vertices' coordinates, ``vertex_of_row`` each input
+    row's vertex.
     """
 
-    def __init__(self, pslg, xy_of_row):
-        part = pslg.segment_part
-        ring = np.flatnonzero(part >= 0)
-        order = ring[np.argsort(part[ring], kind="stable")]
-        rows = pslg.segments[order]
-        n_parts = len(pslg.part_feature)
+    def __init__(self, pslg, x, y, vertex_of_row):
         self.feature = pslg.part_feature
-        self.start = np.searchsorted(part[order], np.arange(n_parts + 1)).astype(np.int64)
-        a, b = xy_of_row[rows[:, 0]], xy_of_row[rows[:, 1]]
-        self.x1, self.y1 = a[:, 0].copy(), a[:, 1].copy()
-        self.x2, self.y2 = b[:, 0].copy(), b[:, 1].copy()
-        # Few parts (one polygon, say): every point is tested against every
-        # part, which is cheaper than building and querying a tree.
-        self.tree = None if n_parts <= FEW_PARTS else self._bounds_tree(a, b)
+        self.start, self.x1, self.y1, self.x2, self.y2 = parity.ring_segments(
+            pslg.segments, pslg.segment_part, len(self.feature), x, y, vertex_of_row)
+        self.tree = self._bounds_tree(np.stack([self.x1, self.y1], axis=1),
+                                      np.stack([self.x2, self.y2], axis=1))
 
     def _bounds_tree(self, a, b):
         """An STRtree of the parts' bounding boxes (segments ``a`` -> ``b``)."""
@@ -433,9 +426,6 @@ class _Rings:
 
     def candidates(self, px, py):
         """(point, part) pairs to test: the parts whose bounds hold the point."""
-        if self.tree is None:
-            pair = np.arange(len(px) * len(self.feature), dtype=np.int64)
-            return np.divmod(pair, len(self.feature))
         pairs = self.tree.query(shapely.points(px, py))
         return pairs[0].astype(np.int64), pairs[1].astype(np.int64)
 
@@ -461,16 +451,14 @@ def _assemble(mesh, pslg, xy, seg, first_row, vertex_of_row, keep, region, seeds
     tri, half, constraint, new_id = parity.cut_mesh(mesh.triangles, mesh.halfedges,
                                                     mesh.edge_constraint, keep,
                                                     len(mesh.points))
-    used = new_id >= 0
-    n = len(xy)
-    source = np.concatenate([first_row, np.full(len(mesh.points) - n, -1, np.int64)])
-    z = _z(mesh, pslg, seg, first_row, n)
-    # np.compress: a boolean index of the (n, 2) points took six times longer.
+    points, source, vertex_of_input = parity.kept_vertices(mesh.points, first_row, new_id,
+                                                           vertex_of_row)
+    z = _z(mesh, pslg, seg, first_row, len(xy))
     out = Triangulation(
-        np.compress(used, mesh.points, axis=0), tri, half,
-        z=None if z is None else np.compress(used, z),
-        source_index=np.compress(used, source),
-        vertex_of_input=new_id[vertex_of_row],
+        points, tri, half,
+        z=None if z is None else np.compress(new_id >= 0, z),
+        source_index=source,
+        vertex_of_input=vertex_of_input,
         fixed=constraint >= 0,
         region=np.full(len(tri) // 3, -1, np.int64) if region is None else region[keep],
         clipped=len(tri) < len(mesh.triangles),
