@@ -30,7 +30,7 @@ class CdtMesh(NamedTuple):
     snap: float                  # crossings this close to a vertex were moved onto it
 
 
-def distinct_delaunay(xy, tolerance, n_segments=0):
+def distinct_delaunay(xy, tolerance, n_segments=0, progress=None):
     """The distinct vertices of the rows ``xy`` and their Delaunay triangulation.
 
     Returns ``(vertex_of_row, first_row, dt)``: as
@@ -39,14 +39,15 @@ def distinct_delaunay(xy, tolerance, n_segments=0):
     entries; the arrays have the room :func:`constrained_mesh` needs for
     ``n_segments`` constraints), or None if they are fewer than 3 or all
     collinear.  Without a tolerance, the sweep itself finds the exact
-    duplicates (cheaper than sorting the rows first).
+    duplicates (cheaper than sorting the rows first).  ``progress`` is
+    called between chunks of the sweep.
     """
     spare = 2 * vertex_room(n_segments)
     if tolerance > 0:
         vertex_of_row, first_row = merge_vertices(xy, tolerance)
-        tri, half, count, _, status = _sweep(xy[first_row], spare)
+        tri, half, count, _, status = _sweep(xy[first_row], spare, progress)
     else:
-        tri, half, count, duplicate_of, status = _sweep(xy, spare)
+        tri, half, count, duplicate_of, status = _sweep(xy, spare, progress)
         if status == 0:
             vertex_of_row, first_row = _vertices_of(duplicate_of)
             if len(first_row) < len(xy):
@@ -65,9 +66,10 @@ def vertex_room(n_segments):
     return max(64, n_segments // 2)
 
 
-def _sweep(xy, spare):
+def _sweep(xy, spare, progress):
     return sweep.delaunay_sweep_room(np.ascontiguousarray(xy[:, 0], dtype=np.float64),
-                                     np.ascontiguousarray(xy[:, 1], dtype=np.float64), spare)
+                                     np.ascontiguousarray(xy[:, 1], dtype=np.float64), spare,
+                                     progress)
 
 
 def _vertices_of(duplicate_of):

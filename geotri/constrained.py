@@ -235,7 +235,8 @@ def _check_options(exterior, tolerance):
 
 def _constrained(pslg, seeds, exterior, tolerance, progress):
     """The constrained triangulation of a PSLG, cut to its domain (no refinement)."""
-    vertex_of_row, first_row, dt = distinct_delaunay(pslg.xy, tolerance, len(pslg.segments))
+    vertex_of_row, first_row, dt = distinct_delaunay(pslg.xy, tolerance, len(pslg.segments),
+                                                    progress)
     xy = pslg.xy if len(first_row) == len(pslg.xy) else pslg.xy[first_row]
     seg, seg_row = _vertex_segments(pslg, vertex_of_row)
     if dt is None:

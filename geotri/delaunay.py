@@ -31,13 +31,16 @@ class ZConflictWarning(GeotriWarning):
 _SHOWN = 5
 
 
-def delaunay(points):
+def delaunay(points, *, progress=None):
     """Delaunay triangulation of a point set, with exact predicates.
 
     Parameters
     ----------
     points : array-like, shape (n, 2) or (n, 3)
         Point coordinates; a third column is carried along as ``z``.
+    progress : callable(fraction, message), optional
+        Called between chunks of the sweep (every ``2**17`` points); an
+        exception it raises (a cancel) stops the triangulation.
 
     Returns
     -------
@@ -76,11 +79,16 @@ def delaunay(points):
     >>> len(tri), tri.triangles.shape
     (2, (2, 3))
     >>> _ = tri.validate()
+    >>> seen = []
+    >>> len(geotri.delaunay([[0, 0], [1, 0], [0, 1]], progress=lambda f, m: seen.append(f)))
+    1
+    >>> seen
+    [1.0]
     """
     xy, z = as_points(points)
     x = np.ascontiguousarray(xy[:, 0])
     y = np.ascontiguousarray(xy[:, 1])
-    tri, half, duplicate_of, status = _sweep.delaunay_sweep(x, y)
+    tri, half, duplicate_of, status = _sweep.delaunay_sweep(x, y, progress)
     if status == 3:
         raise GeotriError("internal error: a point fell outside the hull during the sweep")
     if status in (1, 2):

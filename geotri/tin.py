@@ -1442,7 +1442,7 @@ def _triangulate(xyz, seg, seeds, clip, progress):
     """
     if len(seg) == 0 and not clip:
         from .delaunay import delaunay
-        return delaunay(xyz)
+        return delaunay(xyz, progress=progress)
     return triangulate(xyz, seg, holes=seeds, exterior="remove" if clip else "keep",
                        progress=progress)
 

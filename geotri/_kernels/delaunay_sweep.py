@@ -100,19 +100,27 @@ def hash_key(dx, dy, size):
     return int(pseudo_angle(dx, dy) * size) % size
 
 
-def delaunay_sweep(x, y):
+# Points inserted per kernel call when a progress callback is given: about
+# 0.1 s a call on a loaded machine, so a cancel (an exception from
+# ``progress``) acts well within a second.  Without a callback, one call.
+POINTS_PER_CALL = 1 << 17
+
+
+def delaunay_sweep(x, y, progress=None):
     """Delaunay-triangulate the points (x, y) (contiguous float64 arrays).
 
     Returns (triangles, halfedges, duplicate_of, status):
     ``duplicate_of[i]`` is -1 for a vertex and otherwise the index of an
     earlier-kept point with the same coordinates; status is 0 on success,
     1 when all points coincide, 2 when they are all collinear (no triangles).
+    ``progress(fraction, message)``, if given, is called between chunks of
+    ``POINTS_PER_CALL`` insertions; an exception from it stops the sweep.
     """
-    tri, half, count, duplicate_of, status = delaunay_sweep_room(x, y, 0)
+    tri, half, count, duplicate_of, status = delaunay_sweep_room(x, y, 0, progress)
     return tri[:3 * count], half[:3 * count], duplicate_of, status
 
 
-def delaunay_sweep_room(x, y, spare):
+def delaunay_sweep_room(x, y, spare, progress=None):
     """As ``delaunay_sweep``, in arrays with room for ``spare`` more triangles.
 
     Returns (triangles, halfedges, count, duplicate_of, status): the first
@@ -120,7 +128,7 @@ def delaunay_sweep_room(x, y, spare):
     is uninitialised room (the constrained triangulation grows into it
     instead of copying).
 
-    Two kernels around numpy's argsort (about three times as fast as
+    Kernels around numpy's argsort (about three times as fast as
     numba's, which took a tenth of the whole sweep).
     """
     seeds, cx, cy, status = sweep_centre(x, y)
@@ -128,7 +136,7 @@ def delaunay_sweep_room(x, y, spare):
         empty = np.empty(0, np.int64)
         return empty, empty, 0, np.full(x.size, -1, np.int64), status
     order = np.argsort((x - cx) ** 2 + (y - cy) ** 2)
-    return sweep_in_order(x, y, order, seeds, cx, cy, spare)
+    return sweep_in_order(x, y, order, seeds, cx, cy, spare, progress)
 
 
 @kernel
@@ -151,9 +159,36 @@ def sweep_centre(x, y):
     return seeds, cx, cy, 0
 
 
+def sweep_in_order(x, y, order, seed_rows, cx, cy, spare, progress=None):
+    """The sweep over the points in ``order`` (by distance from (cx, cy)),
+    in chunks of points between calls of ``progress`` when one is given.
+
+    The kernels keep all their state in the arrays of ``state`` (the mesh
+    so far, the hull and its hash), so a chunk resumes exactly where the
+    last one stopped: the result does not depend on the chunk size.
+    """
+    n = x.size
+    state = sweep_begin(x, y, order, seed_rows, cx, cy, spare)
+    step = n if progress is None else POINTS_PER_CALL
+    ok = True
+    for k0 in range(0, n, step):
+        k1 = min(k0 + step, n)
+        ok &= sweep_chunk(*state, cx, cy, k0, k1)
+        if progress is not None:
+            progress(k1 / n, "Delaunay sweep")
+    tri, half, count, dup = state[3], state[4], state[7], state[12]
+    duplicate_of = sweep_end(order, tri, count, dup)
+    return tri, half, count[0], duplicate_of, 0 if ok else 3
+
+
 @kernel
-def sweep_in_order(x, y, order, seed_rows, cx, cy, spare):
-    """The sweep over the points in ``order`` (by distance from (cx, cy))."""
+def sweep_begin(x, y, order, seed_rows, cx, cy, spare):
+    """The state of a sweep that has placed its seed triangle.
+
+    Returns (xs, ys, seeds, tri, half, fixed, hull_tri, count, hull_next,
+    hull_prev, hull_hash, stack, dup); the mesh arrays have room for
+    ``spare`` triangles beyond the sweep's.
+    """
     n = x.size
     # Work on coordinates stored in sweep order: consecutive insertions then
     # touch nearby memory.
@@ -165,40 +200,45 @@ def sweep_in_order(x, y, order, seed_rows, cx, cy, spare):
         for j in range(3):
             if i == seed_rows[j]:
                 seeds[j] = k
-    tri, half, count, dup, ok = sweep(xs, ys, seeds, cx, cy, spare)
-    for e in range(3 * count):
-        tri[e] = order[tri[e]]
-    duplicate_of = np.full(n, -1, np.int64)
-    for k in range(n):
-        if dup[k] >= 0:
-            duplicate_of[order[k]] = order[dup[k]]
-    return tri, half, count, duplicate_of, 0 if ok else 3
-
-
-@kernel
-def sweep(xs, ys, seeds, cx, cy, spare):
-    """Triangulate points already sorted by distance from (cx, cy).
-
-    Returns (tri, half, count, dup, ok); the arrays have room for
-    ``spare`` triangles beyond the ``count`` made.
-    """
-    n = xs.size
     tri, half, fixed, hull_tri, count = new_mesh(n, 2 * n + spare)
     hull_next = np.full(n, -1, np.int64)
     hull_prev = np.full(n, -1, np.int64)
     hull_hash = np.full(max(int(np.ceil(np.sqrt(n))), 1), -1, np.int64)
     stack = new_stack(n)
     dup = np.full(n, -1, np.int64)
-    ok = sweep_loop(xs, ys, seeds, cx, cy, tri, half, fixed, hull_tri, count,
-                    hull_next, hull_prev, hull_hash, stack, dup)
-    return tri, half, count[0], dup, ok
+    seed_hull(xs, ys, seeds, cx, cy, tri, half, fixed, hull_tri, count,
+              hull_next, hull_prev, hull_hash)
+    return (xs, ys, seeds, tri, half, fixed, hull_tri, count, hull_next, hull_prev,
+            hull_hash, stack, dup)
+
+
+@kernel
+def sweep_chunk(xs, ys, seeds, tri, half, fixed, hull_tri, count, hull_next, hull_prev,
+                hull_hash, stack, dup, cx, cy, k0, k1):
+    """Insert the points k0 .. k1 - 1 (in sweep order); False if one fell
+    outside the hull (an internal error)."""
+    return sweep_loop(xs, ys, seeds, cx, cy, tri, half, fixed, hull_tri, count,
+                      hull_next, hull_prev, hull_hash, stack, dup, k0, k1)
+
+
+@kernel
+def sweep_end(order, tri, count, dup):
+    """Back from sweep order to input rows: renumber the triangles' vertices
+    in place; returns duplicate_of by input row."""
+    n = order.size
+    for e in range(3 * count[0]):
+        tri[e] = order[tri[e]]
+    duplicate_of = np.full(n, -1, np.int64)
+    for k in range(n):
+        if dup[k] >= 0:
+            duplicate_of[order[k]] = order[dup[k]]
+    return duplicate_of
 
 
 @noalloc
-def sweep_loop(xs, ys, seeds, cx, cy, tri, half, fixed, hull_tri, count,
-               hull_next, hull_prev, hull_hash, stack, dup):
-    n = xs.size
-
+def seed_hull(xs, ys, seeds, cx, cy, tri, half, fixed, hull_tri, count,
+              hull_next, hull_prev, hull_hash):
+    """The seed triangle, as the first hull."""
     s0, s1, s2 = seeds[0], seeds[1], seeds[2]
     new_triangle(count)
     for e, s in enumerate((s0, s1, s2)):
@@ -207,8 +247,13 @@ def sweep_loop(xs, ys, seeds, cx, cy, tri, half, fixed, hull_tri, count,
     hull_next[s0], hull_next[s1], hull_next[s2] = s1, s2, s0
     hull_prev[s0], hull_prev[s1], hull_prev[s2] = s2, s0, s1
 
+
+@noalloc
+def sweep_loop(xs, ys, seeds, cx, cy, tri, half, fixed, hull_tri, count,
+               hull_next, hull_prev, hull_hash, stack, dup, k0, k1):
+    s0, s1, s2 = seeds[0], seeds[1], seeds[2]
     ok = True
-    for k in range(n):
+    for k in range(k0, k1):
         if k == s0 or k == s1 or k == s2:
             continue
         px, py = xs[k], ys[k]

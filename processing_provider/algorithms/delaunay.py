@@ -59,7 +59,8 @@ class DelaunayAlgorithm(GeotriAlgorithm):
         phases.done(0)
         # geotri's own warning of duplicate z names rows; report_duplicate_z names fids.
         self.log.reported = tuple(w for w in [getattr(geotri, "ZConflictWarning", None)] if w)
-        tri = geotri.delaunay(xy if z is None else np.column_stack([xy, z]))
+        tri = geotri.delaunay(xy if z is None else np.column_stack([xy, z]),
+                              progress=phases.callback(1))
         phases.done(1)
         if len(tri) == 0:
             raise QgsProcessingException("INPUT: no triangles: the points are all "
