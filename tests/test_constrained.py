@@ -828,3 +828,30 @@ def test_masked_segments_and_complex_holes_are_refused():
         geotri.triangulate(shapely.box(0, 0, 1, 1), holes=np.array([[0.5, 0.5j]]))
     with pytest.raises(geotri.InputError, match=r"^source: complex numbers"):
         geotri.triangulate(np.array(pts, complex), [[0, 1]])
+
+
+def test_the_sweep_under_a_cdt_reports_progress_and_a_raise_stops_it(monkeypatch):
+    """#20.2: triangulate passes its progress to the Delaunay sweep, whose
+    chunks of points are the steps a cancel acts between."""
+    from geotri._kernels import delaunay_sweep as sweep
+    monkeypatch.setattr(sweep, "POINTS_PER_CALL", 500)
+    rng = np.random.default_rng(5)
+    xy = np.concatenate([[[0, 0], [100, 0], [100, 100], [0, 100]], rng.random((5000, 2)) * 100])
+    segments = [[0, 1], [1, 2], [2, 3], [3, 0], [0, 2]]
+    messages = []
+    tri = check(geotri.triangulate(xy, segments, progress=lambda f, m: messages.append(m)))
+    assert messages.count("Delaunay sweep") == 11                 # 5004 points, 500 a call
+    assert messages.index("Delaunay sweep") == 0
+    assert np.array_equal(tri.triangles, check(geotri.triangulate(xy, segments)).triangles)
+
+    class Canceled(Exception):
+        pass
+
+    def cancel(fraction, message):
+        messages.append(message)
+        raise Canceled
+
+    messages.clear()
+    with pytest.raises(Canceled):
+        geotri.triangulate(xy, segments, progress=cancel)
+    assert messages == ["Delaunay sweep"]

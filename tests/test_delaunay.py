@@ -1019,3 +1019,98 @@ def test_masked_arrays_without_masked_values_and_compressed_rows_are_fine():
     assert len(full) == 2 and (full.z == SQUARE_Z[:, 2]).all()
     tri = geotri.delaunay(np.ma.compress_rows(masked)).validate()
     assert len(tri) == 1 and (tri.points == SQUARE_Z[:3, :2]).all()
+
+
+# ------------------------------------------ the sweep in chunks (issue #20.2)
+
+def delaunay_in_chunks(points, size):
+    """geotri.delaunay with a progress callback and the sweep forced into
+    chunks of ``size`` points; returns (triangulation, fractions reported)."""
+    from geotri._kernels import delaunay_sweep as sweep
+    fractions = []
+    saved = sweep.POINTS_PER_CALL
+    sweep.POINTS_PER_CALL = size
+    try:
+        tri = geotri.delaunay(points, progress=lambda f, message: fractions.append(f))
+    finally:
+        sweep.POINTS_PER_CALL = saved
+    return tri, fractions
+
+
+def assert_same_triangulation(a, b):
+    for name in ("points", "triangles", "halfedges", "source_index", "vertex_of_input"):
+        assert np.array_equal(getattr(a, name), getattr(b, name)), name
+
+
+def check_chunked_is_identical(p, size=7):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        whole = geotri.delaunay(p)
+        chunked, fractions = delaunay_in_chunks(p, size)
+    whole.validate()
+    chunked.validate()
+    assert_same_triangulation(whole, chunked)
+    if len(whole):                      # the sweep ran (not a degenerate input)
+        assert len(fractions) == -(-len(p) // size)
+        assert fractions == sorted(fractions) and fractions[-1] == 1.0
+
+
+@FAST
+@given(random_sets())
+def test_sweep_in_chunks_is_identical_random(p):
+    check_chunked_is_identical(p)
+
+
+@FAST
+@given(gridded_sets())
+def test_sweep_in_chunks_is_identical_gridded(p):
+    check_chunked_is_identical(p)
+
+
+@FAST
+@given(duplicate_sets())
+def test_sweep_in_chunks_is_identical_duplicate_heavy(p):
+    check_chunked_is_identical(p, size=3)
+
+
+def test_sweep_in_chunks_is_identical_on_many_points():
+    rng = np.random.default_rng(20)
+    grid = np.stack(np.meshgrid(np.arange(150.0), np.arange(150.0)), -1).reshape(-1, 2)
+    p = np.concatenate([rng.random((20_000, 2)) * 150, grid, grid[:5000]])
+    check_chunked_is_identical(p[rng.permutation(len(p))], size=1000)
+
+
+class Canceled(Exception):
+    pass
+
+
+def test_a_raising_progress_stops_the_sweep():
+    """#20.2: a cancel (progress raising) acts between chunks of the sweep,
+    not after the whole of it."""
+    from geotri._kernels import delaunay_sweep as sweep
+    p = np.random.default_rng(2).random((200_000, 2))
+    calls = []
+
+    def cancel_on_second_call(fraction, message):
+        calls.append((fraction, message))
+        if len(calls) == 2:
+            raise Canceled
+
+    saved = sweep.POINTS_PER_CALL
+    sweep.POINTS_PER_CALL = 10_000
+    try:
+        with pytest.raises(Canceled):
+            geotri.delaunay(p, progress=cancel_on_second_call)
+    finally:
+        sweep.POINTS_PER_CALL = saved
+    assert calls == [(0.05, "Delaunay sweep"), (0.1, "Delaunay sweep")]
+
+
+def test_progress_at_the_default_chunk_size_changes_nothing():
+    p = np.random.default_rng(3).random((300_000, 2))
+    fractions = []
+    with_progress = geotri.delaunay(p, progress=lambda f, message: fractions.append(f))
+    with_progress.validate()
+    assert_same_triangulation(with_progress, geotri.delaunay(p))
+    # 2**17 points a call: three calls for 300,000 points.
+    assert fractions == [2 ** 17 / 300_000, 2 ** 18 / 300_000, 1.0]

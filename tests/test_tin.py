@@ -725,3 +725,19 @@ def test_nan_z_in_a_3d_breakline_is_refused_naming_feature_and_vertex():
     flat = shapely.LineString([(10, 50), (90, 50)])
     build_tin(pts, breaklines=Layer([good, flat], name="roads")).validate()
     build_tin(pts, soft_breaklines=layer).validate()
+
+
+def test_a_raising_progress_stops_the_delaunay_sweep_of_a_tin(monkeypatch):
+    """#20.2: build_tin passes its progress to the sweep (points only: the
+    plain Delaunay path), which reports between chunks of points."""
+    from geotri._kernels import delaunay_sweep as sweep
+    monkeypatch.setattr(sweep, "POINTS_PER_CALL", 100)
+    pts = random_points(1000, seed=16)
+    every = StopAt(0)
+    tin = build_tin(pts, progress=every).validate()
+    assert every.calls == 10
+    assert np.array_equal(tin.triangles, build_tin(pts).validate().triangles)
+    stop = StopAt(2)
+    with pytest.raises(StopAt.Canceled):
+        build_tin(pts, progress=stop)
+    assert stop.calls == 2
