@@ -136,19 +136,40 @@ def _classic_pieces(geotri, polygon, method, every_part, progress):
 
 
 def _delaunay_pieces(geotri, every_part, progress):
-    """As ``_classic_pieces``, by one ``geotri.triangulate_each`` call for all
-    parts (one call per part cost more in Python than in the kernels); the
-    rings must be valid, as for the other methods."""
+    """As ``_classic_pieces``, by ``geotri.triangulate_each`` calls over batches
+    of parts (one call per part cost more in Python than in the kernels; a
+    batch is bounded so that cancel acts between batches); the rings must be
+    valid, as for the other methods."""
     import shapely
-    polys = np.array([poly for poly, _, _ in every_part], dtype=object)
-    bad = np.flatnonzero(~shapely.is_valid(polys)) if len(polys) else []
-    if len(bad):
-        raise QgsProcessingException(f"INPUT feature {every_part[bad[0]][1]}: "
-                                     f"{shapely.is_valid_reason(polys[bad[0]])}")
-    try:
-        result = geotri.triangulate_each(polys, progress=lambda f, m=None: progress(f))
-    except geotri.GeotriError as exc:
-        raise QgsProcessingException(f"INPUT (polygon parts in layer order): {exc}") from None
-    for tri, (_, fid, part) in zip(result, every_part):
-        z = np.full(len(tri.points), np.nan) if tri.z is None else np.asarray(tri.z)
-        yield tri.points, z, np.asarray(tri.triangles, dtype=np.int64), fid, part
+    done, total = 0, max(len(every_part), 1)
+    for batch in _batches(every_part):
+        progress(done / total)
+        polys = np.array([poly for poly, _, _ in batch], dtype=object)
+        bad = np.flatnonzero(~shapely.is_valid(polys))
+        if len(bad):
+            raise QgsProcessingException(f"INPUT feature {batch[bad[0]][1]}: "
+                                         f"{shapely.is_valid_reason(polys[bad[0]])}")
+        try:
+            result = geotri.triangulate_each(
+                polys, progress=lambda f, m=None: progress((done + f * len(batch)) / total))
+        except geotri.GeotriError as exc:
+            raise QgsProcessingException(f"INPUT (polygon parts in layer order, from part "
+                                         f"{done}): {exc}") from None
+        for tri, (_, fid, part) in zip(result, batch):
+            z = np.full(len(tri.points), np.nan) if tri.z is None else np.asarray(tri.z)
+            yield tri.points, z, np.asarray(tri.triangles, dtype=np.int64), fid, part
+        done += len(batch)
+
+
+def _batches(every_part, vertices=20_000):
+    """``every_part`` in runs of about ``vertices`` vertices (at least one part each)."""
+    import shapely
+    batch, size = [], 0
+    for item in every_part:
+        batch.append(item)
+        size += int(shapely.get_num_coordinates(item[0]))
+        if size >= vertices:
+            yield batch
+            batch, size = [], 0
+    if batch:
+        yield batch
