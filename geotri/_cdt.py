@@ -16,7 +16,6 @@ cdt = deferred("cdt")
 sweep = deferred("delaunay_sweep")
 
 BUDGET = 20_000  # segments per kernel call, between progress reports
-SNAP = 1e-12     # crossings this close to a vertex, relative to the extent, use it
 
 
 class CdtMesh(NamedTuple):
@@ -106,7 +105,7 @@ def constrained_mesh(xy, segments, segment_ids, dt, progress=None):
     state, queue = _State.start(xy, *dt, room=vertex_room(k), segments=segments,
                                 segment_ids=segment_ids)
     # Crossings closer than this to a vertex use it (relative to the extent).
-    snap = SNAP * state.extent
+    snap = cdt.SNAP * state.extent
     qn = np.array([k], np.int64)
     while True:
         queue, status = cdt.insert_constraints(*state.arrays(), queue, qn, state.created,

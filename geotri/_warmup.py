@@ -57,8 +57,10 @@ def _constrained(geotri):
     lines = [shapely.LineString([(0, 0), (4, 4)]), shapely.LineString([(0, 4), (4, 0)])]
     geotri.triangulate([square, *lines]).validate()
     geotri.triangulate(square, exterior="keep", tolerance=1e-9).validate()
-    geotri.triangulate(_square() * 4, [[0, 1], [1, 2]], holes=[[3.9, 0.5]],
-                       exterior="remove").validate()
+    for segments, holes in (([[0, 1], [1, 2]], [[3.9, 0.5]]),           # the general door
+                            (np.array([[0, 1], [1, 2]]), np.array([[3.9, 0.5]]))):
+        geotri.triangulate(_square() * 4, segments, holes=holes, exterior="remove").validate()
+    geotri.triangulate(shapely.Polygon(_square_xyz())).validate()                  # PolygonZ
     geotri.triangulate(shapely.MultiLineString([[(0, 0), (4, 0), (4, 4), (0, 0)]])).validate()
     geotri.triangulate_each([square, None])[0].validate()
 

@@ -22,17 +22,22 @@ import shapely
 from . import _pslg
 from ._cdt import constrained_mesh, distinct_delaunay
 from ._kernels import deferred
+from ._validate import COORD_MAX, COORD_MIN
 from .delaunay import DegenerateInputWarning
 from .errors import GeotriError, GeotriWarning, InputError
 from .refine import refine
 from .triangulation import Triangulation
 
 parity = deferred("parity")
+whole = deferred("cdt_whole")
 
 __all__ = ["triangulate", "triangulate_each"]
 
 EXTERIOR_MODES = ("auto", "keep", "remove")
 FEW_PARTS = 8          # polygon parts up to which no STRtree is built for the classification
+NO_ROWS = np.zeros(0, np.int64)
+NO_SEEDS = np.zeros((0, 2))
+ONE_PART = np.zeros(1, np.int64)
 
 
 def triangulate(source, segments=None, *, holes=None, exterior="auto", tolerance=0.0,
@@ -151,8 +156,12 @@ def triangulate(source, segments=None, *, holes=None, exterior="auto", tolerance
     4
     """
     exterior, tolerance = _check_options(exterior, tolerance)
-    pslg = _pslg.from_input(source, segments)
-    out = _constrained(pslg, _pslg.as_seeds(holes), exterior, tolerance, progress)
+    out = None
+    if tolerance == 0 and progress is None:
+        out = _in_one_call(source, segments, holes, exterior)
+    if out is None:
+        pslg = _pslg.from_input(source, segments)
+        out = _constrained(pslg, _pslg.as_seeds(holes), exterior, tolerance, progress)
     if min_angle is None and max_area is None and not conforming:
         return out
     return refine(out, min_angle=min_angle, max_area=max_area, max_steiner=max_steiner,
@@ -214,7 +223,9 @@ def triangulate_each(geometries, *, holes=None, exterior="auto", tolerance=0.0,
     out = []
     for i, pslg in enumerate(pieces):
         try:
-            tri = _constrained(pslg, seeds, exterior, tolerance, None)
+            tri = _pslg_in_one_call(pslg, seeds, exterior) if tolerance == 0 else None
+            if tri is None:
+                tri = _constrained(pslg, seeds, exterior, tolerance, None)
             np.subtract(tri.region, i, out=tri.region, where=tri.region >= 0)
             if refined and len(tri):
                 tri = refine(tri, min_angle=min_angle, max_area=max_area,
@@ -225,6 +236,123 @@ def triangulate_each(geometries, *, holes=None, exterior="auto", tolerance=0.0,
         if progress is not None:
             progress((i + 1) / len(pieces), f"triangulated {i + 1} of {len(pieces)}")
     return out
+
+
+# --- small, clean input: one kernel call ----------------------------------------
+
+def _in_one_call(source, segments, holes, exterior):
+    """``triangulate`` of plain arrays or one Polygon by ``cdt_whole``, or None
+    where the general driver must do it (see there): the door's numpy and
+    shapely steps and a dozen kernel calls cost more than the work itself on
+    the small polygons of a layer.  Anything unusual (other types, shapes
+    or dtypes, z in arrays, problems the kernel finds) goes the general way,
+    which gives the same triangulation or the error or warning."""
+    seeds = _plain_seeds(holes)
+    if seeds is None:
+        return None
+    if segments is not None:
+        xy, seg = _plain_arrays(source, segments)
+        if xy is None:
+            return None
+        done = whole.triangulate_rows(xy, seg, NO_ROWS, NO_ROWS, seeds, exterior == "keep",
+                                      exterior == "remove", COORD_MIN, COORD_MAX)
+        return _whole_result(len(xy), done, None, (NO_ROWS, NO_ROWS), (), seeds, exterior)
+    rows = _polygon_rows(source)
+    if rows is None:
+        return None
+    xy, z, ring_of_row = rows
+    done = whole.triangulate_polygon(xy, ring_of_row, seeds, exterior == "keep", COORD_MIN,
+                                     COORD_MAX)
+    return _whole_result(len(xy), done, z, None, (source,), seeds, exterior)
+
+
+def _pslg_in_one_call(pslg, seeds, exterior):
+    """As ``_in_one_call`` for one geometry of ``triangulate_each``."""
+    if len(pslg.xy) > whole.MAX_ROWS or len(pslg.part_feature) > FEW_PARTS:
+        return None
+    done = whole.triangulate_rows(pslg.xy, pslg.segments, pslg.segment_part,
+                                  pslg.part_feature, seeds, exterior == "keep",
+                                  exterior == "remove", COORD_MIN, COORD_MAX)
+    return _whole_result(len(pslg.xy), done, pslg.z, (pslg.segment_part, pslg.part_feature),
+                         pslg, seeds, exterior)
+
+
+def _whole_result(n_rows, done, z_rows, parts, polygons, seeds, exterior):
+    """The Triangulation of ``cdt_whole``'s results, as ``_assemble`` makes
+    it; None unless the kernel is done.  ``parts``: the polygon part of each
+    segment and the feature of each part (None: one polygon)."""
+    if done[0] != whole.DONE:
+        return None
+    out, mesh = whole.unpack(n_rows, *done[1:])
+    points, tri, half, constraint, region, source, vertex_of_input, suspects = out
+    mesh_points, seg, vseg, vertex_of_row, new_id, first_row, created_from, snap, m_uncut = mesh
+    rings = (seg, np.zeros(len(seg), np.int64), ONE_PART) if parts is None else (seg, *parts)
+    if len(suspects):
+        _warn_suspects(polygons, rings, suspects)
+    z = None
+    if z_rows is not None:
+        z = _z(z_rows, mesh_points, created_from, vseg, first_row)[new_id >= 0]
+    result = Triangulation(points, tri, half, z=z, source_index=source,
+                           vertex_of_input=vertex_of_input, fixed=constraint >= 0,
+                           region=region, clipped=len(tri) < 3 * m_uncut,
+                           edge_segment=constraint)
+    xy = mesh_points[:len(first_row)]
+    result._set_lazy_checks(lambda: (mesh_points[vseg], new_id[vseg]), seeds,
+                            _domain_builder(rings, xy, vertex_of_row, vseg, seeds, exterior),
+                            snap=snap)
+    return result
+
+
+def _warn_suspects(polygons, rings, suspects):
+    """The self-intersection warning of ``_constrained``, for ``_in_one_call``."""
+    if isinstance(polygons, _pslg.Pslg):
+        pslg = polygons
+    else:
+        k = len(rings[0])
+        pslg = _pslg.Pslg(None, None, rings[0], np.zeros(k, np.int64), rings[1], rings[2],
+                          np.ones(k, bool), np.array(polygons, dtype=object))
+    _pslg.warn_self_intersections(pslg, suspects, stacklevel=5)
+
+
+def _plain_seeds(holes):
+    """Hole seeds as the kernel takes them; None: let the general door read them."""
+    if holes is None:
+        return NO_SEEDS
+    if (type(holes) is np.ndarray and holes.dtype == np.float64 and holes.ndim == 2
+            and holes.shape[1] == 2):
+        return np.ascontiguousarray(holes)
+    return None
+
+
+def _plain_arrays(vertices, segments):
+    """(n, 2) float64 vertices and (k, 2) integer segments, as the kernel takes
+    them, or (None, None)."""
+    if not (type(vertices) is np.ndarray and vertices.dtype == np.float64
+            and vertices.ndim == 2 and vertices.shape[1] == 2
+            and len(vertices) <= whole.MAX_ROWS):
+        return None, None
+    if not (type(segments) is np.ndarray and segments.dtype.kind in "iu"
+            and segments.ndim == 2 and segments.shape[1] == 2):
+        return None, None
+    if segments.dtype.kind == "u" and segments.size and segments.max() > len(vertices):
+        return None, None       # (would wrap round as int64)
+    return (np.ascontiguousarray(vertices),
+            np.ascontiguousarray(segments, dtype=np.int64))
+
+
+def _polygon_rows(polygon):
+    """The rows of one Polygon (as ``_pslg`` numbers them), their z, and the
+    ring of each row; None for anything else."""
+    if type(polygon) is not shapely.Polygon or polygon.is_empty:
+        return None
+    has_z = polygon.has_z
+    rings = np.array([polygon.exterior, *polygon.interiors], dtype=object)
+    coords, ring_of_row = shapely.get_coordinates(rings, include_z=has_z, return_index=True)
+    if len(coords) > whole.MAX_ROWS:
+        return None
+    if not has_z:
+        return coords, None, ring_of_row
+    return np.ascontiguousarray(coords[:, :2]), np.ascontiguousarray(coords[:, 2]), ring_of_row
 
 
 def _check_options(exterior, tolerance):
@@ -454,7 +582,7 @@ def _assemble(mesh, pslg, xy, seg, first_row, vertex_of_row, keep, region, seeds
                                                     len(mesh.points))
     points, source, vertex_of_input = parity.kept_vertices(mesh.points, first_row, new_id,
                                                            vertex_of_row)
-    z = _z(mesh, pslg, seg, first_row, len(xy))
+    z = None if pslg.z is None else _z(pslg.z, mesh.points, mesh.created_from, seg, first_row)
     out = Triangulation(
         points, tri, half,
         z=None if z is None else np.compress(new_id >= 0, z),
@@ -467,20 +595,21 @@ def _assemble(mesh, pslg, xy, seg, first_row, vertex_of_row, keep, region, seeds
     )
     points = mesh.points
     out._set_lazy_checks(lambda: (points[seg], new_id[seg]), seeds,
-                         _domain_builder(pslg, xy, vertex_of_row, seg, seeds, exterior),
+                         _domain_builder((pslg.segments, pslg.segment_part,
+                                          pslg.part_feature), xy, vertex_of_row, seg, seeds,
+                                         exterior),
                          snap=mesh.snap)
     return out
 
 
-def _z(mesh, pslg, seg, first_row, n):
+def _z(z_rows, points, created_from, seg, first_row):
     """z of original vertices (first row) and of created ones (interpolated)."""
-    if pslg.z is None:
-        return None
-    z = np.concatenate([pslg.z[first_row], np.full(len(mesh.points) - n, np.nan)])
-    if len(mesh.points) > n:
-        first = mesh.created_from.min(axis=1)
+    n = len(first_row)
+    z = np.concatenate([z_rows[first_row], np.full(len(points) - n, np.nan)])
+    if len(points) > n:
+        first = created_from.min(axis=1)
         a, b = seg[first, 0], seg[first, 1]
-        p, pa, pb = mesh.points[n:], mesh.points[a], mesh.points[b]
+        p, pa, pb = points[n:], points[a], points[b]
         unit = np.abs(pb - pa).max(axis=1, keepdims=True)   # no underflow
         d = (pb - pa) / unit
         t = ((p - pa) / unit * d).sum(axis=1) / (d * d).sum(axis=1)
@@ -488,7 +617,7 @@ def _z(mesh, pslg, seg, first_row, n):
     return z
 
 
-def _domain_builder(pslg, xy, vertex_of_row, seg, seeds, exterior):
+def _domain_builder(rings, xy, vertex_of_row, seg, seeds, exterior):
     """A function computing the expected domain (shapely) for ``validate``.
 
     Independent of the triangulation: the union of the polygons (repaired
@@ -496,7 +625,7 @@ def _domain_builder(pslg, xy, vertex_of_row, seg, seeds, exterior):
     even-odd rule), or the faces enclosed by the constraint lines
     (``polygonize``), or the convex hull; minus the faces holding a hole seed.
     """
-    has_polygons = len(pslg.part_feature) > 0
+    has_polygons = len(rings[2]) > 0
 
     def build():
         lines = shapely.linestrings(xy[seg]) if len(seg) else np.empty(0, object)
@@ -504,7 +633,7 @@ def _domain_builder(pslg, xy, vertex_of_row, seg, seeds, exterior):
         if exterior == "keep" or not (has_polygons or exterior == "remove"):
             domain = hull
         elif has_polygons:
-            domain = union_tree(_snapped_parts(pslg, xy[vertex_of_row]))
+            domain = union_tree(_snapped_parts(rings, xy[vertex_of_row]))
         else:
             domain = union_tree(_faces(lines))
         if len(seeds):
@@ -514,11 +643,13 @@ def _domain_builder(pslg, xy, vertex_of_row, seg, seeds, exterior):
     return build
 
 
-def _snapped_parts(pslg, xy_of_row):
-    """The input polygon parts rebuilt from merged/snapped vertex coordinates."""
+def _snapped_parts(rings, xy_of_row):
+    """The input polygon parts rebuilt from merged/snapped vertex coordinates;
+    ``rings``: the row pairs, the polygon part of each, the parts' features."""
+    segments, segment_part, part_feature = rings
     parts = []
-    for p in range(len(pslg.part_feature)):
-        rows = pslg.segments[pslg.segment_part == p]
+    for p in range(len(part_feature)):
+        rows = segments[segment_part == p]
         parts.append(_even_odd_polygon(xy_of_row, rows))
     return np.array(parts, dtype=object)
 

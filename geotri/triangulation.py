@@ -17,6 +17,16 @@ CREATED_VERTEX_RTOL = 1e-12
 AREA_RTOL = 1e-12
 
 
+def _read_only(a):
+    a.flags.writeable = False
+    return a
+
+
+# Shared by every unrefined result (refine assigns new arrays, never writes these).
+_NO_TRIANGLES = _read_only(np.zeros(0, np.int64))
+_NO_REASONS = _read_only(np.zeros(0, dtype=object))
+
+
 class Triangulation:
     """A planar triangulation with the identity of its input kept.
 
@@ -82,8 +92,8 @@ class Triangulation:
         self._snap = 0.0              # distance within which crossings were snapped
         self.steiner_count = 0        # set by geotri.refine
         self.refinement_complete = True
-        self.unrefined = np.zeros(0, np.int64)
-        self.unrefined_reason = np.zeros(0, dtype=object)
+        self.unrefined = _NO_TRIANGLES
+        self.unrefined_reason = _NO_REASONS
 
     def _set_checks(self, segment_xy, segment_vertices, hole_seeds, domain, snap=0.0):
         """Remember what the input asked for, so that ``validate`` can check it.
@@ -205,7 +215,7 @@ class Triangulation:
         within ``CREATED_VERTEX_RTOL`` of the segment length plus a few
         ulps: the rounding of crossing points, which also moves the pieces
         of a segment after a crossing; plus the kernel's snap distance of
-        crossings onto nearby vertices, ``geotri._cdt.SNAP`` times the
+        crossings onto nearby vertices, ``geotri._kernels.cdt.SNAP`` times the
         extent), except where the domain was cut away; no triangle has a hole seed strictly inside; and the
         triangle areas sum (``math.fsum``) to the area of the domain
         computed independently by shapely (the union of the polygons, the

@@ -38,6 +38,7 @@ DONE, THROUGH_VERTEX, CROSSING = 0, 1, 2
 # Results of insert_constraints (LOST: the walk left the mesh, a bug).
 FINISHED, NEED_ROOM, BUDGET_SPENT, CROSSING_OUTSIDE, LOST = 0, 1, 2, 3, 4
 QUEUE_FULL = 5  # internal: the queue must grow first
+SNAP = 1e-12    # crossings this close to a vertex, relative to the extent, use it
 
 # Rows of the work array: removed triangles, then per side the chain
 # vertices and the twin / flag of each boundary edge; the flip stack;

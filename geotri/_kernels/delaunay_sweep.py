@@ -104,6 +104,7 @@ def hash_key(dx, dy, size):
 # 0.1 s a call on a loaded machine, so a cancel (an exception from
 # ``progress``) acts well within a second.  Without a callback, one call.
 POINTS_PER_CALL = 1 << 17
+STABLE_ORDER_ROWS = 1 << 16
 
 
 def delaunay_sweep(x, y, progress=None):
@@ -135,7 +136,11 @@ def delaunay_sweep_room(x, y, spare, progress=None):
     if status != 0:
         empty = np.empty(0, np.int64)
         return empty, empty, 0, np.full(x.size, -1, np.int64), status
-    order = np.argsort((x - cx) ** 2 + (y - cy) ** 2)
+    distance = (x - cx) ** 2 + (y - cy) ** 2
+    # Up to STABLE_ORDER_ROWS points, ties go by row, as in the one-call
+    # driver for small inputs (cdt_whole): the two then agree on cocircular
+    # input.  Above, numpy's quicksort (a fifth faster at 10**7 points).
+    order = np.argsort(distance, kind="stable" if x.size <= STABLE_ORDER_ROWS else None)
     return sweep_in_order(x, y, order, seeds, cx, cy, spare, progress)
 
 
