@@ -55,17 +55,24 @@ def from_input(source, segments=None):
     return _from_geometries(geoms)
 
 
-def from_each(geometries):
+def from_each(geometries, skip=None):
     """One :class:`Pslg` per geometry of ``geometries`` (None allowed), all read and
-    checked in one pass; their feature numbers are indices into ``geometries``."""
+    checked in one pass; their feature numbers are indices into ``geometries``.
+    Where the mask ``skip`` is true (geometries read elsewhere) the entry is None."""
     if isinstance(geometries, (list, tuple)) and len(geometries) == 0:
         return []
     geoms = _as_geometries(geometries)
     if geoms is None:
         raise InputError("geometries: expected a sequence of shapely geometries, got "
                          f"{type(geometries).__name__} of numbers")
+    if skip is None:
+        skip = np.zeros(len(geoms), bool)
+    elif skip.all():
+        return [None] * len(geoms)
+    geoms = np.where(skip, None, geoms)
     has_z = shapely.has_z(geoms)                          # False for None
-    return list(_split_features(_from_geometries(geoms), has_z))
+    pieces = _split_features(_from_geometries(geoms, quiet=skip), has_z)
+    return [None if s else piece for s, piece in zip(skip, pieces)]
 
 
 def _split_features(pslg, has_z):
@@ -144,9 +151,9 @@ def _from_arrays(vertices, segments):
                 np.zeros(0, np.int64), np.zeros(k, bool))
 
 
-def _from_geometries(geoms):
+def _from_geometries(geoms, quiet=None):
     """Flatten geometries to rings/lines/points, then rows and segments."""
-    leaves, feature, kind = _flatten(geoms)
+    leaves, feature, kind = _flatten(geoms, quiet)
     polys = kind == POLYGON
     part_of_leaf = np.full(len(leaves), -1, np.int64)
     part_of_leaf[polys] = np.arange(int(polys.sum()))
@@ -167,19 +174,20 @@ def _from_geometries(geoms):
                 np.ones(len(seg), bool), polygons, row_feature)
 
 
-def _flatten(geoms):
+def _flatten(geoms, quiet=None):
     """Leaves (points, lines, rings, polygons) in coordinate order, with their
-    feature and type id."""
+    feature and type id.  Missing geometries warn, except where ``quiet``."""
     feature = np.arange(len(geoms), dtype=np.int64)
     kind = shapely.get_type_id(geoms)                  # -1 for None
     if len(geoms) == 1 and 0 <= kind[0] < _COLLECTIONS[0] and not geoms[0].is_empty:
         return geoms, feature, kind           # one simple geometry: nothing to flatten
     empty = (kind < 0) | shapely.is_empty(geoms)
-    if empty.any():
-        idx = np.flatnonzero(empty)
+    idx = np.flatnonzero(empty if quiet is None else empty & ~quiet)
+    if idx.size:
         warnings.warn(f"triangulate: skipped {idx.size} empty or missing geometr"
                       f"{'y' if idx.size == 1 else 'ies'} (feature {_list(idx)})",
                       GeotriWarning, stacklevel=4)
+    if empty.any():
         geoms, feature, kind = geoms[~empty], feature[~empty], kind[~empty]
     expanded = False
     while True:

@@ -37,7 +37,6 @@ EXTERIOR_MODES = ("auto", "keep", "remove")
 FEW_PARTS = 8          # polygon parts up to which no STRtree is built for the classification
 NO_ROWS = np.zeros(0, np.int64)
 NO_SEEDS = np.zeros((0, 2))
-ONE_PART = np.zeros(1, np.int64)
 
 
 def triangulate(source, segments=None, *, holes=None, exterior="auto", tolerance=0.0,
@@ -217,16 +216,21 @@ def triangulate_each(geometries, *, holes=None, exterior="auto", tolerance=0.0,
     ([5.0, 0.0], [0, 0])
     """
     exterior, tolerance = _check_options(exterior, tolerance)
-    pieces = _pslg.from_each(geometries)
     seeds = _pslg.as_seeds(holes)
+    quick = _each_in_one_call(geometries, seeds, exterior) if tolerance == 0 else None
+    done = None if quick is None else np.array([t is not None for t in quick], bool)
+    pieces = _pslg.from_each(geometries, done)
     refined = min_angle is not None or max_area is not None or conforming
     out = []
     for i, pslg in enumerate(pieces):
         try:
-            tri = _pslg_in_one_call(pslg, seeds, exterior) if tolerance == 0 else None
+            tri = None if quick is None else quick[i]
+            if tri is None and tolerance == 0:
+                tri = _pslg_in_one_call(pslg, seeds, exterior)
             if tri is None:
                 tri = _constrained(pslg, seeds, exterior, tolerance, None)
-            np.subtract(tri.region, i, out=tri.region, where=tri.region >= 0)
+            if pslg is not None:       # features numbered in the whole list
+                np.subtract(tri.region, i, out=tri.region, where=tri.region >= 0)
             if refined and len(tri):
                 tri = refine(tri, min_angle=min_angle, max_area=max_area,
                              max_steiner=max_steiner, conforming=conforming)
@@ -256,14 +260,24 @@ def _in_one_call(source, segments, holes, exterior):
             return None
         done = whole.triangulate_rows(xy, seg, NO_ROWS, NO_ROWS, seeds, exterior == "keep",
                                       exterior == "remove", COORD_MIN, COORD_MAX)
-        return _whole_result(len(xy), done, None, (NO_ROWS, NO_ROWS), (), seeds, exterior)
+        return _whole_result(len(xy), done, None, NO_ROWS, (), seeds, exterior)
     rows = _polygon_rows(source)
     if rows is None:
         return None
-    xy, z, ring_of_row = rows
-    done = whole.triangulate_polygon(xy, ring_of_row, seeds, exterior == "keep", COORD_MIN,
-                                     COORD_MAX)
-    return _whole_result(len(xy), done, z, None, (source,), seeds, exterior)
+    xy, z, ring_of_row, part_of_ring, parts = rows
+    done = whole.triangulate_polygon(xy, ring_of_row, part_of_ring, seeds, exterior == "keep",
+                                     COORD_MIN, COORD_MAX)
+    return _whole_result(len(xy), done, z, np.zeros(len(parts), np.int64), parts, seeds,
+                         exterior)
+
+
+def _each_in_one_call(geometries, seeds, exterior):
+    """``_in_one_call`` of each geometry (None where it declined), or None if
+    ``geometries`` is not a list, tuple or array of objects."""
+    if not (isinstance(geometries, (list, tuple))
+            or isinstance(geometries, np.ndarray) and geometries.dtype == object):
+        return None
+    return [_in_one_call(g, None, seeds, exterior) for g in geometries]
 
 
 def _pslg_in_one_call(pslg, seeds, exterior):
@@ -273,20 +287,20 @@ def _pslg_in_one_call(pslg, seeds, exterior):
     done = whole.triangulate_rows(pslg.xy, pslg.segments, pslg.segment_part,
                                   pslg.part_feature, seeds, exterior == "keep",
                                   exterior == "remove", COORD_MIN, COORD_MAX)
-    return _whole_result(len(pslg.xy), done, pslg.z, (pslg.segment_part, pslg.part_feature),
-                         pslg, seeds, exterior)
+    return _whole_result(len(pslg.xy), done, pslg.z, pslg.part_feature, pslg, seeds, exterior)
 
 
-def _whole_result(n_rows, done, z_rows, parts, polygons, seeds, exterior):
+def _whole_result(n_rows, done, z_rows, part_feature, polygons, seeds, exterior):
     """The Triangulation of ``cdt_whole``'s results, as ``_assemble`` makes
-    it; None unless the kernel is done.  ``parts``: the polygon part of each
-    segment and the feature of each part (None: one polygon)."""
+    it; None unless the kernel is done.  ``part_feature``: the feature of
+    each polygon part; ``polygons``: the parts, for a warning."""
     if done[0] != whole.DONE:
         return None
     out, mesh = whole.unpack(n_rows, *done[1:])
     points, tri, half, constraint, region, source, vertex_of_input, suspects = out
-    mesh_points, seg, vseg, vertex_of_row, new_id, first_row, created_from, snap, m_uncut = mesh
-    rings = (seg, np.zeros(len(seg), np.int64), ONE_PART) if parts is None else (seg, *parts)
+    (mesh_points, seg, seg_part, vseg, vertex_of_row, new_id, first_row, created_from, snap,
+     m_uncut) = mesh
+    rings = (seg, seg_part, part_feature)
     if len(suspects):
         _warn_suspects(polygons, rings, suspects)
     z = None
@@ -296,11 +310,8 @@ def _whole_result(n_rows, done, z_rows, parts, polygons, seeds, exterior):
                            vertex_of_input=vertex_of_input, fixed=constraint >= 0,
                            region=region, clipped=len(tri) < 3 * m_uncut,
                            edge_segment=constraint)
-    xy = mesh_points[:len(first_row)]
-    result._set_lazy_checks(lambda: (mesh_points[vseg], new_id[vseg]), seeds,
-                            _domain_builder(rings, xy, vertex_of_row, vseg, seeds, exterior),
-                            snap=snap)
-    return result
+    return _InputChecks(mesh_points, vseg, new_id, rings, len(first_row), vertex_of_row, seeds,
+                        exterior).attach(result, snap)
 
 
 def _warn_suspects(polygons, rings, suspects):
@@ -340,19 +351,31 @@ def _plain_arrays(vertices, segments):
             np.ascontiguousarray(segments, dtype=np.int64))
 
 
-def _polygon_rows(polygon):
-    """The rows of one Polygon (as ``_pslg`` numbers them), their z, and the
-    ring of each row; None for anything else."""
-    if type(polygon) is not shapely.Polygon or polygon.is_empty:
+def _polygon_rows(geometry):
+    """The rows of one Polygon or MultiPolygon of at most ``FEW_PARTS`` parts (as
+    ``_pslg`` numbers them), their z, the ring of each row, the part of each
+    ring and the parts; None for anything else."""
+    if type(geometry) is shapely.Polygon:
+        parts = (geometry,)
+    elif type(geometry) is shapely.MultiPolygon and len(geometry.geoms) <= FEW_PARTS:
+        parts = tuple(geometry.geoms)
+    else:
         return None
-    has_z = polygon.has_z
-    rings = np.array([polygon.exterior, *polygon.interiors], dtype=object)
-    coords, ring_of_row = shapely.get_coordinates(rings, include_z=has_z, return_index=True)
+    rings, part_of_ring = [], []
+    for i, part in enumerate(parts):
+        if part.is_empty:
+            return None
+        rings += [part.exterior, *part.interiors]
+        part_of_ring += [i] * (len(rings) - len(part_of_ring))
+    has_z = geometry.has_z
+    coords, ring_of_row = shapely.get_coordinates(np.array(rings, dtype=object),
+                                                  include_z=has_z, return_index=True)
     if len(coords) > whole.MAX_ROWS:
         return None
-    if not has_z:
-        return coords, None, ring_of_row
-    return np.ascontiguousarray(coords[:, :2]), np.ascontiguousarray(coords[:, 2]), ring_of_row
+    z = None
+    if has_z:
+        coords, z = np.ascontiguousarray(coords[:, :2]), np.ascontiguousarray(coords[:, 2])
+    return coords, z, ring_of_row, np.array(part_of_ring, np.int64), parts
 
 
 def _check_options(exterior, tolerance):
@@ -593,13 +616,9 @@ def _assemble(mesh, pslg, xy, seg, first_row, vertex_of_row, keep, region, seeds
         clipped=len(tri) < len(mesh.triangles),
         edge_segment=constraint,
     )
-    points = mesh.points
-    out._set_lazy_checks(lambda: (points[seg], new_id[seg]), seeds,
-                         _domain_builder((pslg.segments, pslg.segment_part,
-                                          pslg.part_feature), xy, vertex_of_row, seg, seeds,
-                                         exterior),
-                         snap=mesh.snap)
-    return out
+    rings = (pslg.segments, pslg.segment_part, pslg.part_feature)
+    return _InputChecks(mesh.points, seg, new_id, rings, len(xy), vertex_of_row, seeds,
+                        exterior).attach(out, mesh.snap)
 
 
 def _z(z_rows, points, created_from, seg, first_row):
@@ -617,30 +636,51 @@ def _z(z_rows, points, created_from, seg, first_row):
     return z
 
 
-def _domain_builder(rings, xy, vertex_of_row, seg, seeds, exterior):
-    """A function computing the expected domain (shapely) for ``validate``.
+class _InputChecks:
+    """What ``validate`` checks a result against, computed when first asked
+    (most results are never validated).
 
-    Independent of the triangulation: the union of the polygons (repaired
-    with ``make_valid``, which reads self-intersecting rings like the
-    even-odd rule), or the faces enclosed by the constraint lines
-    (``polygonize``), or the convex hull; minus the faces holding a hole seed.
+    ``points``: the uncut CDT's vertices, the first ``len(first_row)`` of
+    them the input's; ``seg``: the segments in those vertices; ``new_id``:
+    each vertex's number in the result (-1: cut away); ``rings``: the input
+    rows' segments, the polygon part of each and the parts' features.  One
+    object rather than closures: results kept by the thousand
+    (``triangulate_each``) made the garbage collector a quarter of the run.
     """
-    has_polygons = len(rings[2]) > 0
+    __slots__ = ("points", "seg", "new_id", "rings", "n", "vertex_of_row", "seeds",
+                 "exterior")
 
-    def build():
+    def __init__(self, points, seg, new_id, rings, n, vertex_of_row, seeds, exterior):
+        self.points, self.seg, self.new_id, self.rings = points, seg, new_id, rings
+        self.n, self.vertex_of_row, self.seeds, self.exterior = n, vertex_of_row, seeds, exterior
+
+    def attach(self, tri, snap):
+        tri._set_lazy_checks(self.segments, self.seeds, self.domain, snap=snap)
+        return tri
+
+    def segments(self):
+        """The input segments' end coordinates and their vertices in the result."""
+        return self.points[self.seg], self.new_id[self.seg]
+
+    def domain(self):
+        """The expected domain (shapely), independent of the triangulation:
+        the union of the polygons (rebuilt by the even-odd rule, see
+        ``_snapped_parts``), or the faces enclosed by the constraint lines
+        (``polygonize``), or the convex hull; minus the faces holding a hole seed.
+        """
+        xy, seg, seeds = self.points[:self.n], self.seg, self.seeds
+        has_polygons = len(self.rings[2]) > 0
         lines = shapely.linestrings(xy[seg]) if len(seg) else np.empty(0, object)
         hull = shapely.convex_hull(shapely.multipoints(xy))
-        if exterior == "keep" or not (has_polygons or exterior == "remove"):
+        if self.exterior == "keep" or not (has_polygons or self.exterior == "remove"):
             domain = hull
         elif has_polygons:
-            domain = union_tree(_snapped_parts(rings, xy[vertex_of_row]))
+            domain = union_tree(_snapped_parts(self.rings, xy[self.vertex_of_row]))
         else:
             domain = union_tree(_faces(lines))
         if len(seeds):
             domain = shapely.difference(domain, _seed_regions(lines, seeds, hull))
         return domain
-
-    return build
 
 
 def _snapped_parts(rings, xy_of_row):

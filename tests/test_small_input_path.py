@@ -126,6 +126,8 @@ HOLE_TOUCHING_SHELL = shapely.Polygon([(0, 0), (10, 0), (10, 10), (0, 10)],
 POLYGON_Z = shapely.Polygon([(0, 0, 1), (9, 0, 2), (9, 9, 3), (0, 9, 4)],
                             [[(3, 3, 9), (3, 6, 9), (6, 6, 9), (6, 3, 9)]])
 BOW_TIE = shapely.Polygon([(0, 0), (10, 10), (10, 0), (0, 10)])
+OVERLAPPING_PARTS = shapely.MultiPolygon([SQUARE_WITH_HOLE, shapely.box(3, 3, 12, 5),
+                                          shapely.box(20, 0, 22, 2)])
 
 ONE_CALL_CASES = {
     "polygon with a hole": (SQUARE_WITH_HOLE, None, None),
@@ -133,6 +135,7 @@ ONE_CALL_CASES = {
     "polygon with z": (POLYGON_Z, None, None),
     "bow-tie (warns)": (BOW_TIE, None, None),
     "polygon and a seed on an edge": (SQUARE_WITH_HOLE, None, np.array([[3.0, 2.0]])),
+    "multipolygon, overlapping parts": (OVERLAPPING_PARTS, None, None),
     "grid of points": (grid(12), np.zeros((0, 2), np.int64), None),
     "grid with a square ring": (grid(9), np.array([[10, 16], [16, 70], [70, 64], [64, 10]]),
                                 np.array([[4.0, 4.0]])),
@@ -166,7 +169,9 @@ FALLBACK_CASES = {
     "z in arrays": (np.array([[0.0, 0, 1], [1, 0, 2], [0, 1, 3]]), np.zeros((0, 2), np.int64)),
     "list input": ([[0.0, 0], [1, 0], [0, 1]], [[0, 1]]),
     "empty polygon": (shapely.Polygon(), None),
-    "multipolygon": (shapely.MultiPolygon([shapely.box(0, 0, 1, 1)]), None),
+    "multipolygon of many parts": (shapely.MultiPolygon(
+        [shapely.box(3 * i, 0, 3 * i + 2, 2) for i in range(constrained.FEW_PARTS + 1)]), None),
+    "collection": (shapely.GeometryCollection([shapely.box(0, 0, 1, 1)]), None),
 }
 
 
@@ -183,12 +188,12 @@ def test_each_geometry_in_one_call_as_alone():
     one for many parts) and gives what triangulate gives for each alone."""
     many_parts = shapely.MultiPolygon([shapely.box(3 * i, 0, 3 * i + 2, 2)
                                        for i in range(constrained.FEW_PARTS + 2)])
-    geoms = [SQUARE_WITH_HOLE, POLYGON_Z, many_parts, HOLE_TOUCHING_SHELL,
+    geoms = [SQUARE_WITH_HOLE, POLYGON_Z, many_parts, HOLE_TOUCHING_SHELL, OVERLAPPING_PARTS,
              shapely.LineString([(0, 0), (5, 5), (5, 0)])]
     for geom, tri in zip(geoms, geotri.triangulate_each(geoms)):
         alone = geotri.triangulate(geom, progress=lambda *a: None)   # the general driver
         assert_same(tri, alone)
         assert len(tri) > 0
-        if geom.area > 0:
+        if geom.area > 0 and geom.is_valid:
             area = shapely.area(shapely.polygons(tri.points[tri.triangles])).sum()
             assert math.isclose(area, geom.area, rel_tol=1e-12)

@@ -48,12 +48,17 @@ def ring_segments(ring_of_row):
 
 
 @kernel
-def triangulate_polygon(xy, ring_of_row, seeds, keep_exterior, lo, hi):
-    """``triangulate_rows`` for the rings of one polygon (part 0, feature 0),
-    ``ring_of_row`` the ring of each row (closing rows included)."""
+def triangulate_polygon(xy, ring_of_row, part_of_ring, seeds, keep_exterior, lo, hi):
+    """``triangulate_rows`` for the rings of one (multi)polygon, feature 0:
+    ``ring_of_row`` is the ring of each row (closing rows included),
+    ``part_of_ring`` the polygon part of each ring, numbered from 0."""
     seg = ring_segments(ring_of_row)
-    return triangulate_rows(xy, seg, np.zeros(seg.shape[0], np.int64),
-                            np.zeros(1, np.int64), seeds, keep_exterior, False, lo, hi)
+    seg_part = np.empty(seg.shape[0], np.int64)
+    for s in range(seg.shape[0]):
+        seg_part[s] = part_of_ring[ring_of_row[seg[s, 0]]]
+    n_parts = part_of_ring[-1] + 1 if part_of_ring.size else 0
+    return triangulate_rows(xy, seg, seg_part, np.zeros(n_parts, np.int64), seeds,
+                            keep_exterior, False, lo, hi)
 
 
 @kernel
@@ -74,7 +79,7 @@ def triangulate_rows(xy, seg, seg_part, part_feature, seeds, keep_exterior, remo
     source rows and vertex of each input row; the parts whose rings may
     cross (``parity.suspect_parts``); and of the uncut CDT, for the checks
     of ``validate`` and for z, its points, segments (rows and vertices),
-    vertex of each row, new number of each vertex, first row of each
+    parts of the segments, vertex of each row, new number of each vertex, first row of each
     vertex, the segments each created vertex came from, the snap distance
     and its triangle count.  Only the status unless it is DONE.
     """
@@ -121,29 +126,30 @@ def triangulate_rows(xy, seg, seg_part, part_feature, seeds, keep_exterior, remo
             t += 1
     reals = np.concatenate((cpoints, points))
     ints = np.concatenate((ctri, chalf, cconstraint, kept_region, source, vertex_of_input,
-                           suspects, new_id, first_row, vertex_of_row))
+                           suspects, new_id, first_row, vertex_of_row, seg_part))
     pairs = np.concatenate((seg, vseg, created_from))
     sizes = np.array([ctri.size // 3, cpoints.shape[0], suspects.size, points.shape[0],
-                      first_row.size, tri.size // 3, k], np.int64)
+                      first_row.size, tri.size // 3, k, seg_part.size], np.int64)
     return DONE, reals, ints, pairs, sizes, snap
 
 
 def unpack(n_rows, reals, ints, pairs, sizes, snap):
     """The arrays of ``triangulate_rows``: ``(points, tri, half, constraint,
-    region, source, vertex_of_input, suspects)`` and ``(points, seg, vseg,
-    vertex_of_row, new_id, first_row, created_from, snap, triangles)`` of
-    the uncut CDT."""
-    m, nv, n_suspects, n_mesh, n_distinct, m_uncut, n_segments = sizes.tolist()
-    lengths = (3 * m, 3 * m, 3 * m, m, nv, n_rows, n_suspects, n_mesh, n_distinct, n_rows)
+    region, source, vertex_of_input, suspects)`` and ``(points, seg, seg_part,
+    vseg, vertex_of_row, new_id, first_row, created_from, snap, triangles)``
+    of the uncut CDT."""
+    m, nv, n_suspects, n_mesh, n_distinct, m_uncut, n_segments, n_parted = sizes.tolist()
+    lengths = (3 * m, 3 * m, 3 * m, m, nv, n_rows, n_suspects, n_mesh, n_distinct, n_rows,
+               n_parted)
     parts, start = [], 0
     for length in lengths:          # (np.split costs ten times as much)
         parts.append(ints[start:start + length])
         start += length
     (tri, half, constraint, region, source, vertex_of_input, suspects, new_id, first_row,
-     vertex_of_row) = parts
+     vertex_of_row, seg_part) = parts
     out = (reals[:nv], tri, half, constraint, region, source, vertex_of_input, suspects)
-    mesh = (reals[nv:], pairs[:n_segments], pairs[n_segments:2 * n_segments], vertex_of_row,
-            new_id, first_row, pairs[2 * n_segments:], snap, m_uncut)
+    mesh = (reals[nv:], pairs[:n_segments], seg_part, pairs[n_segments:2 * n_segments],
+            vertex_of_row, new_id, first_row, pairs[2 * n_segments:], snap, m_uncut)
     return out, mesh
 
 
