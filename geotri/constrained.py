@@ -172,10 +172,10 @@ def triangulate_each(geometries, *, holes=None, exterior="auto", tolerance=0.0,
                      progress=None):
     """Triangulate each geometry on its own: ``[triangulate(g, ...) for g in geometries]``.
 
-    The same results, faster: the geometries are read, checked and cut into
-    rings in one pass for all of them, then each gets its own constrained
-    triangulation (and refinement).  For the many small polygons of a layer
-    (one call per feature) that pass was most of the time.
+    The same results, in one call: Polygons and MultiPolygons of a few parts
+    go to one compiled call each; the other geometries are read, checked and
+    cut into rings in one pass for all of them, then each gets its own
+    constrained triangulation (and refinement).
 
     Parameters
     ----------
