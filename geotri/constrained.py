@@ -37,6 +37,7 @@ EXTERIOR_MODES = ("auto", "keep", "remove")
 FEW_PARTS = 8          # polygon parts up to which no STRtree is built for the classification
 NO_ROWS = np.zeros(0, np.int64)
 NO_SEEDS = np.zeros((0, 2))
+ONE_RING = np.zeros(1, np.int64)   # the part of each ring of a polygon without holes
 
 
 def triangulate(source, segments=None, *, holes=None, exterior="auto", tolerance=0.0,
@@ -356,7 +357,11 @@ def _polygon_rows(geometry):
     ``_pslg`` numbers them), their z, the ring of each row, the part of each
     ring and the parts; None for anything else."""
     if type(geometry) is shapely.Polygon:
+        if geometry.is_empty:
+            return None
         parts = (geometry,)
+        if len(geometry.interiors) == 0:     # most often: no ring objects needed
+            return _rows_of(geometry, None, ONE_RING, parts)
     elif type(geometry) is shapely.MultiPolygon and len(geometry.geoms) <= FEW_PARTS:
         parts = tuple(geometry.geoms)
     else:
@@ -367,15 +372,24 @@ def _polygon_rows(geometry):
             return None
         rings += [part.exterior, *part.interiors]
         part_of_ring += [i] * (len(rings) - len(part_of_ring))
+    return _rows_of(geometry, np.array(rings, dtype=object), np.array(part_of_ring, np.int64),
+                    parts)
+
+
+def _rows_of(geometry, rings, part_of_ring, parts):
+    """``_polygon_rows`` from the rings (None: ``geometry`` is one ring)."""
     has_z = geometry.has_z
-    coords, ring_of_row = shapely.get_coordinates(np.array(rings, dtype=object),
-                                                  include_z=has_z, return_index=True)
+    if rings is None:
+        coords = shapely.get_coordinates(geometry, include_z=has_z)
+        ring_of_row = np.zeros(len(coords), np.int64)
+    else:
+        coords, ring_of_row = shapely.get_coordinates(rings, include_z=has_z, return_index=True)
     if len(coords) > whole.MAX_ROWS:
         return None
     z = None
     if has_z:
         coords, z = np.ascontiguousarray(coords[:, :2]), np.ascontiguousarray(coords[:, 2])
-    return coords, z, ring_of_row, np.array(part_of_ring, np.int64), parts
+    return coords, z, ring_of_row, part_of_ring, parts
 
 
 def _check_options(exterior, tolerance):
