@@ -323,7 +323,7 @@ def _warn_suspects(polygons, rings, suspects):
         k = len(rings[0])
         pslg = _pslg.Pslg(None, None, rings[0], np.zeros(k, np.int64), rings[1], rings[2],
                           np.ones(k, bool), np.array(polygons, dtype=object))
-    _pslg.warn_self_intersections(pslg, suspects, stacklevel=5)
+    _pslg.warn_self_intersections(pslg, suspects, stacklevel=6)   # at triangulate's caller
 
 
 def _plain_seeds(holes):
