@@ -177,7 +177,9 @@ def triangulate_each(geometries, *, holes=None, exterior="auto", tolerance=0.0,
         As in :func:`triangulate`, applied to each geometry (``region`` 0 is
         the geometry itself, so ``max_area={0: a}`` bounds every one).
     progress : callable(fraction, message), optional
-        Called after each geometry.
+        Called after each geometry, and within each between the bounded
+        steps of :func:`triangulate` (its fractions scaled into the
+        geometry's share).
 
     Returns
     -------
@@ -211,14 +213,23 @@ def triangulate_each(geometries, *, holes=None, exterior="auto", tolerance=0.0,
     pieces = _pslg.from_each(geometries)
     seeds = _pslg.as_seeds(holes)
     refined = min_angle is not None or max_area is not None or conforming
+
+    def share(lo, hi):
+        """``progress`` of a step within geometries lo .. hi (in geometries)."""
+        if progress is None:
+            return None
+        return lambda f, m=None: progress((lo + (hi - lo) * f) / len(pieces), m)
+
     out = []
     for i, pslg in enumerate(pieces):
+        mid = i + 0.5 if refined else i + 1       # the CDT's share, then the refinement's
         try:
-            tri = _constrained(pslg, seeds, exterior, tolerance, None)
+            tri = _constrained(pslg, seeds, exterior, tolerance, share(i, mid))
             np.subtract(tri.region, i, out=tri.region, where=tri.region >= 0)
             if refined and len(tri):
                 tri = refine(tri, min_angle=min_angle, max_area=max_area,
-                             max_steiner=max_steiner, conforming=conforming)
+                             max_steiner=max_steiner, conforming=conforming,
+                             progress=share(mid, i + 1))
         except GeotriError as error:
             raise type(error)(f"feature {i}: {error}") from error
         out.append(tri)

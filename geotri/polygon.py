@@ -128,20 +128,43 @@ def _coords_of(polygon, holes):
     return np.ascontiguousarray(coords, np.float64), lens, False
 
 
-def prepare(polygon, holes=None, *, allow_holes=True):
+def prepare(polygon, holes=None, *, allow_holes=True, progress=None):
     """Check a polygon and build the kernel's view (see :class:`_Polygon`).
 
     One compiled pass (:mod:`geotri._kernels.polygon_check`): numbering,
-    orientation, and the exact check of the contract over all rings at once.
+    orientation, and the exact check of the contract over all rings at once;
+    with ``progress``, the check runs in bounded steps with a report between
+    them (fractions 0 to 1).
     """
     coords, lens, strip = _coords_of(polygon, holes)
     if not allow_holes and len(lens) > 1:
         raise InputError(f"polygon has {len(lens) - 1} hole(s): this method supports "
                          "polygons without holes only")
-    xy, order, ring_start, x, y, code, info, where = _check.prepare_rings(coords, lens, strip)
+    if progress is None:
+        xy, order, ring_start, x, y, code, info, where = _check.prepare_rings(coords, lens,
+                                                                              strip)
+    else:
+        xy, order, ring_start, x, y, code, info, where = _check.ring_numbering(coords, lens,
+                                                                               strip)
+        if code == _check.OK:
+            a, b = _first_conflict_in_steps(x, y, ring_start, progress)
+            code = _check.check_rings(order, ring_start, x, y, a, b, info, where)
     if code != _check.OK:
         _raise_door(code, info, where, (x, y, order, ring_start))
     return _Polygon(xy, order, ring_start, len(lens) - 1, x, y)
+
+
+def _first_conflict_in_steps(x, y, ring_start, progress):
+    """``polygon_check.first_conflict``, a bounded number of pair tests per
+    kernel call: on spiky rings (long edges, close together) the grid's
+    cells hold thousands of edges, and the scan takes seconds."""
+    a, b, nxt, ring, on_edge, grid, state = _check.scan_setup(x, y, ring_start)
+    total, cells = max(_check.scan_pairs(grid), 1), len(grid[1]) - 1
+    while a < 0 and state[0] < cells:
+        _report(progress, state[2] / total, "checking the rings")
+        a, b = _check.scan_steps(x, y, nxt, ring, on_edge, grid, False, state,
+                                 WORK_PER_CALL // 20)
+    return a, b
 
 
 class _RingsTouch(InputError):
@@ -250,17 +273,29 @@ def triangulate(polygon, method="earclip", *, holes=None, progress=None, **optio
     if method not in METHODS:
         raise InputError(f"method: unknown {method!r}; expected one of {', '.join(METHODS)}")
     _report(progress, 0.0, method)
+    door, work = _share(progress, 0.0, DOOR_SHARE), _share(progress, DOOR_SHARE, 1.0)
     try:
-        if method in _RING_KERNELS and (progress is None or method not in _IN_STEPS):
+        if method in _RING_KERNELS and progress is None:
             tri = _one_call(method, polygon, holes, **options)
         else:
-            poly = prepare(polygon, holes, allow_holes=method not in _NO_HOLES)
+            poly = prepare(polygon, holes, allow_holes=method not in _NO_HOLES, progress=door)
             run = _IN_STEPS.get(method) if progress is not None else None
-            tri = (run or _METHOD_RUNNERS[method])(poly, progress=progress, **options)
+            tri = (run or _METHOD_RUNNERS[method])(poly, progress=work, **options)
     except _RingsTouch as touch:
-        tri = _triangulate_touching(method, polygon, holes, touch.rings, progress, **options)
+        tri = _triangulate_touching(method, polygon, holes, touch.rings, work, **options)
     _report(progress, 1.0, method)
     return tri
+
+
+# The share of the progress range that the check of the rings reports in.
+DOOR_SHARE = 0.2
+
+
+def _share(progress, lo, hi):
+    """``progress`` with its fractions mapped to ``lo`` .. ``hi`` (None stays None)."""
+    if progress is None:
+        return None
+    return lambda fraction, message=None: progress(lo + (hi - lo) * fraction, message)
 
 
 # Inner steps of a long kernel between two progress reports: about a tenth
@@ -315,6 +350,52 @@ def _earclip_in_steps(poly, progress, **options):
     if m < 0:
         raise _kernel_failed("earclip")
     return _to_input(poly, _earclip.clipped_triangles(node_vert, out, m))
+
+
+def _monotone_in_steps(poly, progress, **options):
+    """The monotone sweep of a checked polygon, a bounded number of status
+    visits per kernel call (its status is a flat list: thousands of edges
+    on spiky polygons), then the pieces in one call (linear time)."""
+    _no_options("monotone", options)
+    x, y = poly.x, poly.y
+    nxt, prv, order, kind, helper, status, diag, state = \
+        _monotone.sweep_setup(x, y, poly.ring_start)
+    while not _monotone.sweep_steps(x, y, nxt, prv, order, kind, helper, status, diag, state,
+                                    WORK_PER_CALL // 10):
+        _report(progress, 0.9 * state[0] / len(x), "monotone sweep")
+    _report(progress, 0.9, "monotone pieces")
+    return _pieces(poly, nxt, diag[:state[2]], "monotone")
+
+
+def _seidel_in_steps(poly, progress, seed=0, **options):
+    """Seidel's trapezoidation of a checked polygon, a bounded number of
+    crossed trapezoids per kernel call, then the cusp diagonals and the
+    pieces in one call each (linear time)."""
+    _no_options("seidel", options)
+    x, y = poly.x, poly.y
+    order = _seidel.random_order(len(x), _seed(seed))
+    first, last, east, west, hi, lo, leaf, after_node, scratch, dag, state = \
+        _seidel.trapezoid_setup(x, y, poly.ring_start)
+    while state[0] < len(order):
+        _report(progress, 0.9 * state[0] / len(order), "seidel trapezoids")
+        dag = _seidel.insert_steps(x, y, order, first, last, east, west, hi, lo, leaf,
+                                   after_node, scratch, dag, state, WORK_PER_CALL // 100)
+    _report(progress, 0.9, "seidel pieces")
+    t = state[2]
+    diag = _seidel.cusp_diagonals(east[:t], west[:t], lo[:t], hi[:t], first, last)
+    nxt, _ = _common.ring_links(poly.ring_start)
+    return _pieces(poly, nxt, diag, "seidel")
+
+
+def _pieces(poly, nxt, diagonals, method):
+    """The triangles of the monotone pieces cut by ``diagonals``, in input numbers."""
+    h = len(poly.ring_start) - 2
+    n = len(poly.x)
+    out = np.empty((2 * n + 2 * h, 3), np.int64)
+    m = _monotone.triangulate_pieces(poly.x, poly.y, nxt, np.ascontiguousarray(diagonals), out)
+    if m != n + 2 * h - 2:
+        raise _kernel_failed(method)
+    return _to_input(poly, out[:m])
 
 
 def _no_options(method, options):
@@ -552,7 +633,8 @@ _METHOD_RUNNERS = {"diagonal": _run_diagonal, "graham": _run_graham, "fan": _run
                    "optimal": _run_optimal, "greedy": _run_greedy, "delaunay": _run_delaunay}
 _NO_HOLES = {"diagonal", "fan", "optimal"}
 # One-call methods that also run in bounded steps, when progress is asked for.
-_IN_STEPS = {"earclip": _earclip_in_steps}
+_IN_STEPS = {"earclip": _earclip_in_steps, "monotone": _monotone_in_steps,
+             "seidel": _seidel_in_steps}
 
 
 # ---------------------------------------------------------------- pseudo-triangles

@@ -105,6 +105,16 @@ def _remove(status, count, e):
 @kernel
 def sweep_diagonals(x, y, ring_start):
     """Diagonals (k, 2) splitting the polygon into y-monotone pieces."""
+    nxt, prv, order, kind, helper, status, diag, state = sweep_setup(x, y, ring_start)
+    sweep_steps(x, y, nxt, prv, order, kind, helper, status, diag, state, 1 << 62)
+    return diag[:state[2]].copy()
+
+
+@kernel
+def sweep_setup(x, y, ring_start):
+    """Everything :func:`sweep_steps` works on: (nxt, prv, order, kind,
+    helper, status, diag, state); ``state`` = [vertices swept, status size,
+    diagonals found]."""
     n = len(x)
     nxt, prv = ring_links(ring_start)
     order = sweep_order(x, y)
@@ -113,10 +123,24 @@ def sweep_diagonals(x, y, ring_start):
         kind[v] = vertex_kind(x, y, nxt, prv, v)
     helper = np.full(n, -1, np.int64)
     status = np.empty(n, np.int64)
-    count = 0
     diag = np.empty((n, 2), np.int64)
-    nd = 0
-    for v in order:
+    return nxt, prv, order, kind, helper, status, diag, np.zeros(3, np.int64)
+
+
+@kernel
+def sweep_steps(x, y, nxt, prv, order, kind, helper, status, diag, state, budget):
+    """The sweep from ``state`` on, for about ``budget`` status-edge visits
+    (a bounded call, so that a caller can report progress; ``state`` is
+    updated).  Returns whether the sweep is done.
+
+    On spiky polygons the status holds thousands of edges, each of them
+    visited at every split, merge and regular vertex."""
+    t, count, nd = state[0], state[1], state[2]
+    work = 0
+    while t < len(order) and work < budget:
+        v = order[t]
+        t += 1
+        work += count + 1
         k = kind[v]
         p = prv[v]
         if k == START:
@@ -161,7 +185,8 @@ def sweep_diagonals(x, y, ring_start):
                 diag[nd, 0], diag[nd, 1] = v, helper[e]
                 nd += 1
             helper[e] = v
-    return diag[:nd].copy()
+    state[0], state[1], state[2] = t, count, nd
+    return t == len(order)
 
 
 # ---------------------------------------------------------------- pieces

@@ -174,18 +174,51 @@ def _scan(x, y, ring_start, points_ok):
     edge b) or (-1, -1), and ``on_edge[v]``: the edge of another ring whose
     interior holds vertex v, or -1.
     """
+    a, b, nxt, ring, on_edge, grid, state = scan_setup(x, y, ring_start)
+    if a < 0:
+        a, b = scan_steps(x, y, nxt, ring, on_edge, grid, points_ok, state, 1 << 62)
+    return a, b, on_edge
+
+
+@kernel
+def scan_setup(x, y, ring_start):
+    """Everything :func:`scan_steps` works on: (edge a, edge b, nxt, ring,
+    on_edge, grid, state).  (a, b) is a fold-back of consecutive edges
+    found here, or (-1, -1); ``grid`` is :func:`_edge_grid`'s tuple;
+    ``state`` [cell, position in the cell's list, pairs tested] is where
+    the scan goes on."""
     n = len(x)
     nxt, ring = _links(ring_start)
     on_edge = np.full(n, -1, np.int64)
+    state = np.zeros(3, np.int64)
     a, b = _fold_back(x, y, ring_start, nxt)
-    if a >= 0:
-        return a, b, on_edge
-    gx, start, item, ex0, ey0, bx0, bx1, by0, by1 = _edge_grid(x, y, nxt)
-    for c in range(len(start) - 1):
+    return a, b, nxt, ring, on_edge, _edge_grid(x, y, nxt), state
+
+
+@kernel
+def scan_steps(x, y, nxt, ring, on_edge, grid, points_ok, state, budget):
+    """The grid scan of :func:`_scan` from ``state``, for about ``budget``
+    pair tests (then ``state`` is updated, so that a caller can report
+    progress between calls): the first conflict, or (-1, -1) when the scan
+    is done (``state[0]`` past the last cell) or the budget ran out.
+
+    The cells of long spiky rings hold thousands of edges each (the grid
+    is coarsened to keep its lists O(n)), so the scan is cut within a
+    cell, between the rows of its pair loop."""
+    gx, start, item, ex0, ey0, bx0, bx1, by0, by1 = grid
+    work = 0
+    c, i = state[0], state[1]
+    while c < len(start) - 1:
         cx, cy = c % gx, c // gx
-        for i in range(start[c], start[c + 1]):
+        if i < start[c]:
+            i = start[c]
+        while i < start[c + 1]:
+            if work >= budget:
+                state[0], state[1], state[2] = c, i, state[2] + work
+                return -1, -1
             a = item[i]
             an = nxt[a]
+            work += start[c + 1] - i
             for k in range(i + 1, start[c + 1]):
                 b = item[k]
                 if bx1[a] < bx0[b] or bx1[b] < bx0[a] or by1[a] < by0[b] or by1[b] < by0[a]:
@@ -199,8 +232,23 @@ def _scan(x, y, ring_start, points_ok):
                     continue
                 if not (points_ok and ring[a] != ring[b]
                         and _point_touch(x, y, a, an, b, bn, on_edge)):
-                    return min(a, b), max(a, b), on_edge
-    return -1, -1, on_edge
+                    state[0], state[1], state[2] = c, i, state[2] + work
+                    return min(a, b), max(a, b)
+            i += 1
+        c += 1
+    state[0], state[1], state[2] = c, i, state[2] + work
+    return -1, -1
+
+
+@kernel
+def scan_pairs(grid):
+    """The number of pair tests of the whole scan (for progress fractions)."""
+    start = grid[1]
+    total = 0
+    for c in range(len(start) - 1):
+        k = start[c + 1] - start[c]
+        total += k * (k + 1) // 2
+    return total
 
 
 @kernel
@@ -275,8 +323,23 @@ def prepare_rings(coords, ring_len, strip):
 
     ``strip``: drop each ring's last row if it repeats the first (a closing
     vertex).  ``info`` two ring (or row) numbers, ``where`` a point, for the
-    message.
+    message.  In three steps that a caller can also run itself, with the
+    scan in bounded calls (:func:`scan_steps`) between them:
+    :func:`ring_numbering`, :func:`first_conflict`, :func:`check_rings`.
     """
+    xy, order, ring_start, kx, ky, code, info, where = ring_numbering(coords, ring_len, strip)
+    if code != OK:
+        return xy, order, ring_start, kx, ky, code, info, where
+    a, b = first_conflict(kx, ky, ring_start)
+    code = check_rings(order, ring_start, kx, ky, a, b, info, where)
+    return xy, order, ring_start, kx, ky, code, info, where
+
+
+@kernel
+def ring_numbering(coords, ring_len, strip):
+    """The door's first step: what :func:`prepare_rings` returns, with the
+    code OK unless a coordinate is not finite or a ring has fewer than 3
+    distinct vertices (then ``order`` may be empty)."""
     r = len(ring_len)
     total = 0
     for k in range(r):
@@ -333,10 +396,18 @@ def prepare_rings(coords, ring_len, strip):
     for v in range(count):
         kx[v] = xy[order[v], 0]
         ky[v] = xy[order[v], 1]
-    vring = np.empty(count, np.int64)
+    return xy, order, ring_start, kx, ky, OK, info, where
+
+
+@kernel
+def check_rings(order, ring_start, kx, ky, a, b, info, where):
+    """The door's last step, after the scan found the conflict (edge a,
+    edge b) or none (-1, -1): the code, ``info`` and ``where`` for the
+    message; when OK, the rings are oriented in place (:func:`orient_rings`)."""
+    r = len(ring_start) - 1
+    vring = np.empty(len(kx), np.int64)
     for k in range(r):
         vring[ring_start[k]:ring_start[k + 1]] = k
-    a, b = first_conflict(kx, ky, ring_start)
     if a >= 0:
         ra, rb = vring[a], vring[b]
         an = a + 1 if a + 1 < ring_start[ra + 1] else ring_start[ra]
@@ -345,7 +416,7 @@ def prepare_rings(coords, ring_len, strip):
                                              kx[b], ky[b], kx[bn], ky[bn])
         info[0], info[1] = ra, rb
         code = NOT_SIMPLE if ra == rb else TOUCH
-        return xy, order, ring_start, kx, ky, code, info, where
+        return code
     # Holes inside the outer ring, and not inside one another.
     lox = np.empty(r)
     hix = np.empty(r)
@@ -360,16 +431,16 @@ def prepare_rings(coords, ring_len, strip):
         if not _inside_ring(kx, ky, ring_start[0], ring_start[1], px, py):
             info[0], info[1] = k, 0
             where[0], where[1] = px, py
-            return xy, order, ring_start, kx, ky, OUTSIDE, info, where
+            return OUTSIDE
         for j in range(1, r):
             if j == k or px < lox[j] or px > hix[j] or py < loy[j] or py > hiy[j]:
                 continue
             if _inside_ring(kx, ky, ring_start[j], ring_start[j + 1], px, py):
                 info[0], info[1] = k, j
                 where[0], where[1] = px, py
-                return xy, order, ring_start, kx, ky, NESTED, info, where
+                return NESTED
     orient_rings(order, kx, ky, ring_start)
-    return xy, order, ring_start, kx, ky, OK, info, where
+    return OK
 
 
 @kernel

@@ -103,6 +103,20 @@ def trapezoids(x, y, ring_start, order):
     lo[t] (-1: unbounded).  Edge e runs from vertex e to its ring
     successor; first[e], last[e] are its ends in sweep order.
     """
+    first, last, east, west, hi, lo, leaf, after_node, scratch, dag, state = \
+        trapezoid_setup(x, y, ring_start)
+    insert_steps(x, y, order, first, last, east, west, hi, lo, leaf, after_node, scratch,
+                 dag, state, 1 << 62)
+    traps = state[2]
+    return (east[:traps].copy(), west[:traps].copy(), lo[:traps].copy(), hi[:traps].copy(),
+            first, last)
+
+
+@kernel
+def trapezoid_setup(x, y, ring_start):
+    """The empty map, and everything :func:`insert_steps` works on: (first,
+    last, east, west, hi, lo, leaf, after_node, scratch, dag, state);
+    ``state`` = [segments inserted, DAG nodes, trapezoids]."""
     n = len(x)
     nxt, _ = ring_links(ring_start)
     first = np.empty(n, np.int64)
@@ -125,17 +139,26 @@ def trapezoids(x, y, ring_start, order):
     # so queries near v can start there instead of at the root: most
     # queries are near a vertex (a segment's first end, the wall vertices).
     after_node = np.zeros(n, np.int64)
-    nodes = 1
-    traps = 1
-    crossed = np.empty(cap_t, np.int64)
-    c_east = np.empty(cap_t, np.int64)
-    c_west = np.empty(cap_t, np.int64)
-    c_hi = np.empty(cap_t, np.int64)
-    c_lo = np.empty(cap_t, np.int64)
-    c_leaf = np.empty(cap_t, np.int64)
-    up = np.empty(cap_t, np.int64)
-    down = np.empty(cap_t, np.int64)
-    for s in order:
+    scratch = np.empty((8, cap_t), np.int64)    # the trapezoids one segment crosses
+    return (first, last, east, west, hi, lo, leaf, after_node, scratch, dag,
+            np.array([0, 1, 1], np.int64))
+
+
+@kernel
+def insert_steps(x, y, order, first, last, east, west, hi, lo, leaf, after_node, scratch,
+                 dag, state, budget):
+    """Insert the segments ``order[state[0]:]`` into the map until about
+    ``budget`` trapezoids have been crossed (a bounded call, so that a
+    caller can report progress; ``state`` is updated).  Returns the DAG,
+    a new array when it had to grow."""
+    crossed, c_east, c_west, c_hi = scratch[0], scratch[1], scratch[2], scratch[3]
+    c_lo, c_leaf, up, down = scratch[4], scratch[5], scratch[6], scratch[7]
+    done, nodes, traps = state[0], state[1], state[2]
+    cap = len(dag)
+    work = 0
+    while done < len(order) and work < budget:
+        s = order[done]
+        done += 1
         p, q = first[s], last[s]
         # 1. the trapezoids crossed by s, in sweep order
         k = 0
@@ -221,8 +244,9 @@ def trapezoids(x, y, ring_start, order):
                 nodes += 1
             dag[seg, KIND], dag[seg, KEY] = SEGMENT, s
             dag[seg, BEFORE], dag[seg, AFTER] = leaf[up[i]], leaf[down[i]]
-    return (east[:traps].copy(), west[:traps].copy(), lo[:traps].copy(), hi[:traps].copy(),
-            first, last)
+        work += k + 1
+    state[0], state[1], state[2] = done, nodes, traps
+    return dag
 
 
 @noalloc
@@ -237,8 +261,14 @@ def diagonals(x, y, ring_start, order):
     across each inside trapezoid whose top or bottom vertex is a cusp (lies
     inside the trapezoid's top or bottom side, not at a corner: a merge or a
     split vertex)."""
-    n = len(x)
     east, west, lo, hi, first, last = trapezoids(x, y, ring_start, order)
+    return cusp_diagonals(east, west, lo, hi, first, last)
+
+
+@kernel
+def cusp_diagonals(east, west, lo, hi, first, last):
+    """The diagonals of :func:`diagonals`, from the map (what
+    :func:`trapezoids` returns)."""
     diag = np.empty((len(east), 2), np.int64)
     nd = 0
     for t in range(len(east)):
