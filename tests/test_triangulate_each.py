@@ -108,9 +108,11 @@ def test_missing_and_empty_geometries_warn_once_naming_them():
 def test_progress_is_told_after_each_geometry():
     calls = []
     out = geotri.triangulate_each([shapely.box(0, 0, 1, 1)] * 4,
-                                  progress=lambda f, m: calls.append(f))
+                                  progress=lambda f, m: calls.append((f, m)))
     assert [len(t.validate()) for t in out] == [2] * 4
-    assert calls == [0.25, 0.5, 0.75, 1.0]
+    # (also within each geometry: tests/test_cancel_polygon.py)
+    assert [(f, m) for f, m in calls if m.startswith("triangulated")] == [
+        (k / 4, f"triangulated {k} of 4") for k in range(1, 5)]
 
 
 def test_inputs_are_not_modified():
