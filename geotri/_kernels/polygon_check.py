@@ -20,7 +20,11 @@ share a cell; the tests themselves are exact (``orient2d``).  Then each
 hole's first vertex must lie inside the outer ring and outside every other
 hole (exact crossing-number test; the rings are disjoint, so one vertex
 decides).  Expected O(N) for rings of comparable edge lengths; the grid is
-coarsened when long edges would make the cell lists too big.
+coarsened when long edges would make the cell lists too big.  Spiky rings
+(long edges close together, as a star of 150,000 vertices) defeat it:
+thousands of edges per cell, about 10^9 pair tests, 10-20 s.  A caller
+that reports progress runs the scan in bounded calls (``scan_setup``,
+``scan_steps``) between the door's first and last step.
 
 ``touch_scan`` is the same scan with the contract relaxed to valid OGC
 polygons, whose rings may touch one another at points (see

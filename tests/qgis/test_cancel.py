@@ -41,9 +41,10 @@ class PhaseFeedback:
         return Feedback()
 
 
-def cancel_in_phase(alg, params, start):
+def cancel_in_phase(alg, params, start, end=100.0):
     """Run geotri:alg in a worker thread, cancel once it has spent IN_PHASE
-    seconds past ``start`` percent; returns (seconds from cancel to return,
+    seconds past ``start`` percent (and not yet reached ``end`` percent:
+    still in the phase under test); returns (seconds from cancel to return,
     the exception it ended with)."""
     import processing
     from qgis.core import QgsProcessingContext
@@ -67,6 +68,7 @@ def cancel_in_phase(alg, params, start):
     assert worker.is_alive(), f"{alg} finished before the cancel: make its input bigger"
     canceled = time.perf_counter()
     feedback.cancel()
+    assert feedback.progress() < end, f"{alg} was past {end}% at the cancel"
     worker.join(120)
     took = time.perf_counter() - canceled
     assert not worker.is_alive(), f"{alg} still running 120 s after the cancel"
@@ -158,10 +160,9 @@ def test_cancel_tin_interpolation_of_a_huge_raster(many_points, tmp_path):
 
 # METHOD: (features, vertices each) that take far longer than the test.  Ear
 # clipping (in batches of ear tests), the O(n^2) greedy and the O(n^3)
-# optimal report inside one polygon; the sweeps are one compiled call per
-# polygon (milliseconds at 2,000 vertices), so many polygons; the constrained
-# Delaunay reports between its phases.  (The door's simplicity check is one
-# call too: about 9 s for a spiky ring of 150,000 vertices, hence 40,000.)
+# optimal report inside one polygon; the sweeps take milliseconds at 2,000
+# vertices, so many polygons (one huge polygon: test_cancel_inside_one_huge_
+# spiky_ring); the constrained Delaunay reports between its phases.
 POLYGON_RUNS = {0: (1, 40_000), 1: (120, 2000), 2: (120, 2000), 3: (1, 5000), 4: (1, 10_000),
                 5: (20, 20_000)}
 
@@ -175,4 +176,26 @@ def test_cancel_triangulate_polygons(method):
     took, error = cancel_in_phase("triangulatepolygons",
                                   {"INPUT": layer, "METHOD": method, "OUTPUT": "memory:"},
                                   100 / 6)           # phases 1, 4, 1: triangulating from 17 %
+    assert_canceled_quickly(took, error)
+
+
+# The check of the rings reports in the first fifth of a polygon's share
+# (geotri.polygon.DOOR_SHARE), the sweep in the next 0.72 (the monotone
+# pieces follow): (start, end) percents of the run (phases 1, 4, 1: the
+# polygons from 100 / 6 % to 500 / 6 %) of each.
+POLYGONS = (100 / 6, 4 / 6 * 100)
+IN_THE_CHECK = (POLYGONS[0] + 0.5, POLYGONS[0] + 0.2 * POLYGONS[1])
+IN_THE_SWEEP = (POLYGONS[0] + 0.2 * POLYGONS[1] + 0.5, POLYGONS[0] + 0.92 * POLYGONS[1])
+
+
+@pytest.mark.parametrize("phase", [IN_THE_CHECK, IN_THE_SWEEP], ids=["check", "sweep"])
+@pytest.mark.parametrize("method", [1, 2], ids=["monotone", "seidel"])
+def test_cancel_inside_one_huge_spiky_ring(method, phase):
+    """#20.2: on one spiky ring of 150,000 vertices the check of the rings
+    took about 18 s, the monotone sweep 24 s and Seidel's trapezoidation 2 s,
+    each one compiled call with no progress; now they run in bounded steps."""
+    layer = memory_layer("Polygon", "EPSG:32632", [ring_wkt(150_000)])
+    took, error = cancel_in_phase("triangulatepolygons",
+                                  {"INPUT": layer, "METHOD": method, "OUTPUT": "memory:"},
+                                  *phase)
     assert_canceled_quickly(took, error)
