@@ -159,13 +159,22 @@ def triangulate(source, segments=None, *, holes=None, exterior="auto", tolerance
     out = None
     if tolerance == 0 and progress is None:
         out = _in_one_call(source, segments, holes, exterior)
+    refined = min_angle is not None or max_area is not None or conforming
     if out is None:
         pslg = _pslg.from_input(source, segments)
-        out = _constrained(pslg, _pslg.as_seeds(holes), exterior, tolerance, progress)
-    if min_angle is None and max_area is None and not conforming:
+        out = _constrained(pslg, _pslg.as_seeds(holes), exterior, tolerance,
+                           _scaled(progress, 0.0, 0.5 if refined else 1.0))
+    if not refined:
         return out
     return refine(out, min_angle=min_angle, max_area=max_area, max_steiner=max_steiner,
-                  conforming=conforming, progress=progress)
+                  conforming=conforming, progress=_scaled(progress, 0.5, 1.0))
+
+
+def _scaled(progress, lo, hi):
+    """``progress`` for a step that spans ``lo`` .. ``hi`` of the whole (None: none)."""
+    if progress is None:
+        return None
+    return lambda fraction, message=None: progress(lo + (hi - lo) * fraction, message)
 
 
 def triangulate_each(geometries, *, holes=None, exterior="auto", tolerance=0.0,
@@ -186,7 +195,9 @@ def triangulate_each(geometries, *, holes=None, exterior="auto", tolerance=0.0,
         As in :func:`triangulate`, applied to each geometry (``region`` 0 is
         the geometry itself, so ``max_area={0: a}`` bounds every one).
     progress : callable(fraction, message), optional
-        Called after each geometry.
+        Called after each geometry, and within each between the bounded
+        steps of :func:`triangulate` (its fractions scaled into the
+        geometry's share).
 
     Returns
     -------
@@ -218,10 +229,12 @@ def triangulate_each(geometries, *, holes=None, exterior="auto", tolerance=0.0,
     """
     exterior, tolerance = _check_options(exterior, tolerance)
     seeds = _pslg.as_seeds(holes)
-    quick = _each_in_one_call(geometries, seeds, exterior) if tolerance == 0 else None
+    refined = min_angle is not None or max_area is not None or conforming
+    work = _Work(progress, 2 if refined else 1)
+    quick = _each_in_one_call(geometries, seeds, exterior, work) if tolerance == 0 else None
     done = None if quick is None else np.array([t is not None for t in quick], bool)
     pieces = _pslg.from_each(geometries, done)
-    refined = min_angle is not None or max_area is not None or conforming
+    work.expect(len(pieces))
     out = []
     for i, pslg in enumerate(pieces):
         try:
@@ -229,18 +242,56 @@ def triangulate_each(geometries, *, holes=None, exterior="auto", tolerance=0.0,
             if tri is None and tolerance == 0:
                 tri = _pslg_in_one_call(pslg, seeds, exterior)
             if tri is None:
-                tri = _constrained(pslg, seeds, exterior, tolerance, None)
+                tri = _constrained(pslg, seeds, exterior, tolerance, work.within())
             if pslg is not None:       # features numbered in the whole list
                 np.subtract(tri.region, i, out=tri.region, where=tri.region >= 0)
-            if refined and len(tri):
-                tri = refine(tri, min_angle=min_angle, max_area=max_area,
-                             max_steiner=max_steiner, conforming=conforming)
+                work.triangulated()
+            if refined:
+                if len(tri):
+                    tri = refine(tri, min_angle=min_angle, max_area=max_area,
+                                 max_steiner=max_steiner, conforming=conforming,
+                                 progress=work.within())
+                work.refined()
         except GeotriError as error:
             raise type(error)(f"feature {i}: {error}") from error
         out.append(tri)
-        if progress is not None:
-            progress((i + 1) / len(pieces), f"triangulated {i + 1} of {len(pieces)}")
     return out
+
+
+class _Work:
+    """The progress of ``triangulate_each``: per geometry one unit of work for
+    its CDT (and one for its refinement), counted as they are done (the
+    geometries of one kernel call each go first), so that the fraction only
+    grows."""
+
+    def __init__(self, progress, steps):
+        self.progress, self.steps = progress, steps
+        self.units = self.cdts = self.refinements = 0
+        self.total = self.n = 1
+
+    def expect(self, n_geometries):
+        self.n = n_geometries
+        self.total = max(n_geometries * self.steps, 1)
+
+    def triangulated(self):
+        self.cdts += 1
+        self._advance(f"triangulated {self.cdts} of {self.n}")
+
+    def refined(self):
+        self.refinements += 1
+        self._advance(f"refined {self.refinements} of {self.n}")
+
+    def _advance(self, message):
+        self.units += 1
+        if self.progress is not None:
+            self.progress(self.units / self.total, message)
+
+    def within(self):
+        """``progress`` for the steps of the next unit (None without progress)."""
+        if self.progress is None:
+            return None
+        start = self.units
+        return _scaled(self.progress, start / self.total, (start + 1) / self.total)
 
 
 # --- small, clean input: one kernel call ----------------------------------------
@@ -272,13 +323,20 @@ def _in_one_call(source, segments, holes, exterior):
                          exterior)
 
 
-def _each_in_one_call(geometries, seeds, exterior):
+def _each_in_one_call(geometries, seeds, exterior, work):
     """``_in_one_call`` of each geometry (None where it declined), or None if
-    ``geometries`` is not a list, tuple or array of objects."""
+    ``geometries`` is not a list, tuple or array of objects; ``work`` is
+    told of each one done."""
     if not (isinstance(geometries, (list, tuple))
             or isinstance(geometries, np.ndarray) and geometries.dtype == object):
         return None
-    return [_in_one_call(g, None, seeds, exterior) for g in geometries]
+    work.expect(len(geometries))
+    out = []
+    for g in geometries:
+        out.append(_in_one_call(g, None, seeds, exterior))
+        if out[-1] is not None:
+            work.triangulated()
+    return out
 
 
 def _pslg_in_one_call(pslg, seeds, exterior):
@@ -401,7 +459,7 @@ def _check_options(exterior, tolerance):
 def _constrained(pslg, seeds, exterior, tolerance, progress):
     """The constrained triangulation of a PSLG, cut to its domain (no refinement)."""
     vertex_of_row, first_row, dt = distinct_delaunay(pslg.xy, tolerance, len(pslg.segments),
-                                                    progress)
+                                                    _scaled(progress, 0.0, 0.5))
     xy = pslg.xy if len(first_row) == len(pslg.xy) else pslg.xy[first_row]
     seg, seg_row = _vertex_segments(pslg, vertex_of_row)
     if dt is None:
@@ -409,7 +467,7 @@ def _constrained(pslg, seeds, exterior, tolerance, progress):
         return _empty(pslg, xy, first_row, vertex_of_row)
     try:
         mesh = constrained_mesh(xy, seg, np.arange(len(seg), dtype=np.int64), dt,
-                                progress=progress)
+                                progress=_scaled(progress, 0.5, 1.0))
     except GeotriError:
         _pslg.warn_self_intersections(pslg, stacklevel=4)
         raise
