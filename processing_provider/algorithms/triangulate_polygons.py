@@ -63,7 +63,7 @@ class TriangulatePolygonsAlgorithm(GeotriAlgorithm):
         # All parts' vertices and triangles, written at the end in one pass.
         xys, zs, tris, fids, parts, offset = [], [], [], [], [], 0
         every_part = list(polygon_parts(feats, feedback))
-        pieces = (_delaunay_pieces(geotri, every_part, progress) if method == "delaunay"
+        pieces = (_delaunay_pieces(geotri, every_part, progress, self.log) if method == "delaunay"
                   else _classic_pieces(geotri, polygon, method, every_part, progress))
         for xy, z, tri, fid, part in pieces:
             xys.append(xy)
@@ -92,7 +92,9 @@ def parts_without_overlap(geom, fid, feedback):
     parts overlap, so that no area is triangulated twice."""
     import shapely
     parts = shapely.get_parts(geom)
-    if len(parts) < 2:
+    if len(parts) < 2 or not shapely.is_valid(parts).all():
+        # Invalid parts passed "do not check": GEOS cannot union them, and
+        # geotri judges each one (the even-odd rule, or a refusal).
         return parts
     total = float(shapely.area(parts).sum())
     union = shapely.union_all(parts)
@@ -135,26 +137,28 @@ def _classic_pieces(geotri, polygon, method, every_part, progress):
                np.asarray(tri, dtype=np.int64).reshape(-1, 3), fid, part)
 
 
-def _delaunay_pieces(geotri, every_part, progress):
+def _delaunay_pieces(geotri, every_part, progress, log):
     """As ``_classic_pieces``, by ``geotri.triangulate_each`` calls over batches
     of parts (one call per part cost more in Python than in the kernels; a
-    batch is bounded so that cancel acts between batches); the rings must be
-    valid, as for the other methods."""
-    import shapely
+    batch is bounded so that cancel acts between batches).
+
+    Validity was decided by the bridge under the run's invalid-feature
+    setting; what passes "do not check" is geotri's to judge (even-odd rule).
+    ``log`` (the run's :class:`bridge.RunLog`) names geotri's batch positions
+    in warnings and errors by the parts' feature ids.
+    """
     done, total = 0, max(len(every_part), 1)
     for batch in _batches(every_part):
         progress(done / total)
         polys = np.array([poly for poly, _, _ in batch], dtype=object)
-        bad = np.flatnonzero(~shapely.is_valid(polys))
-        if len(bad):
-            raise QgsProcessingException(f"INPUT feature {batch[bad[0]][1]}: "
-                                         f"{shapely.is_valid_reason(polys[bad[0]])}")
+        log.positions = [f"INPUT fid {fid}" for _, fid, _ in batch]
         try:
             result = geotri.triangulate_each(
                 polys, progress=lambda f, m=None: progress((done + f * len(batch)) / total))
         except geotri.GeotriError as exc:
-            raise QgsProcessingException(f"INPUT (polygon parts in layer order, from part "
-                                         f"{done}): {exc}") from None
+            raise QgsProcessingException(log.named(str(exc))) from None
+        finally:
+            log.positions = None
         for tri, (_, fid, part) in zip(result, batch):
             z = np.full(len(tri.points), np.nan) if tri.z is None else np.asarray(tri.z)
             yield tri.points, z, np.asarray(tri.triangles, dtype=np.int64), fid, part

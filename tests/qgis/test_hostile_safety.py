@@ -3,6 +3,7 @@ and half-written outputs (issue #20, items 1, 5-8 and 16)."""
 import hashlib
 import json
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -215,6 +216,36 @@ def test_no_check_hands_the_geometry_to_geotri():
     # The bow-tie's two triangles, by the even-odd rule geotri warns about.
     assert shapely.area(triangles_of(res["OUTPUT"])).sum() == pytest.approx(5000)
     assert any("even-odd" in w for w in fb.warnings), fb.warnings
+
+
+def test_triangulatepolygons_delaunay_follows_the_invalid_feature_setting():
+    """The bridge alone decides validity: under "do not check" the constrained
+    Delaunay method triangulates a bow-tie by the even-odd rule, as the library
+    does; under the default, "stop", it is refused naming the layer and fid."""
+    from qgis.core import QgsFeatureRequest, QgsProcessingException
+    square = "POLYGON((200 0,300 0,300 100,200 100,200 0))"
+    layer = memory_layer("Polygon", [square, BOW_TIE], "bow")
+    params = {"INPUT": layer, "METHOD": 5, "OUTPUT": "memory:"}
+    fb = Recorder()
+    res = run("triangulatepolygons", params, QgsFeatureRequest.GeometryNoCheck, fb)
+    tris = triangles_of(res["OUTPUT"])
+    by_fid = {}
+    for f, tri in zip(res["OUTPUT"].getFeatures(), tris):
+        by_fid.setdefault(f["src_fid"], []).append(tri)
+    even_odd = shapely.make_valid(shapely.from_wkt(BOW_TIE))      # its two triangles
+    assert len(by_fid[2]) == 2 and res["TRIANGLES"] == 4
+    assert shapely.union_all(by_fid[2]).symmetric_difference(even_odd).area < 1e-9
+    assert any("even-odd" in w and "INPUT fid 2" in w for w in fb.warnings), fb.warnings
+    # Overlapping invalid parts cannot be merged (GEOS refuses): each is triangulated.
+    ties = memory_layer("MultiPolygon", ["MULTIPOLYGON(((0 0,100 100,100 0,0 100,0 0)),"
+                                         "((50 0,150 100,150 0,50 100,50 0)))"])
+    res = run("triangulatepolygons", dict(params, INPUT=ties), QgsFeatureRequest.GeometryNoCheck)
+    assert res["TRIANGLES"] == 4
+    assert sorted(f["part"] for f in res["OUTPUT"].getFeatures()) == [0, 0, 1, 1]
+    with pytest.raises(QgsProcessingException) as info:      # QGIS's default setting
+        run("triangulatepolygons", params, QgsFeatureRequest.GeometryAbortOnInvalid)
+    assert re.search(r"INPUT 'bow'.*invalid geometry \(ids 2\).*feature 2: Self-intersection",
+                     str(info.value)), str(info.value)
 
 
 def test_a_source_parameters_own_setting_wins_over_the_context():
