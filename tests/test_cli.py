@@ -424,18 +424,6 @@ def test_a_failed_run_removes_the_folders_it_made(tmp_path, capsys):
     assert os.listdir(tmp_path) == []
 
 
-@pytest.fixture
-def tiny_disk(tmp_path):
-    folder = tmp_path / "disk"
-    folder.mkdir()
-    if os.geteuid() != 0 or shutil.which("mount") is None or subprocess.run(
-            ["mount", "-t", "tmpfs", "-o", "size=1m", "tmpfs", os.fspath(folder)],
-            capture_output=True).returncode != 0:
-        pytest.skip("cannot mount a small tmpfs here")
-    yield folder
-    subprocess.run(["umount", "-l", os.fspath(folder)], check=True)
-
-
 def test_a_full_disk_exits_2_keeps_the_old_output_and_the_folder_it_had(tiny_disk):
     (tiny_disk / "mesh.gpkg").write_bytes(b"previous")
     done = geotri_process("delaunay", RHINE_POINTS, "-o", "mesh.gpkg", "--overwrite",
@@ -525,6 +513,18 @@ def test_an_output_locked_by_another_program_is_replaced_whole(tmp_path, capsys)
     expected.validate()
     with fiona.open(out) as src:
         assert len(src) == len(expected.triangles)
+
+
+def test_an_input_locked_by_another_program_exits_2_naming_it(tmp_path, capsys,
+                                                              locked_by_another_program):
+    points = write_points_file(tmp_path / "a.gpkg", local_points(20), crs="EPSG:32632")
+    out = tmp_path / "mesh.gpkg"
+    with locked_by_another_program(points):
+        assert run_in_process("delaunay", points, "-o", out) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 1 and err[0].startswith(
+        f"geotri: error: {points}: cannot read it now: another program holds a lock"), err
+    assert not out.exists()
 
 
 def write_lines_file(path, lines, crs="EPSG:32632"):

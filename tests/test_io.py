@@ -206,6 +206,22 @@ def test_corrupt_file(tmp_path):
         read_points(path)
 
 
+def test_a_geopackage_locked_by_a_writer_is_named_busy_not_damaged(tmp_path,
+                                                                    locked_by_another_program):
+    path = xyz_layer(tmp_path / "pts.gpkg")
+    before = read_points(path)
+    with locked_by_another_program(path):
+        for read in (read_points, layer_info):
+            with pytest.raises(InputError) as info:
+                read(path)
+            message = str(info.value)
+            assert message.startswith(f"{path}: cannot read it now: another program holds a "
+                                      "lock on the file"), message
+            assert "damaged" not in message
+    after = read_points(path)                      # readable again once the lock is gone
+    assert np.array_equal(after.xy, before.xy) and np.array_equal(after.z, before.z)
+
+
 def test_wrong_layer_lists_the_available_ones(tmp_path):
     path = xyz_layer(tmp_path / "pts.gpkg", layer="spots")
     with pytest.raises(InputError, match=r"layer 'nope' not found; available layers: 'spots'"):
@@ -630,20 +646,6 @@ def test_temporaries_of_dead_processes_are_removed(tmp_path):
     write_2dm(tmp_path / "m.2dm", tiny_tin())
     kept = sorted(["m.2dm", names["alive"], names["other host"], names["not geotri's"]])
     assert listing(tmp_path) == kept
-
-
-@pytest.fixture
-def tiny_disk(tmp_path):
-    """A 1 MB file system (tmpfs; needs root) to fill up."""
-    folder = tmp_path / "disk"
-    folder.mkdir()
-    if os.geteuid() != 0 or shutil.which("mount") is None or subprocess.run(
-            ["mount", "-t", "tmpfs", "-o", "size=1m", "tmpfs", os.fspath(folder)],
-            capture_output=True).returncode != 0:
-        pytest.skip("cannot mount a small tmpfs here")
-    yield folder
-    # lazily: GDAL may still hold the deleted temporary of a failed write open
-    subprocess.run(["umount", "-l", os.fspath(folder)], check=True)
 
 
 @pytest.mark.parametrize("writer", ["triangles", "tin", "2dm", "raster", "png"])

@@ -12,6 +12,8 @@ the arcs when pyogrio reads them (shapely cannot hold curves).
 from __future__ import annotations
 
 import os
+import pathlib
+import sqlite3
 import warnings
 from dataclasses import dataclass
 
@@ -276,8 +278,43 @@ def _list_layers(path):
     try:
         return fiona.listlayers(path)
     except (fiona.errors.FionaError, OSError) as exc:
-        raise InputError(f"{path}: cannot read it as a vector file "
-                         f"(not a format GDAL knows, or damaged): {exc}") from None
+        raise _unreadable(path, path, "cannot read it as a vector file "
+                          f"(not a format GDAL knows, or damaged): {exc}") from None
+
+
+def _unreadable(path, where, problem):
+    """The InputError of a failed read at ``where``: ``problem``, unless the
+    file is an SQLite one (GeoPackage) that another program holds locked.
+
+    GDAL's own error then says only that the dataset failed to open, which
+    reads as a damaged file; it is a busy one, and a later run can read it.
+    """
+    if _locked_sqlite(path):
+        return InputError(f"{where}: cannot read it now: another program holds a lock on "
+                          "the file (an open write transaction); try again when it has finished")
+    return InputError(f"{where}: {problem}")
+
+
+def _locked_sqlite(path):
+    """Is ``path`` a local SQLite file that another connection has locked?"""
+    if not _is_local(path):
+        return False
+    try:
+        with open(path, "rb") as file:
+            if file.read(16) != b"SQLite format 3\x00":
+                return False
+        # Read-only and without waiting: only the lock itself is asked about.
+        db = sqlite3.connect(pathlib.Path(path).absolute().as_uri() + "?mode=ro",
+                             uri=True, timeout=0)
+    except (OSError, sqlite3.Error):
+        return False
+    try:
+        db.execute("SELECT count(*) FROM sqlite_master").fetchone()
+        return False
+    except sqlite3.OperationalError as exc:
+        return "locked" in str(exc)
+    finally:
+        db.close()
 
 
 def _is_local(path):
@@ -310,7 +347,7 @@ def _open(path, name):
     try:
         return fiona.open(path, layer=name)
     except (fiona.errors.FionaError, OSError) as exc:
-        raise InputError(f"{path}, layer '{name}': cannot open it: {exc}") from None
+        raise _unreadable(path, f"{path}, layer '{name}'", f"cannot open it: {exc}") from None
 
 
 def _crs_of(src):
@@ -365,7 +402,7 @@ def _read_columns(path, name, z_field, where):
         geoms = shapely.from_wkb(wkb)
     except (pyogrio.errors.DataSourceError, pyogrio.errors.DataLayerError,
             pyogrio.errors.FieldError, shapely.errors.GEOSException) as exc:
-        raise InputError(f"{where}: cannot read its features: {exc}") from None
+        raise _unreadable(path, where, f"cannot read its features: {exc}") from None
     fids = np.asarray(fids, dtype=np.int64)
     if z_field is None:
         return fids, geoms, None
