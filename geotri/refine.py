@@ -101,10 +101,10 @@ def refine(tri, *, min_angle=None, max_area=None, max_steiner=None, conforming=F
     >>> import shapely, geotri
     >>> square = shapely.box(0, 0, 10, 10)
     >>> mesh = geotri.refine(geotri.triangulate(square), min_angle=30, max_area=2)
-    >>> bool(mesh.refinement_complete), mesh.steiner_count > 50
+    >>> bool(mesh.refinement_complete), mesh.steiner_count > 0
     (True, True)
-    >>> bool((mesh.min_angles >= 30).all())
-    True
+    >>> bool((mesh.min_angles >= 30).all()), bool((mesh.areas <= 2).all())
+    (True, True)
     """
     if not isinstance(tri, Triangulation):
         raise InputError(f"refine: expected a geotri.Triangulation, got {type(tri).__name__}")

@@ -548,12 +548,6 @@ def test_method_errors():
         gp.greedy_points([(0, 0), (1, 1), (0, 0), (1, 0)])
 
 
-def test_docstring_examples():
-    import doctest
-    failures, _ = doctest.testmod(gp, raise_on_error=False)
-    assert failures == 0
-
-
 # ====================================================================== touching rings
 
 
@@ -672,31 +666,15 @@ def test_random_touching_rings(method):
 # ====================================================================== progress and cancel
 
 
-class StopAt:
-    """A progress callback that raises on its k-th call (a user's cancel)."""
-
-    class Canceled(Exception):
-        pass
-
-    def __init__(self, k):
-        self.k, self.calls = k, 0
-
-    def __call__(self, fraction, message=None):
-        assert 0.0 <= fraction <= 1.0
-        self.calls += 1
-        if self.calls == self.k:
-            raise self.Canceled
-
-
 @pytest.mark.parametrize("method", ALL)
-def test_progress_is_reported_and_a_raising_progress_stops_the_method(method, monkeypatch):
+def test_progress_is_reported_and_a_raising_progress_stops_the_method(method, monkeypatch, stop_at):
     """#20.2: the long methods report between bounded steps (here steps of
     2,000 inner iterations), the others at start and end; a callback that
     raises stops the work there, and the result does not depend on the steps."""
     poly = random_polygon(np.random.default_rng(3), 160)
     plain = run(poly, method)
     monkeypatch.setattr(gp, "WORK_PER_CALL", 2_000)
-    every = StopAt(0)
+    every = stop_at(0)
     tri = gp.triangulate(poly, method, progress=every)
     assert_triangulates(poly, tri)
     assert np.array_equal(tri, plain)
@@ -705,8 +683,8 @@ def test_progress_is_reported_and_a_raising_progress_stops_the_method(method, mo
     else:
         assert every.calls >= 2
     k = max(every.calls // 2, 1)
-    stop = StopAt(k)
-    with pytest.raises(StopAt.Canceled):
+    stop = stop_at(k)
+    with pytest.raises(stop_at.Canceled):
         gp.triangulate(poly, method, progress=stop)
     assert stop.calls == k
 

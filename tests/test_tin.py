@@ -523,34 +523,18 @@ def test_raster_agrees_with_interpolate():
     assert grid.x0 <= pts[:, 0].min() and grid.y0 >= pts[:, 1].max()
 
 
-class StopAt:
-    """A progress callback that raises on its k-th call (a user's cancel)."""
-
-    class Canceled(Exception):
-        pass
-
-    def __init__(self, k):
-        self.k, self.calls = k, 0
-
-    def __call__(self, fraction, message=None):
-        assert 0.0 <= fraction <= 1.0
-        self.calls += 1
-        if self.calls == self.k:
-            raise self.Canceled
-
-
-def test_raster_is_sampled_in_blocks_and_a_raising_progress_stops_it(monkeypatch):
+def test_raster_is_sampled_in_blocks_and_a_raising_progress_stops_it(monkeypatch, stop_at):
     """#20.3: a cancel (progress raising) acts between blocks of rows."""
     import geotri.tin as tinmod
     monkeypatch.setattr(tinmod, "CHUNK_CELLS", 1000)
     tin = build_tin(random_points(300, seed=15)).validate()
-    every = StopAt(0)
+    every = stop_at(0)
     grid = tin.to_raster(1.0, progress=every)          # 100 x 100 cells, blocks of 10 rows
     assert every.calls == 10
     cx, cy = grid.cell_centres()
     assert np.array_equal(grid.values, tin.interpolate(cx, cy), equal_nan=True)
-    stop = StopAt(3)
-    with pytest.raises(StopAt.Canceled):
+    stop = stop_at(3)
+    with pytest.raises(stop_at.Canceled):
         tin.to_raster(1.0, progress=stop)
     assert stop.calls == 3
 
@@ -617,13 +601,13 @@ def test_contours_refuse_absurd_level_counts_with_the_count():
     assert 10_000 < len(np.unique(fine.levels)) <= 20_000
 
 
-def test_contours_report_each_level_and_a_raising_progress_stops_them():
+def test_contours_report_each_level_and_a_raising_progress_stops_them(stop_at):
     tin = build_tin(random_points(200, seed=14)).validate()
-    every = StopAt(0)
+    every = stop_at(0)
     tin.contours(interval=1.0, progress=every)
     assert every.calls == math.floor(tin.z.max()) - math.ceil(tin.z.min()) + 1 > 40
-    stop = StopAt(5)
-    with pytest.raises(StopAt.Canceled):
+    stop = stop_at(5)
+    with pytest.raises(stop_at.Canceled):
         tin.contours(interval=1.0, progress=stop)
     assert stop.calls == 5
 
@@ -727,17 +711,17 @@ def test_nan_z_in_a_3d_breakline_is_refused_naming_feature_and_vertex():
     build_tin(pts, soft_breaklines=layer).validate()
 
 
-def test_a_raising_progress_stops_the_delaunay_sweep_of_a_tin(monkeypatch):
+def test_a_raising_progress_stops_the_delaunay_sweep_of_a_tin(monkeypatch, stop_at):
     """#20.2: build_tin passes its progress to the sweep (points only: the
     plain Delaunay path), which reports between chunks of points."""
     from geotri._kernels import delaunay_sweep as sweep
     monkeypatch.setattr(sweep, "POINTS_PER_CALL", 100)
     pts = random_points(1000, seed=16)
-    every = StopAt(0)
+    every = stop_at(0)
     tin = build_tin(pts, progress=every).validate()
     assert every.calls == 10
     assert np.array_equal(tin.triangles, build_tin(pts).validate().triangles)
-    stop = StopAt(2)
-    with pytest.raises(StopAt.Canceled):
+    stop = stop_at(2)
+    with pytest.raises(stop_at.Canceled):
         build_tin(pts, progress=stop)
     assert stop.calls == 2
