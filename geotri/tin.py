@@ -692,15 +692,15 @@ def _surface_z(hard_xy, hard_z, hard_seg, query_xy):
     out = np.full(len(query_xy), np.nan)
     if len(query_xy) == 0:
         return out, np.zeros(0, bool)
-    if len(hard_xy) >= 3:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")   # degenerate hard data: nearest below
-            surface = _triangulate(np.column_stack([hard_xy, hard_z]), hard_seg, None,
-                                   False, None)
-        if len(surface):
-            values, _ = _Locator(surface.points, surface.triangles, surface.z)(
-                query_xy[:, 0], query_xy[:, 1])
-            out[:] = values
+    # Degenerate hard data has no surface (every query takes the nearest z);
+    # it is not triangulated at all, rather than triangulated with its
+    # warning silenced: warning filters are process-wide, and QGIS runs
+    # algorithms on several threads at once.
+    if _spans_an_area(hard_xy):
+        surface = _triangulate(np.column_stack([hard_xy, hard_z]), hard_seg, None, False, None)
+        values, _ = _Locator(surface.points, surface.triangles, surface.z)(
+            query_xy[:, 0], query_xy[:, 1])
+        out[:] = values
     outside = np.isnan(out)
     missing = np.flatnonzero(outside)
     if len(missing) and len(hard_xy):
@@ -709,6 +709,14 @@ def _surface_z(hard_xy, hard_z, hard_seg, query_xy):
         _, first = np.unique(pairs[0], return_index=True)
         out[missing[pairs[0][first]]] = hard_z[pairs[1][first]]
     return out, outside
+
+
+def _spans_an_area(xy):
+    """Are three of the points ``xy`` not collinear (by the exact orientation)?"""
+    if len(xy) < 3:
+        return False
+    other = np.flatnonzero((xy != xy[0]).any(axis=1))
+    return len(other) > 0 and bool((orient2d(xy[0], xy[other[0]], xy) != 0).any())
 
 
 class ExtrapolatedZWarning(GeotriWarning):

@@ -150,6 +150,43 @@ def test_soft_breakline_vertices_take_the_surface_z():
     assert math.isclose(length, soft.length, rel_tol=1e-9)
 
 
+def test_the_surface_z_of_soft_vertices_leaves_other_threads_warnings_alone(monkeypatch):
+    """The surface that gives soft vertices their z is built without touching
+    the process-wide warning filters: a warning issued meanwhile on another
+    thread (QGIS runs algorithms in threads) is not lost."""
+    import threading
+    import geotri.tin as tinmod
+    calls = []
+
+    def triangulate_while_another_thread_warns(*args):
+        other = threading.Thread(target=warnings.warn,
+                                 args=(f"from another thread {len(calls)}",))
+        other.start()
+        other.join()
+        calls.append(args)
+        return real(*args)
+
+    real = tinmod._triangulate
+    monkeypatch.setattr(tinmod, "_triangulate", triangulate_while_another_thread_warns)
+    soft = shapely.LineString([(10, 10), (40, 80), (90, 30)])
+    with warnings.catch_warnings(record=True) as seen:
+        warnings.simplefilter("always")
+        build_tin(random_points(200, seed=8), soft_breaklines=[soft]).validate()
+    assert len(calls) == 2                # the TIN, then the surface of the points
+    assert [str(w.message) for w in seen] == ["from another thread 0", "from another thread 1"]
+
+
+def test_soft_vertices_beyond_collinear_points_take_the_nearest_z_with_one_warning():
+    """Collinear hard data has no surface: nothing is triangulated for it, so
+    no degenerate-input warning either; the soft vertices take the nearest z."""
+    pts = np.array([[0, 0, 1.0], [10, 0, 2.0], [20, 0, 3.0]])
+    with warnings.catch_warnings(record=True) as seen:
+        warnings.simplefilter("always")
+        tin = build_tin(pts, soft_breaklines=[shapely.LineString([(0, 5), (20, 5)])]).validate()
+    assert [type(w.message) for w in seen] == [ExtrapolatedZWarning]
+    assert np.array_equal(tin.points[3:], [[0, 5], [20, 5]]) and np.array_equal(tin.z[3:], [1, 3])
+
+
 def test_a_2d_breakline_is_soft():
     tin = build_tin(SQUARE, breaklines=[shapely.LineString([(1, 1), (9, 8)])]).validate()
     assert (tin.vertex_kind == SOFT).sum() == 2
