@@ -8,18 +8,43 @@ import sys
 import pytest
 
 
+def _mounted_tmpfs(folder, options):
+    """Mount a tmpfs with ``options`` on ``folder``; False where that cannot be done."""
+    return os.geteuid() == 0 and shutil.which("mount") is not None and subprocess.run(
+        ["mount", "-t", "tmpfs", "-o", options, "tmpfs", os.fspath(folder)],
+        capture_output=True).returncode == 0
+
+
+def _unmount(folder):
+    # lazily: GDAL may still hold the deleted temporary of a failed write open
+    subprocess.run(["umount", "-l", os.fspath(folder)], check=True)
+
+
 @pytest.fixture
 def tiny_disk(tmp_path):
     """A 1 MB file system (tmpfs; needs root) to fill up."""
     folder = tmp_path / "disk"
     folder.mkdir()
-    if os.geteuid() != 0 or shutil.which("mount") is None or subprocess.run(
-            ["mount", "-t", "tmpfs", "-o", "size=1m", "tmpfs", os.fspath(folder)],
-            capture_output=True).returncode != 0:
+    if not _mounted_tmpfs(folder, "size=1m"):
         pytest.skip("cannot mount a small tmpfs here")
     yield folder
-    # lazily: GDAL may still hold the deleted temporary of a failed write open
-    subprocess.run(["umount", "-l", os.fspath(folder)], check=True)
+    _unmount(folder)
+
+
+@pytest.fixture
+def read_only_folder(tmp_path):
+    """A folder nobody may write into: a read-only tmpfs as root, else mode 555."""
+    folder = tmp_path / "locked"
+    folder.mkdir()
+    if os.geteuid() != 0:
+        folder.chmod(0o555)
+        yield folder
+        folder.chmod(0o755)
+        return
+    if not _mounted_tmpfs(folder, "ro,size=64k"):
+        pytest.skip("cannot make a read-only folder here")
+    yield folder
+    _unmount(folder)
 
 
 # Holds an exclusive SQLite transaction on argv[1] until its stdin closes.

@@ -1,6 +1,5 @@
 """The geotri command line: exit codes, messages, and real outputs."""
 import os
-import shutil
 import signal
 import subprocess
 import sys
@@ -355,23 +354,6 @@ def run_in_process(*argv):
 
 
 # --- every option and every output place is checked before any work ------------
-
-@pytest.fixture
-def read_only_folder(tmp_path):
-    folder = tmp_path / "locked"
-    folder.mkdir()
-    if os.geteuid() != 0:
-        folder.chmod(0o555)
-        yield folder
-        folder.chmod(0o755)
-        return
-    if shutil.which("mount") is None or subprocess.run(
-            ["mount", "-t", "tmpfs", "-o", "ro,size=64k", "tmpfs", os.fspath(folder)],
-            capture_output=True).returncode != 0:
-        pytest.skip("cannot make a read-only folder here")
-    yield folder
-    subprocess.run(["umount", "-l", os.fspath(folder)], check=True)
-
 
 BAD_LATE_OPTIONS = {
     "cell size 0": (["--raster", "{tmp}/d.tif", "--cell-size", "0"], "--cell-size: expected a number above 0"),

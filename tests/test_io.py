@@ -6,7 +6,6 @@ mocked except, in one test, a fiona method made to fail half-way.
 import math
 import os
 import re
-import shutil
 import subprocess
 import sys
 import warnings
