@@ -3,6 +3,7 @@
 Every fixture is a real file written with fiona into tmp_path; nothing is
 mocked except, in one test, a fiona method made to fail half-way.
 """
+import contextlib
 import math
 import os
 import re
@@ -629,6 +630,35 @@ def test_any_member_of_a_shapefile_counts_as_existing(tmp_path, sidecar):
     # Replaced as a whole: no stale member (an old .qix index) survives.
     assert listing(tmp_path) == ["out.cpg", "out.dbf", "out.prj", "out.shp", "out.shx"]
     assert len(fids_in(tmp_path / "out.shp")) == len(tri.triangles)
+
+
+# Dies inside a write transaction on argv[1]: SQLite leaves a hot journal.
+_DIES_WRITING = """
+import os, sqlite3, sys
+db = sqlite3.connect(sys.argv[1], isolation_level=None)
+db.execute("PRAGMA cache_size=1")
+db.execute("BEGIN")
+db.execute("CREATE TABLE junk(x)")
+db.executemany("INSERT INTO junk VALUES (?)", [(os.urandom(500),) for _ in range(2000)])
+os._exit(1)
+"""
+
+
+def test_an_old_journal_and_statistics_do_not_outlive_the_file_they_belong_to(tmp_path):
+    """SQLite would roll the old file's hot journal back into the new file."""
+    path = tmp_path / "mesh.gpkg"
+    write_triangles(path, random_triangulation(30), "EPSG:32632")
+    subprocess.run([sys.executable, "-c", _DIES_WRITING, os.fspath(path)])
+    assert (tmp_path / "mesh.gpkg-journal").stat().st_size > 0
+    (tmp_path / "mesh.gpkg.aux.xml").write_text("<PAMDataset>old statistics</PAMDataset>")
+    new = random_triangulation(200, seed=2)
+    write_triangles(path, new, "EPSG:32632", overwrite=True)
+    import sqlite3
+    with contextlib.closing(sqlite3.connect(path)) as db:      # "malformed" before
+        assert db.execute("PRAGMA integrity_check").fetchall() == [("ok",)]
+    assert listing(tmp_path) == ["mesh.gpkg"]
+    with fiona.open(path) as src:
+        assert len(src) == len(new.triangles)
 
 
 def test_temporaries_of_dead_processes_are_removed(tmp_path):

@@ -18,6 +18,10 @@ Committing a file:
 * with ``overwrite`` the new file replaces the old one with ``os.replace``;
   the old one is kept (hard-linked) in the temporary folder until the whole
   set is committed, so a failure later in the set can put it back.
+* an old SQLite journal (``-journal``, ``-wal``, ``-shm``) or GDAL statistics
+  file (``.aux.xml``) next to the final name is set aside the same way: it
+  belongs to the file being replaced, and SQLite would apply the journal to
+  the new one.
 
 Temporary folders are named ``.NAME.geotri-HOST-PID-XXXXXXXX.tmp``.  A
 process that is killed cannot remove its own; whenever geotri writes into
@@ -49,6 +53,12 @@ __all__ = ["output_set", "atomic_path", "check_target", "check_writable_folder",
 # would point at wrong records).
 SHAPEFILE_PARTS = (".shp", ".shx", ".dbf", ".prj", ".cpg", ".qix", ".sbn",
                    ".sbx", ".qpj", ".shp.xml")
+
+# Files SQLite (a GeoPackage) and GDAL keep next to a dataset, named after it.
+# An old one must not outlive the file it belongs to: SQLite would roll a
+# hot journal of the old file back into the new one (corrupting it), and GDAL
+# would show the old file's statistics.
+_SIDECARS = ("-journal", "-wal", "-shm", ".aux.xml")
 
 _HOST = re.sub(r"[^A-Za-z0-9-]", "", socket.gethostname())[:32]
 _TEMPORARY = re.compile(r"^\..+\.geotri-(?P<host>[A-Za-z0-9-]*)-(?P<pid>\d+)-[a-z0-9_]+\.tmp$")
@@ -402,6 +412,8 @@ def _commit_one(entry, undo):
     target_folder = os.path.dirname(entry.path)
     names = entry.members()
     try:
+        for stale in _stale_sidecars(target_folder, names):
+            _set_aside(stale, entry, undo)
         if entry.overwrite:
             for stale in shapefile_members(entry.path, entry.parts):
                 if os.path.basename(stale) not in names:
@@ -419,6 +431,17 @@ def _commit_one(entry, undo):
                        entry.path, undo)
     except OSError as exc:
         raise write_failure(entry.path, exc) from exc
+
+
+def _stale_sidecars(folder, names):
+    """The sidecar files (`_SIDECARS`) in `folder` of the files `names` (that are not new files)."""
+    found = []
+    for name in names:
+        for suffix in _SIDECARS:
+            path = os.path.join(folder, name + suffix)
+            if name + suffix not in names and os.path.lexists(path):
+                found.append(path)
+    return found
 
 
 def _claim(source, target, path, undo):
