@@ -70,3 +70,41 @@ def pytest_unconfigure(config):
         sys.stdout.flush()
         sys.stderr.flush()
         os._exit(config.geotri_exit_status)
+
+
+@pytest.fixture
+def recording_feedback(qgis_app):
+    """A factory of feedback objects that record what a run reports.
+
+    ``recording_feedback()`` is a QgsProcessingFeedback keeping ``values``
+    (progress), ``infos``, ``warnings`` and ``errors``;
+    ``recording_feedback(cancel_when)`` also cancels the run at the first
+    progress value for which ``cancel_when(value)`` is true.
+    """
+    from qgis.core import QgsProcessingFeedback
+
+    class Recording(QgsProcessingFeedback):
+        def __init__(self, cancel_when=None):
+            super().__init__()
+            self.cancel_when = cancel_when
+            self.values, self.infos, self.warnings, self.errors = [], [], [], []
+
+        def setProgress(self, value):
+            self.values.append(value)
+            super().setProgress(value)
+            if self.cancel_when is not None and self.cancel_when(value):
+                self.cancel()
+
+        def pushInfo(self, text):
+            self.infos.append(text)
+            super().pushInfo(text)
+
+        def pushWarning(self, text):
+            self.warnings.append(text)
+            super().pushWarning(text)
+
+        def reportError(self, text, fatal=False):
+            self.errors.append(text)
+            super().reportError(text, fatal)
+
+    return Recording

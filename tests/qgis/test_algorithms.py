@@ -85,30 +85,6 @@ def point_layer(xy, z=None, crs="EPSG:4326", field=False):
     return memory_layer("Point", crs, wkts, [("h", "double")], [(float(h),) for h in z])
 
 
-class RecordingFeedback:
-    """A QgsProcessingFeedback that records progress and can cancel at a given call."""
-
-    def __new__(cls, cancel_at=None):
-        from qgis.core import QgsProcessingFeedback
-
-        class Feedback(QgsProcessingFeedback):
-            def __init__(self):
-                super().__init__()
-                self.values, self.warnings = [], []
-
-            def setProgress(self, value):
-                self.values.append(value)
-                super().setProgress(value)
-                if cancel_at is not None and len(self.values) >= cancel_at:
-                    self.cancel()
-
-            def pushWarning(self, text):
-                self.warnings.append(text)
-                super().pushWarning(text)
-
-        return Feedback()
-
-
 # --- provider -----------------------------------------------------------------
 
 def test_provider_lists_every_algorithm_with_help():
@@ -144,12 +120,12 @@ def test_plugin_class_factory_registers_and_unloads():
 
 # --- delaunay -----------------------------------------------------------------
 
-def test_delaunay_geographic_points_go_to_utm_and_match_scipy(tmp_path):
+def test_delaunay_geographic_points_go_to_utm_and_match_scipy(tmp_path, recording_feedback):
     from qgis.core import QgsVectorLayer, QgsWkbTypes
     from scipy.spatial import Delaunay
     xy, z = random_points(300)
     layer = point_layer(xy, z)
-    fb = RecordingFeedback()
+    fb = recording_feedback()
     res = run("delaunay", {"INPUT": layer, "OUTPUT": str(tmp_path / "d.gpkg")}, fb)
     out = QgsVectorLayer(res["OUTPUT"], "d", "ogr")
     assert out.isValid() and out.crs().authid() == "EPSG:32632"
@@ -200,24 +176,24 @@ def test_delaunay_bad_input_says_why():
                          "OUTPUT": "memory:"})
 
 
-def test_null_geometries_are_skipped_and_named():
+def test_null_geometries_are_skipped_and_named(recording_feedback):
     wkts = ["POINT (0 0)", None, "POINT (10 0)", "POINT (0 10)", "POINT (10 10)"]
     layer = memory_layer("Point", "EPSG:3857", wkts)
-    fb = RecordingFeedback()
+    fb = recording_feedback()
     res = run("delaunay", {"INPUT": layer, "OUTPUT": "memory:"}, fb)
     assert res["TRIANGLES"] == 2
     assert any("ids 2" in w for w in fb.warnings), fb.warnings
 
 
-def test_cancel_before_and_during_a_run():
+def test_cancel_before_and_during_a_run(recording_feedback):
     from qgis.core import QgsProcessingException
     xy, z = random_points(2000, seed=3)
     layer = point_layer(xy, z)
-    fb = RecordingFeedback()
+    fb = recording_feedback()
     fb.cancel()
     with pytest.raises(QgsProcessingException, match="Canceled"):
         run("delaunay", {"INPUT": layer, "OUTPUT": "memory:"}, fb)
-    fb = RecordingFeedback(cancel_at=2)
+    fb = recording_feedback(cancel_when=lambda value: len(fb.values) >= 2)
     with pytest.raises(QgsProcessingException, match="Canceled"):
         run("buildtin", {"INPUT": layer, "OUTPUT": "memory:"}, fb)
 
@@ -280,7 +256,7 @@ def plane_points(n, seed=0):
     return xy, plane(xy[:, 0], xy[:, 1])
 
 
-def test_buildtin_all_outputs(tmp_path):
+def test_buildtin_all_outputs(tmp_path, recording_feedback):
     from qgis.core import QgsMeshLayer, QgsRasterLayer, QgsVectorLayer, QgsWkbTypes
     xy, z = plane_points(400)
     points = point_layer(xy, z, crs="EPSG:32632", field=True)
@@ -296,7 +272,7 @@ def test_buildtin_all_outputs(tmp_path):
                 f"{x0 + 600} {y0 + 300}, {x0 + 600} {y0 + 200}))")
     boundary = memory_layer("Polygon", "EPSG:32632", [boundary_wkt])
     holes = memory_layer("Polygon", "EPSG:32632", [hole_wkt])
-    fb = RecordingFeedback()
+    fb = recording_feedback()
     res = run("buildtin", {
         "INPUT": points, "Z_FIELD": "h", "BREAKLINES": [hard], "SOFT_BREAKLINES": [soft],
         "BOUNDARY": boundary, "HOLES": [holes], "CROSSING_Z": 2,

@@ -33,26 +33,6 @@ def memory(kind, crs, wkts, fields=()):
     return layer
 
 
-class Feedback:
-    def __new__(cls):
-        from qgis.core import QgsProcessingFeedback
-
-        class Recording(QgsProcessingFeedback):
-            def __init__(self):
-                super().__init__()
-                self.warnings, self.values = [], []
-
-            def pushWarning(self, text):
-                self.warnings.append(text)
-                super().pushWarning(text)
-
-            def setProgress(self, value):
-                self.values.append(value)
-                super().setProgress(value)
-
-        return Recording()
-
-
 def sink_layer(kind, spec):
     """A memory layer with the fields of ``spec`` (bridge.make_fields) to write into."""
     from qgis.core import QgsVectorLayer
@@ -62,7 +42,7 @@ def sink_layer(kind, spec):
     return layer
 
 
-def test_write_features_in_chunks_keeps_order_geometry_and_attributes():
+def test_write_features_in_chunks_keeps_order_geometry_and_attributes(recording_feedback):
     from qgis.core import NULL, QgsWkbTypes
     b = bridge()
     rng = np.random.default_rng(4)
@@ -74,7 +54,7 @@ def test_write_features_in_chunks_keeps_order_geometry_and_attributes():
     name = np.array(["a", "bb", ""] * 8 + ["x"], dtype=object)
     spec = [("id", "int"), ("big", "int"), ("value", "double"), ("name", "string")]
     layer = sink_layer("PolygonZ", spec)
-    fb = Feedback()
+    fb = recording_feedback()
     table = b.attribute_table(np.arange(25), np.arange(25) * 10**12, value, name)
     b.write_features(layer.dataProvider(), b.triangle_records(points, z, tri), table, fb,
                      progress=fb.setProgress, chunk=4)      # 7 chunks, the last of 1
@@ -121,14 +101,14 @@ def test_records_of_each_geometry_type_match_qgis_wkt():
             assert bytes(expected.asWkb()) == records.wkb(i)      # the same bytes as QGIS's
 
 
-def test_read_features_skips_null_and_empty_and_keeps_fids():
+def test_read_features_skips_null_and_empty_and_keeps_fids(recording_feedback):
     from qgis.core import QgsCoordinateReferenceSystem, QgsProcessingContext, \
         QgsProcessingFeatureSource
     b = bridge()
     wkts = ["POINT (1 2)", None, "POINT EMPTY", "POINT (3 4)", None, "POINT (5 6)"]
     layer = memory("Point", "EPSG:32632", wkts)
     context = QgsProcessingContext()
-    fb = Feedback()
+    fb = recording_feedback()
     feats = b.read_features(QgsProcessingFeatureSource(layer, context),
                             QgsCoordinateReferenceSystem("EPSG:32632"), context, fb, "INPUT",
                             chunk=2)
@@ -137,7 +117,7 @@ def test_read_features_skips_null_and_empty_and_keeps_fids():
     assert any("skipped 3" in w and "ids 2, 3, 5" in w for w in fb.warnings), fb.warnings
 
 
-def test_read_features_replaces_curves_by_line_segments_with_a_warning():
+def test_read_features_replaces_curves_by_line_segments_with_a_warning(recording_feedback):
     # shapely cannot hold curves: from_wkb raised NotImplementedError.
     from qgis.core import QgsCoordinateReferenceSystem, QgsProcessingContext, \
         QgsProcessingFeatureSource
@@ -148,7 +128,7 @@ def test_read_features_replaces_curves_by_line_segments_with_a_warning():
             "(50 0, 30 0))))"]
     layer = memory("MultiSurface", "EPSG:32632", wkts)
     context = QgsProcessingContext()
-    fb = Feedback()
+    fb = recording_feedback()
     feats = b.read_features(QgsProcessingFeatureSource(layer, context),
                             QgsCoordinateReferenceSystem("EPSG:32632"), context, fb, "INPUT")
     assert feats.fids.tolist() == [1, 2, 3]
@@ -160,7 +140,7 @@ def test_read_features_replaces_curves_by_line_segments_with_a_warning():
         "segmentize, at most 1 degree of arc each): ids 2, 3"], fb.warnings
 
 
-def test_read_features_reprojects_like_qgsgeometry_transform():
+def test_read_features_reprojects_like_qgsgeometry_transform(recording_feedback):
     from qgis.core import (QgsCoordinateReferenceSystem, QgsCoordinateTransform, QgsGeometry,
                            QgsProcessingContext, QgsProcessingFeatureSource)
     b = bridge()
@@ -171,7 +151,7 @@ def test_read_features_reprojects_like_qgsgeometry_transform():
     context = QgsProcessingContext()
     utm = QgsCoordinateReferenceSystem("EPSG:32632")
     feats = b.read_features(QgsProcessingFeatureSource(layer, context), utm, context,
-                            Feedback(), "INPUT", chunk=7)
+                            recording_feedback(), "INPUT", chunk=7)
     xform = QgsCoordinateTransform(QgsCoordinateReferenceSystem("EPSG:4326"), utm,
                                    context.transformContext())
     assert feats.fids.tolist() == list(range(1, 51))

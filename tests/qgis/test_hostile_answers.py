@@ -17,30 +17,6 @@ pytestmark = pytest.mark.usefixtures("qgis_app")
 X0, Y0 = 400_000, 5_500_000
 
 
-def recording_feedback():
-    """A QgsProcessingFeedback that keeps every info, warning and error line."""
-    from qgis.core import QgsProcessingFeedback
-
-    class Feedback(QgsProcessingFeedback):
-        def __init__(self):
-            super().__init__()
-            self.infos, self.warnings, self.errors = [], [], []
-
-        def pushInfo(self, text):
-            self.infos.append(text)
-            super().pushInfo(text)
-
-        def pushWarning(self, text):
-            self.warnings.append(text)
-            super().pushWarning(text)
-
-        def reportError(self, text, fatal=False):
-            self.errors.append(text)
-            super().reportError(text, fatal)
-
-    return Feedback()
-
-
 def refused(alg, params, match):
     from qgis.core import QgsProcessingException
     with pytest.raises(QgsProcessingException, match=match) as info:
@@ -88,7 +64,7 @@ def test_geographic_working_crs_is_still_refused():
 @pytest.mark.parametrize("lon, lat, zone", [(7.2, 50.1, "EPSG:32632"), (-70.5, -33.4, "EPSG:32719"),
                                             (15.0, 86.0, "EPSG:5041"),
                                             (10.0, -82.0, "EPSG:5042")])
-def test_utm_and_ups_zone_choice(lon, lat, zone):
+def test_utm_and_ups_zone_choice(lon, lat, zone, recording_feedback):
     xy, _ = random_points(12, lon=lon, lat=lat, span=0.2)
     fb = recording_feedback()
     res = run("delaunay", {"INPUT": point_layer(xy), "OUTPUT": "memory:"}, fb)
@@ -112,7 +88,7 @@ def _library_flags_far_boundary():
     return any(issubclass(w.category, GeotriWarning) for w in caught)
 
 
-def test_boundary_away_from_the_points_reaches_the_log_or_fails():
+def test_boundary_away_from_the_points_reaches_the_log_or_fails(recording_feedback):
     if not _library_flags_far_boundary():
         pytest.xfail("this geotri does not yet flag a boundary outside the points "
                      "(the library side of finding 10)")
@@ -144,7 +120,7 @@ def z_at_centre(triangles):
     return v[(v[:, 0] == X0 + 50) & (v[:, 1] == Y0 + 50), 2]
 
 
-def test_buildtin_reports_merged_z_and_follows_merge_z():
+def test_buildtin_reports_merged_z_and_follows_merge_z(recording_feedback):
     fb = recording_feedback()
     res = run("buildtin", {"INPUT": duplicate_points(), "OUTPUT": "memory:"}, fb)
     tris, _ = shapes(res["OUTPUT"])
@@ -159,7 +135,7 @@ def test_buildtin_reports_merged_z_and_follows_merge_z():
             "different z|conflict")
 
 
-def test_point_on_a_breakline_vertex_follows_the_rules():
+def test_point_on_a_breakline_vertex_follows_the_rules(recording_feedback):
     points = tin_points(30)
     line = memory_layer("LineStringZ", "EPSG:32632", [
         f"LINESTRING Z ({X0 + 100} {Y0 + 500} 10, {X0 + 500} {Y0 + 500} 10, "
@@ -181,7 +157,7 @@ def test_point_on_a_breakline_vertex_follows_the_rules():
     assert re.search(r"z (50, 10|10, 50) from", report[0])
 
 
-def test_breakline_crossings_are_counted_with_first_places():
+def test_breakline_crossings_are_counted_with_first_places(recording_feedback):
     points = tin_points(30)
     lines = memory_layer("LineStringZ", "EPSG:32632", [
         f"LINESTRING Z ({X0 + 100} {Y0 + 300} 10, {X0 + 900} {Y0 + 300} 10)",
@@ -199,7 +175,7 @@ def test_breakline_crossings_are_counted_with_first_places():
         assert report[0].count("->") == 3
 
 
-def test_delaunay_reports_duplicate_points_with_different_z():
+def test_delaunay_reports_duplicate_points_with_different_z(recording_feedback):
     fb = recording_feedback()
     res = run("delaunay", {"INPUT": duplicate_points(), "OUTPUT": "memory:"}, fb)
     tris, attrs = shapes(res["OUTPUT"])
@@ -220,7 +196,7 @@ def test_delaunay_names_layer_and_fid_of_a_point_without_z():
 # --- 12: overlapping parts of one MultiPolygon -------------------------------------
 
 @pytest.mark.parametrize("method", [0, 5])
-def test_overlapping_multipolygon_parts_are_unioned_with_a_warning(method):
+def test_overlapping_multipolygon_parts_are_unioned_with_a_warning(method, recording_feedback):
     multi = ("MULTIPOLYGON (((0 0, 60 0, 60 60, 0 60, 0 0)), "
              "((40 40, 100 40, 100 100, 40 100, 40 40)))")
     layer = memory_layer("MultiPolygon", "EPSG:32632", [None, multi])
@@ -236,7 +212,7 @@ def test_overlapping_multipolygon_parts_are_unioned_with_a_warning(method):
 
 # --- 13: layers without a CRS, and reprojection failures ---------------------------
 
-def test_breaklines_without_crs_are_taken_in_the_input_crs():
+def test_breaklines_without_crs_are_taken_in_the_input_crs(recording_feedback):
     xy, z = random_points(40, lon=7.0, lat=50.0, span=0.1)
     points = point_layer(xy, z)                                   # EPSG:4326
     line = memory_layer("LineStringZ", "", ["LINESTRING Z (7.02 50.05 120, 7.08 50.05 120)"])
@@ -256,7 +232,7 @@ def test_breaklines_without_crs_are_taken_in_the_input_crs():
     assert near.sum() == 1 and v[near, 2] == 120
 
 
-def test_boundary_without_crs_is_taken_in_the_input_crs():
+def test_boundary_without_crs_is_taken_in_the_input_crs(recording_feedback):
     xy, z = random_points(60, lon=7.0, lat=50.0, span=0.1)
     boundary = memory_layer("Polygon", "", [
         "POLYGON ((7.02 50.02, 7.08 50.02, 7.08 50.08, 7.02 50.08, 7.02 50.02))"])
@@ -269,7 +245,7 @@ def test_boundary_without_crs_is_taken_in_the_input_crs():
     assert 4000 ** 2 < area < 7000 ** 2       # about 4.3 km x 6.7 km, not 0.06 m²
 
 
-def test_input_without_crs_is_taken_in_the_working_crs():
+def test_input_without_crs_is_taken_in_the_working_crs(recording_feedback):
     xy, z = plane_points(20)
     layer = point_layer(xy, z, crs="")
     fb = recording_feedback()
@@ -420,7 +396,7 @@ def test_raster_format_follows_the_extension(tmp_path):
         assert not (tmp_path / name).exists()
 
 
-def test_extent_outside_the_data_warns():
+def test_extent_outside_the_data_warns(recording_feedback):
     fb = recording_feedback()
     run("tininterpolation", {"INPUT": tin_points(), "CELL_SIZE": 50,
                              "EXTENT": f"{X0 + 5000},{X0 + 6000},{Y0},{Y0 + 1000} [EPSG:32632]",
@@ -435,7 +411,7 @@ def test_extent_outside_the_data_warns():
 
 # --- 15: messages name QGIS's ids; warnings captured per run -------------------------
 
-def test_constraineddelaunay_warnings_name_layer_and_fid():
+def test_constraineddelaunay_warnings_name_layer_and_fid(recording_feedback):
     polygons = memory_layer("Polygon", "EPSG:32632", [
         "POLYGON ((0 0, 100 0, 100 100, 0 100, 0 0))", "POLYGON ((200 0, 300 0, 300 100, "
         "200 100, 200 0))"])
@@ -521,7 +497,7 @@ def test_warnings_of_three_runs_at_once_land_in_their_own_log():
         assert len(mine) == 1 and f"min_angle {angle:g}" in mine[0], logs
 
 
-def test_same_warning_twice_in_a_row_is_logged_both_times():
+def test_same_warning_twice_in_a_row_is_logged_both_times(recording_feedback):
     for _ in range(2):
         fb = recording_feedback()
         run("constraineddelaunay", {"INPUT": square(), "MIN_ANGLE": 34.5, "MAX_STEINER": 50,

@@ -24,6 +24,18 @@ def feature_collection(path, geoms, props=None):
     return str(path)
 
 
+def tin_sources(folder):
+    """GeoJSON files of 200 points near lon 7, lat 50 (z = 100 + 10 lon in field h)
+    and of one 3D breakline at z 170 among them."""
+    rng = np.random.default_rng(3)
+    xy = 0.01 * rng.random((200, 2)) + [7.0, 50.0]
+    points = feature_collection(folder / "tin_points.geojson", shapely.points(xy),
+                                [{"h": float(100 + 10 * x)} for x, _ in xy])
+    line = feature_collection(folder / "tin_line.geojson", [shapely.LineString(
+        [(7.002, 50.002, 170.0), (7.008, 50.008, 170.0)])])
+    return points, line
+
+
 @pytest.fixture(scope="module")
 def env(tmp_path_factory, plugins_dir):
     """qgis_process environment: throwaway profile, our plugin enabled, geotri importable."""
@@ -94,12 +106,7 @@ def test_delaunay_and_constrained_runs(env, tmp_path):
 
 def test_buildtin_and_tininterpolation_runs(env, tmp_path):
     from osgeo import gdal
-    rng = np.random.default_rng(3)
-    xy = 0.01 * rng.random((200, 2)) + [7.0, 50.0]
-    src = feature_collection(tmp_path / "p.geojson", shapely.points(xy),
-                             [{"h": float(100 + 10 * x)} for x, _ in xy])
-    line = feature_collection(tmp_path / "l.geojson", [shapely.LineString(
-        [(7.002, 50.002, 170.0), (7.008, 50.008, 170.0)])])
+    src, line = tin_sources(tmp_path)
     res = run_json(env, "buildtin", INPUT=src, Z_FIELD="h", BREAKLINES=line,
                    OUTPUT=tmp_path / "t.gpkg", NODES=tmp_path / "n.gpkg",
                    MESH=tmp_path / "t.2dm", RASTER=tmp_path / "t.tif", CELL_SIZE=50)
@@ -179,12 +186,7 @@ def test_qgis_install_into_a_profile_then_run(tmp_path):
                              shapely.points([(7, 50), (7.1, 50), (7, 50.1), (7.1, 50.1)]))
     res = run_json(env, "delaunay", INPUT=src, OUTPUT=tmp_path / "d.gpkg")
     assert res["results"]["TRIANGLES"] == 2
-    rng = np.random.default_rng(3)
-    xy = 0.01 * rng.random((200, 2)) + [7.0, 50.0]
-    pts = feature_collection(tmp_path / "z.geojson", shapely.points(xy),
-                             [{"h": float(100 + 10 * x)} for x, _ in xy])
-    line = feature_collection(tmp_path / "l.geojson", [shapely.LineString(
-        [(7.002, 50.002, 170.0), (7.008, 50.008, 170.0)])])
+    pts, line = tin_sources(tmp_path)
     res = run_json(env, "buildtin", INPUT=pts, Z_FIELD="h", BREAKLINES=line, MIN_ANGLE=20,
                    OUTPUT=tmp_path / "t.gpkg", RASTER=tmp_path / "t.tif", CELL_SIZE=50,
                    CONTOURS=tmp_path / "k.gpkg", CONTOUR_INTERVAL=0.01,
