@@ -4,18 +4,20 @@ QGIS opens a file sink on its final path, replacing what was there, the
 moment ``parameterAsSink`` is called, and the algorithms write MESH and
 RASTER files themselves.  A run that then failed or was canceled used to
 leave a destroyed, half-written or locked file (a GeoPackage and its
-``-journal``).  Here every file output goes to a hidden staging folder next
-to its destination, under its own name (so a GeoPackage's table is named
-as usual); :meth:`Outputs.commit` moves all of them into place once the
-whole run has succeeded, :meth:`Outputs.discard` deletes them.
+``-journal``).  Here every file output is staged by the library's output set
+(:mod:`geotri.io.outputs`, as for the ``geotri`` command): written into a
+temporary folder next to its destination (``.NAME.geotri-HOST-PID-XXXXXXXX.tmp``),
+under its own name (so a GeoPackage's table is named as usual).
+:meth:`Outputs.commit` moves all of them into place once the whole run has
+succeeded, putting the replaced files back if one cannot be moved;
+:meth:`Outputs.discard` deletes them.  The temporaries of a QGIS that was
+killed are removed by the next run that writes into their folder.
 
 Only plain file paths are staged.  ``memory:``/``TEMPORARY_OUTPUT`` sinks and
 provider URIs (``ogr:dbname=… table=…``, ``postgres:…``) go to QGIS as given.
 """
 import os
 import re
-import shutil
-import uuid
 
 from qgis.core import (QgsProcessingException, QgsProcessingOutputLayerDefinition,
                        QgsProcessingParameterFeatureSink, QgsProcessingParameterFeatureSource,
@@ -25,10 +27,6 @@ from qgis.core import (QgsProcessingException, QgsProcessingOutputLayerDefinitio
                        QgsProviderRegistry)
 
 from . import bridge
-
-# Files a dataset leaves next to itself; stale ones of the replaced file are removed.
-_SIDECARS = ("-journal", "-wal", "-shm", ".aux.xml")
-_SHAPEFILE_PARTS = (".shx", ".dbf", ".prj", ".cpg", ".qpj", ".qix", ".sbn", ".sbx", ".shp.xml")
 
 
 def plain_path(value):
@@ -63,7 +61,7 @@ class Outputs:
 
     def __init__(self, alg, parameters, context):
         self.alg, self.parameters, self.context = alg, parameters, context
-        self.staging = {}       # destination folder -> its staging folder
+        self.files = None       # the geotri.io output set, made at the first staged file
         self.sinks = []         # StagedSink, closed before the files move
         self.renamed = {}       # staged path or id -> final one
 
@@ -117,9 +115,17 @@ class Outputs:
 
     def staged_file(self, path):
         """A path in the staging folder to write ``path`` to; moved there on commit."""
+        # geotri.io.outputs needs no GDAL binding (geotri.io loads its modules lazily).
+        from geotri.io.outputs import SHAPEFILE_PARTS, OutputSet
         final = os.path.abspath(path)
-        folder, base = os.path.split(final)
-        staged = os.path.join(self._staging_folder(folder), base)
+        if self.files is None:
+            self.files = OutputSet()
+        shapefile = os.path.splitext(final)[1].lower() == ".shp"
+        # QGIS replaces what it writes to: every output overwrites.  Whatever
+        # the format, all the files QGIS writes move (an .asc's .prj, a .tab's
+        # .dat ...); the stale parts of an old shapefile are set aside.
+        staged = self.files.stage(final, overwrite=True, every_file=True,
+                                  parts=SHAPEFILE_PARTS if shapefile else ())
         self.renamed[staged] = final
         return staged
 
@@ -148,13 +154,6 @@ class Outputs:
         self.sinks.append(staged_sink)
         return staged_sink, final_id
 
-    def _staging_folder(self, folder):
-        if folder not in self.staging:
-            staging = os.path.join(folder, f".geotri-{uuid.uuid4().hex[:12]}")
-            os.mkdir(staging)
-            self.staging[folder] = staging
-        return self.staging[folder]
-
     def _load_on_completion_as(self, staged_id, final_id):
         """The dialog's "open output file" loads the final file, not the staged one."""
         layers = self.context.layersToLoadOnCompletion()
@@ -170,22 +169,18 @@ class Outputs:
         return self.renamed.get(value, value) if isinstance(value, str) else value
 
     def commit(self):
-        """Close every sink and move every staged file onto its final name."""
+        """Close every sink and move every staged file onto its final name, or none."""
         self._close_sinks()
-        for folder, staging in self.staging.items():
-            bases = os.listdir(staging)
-            _remove_stale_sidecars(folder, bases)
-            for base in bases:
-                os.replace(os.path.join(staging, base), os.path.join(folder, base))
-            os.rmdir(staging)
-        self.staging = {}
+        if self.files is not None:
+            self.files.finish()
+            self.files = None
 
     def discard(self):
         """Close every sink and delete whatever was staged: the destinations stay as they were."""
         self._close_sinks()
-        for staging in self.staging.values():
-            shutil.rmtree(staging, ignore_errors=True)
-        self.staging = {}
+        if self.files is not None:
+            self.files.discard()
+            self.files = None
 
     def _close_sinks(self):
         for sink in self.sinks:
@@ -235,20 +230,3 @@ def _check_extension(definition, name, path):
         raise QgsProcessingException(
             f"{name}: cannot write a .{extension} file; use "
             + ", ".join(f".{e}" for e in allowed))
-
-
-def _remove_stale_sidecars(folder, bases):
-    """Delete what the files being replaced left next to them (a journal, old statistics).
-
-    ``bases`` are the names of the new files, which are not stale.
-    """
-    stale = set()
-    for base in bases:
-        stale.update(base + s for s in _SIDECARS)
-        stem, extension = os.path.splitext(base)
-        if extension.lower() == ".shp":
-            stale.update(stem + s for s in _SHAPEFILE_PARTS)
-    for name in stale - set(bases):
-        path = os.path.join(folder, name)
-        if os.path.isfile(path):
-            os.remove(path)

@@ -661,6 +661,22 @@ def test_an_old_journal_and_statistics_do_not_outlive_the_file_they_belong_to(tm
         assert len(src) == len(new.triangles)
 
 
+def test_every_file_a_writer_leaves_moves_when_asked(tmp_path):
+    """What the QGIS plugin asks for: QGIS writes companions (an .asc's .prj)
+    that geotri does not know; the old main file is replaced, the rest kept."""
+    from geotri.io.outputs import OutputSet
+    (tmp_path / "dem.asc").write_text("old grid")
+    (tmp_path / "other.prj").write_text("not dem's")
+    files = OutputSet()
+    staged = files.stage(os.fspath(tmp_path / "dem.asc"), overwrite=True, every_file=True)
+    Path(staged).write_text("new grid")
+    Path(staged).with_suffix(".prj").write_text("new projection")
+    files.finish()
+    assert listing(tmp_path) == ["dem.asc", "dem.prj", "other.prj"]
+    assert (tmp_path / "dem.asc").read_text() == "new grid"
+    assert (tmp_path / "dem.prj").read_text() == "new projection"
+
+
 def test_temporaries_of_dead_processes_are_removed(tmp_path):
     ended = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
                            capture_output=True, text=True, check=True)

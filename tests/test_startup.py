@@ -32,6 +32,27 @@ def test_import_geotri_loads_no_kernels_nor_heavy_modules():
     assert "geotri.tin" not in loaded and "geotri.polygon" not in loaded
 
 
+def test_the_output_sets_load_no_gdal_binding():
+    """The QGIS plugin stages its files with geotri.io.outputs: importing it must
+    not bring fiona's, pyogrio's or rasterio's GDAL into QGIS."""
+    loaded = modules_after("import geotri.io.outputs")
+    # Nor pyproj: its PROJ beside QGIS's crashes qgis_process at exit.
+    assert {m for m in loaded if m.split(".")[0] in {"fiona", "pyogrio", "rasterio",
+                                                     "osgeo", "pyproj"}} == set()
+    assert "geotri.io.read" not in loaded and "geotri.io.write" not in loaded
+
+
+def test_geotri_io_names_load_with_their_module():
+    import geotri.io
+    names = json.loads(fresh_python("from geotri.io import *\nimport json\n"
+                                    "print(json.dumps(sorted(k for k in dir() if k[0] != '_')))"))
+    assert set(geotri.io.__all__) <= set(names)
+    assert callable(geotri.io.reproject) and callable(geotri.io.write_tin)
+    # The function, also after its submodule was loaded on another way.
+    assert json.loads(fresh_python("import geotri.io.tin, geotri.io, json\n"
+                                   "print(json.dumps(callable(geotri.io.reproject)))"))
+
+
 def test_a_first_call_loads_only_the_kernels_it_needs():
     loaded = modules_after("import geotri\ngeotri.delaunay([[0, 0], [1, 0], [0, 1]]).validate()")
     assert "numba" in loaded and "geotri._kernels.delaunay_sweep" in loaded

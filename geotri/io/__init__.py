@@ -5,6 +5,10 @@ vector files (anything fiona reads: GeoPackage, shapefile, GeoJSON,
 FlatGeobuf, ...) into coordinate arrays in a projected working CRS and
 writes triangulations back, atomically.
 
+Its submodules load when a name of theirs is first used: ``geotri.io.outputs``
+(the output sets) needs no GDAL binding, so the QGIS plugin can stage its
+files with it without bringing fiona's GDAL into QGIS.
+
 Examples
 --------
 >>> import geotri
@@ -14,17 +18,24 @@ Examples
 >>> write_triangles("out/rhine.gpkg", tri, pts.crs, overwrite=True)
 'out/rhine.gpkg'
 """
-from geotri.io.plot import plot_mesh
-from geotri.io.read import (LINES, POLYGONS, FeatureLayer, LayerInfo, PointLayer, layer_info,
-                            read_features,
-                            read_points)
-from geotri.io.reproject import (as_crs, project_features, project_layer, reproject,
-                                 reproject_geometries, working_crs)
-from geotri.io.write import (atomic_path, check_file_output, check_output, driver_for,
-                             output_set, tin_layer_paths, write_2dm, write_contours,
-                             write_points, write_raster, write_tin, write_triangles)
-from geotri.io.tin import (LayerSpec, build_tin_from_files, build_tin_from_inputs,
-                           check_raster_size, parse_layer_spec, raster_in_crs, read_tin_inputs)
+import importlib
+import sys
+import types
+
+# Public name -> the submodule that defines it.
+_HOMES = {
+    "plot": ("plot_mesh",),
+    "read": ("LINES", "POLYGONS", "FeatureLayer", "LayerInfo", "PointLayer", "layer_info",
+             "read_features", "read_points"),
+    "reproject": ("as_crs", "project_features", "project_layer", "reproject", "reproject_geometries",
+                  "working_crs"),
+    "write": ("atomic_path", "check_file_output", "check_output", "driver_for", "output_set",
+              "tin_layer_paths", "write_2dm", "write_contours", "write_points", "write_raster",
+              "write_tin", "write_triangles"),
+    "tin": ("LayerSpec", "build_tin_from_files", "build_tin_from_inputs", "check_raster_size",
+            "parse_layer_spec", "raster_in_crs", "read_tin_inputs"),
+}
+_HOME_OF = {name: module for module, names in _HOMES.items() for name in names}
 
 __all__ = [
     "PointLayer", "LayerInfo", "read_points", "layer_info",
@@ -36,3 +47,33 @@ __all__ = [
     "LayerSpec", "parse_layer_spec", "read_tin_inputs", "build_tin_from_files",
     "build_tin_from_inputs", "raster_in_crs", "check_raster_size",
 ]
+
+
+class _Package(types.ModuleType):
+    """``geotri.io.reproject`` is the function, not the submodule of that name.
+
+    Python binds a submodule to its package's attribute once it is imported;
+    importing geotri.io.reproject eagerly here would settle the clash, but it
+    loads pyproj, whose PROJ beside QGIS's crashes qgis_process at its exit.
+    """
+
+    def __setattr__(self, name, value):
+        if name == "reproject" and isinstance(value, types.ModuleType):
+            value = value.reproject
+        super().__setattr__(name, value)
+
+
+sys.modules[__name__].__class__ = _Package
+
+
+def __getattr__(name):
+    # PEP 562: called only for names not bound yet; each is bound on first use.
+    if name not in _HOME_OF:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"{__name__}.{_HOME_OF[name]}"), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__))

@@ -113,10 +113,15 @@ class OutputSet:
         self.staged = []
         self.committed = []
 
-    def stage(self, path, overwrite=False, parts=()):
-        """A temporary path to write `path` to; moved into place at commit."""
+    def stage(self, path, overwrite=False, parts=(), every_file=False):
+        """A temporary path to write `path` to; moved into place at commit.
+
+        `parts`: as for :func:`atomic_path`.  With `every_file`, every file
+        the writer leaves in the temporary folder moves (a writer whose
+        format's companion files are not known here: QGIS's).
+        """
         folder = _make_temp_folder(path)
-        self.staged.append(_Staged(path, folder, overwrite, tuple(parts)))
+        self.staged.append(_Staged(path, folder, overwrite, tuple(parts), every_file))
         return os.path.join(folder, os.path.basename(path))
 
     def discard(self):
@@ -134,17 +139,21 @@ class OutputSet:
 
 
 class _Staged:
-    def __init__(self, path, folder, overwrite, parts):
+    def __init__(self, path, folder, overwrite, parts, every_file=False):
         self.path, self.folder, self.overwrite, self.parts = path, folder, overwrite, parts
+        self.every_file = every_file
 
     def members(self):
         """Names of the finished files, the main one last (readers look for it)."""
         main = os.path.basename(self.path)
-        if not self.parts:
+        if self.every_file:
+            names = os.listdir(self.folder)
+        elif not self.parts:
             return [main]
-        stem = os.path.splitext(main)[0]
-        names = [name for name in os.listdir(self.folder)
-                 if _part_of(name, stem, self.parts)]
+        else:
+            stem = os.path.splitext(main)[0]
+            names = [name for name in os.listdir(self.folder)
+                     if _part_of(name, stem, self.parts)]
         return sorted(names, key=lambda name: (name == main, name))
 
 

@@ -42,34 +42,6 @@ def run(alg, params, check=None, feedback=None):
                           feedback=feedback or QgsProcessingFeedback())
 
 
-class Recorder:
-    """A QgsProcessingFeedback recording progress, info and warnings; it can cancel."""
-
-    def __new__(cls, cancel_when=None):
-        from qgis.core import QgsProcessingFeedback
-
-        class Feedback(QgsProcessingFeedback):
-            def __init__(self):
-                super().__init__()
-                self.values, self.infos, self.warnings = [], [], []
-
-            def setProgress(self, value):
-                self.values.append(value)
-                super().setProgress(value)
-                if cancel_when is not None and cancel_when(value):
-                    self.cancel()
-
-            def pushInfo(self, text):
-                self.infos.append(text)
-                super().pushInfo(text)
-
-            def pushWarning(self, text):
-                self.warnings.append(text)
-                super().pushWarning(text)
-
-        return Feedback()
-
-
 def tin_points(n, seed=0):
     rng = np.random.default_rng(seed)
     xy = rng.random((n, 2)) * 1000 + [400_000, 5_500_000]
@@ -188,11 +160,11 @@ def test_an_invalid_geometry_leaves_the_interpreter_sound(parameter, plugins_dir
     assert result["triangles"] == 2 and result["area"] == pytest.approx(10_000)
 
 
-def test_skip_invalid_drops_the_feature_with_a_warning():
+def test_skip_invalid_drops_the_feature_with_a_warning(recording_feedback):
     from qgis.core import QgsFeatureRequest
     square = "POLYGON((200 0,300 0,300 100,200 100,200 0))"
     layer = memory_layer("Polygon", [square, BOW_TIE], "mixed")
-    fb = Recorder()
+    fb = recording_feedback()
     res = run("constraineddelaunay", {"INPUT": layer, "OUTPUT": "memory:"},
               QgsFeatureRequest.GeometrySkipInvalid, fb)
     tris = triangles_of(res["OUTPUT"])
@@ -202,7 +174,7 @@ def test_skip_invalid_drops_the_feature_with_a_warning():
         fb.warnings
 
 
-def test_no_check_hands_the_geometry_to_geotri():
+def test_no_check_hands_the_geometry_to_geotri(recording_feedback):
     """"Do not check": geotri's own validation decides, not the bridge."""
     from qgis.core import QgsFeatureRequest, QgsProcessingException
     layer = memory_layer("Polygon", [BOW_TIE], "bow")
@@ -210,7 +182,7 @@ def test_no_check_hands_the_geometry_to_geotri():
                        match=r"^INPUT feature 1: exterior is not simple"):
         run("triangulatepolygons", {"INPUT": layer, "OUTPUT": "memory:"},
             QgsFeatureRequest.GeometryNoCheck)
-    fb = Recorder()
+    fb = recording_feedback()
     res = run("constraineddelaunay", {"INPUT": layer, "OUTPUT": "memory:"},
               QgsFeatureRequest.GeometryNoCheck, fb)
     # The bow-tie's two triangles, by the even-odd rule geotri warns about.
@@ -218,7 +190,7 @@ def test_no_check_hands_the_geometry_to_geotri():
     assert any("even-odd" in w for w in fb.warnings), fb.warnings
 
 
-def test_triangulatepolygons_delaunay_follows_the_invalid_feature_setting():
+def test_triangulatepolygons_delaunay_follows_the_invalid_feature_setting(recording_feedback):
     """The bridge alone decides validity: under "do not check" the constrained
     Delaunay method triangulates a bow-tie by the even-odd rule, as the library
     does; under the default, "stop", it is refused naming the layer and fid."""
@@ -226,7 +198,7 @@ def test_triangulatepolygons_delaunay_follows_the_invalid_feature_setting():
     square = "POLYGON((200 0,300 0,300 100,200 100,200 0))"
     layer = memory_layer("Polygon", [square, BOW_TIE], "bow")
     params = {"INPUT": layer, "METHOD": 5, "OUTPUT": "memory:"}
-    fb = Recorder()
+    fb = recording_feedback()
     res = run("triangulatepolygons", params, QgsFeatureRequest.GeometryNoCheck, fb)
     tris = triangles_of(res["OUTPUT"])
     by_fid = {}
@@ -277,9 +249,9 @@ CIRCLE = "CURVEPOLYGON(CIRCULARSTRING(0 0,100 0,0 0))"          # a circle of ra
 
 
 @pytest.mark.parametrize("wkt", [CIRCLE, f"MULTISURFACE({CIRCLE})"])
-def test_curved_polygons_are_segmentized_with_a_message(wkt):
+def test_curved_polygons_are_segmentized_with_a_message(wkt, recording_feedback):
     layer = memory_layer("Polygon", [wkt], "round")
-    fb = Recorder()
+    fb = recording_feedback()
     res = run("constraineddelaunay", {"INPUT": layer, "OUTPUT": "memory:"}, feedback=fb)
     tris = triangles_of(res["OUTPUT"])
     area = float(shapely.area(tris).sum())
@@ -291,10 +263,10 @@ def test_curved_polygons_are_segmentized_with_a_message(wkt):
         fb.warnings
 
 
-def test_curved_breaklines_are_segmentized():
+def test_curved_breaklines_are_segmentized(recording_feedback):
     square = "POLYGON((0 0,100 0,100 100,0 100,0 0))"
     lines = memory_layer("LineString", ["CIRCULARSTRING(10 50,50 90,90 50)"], "arc")
-    fb = Recorder()
+    fb = recording_feedback()
     res = run("constraineddelaunay", {"INPUT": memory_layer("Polygon", [square]),
                                       "BREAKLINES": [lines], "OUTPUT": "memory:"}, feedback=fb)
     tris = triangles_of(res["OUTPUT"])
@@ -361,7 +333,7 @@ def test_an_output_naming_an_input_file_is_refused(tmp_path):
 # --- 7. partial outputs -------------------------------------------------------------
 
 @pytest.mark.parametrize("where", ["missing", "file"])
-def test_an_unwritable_mesh_fails_first_and_leaves_nothing(tmp_path, where):
+def test_an_unwritable_mesh_fails_first_and_leaves_nothing(tmp_path, where, recording_feedback):
     from qgis.core import QgsProcessingException
     if where == "file":
         (tmp_path / "plain").write_text("not a folder")
@@ -369,7 +341,7 @@ def test_an_unwritable_mesh_fails_first_and_leaves_nothing(tmp_path, where):
     else:
         mesh, problem = tmp_path / "missing" / "m.2dm", "does not exist"
     before = sorted(os.listdir(tmp_path))
-    fb = Recorder()
+    fb = recording_feedback()
     with pytest.raises(QgsProcessingException) as err:
         run("buildtin", {"INPUT": memory_layer("PointZ", tin_points(50)),
                          "OUTPUT": str(tmp_path / "tin.gpkg"),
@@ -393,7 +365,7 @@ def test_an_output_with_a_wrong_extension_is_refused(tmp_path, name, value, expe
     assert os.listdir(tmp_path) == []
 
 
-def test_a_cancel_while_writing_a_geopackage_leaves_the_old_file(tmp_path):
+def test_a_cancel_while_writing_a_geopackage_leaves_the_old_file(tmp_path, recording_feedback):
     from qgis.core import QgsProcessingException
     out = tmp_path / "tin.gpkg"
     before = write_gpkg(out, "Polygon", ["POLYGON((0 0,1 0,1 1,0 0))"] * 9)
@@ -408,7 +380,7 @@ def test_a_cancel_while_writing_a_geopackage_leaves_the_old_file(tmp_path):
             return False
         return state["built"] is not None and value > state["built"]
 
-    fb = Recorder(cancel_when)
+    fb = recording_feedback(cancel_when)
     points = memory_layer("PointZ", tin_points(12_000, seed=1))
     with pytest.raises(QgsProcessingException, match="Canceled"):
         run("buildtin", {"INPUT": points, "OUTPUT": str(out),
@@ -419,9 +391,9 @@ def test_a_cancel_while_writing_a_geopackage_leaves_the_old_file(tmp_path):
 
 # --- 16. progress while writing ---------------------------------------------------------
 
-def test_progress_is_reported_while_edges_and_nodes_are_written():
+def test_progress_is_reported_while_edges_and_nodes_are_written(recording_feedback):
     points = tin_points(8000, seed=2)
-    plain, full = Recorder(), Recorder()
+    plain, full = recording_feedback(), recording_feedback()
     res = run("buildtin", {"INPUT": memory_layer("PointZ", points), "OUTPUT": "memory:"},
               feedback=plain)
     res2 = run("buildtin", {"INPUT": memory_layer("PointZ", points), "OUTPUT": "memory:",
@@ -471,4 +443,47 @@ def test_a_shapefile_output_moves_with_its_parts_and_drops_stale_ones(tmp_path):
     names = sorted(os.listdir(tmp_path))
     assert "tri.qix" not in names and "tri.gpkg" in names
     assert {"tri.shp", "tri.shx", "tri.dbf", "tri.prj"} <= set(names)
-    assert not [n for n in names if n.startswith(".geotri-")]
+    assert not [n for n in names if ".geotri-" in n]
+
+
+def test_a_killed_runs_temporaries_are_removed_by_the_next_run(tmp_path):
+    """The provider stages with geotri.io's output sets: temporaries named by
+    host and pid, those of a dead process removed when a run writes there."""
+    from geotri.io.outputs import _HOST
+    ended = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
+                           capture_output=True, text=True, check=True)
+    dead = tmp_path / f".tri.gpkg.geotri-{_HOST}-{int(ended.stdout)}-abcd1234.tmp"
+    alive = tmp_path / f".tri.gpkg.geotri-{_HOST}-{os.getppid()}-abcd1234.tmp"
+    for folder in (dead, alive):
+        folder.mkdir()
+        (folder / "tri.gpkg").write_bytes(b"partial")
+    square = "POLYGON((0 0,100 0,100 100,0 100,0 0))"
+    res = run("constraineddelaunay", {"INPUT": memory_layer("Polygon", [square]),
+                                      "OUTPUT": str(tmp_path / "tri.gpkg")})
+    assert res["TRIANGLES"] == 2 and gpkg_count(tmp_path / "tri.gpkg") == 2
+    assert sorted(os.listdir(tmp_path)) == sorted([alive.name, "tri.gpkg"])
+
+
+def test_when_one_output_cannot_be_moved_into_place_the_others_are_put_back(
+        tmp_path, recording_feedback):
+    """All outputs of a run or none: EDGES meets a folder at its name (made
+    after the checks), so the OUTPUT that replaced its old file goes back."""
+    from qgis.core import QgsProcessingException
+    (tmp_path / "a").mkdir()
+    (tmp_path / "b").mkdir()
+    out, edges = tmp_path / "a" / "tin.gpkg", tmp_path / "b" / "edges.gpkg"
+    before = write_gpkg(out, "Polygon", ["POLYGON((0 0,1 0,1 1,0 0))"] * 3)
+
+    def block_edges(value):
+        if not edges.exists():
+            edges.mkdir()                   # the run has started: checks are done
+        return False
+
+    with pytest.raises(QgsProcessingException,
+                       match=r"cannot write .*edges\.gpkg: .*[Ii]s a directory"):
+        run("buildtin", {"INPUT": memory_layer("PointZ", tin_points(200)),
+                         "OUTPUT": str(out), "EDGES": str(edges)},
+            feedback=recording_feedback(block_edges))
+    assert digest(out) == before and gpkg_count(out) == 3
+    assert os.listdir(tmp_path / "a") == ["tin.gpkg"]
+    assert os.listdir(tmp_path / "b") == ["edges.gpkg"]         # the folder in the way
