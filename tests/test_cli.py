@@ -1,6 +1,5 @@
 """The geotri command line: exit codes, messages, and real outputs."""
 import os
-import shutil
 import signal
 import subprocess
 import sys
@@ -356,23 +355,6 @@ def run_in_process(*argv):
 
 # --- every option and every output place is checked before any work ------------
 
-@pytest.fixture
-def read_only_folder(tmp_path):
-    folder = tmp_path / "locked"
-    folder.mkdir()
-    if os.geteuid() != 0:
-        folder.chmod(0o555)
-        yield folder
-        folder.chmod(0o755)
-        return
-    if shutil.which("mount") is None or subprocess.run(
-            ["mount", "-t", "tmpfs", "-o", "ro,size=64k", "tmpfs", os.fspath(folder)],
-            capture_output=True).returncode != 0:
-        pytest.skip("cannot make a read-only folder here")
-    yield folder
-    subprocess.run(["umount", "-l", os.fspath(folder)], check=True)
-
-
 BAD_LATE_OPTIONS = {
     "cell size 0": (["--raster", "{tmp}/d.tif", "--cell-size", "0"], "--cell-size: expected a number above 0"),
     "cell size -1": (["--raster", "{tmp}/d.tif", "--cell-size=-1"], "--cell-size: expected a number above 0"),
@@ -422,18 +404,6 @@ def test_a_failed_run_removes_the_folders_it_made(tmp_path, capsys):
                           "-o", out) == 2
     assert "missing.gpkg: file not found" in capsys.readouterr().err
     assert os.listdir(tmp_path) == []
-
-
-@pytest.fixture
-def tiny_disk(tmp_path):
-    folder = tmp_path / "disk"
-    folder.mkdir()
-    if os.geteuid() != 0 or shutil.which("mount") is None or subprocess.run(
-            ["mount", "-t", "tmpfs", "-o", "size=1m", "tmpfs", os.fspath(folder)],
-            capture_output=True).returncode != 0:
-        pytest.skip("cannot mount a small tmpfs here")
-    yield folder
-    subprocess.run(["umount", "-l", os.fspath(folder)], check=True)
 
 
 def test_a_full_disk_exits_2_keeps_the_old_output_and_the_folder_it_had(tiny_disk):
@@ -525,6 +495,18 @@ def test_an_output_locked_by_another_program_is_replaced_whole(tmp_path, capsys)
     expected.validate()
     with fiona.open(out) as src:
         assert len(src) == len(expected.triangles)
+
+
+def test_an_input_locked_by_another_program_exits_2_naming_it(tmp_path, capsys,
+                                                              locked_by_another_program):
+    points = write_points_file(tmp_path / "a.gpkg", local_points(20), crs="EPSG:32632")
+    out = tmp_path / "mesh.gpkg"
+    with locked_by_another_program(points):
+        assert run_in_process("delaunay", points, "-o", out) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 1 and err[0].startswith(
+        f"geotri: error: {points}: cannot read it now: another program holds a lock"), err
+    assert not out.exists()
 
 
 def write_lines_file(path, lines, crs="EPSG:32632"):

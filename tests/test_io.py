@@ -3,10 +3,10 @@
 Every fixture is a real file written with fiona into tmp_path; nothing is
 mocked except, in one test, a fiona method made to fail half-way.
 """
+import contextlib
 import math
 import os
 import re
-import shutil
 import subprocess
 import sys
 import warnings
@@ -204,6 +204,22 @@ def test_corrupt_file(tmp_path):
     path.write_bytes(np.random.default_rng(0).bytes(4096))
     with pytest.raises(InputError, match=r"garbage.gpkg: cannot read it as a vector file"):
         read_points(path)
+
+
+def test_a_geopackage_locked_by_a_writer_is_named_busy_not_damaged(tmp_path,
+                                                                    locked_by_another_program):
+    path = xyz_layer(tmp_path / "pts.gpkg")
+    before = read_points(path)
+    with locked_by_another_program(path):
+        for read in (read_points, layer_info):
+            with pytest.raises(InputError) as info:
+                read(path)
+            message = str(info.value)
+            assert message.startswith(f"{path}: cannot read it now: another program holds a "
+                                      "lock on the file"), message
+            assert "damaged" not in message
+    after = read_points(path)                      # readable again once the lock is gone
+    assert np.array_equal(after.xy, before.xy) and np.array_equal(after.z, before.z)
 
 
 def test_wrong_layer_lists_the_available_ones(tmp_path):
@@ -616,6 +632,51 @@ def test_any_member_of_a_shapefile_counts_as_existing(tmp_path, sidecar):
     assert len(fids_in(tmp_path / "out.shp")) == len(tri.triangles)
 
 
+# Dies inside a write transaction on argv[1]: SQLite leaves a hot journal.
+_DIES_WRITING = """
+import os, sqlite3, sys
+db = sqlite3.connect(sys.argv[1], isolation_level=None)
+db.execute("PRAGMA cache_size=1")
+db.execute("BEGIN")
+db.execute("CREATE TABLE junk(x)")
+db.executemany("INSERT INTO junk VALUES (?)", [(os.urandom(500),) for _ in range(2000)])
+os._exit(1)
+"""
+
+
+def test_an_old_journal_and_statistics_do_not_outlive_the_file_they_belong_to(tmp_path):
+    """SQLite would roll the old file's hot journal back into the new file."""
+    path = tmp_path / "mesh.gpkg"
+    write_triangles(path, random_triangulation(30), "EPSG:32632")
+    subprocess.run([sys.executable, "-c", _DIES_WRITING, os.fspath(path)])
+    assert (tmp_path / "mesh.gpkg-journal").stat().st_size > 0
+    (tmp_path / "mesh.gpkg.aux.xml").write_text("<PAMDataset>old statistics</PAMDataset>")
+    new = random_triangulation(200, seed=2)
+    write_triangles(path, new, "EPSG:32632", overwrite=True)
+    import sqlite3
+    with contextlib.closing(sqlite3.connect(path)) as db:      # "malformed" before
+        assert db.execute("PRAGMA integrity_check").fetchall() == [("ok",)]
+    assert listing(tmp_path) == ["mesh.gpkg"]
+    with fiona.open(path) as src:
+        assert len(src) == len(new.triangles)
+
+
+def test_every_file_a_writer_leaves_moves_when_asked(tmp_path):
+    """What the QGIS plugin asks for: QGIS writes companions (an .asc's .prj)
+    that geotri does not know; the old main file is replaced, the rest kept."""
+    from geotri.io.outputs import OutputSet
+    (tmp_path / "dem.asc").write_text("old grid")
+    (tmp_path / "other.prj").write_text("not dem's")
+    files = OutputSet()
+    staged = files.stage(os.fspath(tmp_path / "dem.asc"), overwrite=True, every_file=True)
+    Path(staged).write_text("new grid")
+    Path(staged).with_suffix(".prj").write_text("new projection")
+    files.finish()
+    assert listing(tmp_path) == ["dem.asc", "dem.prj", "other.prj"]
+    assert (tmp_path / "dem.asc").read_text() == "new grid"
+    assert (tmp_path / "dem.prj").read_text() == "new projection"
+
+
 def test_temporaries_of_dead_processes_are_removed(tmp_path):
     ended = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
                            capture_output=True, text=True, check=True)
@@ -630,20 +691,6 @@ def test_temporaries_of_dead_processes_are_removed(tmp_path):
     write_2dm(tmp_path / "m.2dm", tiny_tin())
     kept = sorted(["m.2dm", names["alive"], names["other host"], names["not geotri's"]])
     assert listing(tmp_path) == kept
-
-
-@pytest.fixture
-def tiny_disk(tmp_path):
-    """A 1 MB file system (tmpfs; needs root) to fill up."""
-    folder = tmp_path / "disk"
-    folder.mkdir()
-    if os.geteuid() != 0 or shutil.which("mount") is None or subprocess.run(
-            ["mount", "-t", "tmpfs", "-o", "size=1m", "tmpfs", os.fspath(folder)],
-            capture_output=True).returncode != 0:
-        pytest.skip("cannot mount a small tmpfs here")
-    yield folder
-    # lazily: GDAL may still hold the deleted temporary of a failed write open
-    subprocess.run(["umount", "-l", os.fspath(folder)], check=True)
 
 
 @pytest.mark.parametrize("writer", ["triangles", "tin", "2dm", "raster", "png"])
