@@ -17,26 +17,38 @@ STEPS = ("predicates", "delaunay", "constrained", "refinement", "tin", "tin prod
          "polygon methods", "polygon tools")
 
 
-def warmup(progress=None):
+def warmup(progress=None, *, quiet=True):
     """Compile (or load from numba's cache) every geotri kernel, on tiny inputs.
 
     Parameters
     ----------
     progress : callable(fraction, message), optional
         Called before each step, with the fraction done and the step's name.
+    quiet : bool, default True
+        Silence the warnings of the (degenerate) tiny inputs, with
+        ``warnings.catch_warnings``, which is process-wide: a program that
+        runs this beside other work on threads passes False and routes the
+        warnings of this thread itself (the QGIS plugin does).
 
     Examples
     --------
     >>> import geotri
     >>> geotri.warmup(lambda fraction, message: None)
     """
+    if quiet:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")            # degenerate tiny inputs warn
+            _run_steps(progress)
+    else:
+        _run_steps(progress)
+
+
+def _run_steps(progress):
     import geotri
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")            # degenerate tiny inputs warn
-        for i, (name, step) in enumerate(zip(STEPS, _STEPS)):
-            if progress is not None:
-                progress(i / len(STEPS), name)
-            step(geotri)
+    for i, (name, step) in enumerate(zip(STEPS, _STEPS)):
+        if progress is not None:
+            progress(i / len(STEPS), name)
+        step(geotri)
     if progress is not None:
         progress(1.0, "done")
 

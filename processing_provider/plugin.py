@@ -42,4 +42,16 @@ def warmup_task():
 
 
 def _warm_up(task):
-    bridge.geotri_module().warmup(lambda fraction, message: task.setProgress(100 * fraction))
+    # Not geotri's quiet warm-up: its catch_warnings would silence, and then
+    # unhook, the warnings of algorithms running meanwhile on other threads.
+    # The tiny inputs' warnings of this thread go to a log nobody reads.
+    geotri = bridge.geotri_module()
+    with bridge.RunLog(_Unread(), geotri.GeotriWarning):
+        geotri.warmup(lambda fraction, message: task.setProgress(100 * fraction), quiet=False)
+
+
+class _Unread:
+    """The feedback of the warm-up: its warnings are those of degenerate tiny inputs."""
+
+    def pushWarning(self, text):
+        pass

@@ -9,9 +9,14 @@ def test_an_empty_cache_is_seen_as_not_compiled(qgis_app, monkeypatch, tmp_path)
     assert not bridge.kernels_cached()
 
 
-def test_warmup_task_runs_in_the_task_manager_and_fills_the_cache(qgis_app):
+def test_warmup_task_runs_in_the_task_manager_and_fills_the_cache(qgis_app,
+                                                                   recording_feedback):
+    """... and leaves the warnings of runs on other threads alone (its tiny
+    inputs warn; a process-wide catch_warnings silenced, then unhooked, them)."""
+    import warnings
     from qgis.core import QgsApplication
     from geotri_processing import bridge, plugin
+    geotri = bridge.geotri_module()
     assert bridge.geotri_module() is not None
     ended, progress = [], []
     task = plugin.warmup_task()
@@ -22,10 +27,20 @@ def test_warmup_task_runs_in_the_task_manager_and_fills_the_cache(qgis_app):
     assert "compiling kernels (first run only)" in task.description()
     QgsApplication.taskManager().addTask(task)
     guard = time.monotonic() + 3600          # a hang guard, not a speed check
-    while not ended:
-        QgsApplication.processEvents()
-        time.sleep(0.05)
-        assert time.monotonic() < guard, "the warm-up task never finished"
+    feedback, issued = recording_feedback(), 0
+    with bridge.RunLog(feedback, geotri.GeotriWarning):    # a run on this thread, meanwhile
+        while not ended:
+            QgsApplication.processEvents()
+            warnings.warn("a run's own warning", geotri.GeotriWarning)
+            issued += 1
+            time.sleep(0.05)
+            assert time.monotonic() < guard, "the warm-up task never finished"
     assert ended == ["completed"]
+    assert feedback.warnings == ["a run's own warning"] * issued
+    assert warnings.showwarning is bridge._show_warning
+    after = recording_feedback()
+    with bridge.RunLog(after, geotri.GeotriWarning):
+        warnings.warn("after the warm-up", geotri.GeotriWarning)
+    assert after.warnings == ["after the warm-up"]
     assert progress and max(progress) == 100
     assert bridge.kernels_cached()
