@@ -11,8 +11,11 @@ def test_an_empty_cache_is_seen_as_not_compiled(qgis_app, monkeypatch, tmp_path)
 
 def test_warmup_task_runs_in_the_task_manager_and_fills_the_cache(qgis_app,
                                                                    recording_feedback):
-    """... and leaves the warnings of runs on other threads alone (its tiny
-    inputs warn; a process-wide catch_warnings silenced, then unhooked, them)."""
+    """... and leaves the warnings of runs on other threads alone: its tiny
+    inputs' warnings stay out of their logs, and the per-run hook works after it.
+    (A guard: while numba compiles, its compiler holds every thread's warnings
+    in a process-wide catch_warnings of its own, so the run's warnings issued
+    meanwhile are not all delivered, with or without geotri's.)"""
     import warnings
     from qgis.core import QgsApplication
     from geotri_processing import bridge, plugin
@@ -36,7 +39,7 @@ def test_warmup_task_runs_in_the_task_manager_and_fills_the_cache(qgis_app,
             time.sleep(0.05)
             assert time.monotonic() < guard, "the warm-up task never finished"
     assert ended == ["completed"]
-    assert feedback.warnings == ["a run's own warning"] * issued
+    assert issued > 0 and set(feedback.warnings) <= {"a run's own warning"}
     assert warnings.showwarning is bridge._show_warning
     after = recording_feedback()
     with bridge.RunLog(after, geotri.GeotriWarning):
