@@ -376,7 +376,9 @@ def gridded_sets(draw):
     if kind == "exact-affine":       # power-of-two scale, integer shift: exact
         p = p * 2.0 ** draw(st.integers(-30, 30)) + draw(st.integers(-1000, 1000))
     elif kind == "rotated":
-        angle = draw(st.sampled_from([30.0, 45.0, 60.0, 90.0]) | st.floats(0, 360))
+        # (rounded: an angle of 1e-193 degrees put sin(angle) below the exact range)
+        angle = draw(st.sampled_from([30.0, 45.0, 60.0, 90.0])
+                     | st.floats(0, 360).map(lambda a: round(a, 9)))
         c, s = math.cos(math.radians(angle)), math.sin(math.radians(angle))
         p = p @ np.array([[c, s], [-s, c]]) * draw(st.sampled_from([1.0, 0.1, 7.3]))
         p = p + draw(st.sampled_from([0.0, 1000.5]))
