@@ -545,8 +545,9 @@ def suspect_parts(tri, half, constraint, seg, part, n_parts, n_input, n_vertices
         t = named_between(tri, half, constraint, vert_edge, seg[s, 0], seg[s, 1])
         if t < 0 or part[t] == p:
             out[p] = True
-    # (2) per part: mark the part's vertices, test its pairs.
-    order = np.argsort(pair_part[:npairs], kind="mergesort")
+    # (2) per part: mark the part's vertices, test its pairs (grouped by part:
+    # a counting sort, cheaper than argsort for the few pairs of a small input).
+    order = _grouped(pair_part, npairs, n_parts)
     i = 0
     for p in range(n_parts):
         if i >= npairs or pair_part[order[i]] != p:
@@ -559,6 +560,21 @@ def suspect_parts(tri, half, constraint, seg, part, n_parts, n_input, n_vertices
                 out[p] = True
             i += 1
     return np.flatnonzero(out)
+
+
+@kernel
+def _grouped(key, n, n_keys):
+    """The indices 0 .. n - 1 ordered by ``key`` (values 0 .. n_keys - 1), stably."""
+    start = np.zeros(n_keys + 1, np.int64)
+    for i in range(n):
+        start[key[i] + 1] += 1
+    for k in range(n_keys):
+        start[k + 1] += start[k]
+    order = np.empty(n, np.int64)
+    for i in range(n):
+        order[start[key[i]]] = i
+        start[key[i]] += 1
+    return order
 
 
 @kernel
