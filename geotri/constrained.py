@@ -296,13 +296,14 @@ class _Work:
 
 # --- small, clean input: one kernel call ----------------------------------------
 
-def _in_one_call(source, segments, holes, exterior):
+def _in_one_call(source, segments, holes, exterior, feature=0):
     """``triangulate`` of plain arrays or one Polygon by ``cdt_whole``, or None
     where the general driver must do it (see there): the door's numpy and
     shapely steps and a dozen kernel calls cost more than the work itself on
     the small polygons of a layer.  Anything unusual (other types, shapes
     or dtypes, z in arrays, problems the kernel finds) goes the general way,
-    which gives the same triangulation or the error or warning."""
+    which gives the same triangulation or the error or warning.  Warnings
+    name the geometry ``feature``."""
     seeds = _plain_seeds(holes)
     if seeds is None:
         return None
@@ -320,7 +321,7 @@ def _in_one_call(source, segments, holes, exterior):
     done = whole.triangulate_polygon(xy, ring_of_row, part_of_ring, seeds, exterior == "keep",
                                      COORD_MIN, COORD_MAX)
     return _whole_result(len(xy), done, z, np.zeros(len(parts), np.int64), parts, seeds,
-                         exterior)
+                         exterior, feature)
 
 
 def _each_in_one_call(geometries, seeds, exterior, work):
@@ -332,8 +333,8 @@ def _each_in_one_call(geometries, seeds, exterior, work):
         return None
     work.expect(len(geometries))
     out = []
-    for g in geometries:
-        out.append(_in_one_call(g, None, seeds, exterior))
+    for i, g in enumerate(geometries):
+        out.append(_in_one_call(g, None, seeds, exterior, feature=i))
         if out[-1] is not None:
             work.triangulated()
     return out
@@ -349,10 +350,10 @@ def _pslg_in_one_call(pslg, seeds, exterior):
     return _whole_result(len(pslg.xy), done, pslg.z, pslg.part_feature, pslg, seeds, exterior)
 
 
-def _whole_result(n_rows, done, z_rows, part_feature, polygons, seeds, exterior):
+def _whole_result(n_rows, done, z_rows, part_feature, polygons, seeds, exterior, feature=0):
     """The Triangulation of ``cdt_whole``'s results, as ``_assemble`` makes
     it; None unless the kernel is done.  ``part_feature``: the feature of
-    each polygon part; ``polygons``: the parts, for a warning."""
+    each polygon part; ``polygons``: the parts, for a warning naming ``feature``."""
     if done[0] != whole.DONE:
         return None
     out, mesh = whole.unpack(n_rows, *done[1:])
@@ -361,7 +362,7 @@ def _whole_result(n_rows, done, z_rows, part_feature, polygons, seeds, exterior)
      m_uncut) = mesh
     rings = (seg, seg_part, part_feature)
     if len(suspects):
-        _warn_suspects(polygons, rings, suspects)
+        _warn_suspects(polygons, rings, suspects, feature)
     z = None
     if z_rows is not None:
         z = _z(z_rows, mesh_points, created_from, vseg, first_row)[new_id >= 0]
@@ -373,14 +374,14 @@ def _whole_result(n_rows, done, z_rows, part_feature, polygons, seeds, exterior)
                         exterior).attach(result, snap)
 
 
-def _warn_suspects(polygons, rings, suspects):
+def _warn_suspects(polygons, rings, suspects, feature):
     """The self-intersection warning of ``_constrained``, for ``_in_one_call``."""
     if isinstance(polygons, _pslg.Pslg):
         pslg = polygons
     else:
         k = len(rings[0])
-        pslg = _pslg.Pslg(None, None, rings[0], np.zeros(k, np.int64), rings[1], rings[2],
-                          np.ones(k, bool), np.array(polygons, dtype=object))
+        pslg = _pslg.Pslg(None, None, rings[0], np.zeros(k, np.int64), rings[1],
+                          rings[2] + feature, np.ones(k, bool), np.array(polygons, dtype=object))
     _pslg.warn_self_intersections(pslg, suspects, stacklevel=6)   # at triangulate's caller
 
 

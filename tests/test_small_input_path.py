@@ -197,3 +197,11 @@ def test_each_geometry_in_one_call_as_alone():
         if geom.area > 0 and geom.is_valid:
             area = shapely.area(shapely.polygons(tri.points[tri.triangles])).sum()
             assert math.isclose(area, geom.area, rel_tol=1e-12)
+
+
+def test_each_names_a_self_intersecting_geometry_by_its_index():
+    """The one-call path of triangulate_each names geometry i as "feature i"."""
+    with pytest.warns(geotri.GeotriWarning, match=r"intersect themselves .* in feature 1;"):
+        tris = geotri.triangulate_each([SQUARE_WITH_HOLE, BOW_TIE])
+    for tri in tris:
+        tri.validate()
