@@ -22,6 +22,7 @@ import shapely
 from . import _pslg
 from ._cdt import constrained_mesh, distinct_delaunay
 from ._kernels import deferred
+from ._progress import scaled as _scaled
 from ._validate import COORD_MAX, COORD_MIN
 from .delaunay import DegenerateInputWarning
 from .errors import GeotriError, GeotriWarning, InputError
@@ -168,13 +169,6 @@ def triangulate(source, segments=None, *, holes=None, exterior="auto", tolerance
         return out
     return refine(out, min_angle=min_angle, max_area=max_area, max_steiner=max_steiner,
                   conforming=conforming, progress=_scaled(progress, 0.5, 1.0))
-
-
-def _scaled(progress, lo, hi):
-    """``progress`` for a step that spans ``lo`` .. ``hi`` of the whole (None: none)."""
-    if progress is None:
-        return None
-    return lambda fraction, message=None: progress(lo + (hi - lo) * fraction, message)
 
 
 def triangulate_each(geometries, *, holes=None, exterior="auto", tolerance=0.0,

@@ -42,6 +42,7 @@ import numpy as np
 import shapely
 
 from ._kernels import deferred
+from ._progress import scaled as _share
 from . import _touching
 from ._touching import ring_name as _ring_name
 from .errors import DegenerateInputError, GeotriError, InputError
@@ -293,13 +294,6 @@ def triangulate(polygon, method="earclip", *, holes=None, progress=None, **optio
 
 # The share of the progress range that the check of the rings reports in.
 DOOR_SHARE = 0.2
-
-
-def _share(progress, lo, hi):
-    """``progress`` with its fractions mapped to ``lo`` .. ``hi`` (None stays None)."""
-    if progress is None:
-        return None
-    return lambda fraction, message=None: progress(lo + (hi - lo) * fraction, message)
 
 
 # Inner steps of a long kernel between two progress reports: about a tenth
