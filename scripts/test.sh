@@ -3,6 +3,9 @@
 #
 #   bash scripts/test.sh [pytest args]      (from any folder)
 #
+# Stages 1 and 2 run one after the other, stage 3 beside them (the machine has
+# two cores); each stage's output is printed when it ends.
+#
 # 1. .venv (numpy 2.x, with the test and benchmark extras): the suite with
 #    numba's JIT as users run it.
 # 2. .venv-np1 (numpy 1.26, the numpy QGIS's Python needs): the suite again
@@ -38,15 +41,32 @@ echo "test.sh: setting up .venv (numpy 2) and .venv-np1 (numpy 1.26)"
 make_venv .venv 'numpy>=2' -e '.[test,bench]'   # numpy 2 even where the system has numpy 1
 make_venv .venv-np1 'numpy<2' 'pyarrow<22' -e '.[test,bench]'
 
-echo "test.sh: [1/3] test suite, numpy $(.venv/bin/python -c 'import numpy; print(numpy.__version__)')"
-.venv/bin/python -m pytest -q "$@"
+logs="$(mktemp -d)"
+echo "test.sh: stages 1 and 2 run one after the other, stage 3 beside them (2 cores); logs in $logs"
 
-echo "test.sh: [2/3] test suite with NUMBA_BOUNDSCHECK=1, numpy $(.venv-np1/bin/python -c 'import numpy; print(numpy.__version__)')"
-# A separate cache: code compiled with bounds checks must not be mixed with the fast build.
-NUMBA_BOUNDSCHECK=1 NUMBA_CACHE_DIR="$repo_root/.venv-np1/numba-cache" \
-    .venv-np1/bin/python -m pytest -q "$@"
+suite_stages() {
+    echo "test.sh: [1/3] test suite, numpy $(.venv/bin/python -c 'import numpy; print(numpy.__version__)')"
+    .venv/bin/python -m pytest -q "$@" || return
 
-echo "test.sh: [3/3] QGIS Processing provider in QGIS $(dpkg-query -W -f='${Version}' qgis 2>/dev/null || echo '?')"
-# Never skipped: with GEOTRI_QGIS_TESTS=1 a missing QGIS fails the run.
-GEOTRI_QGIS_TESTS=1 QT_QPA_PLATFORM=offscreen NUMBA_CACHE_DIR="$repo_root/.venv-np1/numba-cache-qgis" \
-    .venv-np1/bin/python -m pytest -q tests/qgis "$@"
+    echo "test.sh: [2/3] test suite with NUMBA_BOUNDSCHECK=1, numpy $(.venv-np1/bin/python -c 'import numpy; print(numpy.__version__)')"
+    # A separate cache: code compiled with bounds checks must not be mixed with the fast build.
+    NUMBA_BOUNDSCHECK=1 NUMBA_CACHE_DIR="$repo_root/.venv-np1/numba-cache" \
+        .venv-np1/bin/python -m pytest -q "$@"
+}
+
+qgis_stage() {
+    echo "test.sh: [3/3] QGIS Processing provider in QGIS $(dpkg-query -W -f='${Version}' qgis 2>/dev/null || echo '?')"
+    # Never skipped: with GEOTRI_QGIS_TESTS=1 a missing QGIS fails the run.
+    GEOTRI_QGIS_TESTS=1 QT_QPA_PLATFORM=offscreen NUMBA_CACHE_DIR="$repo_root/.venv-np1/numba-cache-qgis" \
+        .venv-np1/bin/python -m pytest -q tests/qgis "$@"
+}
+
+suite_stages "$@" >"$logs/suite.log" 2>&1 & suite=$!
+qgis_stage "$@" >"$logs/qgis.log" 2>&1 & qgis=$!
+status=0
+wait "$suite" || status=$?
+cat "$logs/suite.log"
+wait "$qgis" || status=$?
+cat "$logs/qgis.log"
+[ "$status" -eq 0 ] && echo "test.sh: all stages passed" || echo "test.sh: FAILED (exit $status)"
+exit "$status"
