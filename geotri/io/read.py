@@ -14,6 +14,7 @@ from __future__ import annotations
 import os
 import pathlib
 import sqlite3
+import dataclasses
 import warnings
 from dataclasses import dataclass
 
@@ -53,10 +54,17 @@ class PointLayer:
         The layer's CRS; None when the file declares none.
     fid : ndarray of int64, shape (n,)
         Feature id of each point; repeated for the parts of a MultiPoint.
+        For a point cloud (LAS/LAZ), the index of each point in the file.
     name : str
-        Layer name.
+        Layer name (for a point cloud, the file's name).
     path : str
         File the layer was read from.
+    attributes : dict of str to ndarray, or None
+        Point clouds only: per-point arrays of the points read
+        (classification, return_number, number_of_returns, intensity, and
+        gps_time where the point format has it).
+    kind : str
+        "vector" (a layer of a vector file) or "las" (a LAS/LAZ point cloud).
     """
 
     xy: np.ndarray
@@ -65,13 +73,20 @@ class PointLayer:
     fid: np.ndarray
     name: str
     path: str
+    attributes: dict | None = None
+    kind: str = "vector"
 
     def __len__(self):
         return len(self.xy)
 
+    @property
+    def where(self):
+        """How messages name the layer: the file, and the layer in it for a vector file."""
+        return self.path if self.kind == "las" else f"{self.path}, layer '{self.name}'"
+
     def with_coordinates(self, xy, crs):
-        """Return a copy with new coordinates in another CRS (same z and fids)."""
-        return PointLayer(xy, self.z, crs, self.fid, self.name, self.path)
+        """Return a copy with new coordinates in another CRS (same z, fids, attributes)."""
+        return dataclasses.replace(self, xy=xy, crs=crs)
 
 
 @dataclass(frozen=True, eq=False)
@@ -129,19 +144,30 @@ class LayerInfo:
     driver: str
 
 
-def read_points(path, layer=None, z_field=None):
-    """Read the points of one layer of a vector file.
+def read_points(path, layer=None, z_field=None, *, classes=None, returns=None, bounds=None):
+    """Read the points of one layer of a vector file, or of a LAS/LAZ point cloud.
 
     Parameters
     ----------
     path : str or os.PathLike
         Any vector file fiona reads: GeoPackage, shapefile, GeoJSON,
-        FlatGeobuf, ...
+        FlatGeobuf, ...; or a point cloud: a path ending in ``.las`` or
+        ``.laz`` (LAS 1.0–1.4, LAZ, COPC), read by
+        :func:`geotri.io.las.read_las` in chunks, filtered as it is read.
     layer : str or int, optional
         Layer name (or index).  May be omitted when the file has one layer.
+        Not for point clouds.
     z_field : str, optional
         Numeric attribute to use as z.  Without it, z comes from PointZ
-        geometries, or is None for 2D points.
+        geometries, or is None for 2D points.  Not for point clouds (their
+        z is the points' own).
+    classes : sequence of int, optional
+        Point clouds only: keep the points of these classification codes
+        (2 = ground).
+    returns : {"first", "last", "single"} or sequence of int, optional
+        Point clouds only: keep these returns (by name, or return numbers).
+    bounds : (xmin, ymin, xmax, ymax), optional
+        Keep only the points inside (edges included), in the file's CRS.
 
     Returns
     -------
@@ -164,10 +190,45 @@ def read_points(path, layer=None, z_field=None):
     >>> pts = read_points("sample_data/rhine_basin/elevation_points.gpkg")
     >>> pts.xy.shape, pts.z.shape, pts.crs.to_epsg()
     ((38851, 2), (38851,), 4326)
+    >>> ground = read_points("sample_data/autzen/autzen_trim.laz", classes=[2])
+    >>> len(ground), ground.crs.is_projected, sorted(ground.attributes)[:2]
+    (26107, True, ['classification', 'gps_time'])
     """
+    path = os.fspath(path)
+    from geotri.io.las import is_las_path, read_las
+
+    if is_las_path(path):
+        for option, value in (("layer", layer), ("z_field", z_field)):
+            if value is not None:
+                raise InputError(f"{path}: a LAS/LAZ file holds one point cloud with its own "
+                                 f"z; {option}= does not apply to it")
+        return read_las(path, classes=classes, returns=returns, bounds=bounds)
+    for option, value in (("classes", classes), ("returns", returns)):
+        if value is not None:
+            raise InputError(f"{path}: {option}= applies to LAS/LAZ point clouds only, "
+                             "not to a vector layer")
+    points = _read_vector_points(path, layer, z_field)
+    return points if bounds is None else _inside(points, bounds)
+
+
+def _inside(points, bounds):
+    """The points of a layer inside ``bounds`` (xmin, ymin, xmax, ymax)."""
+    from geotri.io.las import _bounds
+
+    xmin, ymin, xmax, ymax = _bounds(bounds)
+    x, y = points.xy[:, 0], points.xy[:, 1]
+    keep = (x >= xmin) & (x <= xmax) & (y >= ymin) & (y <= ymax)
+    if not keep.any():
+        raise InputError(f"{points.where}: none of its {len(points):,} points is inside "
+                         f"bounds {(xmin, ymin, xmax, ymax)}")
+    return dataclasses.replace(points, xy=points.xy[keep],
+                               z=None if points.z is None else points.z[keep],
+                               fid=points.fid[keep])
+
+
+def _read_vector_points(path, layer, z_field):
     import shapely
 
-    path = os.fspath(path)
     name = _resolve_layer(path, layer)
     where = f"{path}, layer '{name}'"
     crs = _check_schema(path, name, z_field, where)

@@ -174,7 +174,7 @@ def project_layer(layer, working=None, assume_crs=None):
     >>> pts.crs.to_epsg()
     32632
     """
-    name = f"{layer.path}, layer '{layer.name}'"
+    name = layer.where
     src = _source_crs(layer.crs, as_crs(assume_crs, "assumed CRS"), name)
     dst = as_crs(working, "working CRS")
     if dst is None:

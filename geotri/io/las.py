@@ -1,0 +1,441 @@
+"""Read LiDAR point clouds (LAS 1.0–1.4, LAZ, COPC) into arrays, through laspy.
+
+The header is checked here, byte by byte, before laspy sees the file: laspy
+trusts the header's counts, and a damaged one (a VLR count of a billion)
+makes it read for ever, or read point bytes as metadata.  Every problem
+is an :class:`~geotri.errors.InputError` naming the file and what is wrong.
+
+Points are read in chunks and filtered (classes, returns, bounds) chunk by
+chunk, so that a ground-only read never holds the unfiltered cloud.  LAZ
+(and COPC, which is LAZ) is decompressed by the lazrs backend.
+"""
+from __future__ import annotations
+
+import os
+import struct
+from dataclasses import dataclass
+
+import numpy as np
+
+from geotri.errors import InputError
+
+__all__ = ["LAS_SUFFIXES", "RETURN_CHOICES", "LasInfo", "is_las_path", "read_las", "las_info"]
+
+#: File name endings read as point clouds (``.copc.laz`` ends in ``.laz``).
+LAS_SUFFIXES = (".las", ".laz")
+#: Named return filters (besides a list of return numbers).
+RETURN_CHOICES = ("first", "last", "single")
+
+# Points decoded per step: about 35 MB of records of point format 3.
+_CHUNK_POINTS = 1_000_000
+# Header size each LAS 1.x minor version needs at least.
+_HEADER_SIZE = {0: 227, 1: 227, 2: 227, 3: 235, 4: 375}
+# Minimum record length of each point format (extra bytes may follow).
+_RECORD_LENGTH = {0: 20, 1: 28, 2: 26, 3: 34, 4: 57, 5: 63, 6: 30, 7: 36, 8: 38, 9: 59,
+                  10: 67}
+_VLR_HEADER = 54
+_EVLR_HEADER = 60
+# The per-point attributes returned, where the point format has them.
+_ATTRIBUTES = ("classification", "return_number", "number_of_returns", "intensity",
+               "gps_time")
+
+
+@dataclass(frozen=True)
+class _Header:
+    """What the checked header says (the fields geotri relies on)."""
+
+    version: str
+    point_format: int
+    record_length: int
+    point_count: int
+    compressed: bool
+
+
+@dataclass(frozen=True)
+class LasInfo:
+    """What :func:`las_info` reports about a point cloud file."""
+
+    path: str
+    version: str
+    point_format: int
+    compressed: bool
+    count: int
+    bounds: tuple | None        # (xmin, ymin, zmin, xmax, ymax, zmax) of the points
+    crs: object                 # pyproj.CRS or None
+    classes: dict               # class code -> number of points
+
+
+def is_las_path(path):
+    """Whether ``path`` names a LAS/LAZ/COPC file (by its ending).
+
+    Examples
+    --------
+    >>> is_las_path("tile.copc.laz"), is_las_path("points.gpkg")
+    (True, False)
+    """
+    return os.fspath(path).lower().endswith(LAS_SUFFIXES)
+
+
+def read_las(path, *, classes=None, returns=None, bounds=None, chunk_size=_CHUNK_POINTS,
+             progress=None):
+    """Read the points of a LAS/LAZ/COPC file, filtered chunk by chunk.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+    classes : sequence of int, optional
+        Keep only points of these classification codes (2 = ground).
+    returns : {"first", "last", "single"} or sequence of int, optional
+        Keep only first returns, last returns (return number equal to the
+        number of returns), single returns, or these return numbers.
+    bounds : (xmin, ymin, xmax, ymax), optional
+        Keep only points inside (edges included), in the file's CRS.
+    chunk_size : int
+        Points decoded per step; the unfiltered cloud is never held whole.
+    progress : callable, optional
+        ``progress(fraction, message)`` after each chunk.
+
+    Returns
+    -------
+    geotri.io.read.PointLayer
+        ``xy`` and ``z`` as float64, ``crs`` from the file's WKT or GeoTIFF
+        keys (None when it has none), ``fid`` the index of each point in
+        the file, and ``attributes`` (classification, return_number,
+        number_of_returns, intensity, and gps_time where the point format
+        has it) for the points kept.
+
+    Raises
+    ------
+    geotri.errors.InputError
+        Missing file, a damaged or truncated file, no points, or no
+        points left after the filters.
+
+    Examples
+    --------
+    >>> ground = read_las("sample_data/autzen/autzen_trim.laz", classes=[2])
+    >>> len(ground), sorted(set(ground.attributes["classification"].tolist()))
+    (26107, [2])
+    """
+    import laspy
+
+    from geotri.io.read import PointLayer
+
+    path = os.fspath(path)
+    keep = _PointFilter(path, classes, returns, bounds)
+    header = _check_header(path)
+    if chunk_size < 1:
+        raise InputError(f"chunk_size must be 1 or more, got {chunk_size}")
+    parts, total, seen = [], header.point_count, 0
+    with _laspy_errors(path):
+        with laspy.open(path, laz_backend=_laz_backend(header)) as reader:
+            crs = _crs(reader.header, path)
+            names = [n for n in _ATTRIBUTES if n in reader.header.point_format.dimension_names]
+            for chunk in reader.chunk_iterator(chunk_size):
+                parts.append(_kept_part(chunk, keep, seen, names))
+                seen += len(chunk)
+                if progress is not None:
+                    progress(seen / max(total, 1), "reading points")
+    if seen < total:
+        raise InputError(f"{path}: truncated: the header declares {total:,} points but "
+                         f"only {seen:,} could be read")
+    xyz, fid, attributes = _joined(parts, names)
+    if len(xyz) == 0:
+        raise InputError(keep.nothing_left(total))
+    name = os.path.basename(path)
+    return PointLayer(np.ascontiguousarray(xyz[:, :2]), np.ascontiguousarray(xyz[:, 2]), crs,
+                      fid, name, path, attributes=attributes, kind="las")
+
+
+def las_info(path, *, chunk_size=_CHUNK_POINTS):
+    """Describe a LAS/LAZ/COPC file: version, point format, count, bounds, CRS, classes.
+
+    The bounds and class counts are those of the points (read in chunks),
+    not the header's summary.
+
+    Examples
+    --------
+    >>> info = las_info("sample_data/autzen/autzen_trim.laz")
+    >>> info.version, info.point_format, info.count, info.classes
+    ('1.2', 3, 110000, {1: 83893, 2: 26107})
+    """
+    import laspy
+
+    path = os.fspath(path)
+    header = _check_header(path)
+    counts = np.zeros(256, dtype=np.int64)
+    lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
+    with _laspy_errors(path):
+        with laspy.open(path, laz_backend=_laz_backend(header)) as reader:
+            crs = _crs(reader.header, path)
+            for chunk in reader.chunk_iterator(chunk_size):
+                xyz = np.column_stack([np.asarray(chunk.x, np.float64),
+                                       np.asarray(chunk.y, np.float64),
+                                       np.asarray(chunk.z, np.float64)])
+                lo, hi = np.minimum(lo, xyz.min(axis=0)), np.maximum(hi, xyz.max(axis=0))
+                counts += np.bincount(np.asarray(chunk.classification), minlength=256)
+    count = int(counts.sum())
+    bounds = (*lo.tolist(), *hi.tolist()) if count else None
+    classes = {int(c): int(counts[c]) for c in np.flatnonzero(counts)}
+    return LasInfo(path, header.version, header.point_format, header.compressed, count,
+                   bounds, crs, classes)
+
+
+class _PointFilter:
+    """The classes/returns/bounds filter, checked once and applied per chunk."""
+
+    def __init__(self, path, classes, returns, bounds):
+        self.path = path
+        self.classes = None if classes is None else _class_codes(classes)
+        self.returns = None if returns is None else _return_filter(returns)
+        self.bounds = None if bounds is None else _bounds(bounds)
+
+    def mask(self, chunk, x, y):
+        keep = np.ones(len(x), dtype=bool)
+        if self.classes is not None:
+            keep &= np.isin(np.asarray(chunk.classification), self.classes)
+        if self.returns is not None:
+            number = np.asarray(chunk.return_number)
+            if self.returns == "first":
+                keep &= number == 1
+            elif self.returns == "last":
+                keep &= number == np.asarray(chunk.number_of_returns)
+            elif self.returns == "single":
+                keep &= np.asarray(chunk.number_of_returns) == 1
+            else:
+                keep &= np.isin(number, self.returns)
+        if self.bounds is not None:
+            xmin, ymin, xmax, ymax = self.bounds
+            keep &= (x >= xmin) & (x <= xmax) & (y >= ymin) & (y <= ymax)
+        return keep
+
+    def nothing_left(self, total):
+        if total == 0:
+            return f"{self.path}: no points to read (the file holds none)"
+        asked = [f"classes {', '.join(map(str, self.classes.tolist()))}"
+                 if self.classes is not None else None,
+                 f"returns {self.returns if isinstance(self.returns, str) else ', '.join(map(str, self.returns.tolist()))}"
+                 if self.returns is not None else None,
+                 f"bounds {self.bounds}" if self.bounds is not None else None]
+        return (f"{self.path}: none of its {total:,} points is left by the filter "
+                f"({'; '.join(a for a in asked if a)}); 'geotri info' lists its classes")
+
+
+def _kept_part(chunk, keep, start, names):
+    """(xyz, file index, attributes) of the chunk's points that pass ``keep``."""
+    x = np.asarray(chunk.x, dtype=np.float64)
+    y = np.asarray(chunk.y, dtype=np.float64)
+    rows = np.flatnonzero(keep.mask(chunk, x, y))
+    z = np.asarray(chunk.z, dtype=np.float64)[rows]
+    xyz = np.column_stack([x[rows], y[rows], z])
+    attributes = {n: np.array(np.asarray(chunk[n])[rows]) for n in names}
+    return xyz, rows + start, attributes
+
+
+def _joined(parts, names):
+    if not parts:
+        return np.empty((0, 3)), np.empty(0, np.int64), {n: np.empty(0) for n in names}
+    xyz = np.concatenate([p[0] for p in parts])
+    fid = np.concatenate([p[1] for p in parts]).astype(np.int64)
+    attributes = {n: np.concatenate([p[2][n] for p in parts]) for n in names}
+    return xyz, fid, attributes
+
+
+def _class_codes(classes):
+    codes = []
+    for value in np.atleast_1d(np.asarray(classes, dtype=object)).tolist():
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) \
+                or not 0 <= value <= 255:
+            raise InputError(f"classes: expected class codes 0..255, got {value!r}")
+        codes.append(int(value))
+    if not codes:
+        raise InputError("classes: name at least one class code (e.g. 2 for ground)")
+    return np.unique(np.array(codes, dtype=np.int64))
+
+
+def _return_filter(returns):
+    if isinstance(returns, str):
+        if returns not in RETURN_CHOICES:
+            raise InputError(f"returns: expected {', '.join(RETURN_CHOICES)} or return "
+                             f"numbers, got {returns!r}")
+        return returns
+    numbers = []
+    for value in np.atleast_1d(np.asarray(returns, dtype=object)).tolist():
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) \
+                or not 1 <= value <= 15:
+            raise InputError(f"returns: expected return numbers 1..15, got {value!r}")
+        numbers.append(int(value))
+    if not numbers:
+        raise InputError("returns: name at least one return number")
+    return np.unique(np.array(numbers, dtype=np.int64))
+
+
+def _bounds(bounds):
+    try:
+        values = [float(v) for v in bounds]
+    except (TypeError, ValueError):
+        values = []
+    if len(values) != 4 or not all(np.isfinite(values)) \
+            or values[0] > values[2] or values[1] > values[3]:
+        raise InputError(f"bounds: expected (xmin, ymin, xmax, ymax) with min <= max, "
+                         f"got {bounds!r}")
+    return tuple(values)
+
+
+def _check_header(path):
+    """Check the header's counts and offsets against the file; return what it says.
+
+    laspy believes the header: these are the checks that keep a damaged
+    file from being read for ever or read wrong.
+    """
+    try:
+        size = os.path.getsize(path)
+        with open(path, "rb") as file:
+            head = file.read(375)
+            check = _HeaderCheck(path, head, size)
+            check.basics()
+            check.vlrs(file)
+            check.point_data()
+            check.evlrs()
+            return check.result()
+    except FileNotFoundError:
+        raise InputError(f"{path}: file not found") from None
+    except IsADirectoryError:
+        raise InputError(f"{path}: is a folder, not a LAS/LAZ file") from None
+    except PermissionError as exc:
+        raise InputError(f"{path}: cannot read it: {exc.strerror}") from None
+
+
+class _HeaderCheck:
+    """The header's fields, each checked against what the file can hold."""
+
+    def __init__(self, path, head, size):
+        self.path, self.head, self.size = path, head, size
+
+    def fail(self, problem):
+        raise InputError(f"{self.path}: not a readable LAS/LAZ file: {problem}")
+
+    def unpack(self, fmt, at):
+        return struct.unpack_from("<" + fmt, self.head, at)[0]
+
+    def basics(self):
+        if len(self.head) < 227 or self.head[:4] != b"LASF":
+            self.fail("no LAS header (a LAS file starts with 'LASF' and a 227-byte header)"
+                      if self.head[:4] != b"LASF" else
+                      f"the file ends inside its header ({self.size} bytes)")
+        self.major, self.minor = self.head[24], self.head[25]
+        if self.major != 1 or self.minor not in _HEADER_SIZE:
+            self.fail(f"LAS version {self.major}.{self.minor} (geotri reads 1.0 to 1.4)")
+        self.header_size = self.unpack("H", 94)
+        if self.header_size < _HEADER_SIZE[self.minor]:
+            self.fail(f"header size {self.header_size} bytes, but LAS 1.{self.minor} needs "
+                      f"{_HEADER_SIZE[self.minor]}")
+        if self.size < self.header_size:
+            self.fail(f"the file ends inside its header ({self.size} bytes)")
+        self.data_offset = self.unpack("I", 96)
+        if not self.header_size <= self.data_offset <= self.size:
+            self.fail(f"the point data starts at byte {self.data_offset}, outside the file "
+                      f"({self.size} bytes) or inside the header")
+        fmt = self.head[104]
+        self.compressed = bool(fmt & 0x80)
+        self.point_format = fmt & 0x3F
+        self.record_length = self.unpack("H", 105)
+        if self.point_format not in _RECORD_LENGTH:
+            self.fail(f"unknown point format {self.point_format}")
+        if self.record_length < _RECORD_LENGTH[self.point_format]:
+            self.fail(f"point records of {self.record_length} bytes, but point format "
+                      f"{self.point_format} needs {_RECORD_LENGTH[self.point_format]}")
+        scales = struct.unpack_from("<3d", self.head, 131)
+        if not all(np.isfinite(s) and s != 0 for s in scales):
+            self.fail(f"scale factors {scales} (each must be a finite number other than 0)")
+        self.point_count = self.unpack("I", 107)
+        if self.minor == 4:
+            self.point_count = self.unpack("Q", 247) or self.point_count
+
+    def point_data(self):
+        if self.compressed:
+            return   # LAZ: its size is known only to the decompressor (lazrs checks it)
+        needed = self.point_count * self.record_length
+        held = self.size - self.data_offset
+        if needed > held:
+            self.fail(f"truncated: the header declares {self.point_count:,} points "
+                      f"({needed:,} bytes) but the file holds {held:,} bytes of point data")
+
+    def evlrs(self):
+        if self.minor < 4:
+            return
+        start, count = self.unpack("Q", 235), self.unpack("I", 243)
+        if count and (start < self.data_offset or start + count * _EVLR_HEADER > self.size):
+            self.fail(f"the header declares {count:,} extended VLRs at byte {start:,}, "
+                      f"which do not fit in the file ({self.size:,} bytes)")
+
+    def vlrs(self, file):
+        """Walk the declared VLRs: each must end before the point data."""
+        count, position = self.unpack("I", 100), self.header_size
+        room = self.data_offset - self.header_size
+        if count * _VLR_HEADER > room:
+            self.fail(f"the header declares {count:,} VLRs, which cannot fit in the "
+                      f"{room:,} bytes before the point data")
+        for index in range(count):
+            if position + _VLR_HEADER > self.data_offset:
+                self.fail(f"the header declares {count:,} VLRs, but only {index} fit before "
+                          f"the point data (byte {self.data_offset:,})")
+            file.seek(position + 20)   # reserved, user id, record id, then the length
+            position += _VLR_HEADER + struct.unpack("<H", file.read(2))[0]
+            if position > self.data_offset:
+                self.fail(f"VLR {index + 1} of {count} ends at byte {position:,}, past the "
+                          f"start of the point data (byte {self.data_offset:,})")
+
+    def result(self):
+        return _Header(f"{self.major}.{self.minor}", self.point_format, self.record_length,
+                       self.point_count, self.compressed)
+
+
+def _laz_backend(header):
+    if not header.compressed:
+        return None
+    import laspy
+
+    return laspy.LazBackend.Lazrs
+
+
+class _laspy_errors:
+    """Turn laspy's and lazrs's exceptions into an InputError naming the file."""
+
+    def __init__(self, path):
+        self.path = path
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, kind, exc, tb):
+        if exc is None or isinstance(exc, InputError) or not isinstance(exc, Exception):
+            return False
+        import laspy
+
+        try:
+            import lazrs
+            lazrs_error = (lazrs.LazrsError,)
+        except ImportError:
+            lazrs_error = ()
+        known = (laspy.errors.LaspyException, ValueError, EOFError, OSError, struct.error,
+                 *lazrs_error)
+        if not isinstance(exc, known):
+            return False
+        what = "damaged or truncated LAZ data" if lazrs_error and isinstance(exc, lazrs_error) \
+            else "damaged or truncated"
+        raise InputError(f"{self.path}: not a readable LAS/LAZ file: {what}: {exc}") from None
+
+
+def _crs(header, path):
+    """The CRS of the file's WKT or GeoTIFF-key VLRs (None when it has neither)."""
+    import pyproj
+
+    try:
+        crs = header.parse_crs()
+    except Exception as exc:   # laspy passes on pyproj's and its own parse errors
+        raise InputError(f"{path}: cannot read its CRS (WKT or GeoTIFF keys): {exc}") from None
+    if crs is None:
+        return None
+    # As for vector layers: the authority's own definition when it matches exactly.
+    authority = crs.to_authority(min_confidence=100)
+    return pyproj.CRS.from_authority(*authority) if authority else crs
