@@ -50,8 +50,12 @@ examples:
   geotri delaunay sample_data/rhine_basin/elevation_points.gpkg -o out/mesh.gpkg --png out/mesh.png
   geotri delaunay survey.shp -o mesh.fgb --z-field height --working-crs EPSG:25832
   geotri delaunay local.geojson -o mesh.gpkg --crs EPSG:31467   (input without a CRS)
+  geotri raster sample_data/autzen/autzen_trim.laz --classes 2 --cell-size 3 -o dem.tif
+  geotri info sample_data/autzen/autzen_trim.laz
 
 Layers: PATH, or PATH|layername=NAME|zfield=FIELD (QGIS style).
+Point clouds: a .las or .laz path (LAS 1.0-1.4, LAZ, COPC) wherever points are
+read, filtered with --classes (e.g. 2 = ground) and --returns.
 Output formats follow the extension: .gpkg, .shp, .geojson, .fgb.
 Run 'geotri COMMAND --help' for the options of one command.
 """
@@ -60,12 +64,15 @@ _DELAUNAY_EPILOG = """\
 Geographic inputs (degrees) are reprojected to the UTM zone of their centre
 unless --working-crs names another projected CRS; the output is written in
 that CRS.  Each triangle carries id, area, min_angle (degrees) and v0, v1, v2
-(the input row of each vertex).
+(the input row of each vertex).  Points at one place with different z (a
+LAS file's multiple returns) become one vertex with the first one's z (in
+file order), and the command warns.
 
 examples:
   geotri delaunay sample_data/rhine_basin/elevation_points.gpkg -o out/mesh.gpkg
   geotri delaunay points.gpkg --layer spots --z-field elev -o mesh.shp --png mesh.png
   geotri delaunay local.geojson --crs EPSG:31467 -o mesh.fgb --overwrite
+  geotri delaunay cloud.laz --classes 2 --returns last -o ground.gpkg
 """
 
 
@@ -174,7 +181,8 @@ def _add_delaunay(subparsers):
                     "written as triangle polygons.",
         epilog=_DELAUNAY_EPILOG,
         formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("input", metavar="INPUT", help="vector file with points")
+    parser.add_argument("input", metavar="INPUT",
+                        help="vector file with points, or a .las/.laz point cloud")
     parser.add_argument("-o", "--output", required=True, metavar="OUTPUT",
                         help="output file (.gpkg, .shp, .geojson, .fgb)")
     _add_layer_options(parser)
@@ -194,7 +202,8 @@ def _run_delaunay(args):
     output_crs = as_crs(args.output_crs, "--output-crs")
     outputs = [("vector", args.output)] + ([("png", args.png)] if args.png else [])
     with _run_outputs(outputs, [args.input], args.overwrite):
-        layer = project_layer(read_points(args.input, args.layer, args.z_field),
+        layer = project_layer(read_points(args.input, args.layer, args.z_field,
+                                          **_cloud_filter(args)),
                               working=working, assume_crs=assumed)
         tri = geotri.delaunay(_points_with_z(layer))
         _require_triangles(tri, args.input)
@@ -226,16 +235,31 @@ def _points_with_z(layer):
 
 def _add_info(subparsers):
     parser = subparsers.add_parser(
-        "info", help="list the layers of a vector file",
+        "info", help="list the layers of a vector file, or describe a point cloud",
         description="List each layer of a vector file: geometry type, "
-                    "feature count, CRS and fields.",
-        epilog="example:\n  geotri info sample_data/rhine_basin/boundary.gpkg",
+                    "feature count, CRS and fields.  For a LAS/LAZ point cloud: "
+                    "version, point format, point count, bounds, CRS and the "
+                    "points of each class.",
+        epilog="examples:\n  geotri info sample_data/rhine_basin/boundary.gpkg\n"
+               "  geotri info sample_data/autzen/autzen_trim.laz",
         formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("input", metavar="INPUT", help="vector file")
+    parser.add_argument("input", metavar="INPUT", help="vector file, or .las/.laz file")
     parser.set_defaults(run=_run_info)
 
 
+# The ASPRS standard classes (LAS 1.4, codes 0-18), named in 'geotri info'.
+_LAS_CLASSES = ("created, never classified", "unclassified", "ground", "low vegetation",
+                "medium vegetation", "high vegetation", "building", "low point (noise)",
+                "model key-point", "water", "rail", "road surface", "overlap",
+                "wire guard", "wire conductor", "transmission tower", "wire connector",
+                "bridge deck", "high noise")
+
+
 def _run_info(args):
+    from geotri.io.las import is_las_path
+
+    if is_las_path(args.input):
+        return _run_las_info(args)
     from geotri.io import layer_info
 
     infos = layer_info(args.input)
@@ -248,6 +272,25 @@ def _run_info(args):
               f"{info.count:>9,} {noun:<8}  {_crs_label(info.crs)}")
         fields = ", ".join(f"{k} ({v})" for k, v in info.fields.items())
         print(f"  {'':<{width}}  fields: {fields or 'none'}")
+    return EXIT_OK
+
+
+def _run_las_info(args):
+    from geotri.io.las import las_info
+
+    info = las_info(args.input)
+    kind = "LAZ" if info.compressed else "LAS"
+    print(f"{args.input} ({kind} {info.version}, point format {info.point_format})")
+    print(f"  points  {info.count:,}")
+    if info.bounds is not None:
+        xmin, ymin, zmin, xmax, ymax, zmax = info.bounds
+        print(f"  bounds  x {xmin:.3f} .. {xmax:.3f}, y {ymin:.3f} .. {ymax:.3f}, "
+              f"z {zmin:.3f} .. {zmax:.3f}")
+    print(f"  CRS     {_crs_label(info.crs)}")
+    print("  classes" + ("  none" if not info.classes else ""))
+    for code, count in info.classes.items():
+        name = _LAS_CLASSES[code] if code < len(_LAS_CLASSES) else "user defined"
+        print(f"    {code:>3}  {name:<26} {count:>12,}")
     return EXIT_OK
 
 
@@ -285,7 +328,8 @@ examples:
 
 def _add_tin_inputs(parser):
     parser.add_argument("input", metavar="POINTS",
-                        help="elevation points (PATH or PATH|layername=L|zfield=F)")
+                        help="elevation points (PATH or PATH|layername=L|zfield=F), or a "
+                             ".las/.laz point cloud")
     _add_layer_options(parser)
     parser.add_argument("--breaklines", action="append", default=[], metavar="LAYER",
                         help="breakline layer (repeatable); without z it is soft")
@@ -393,7 +437,7 @@ def _build_tin(args):
     spec = parse_layer_spec(args.input, args.z_field)
     if args.layer:
         spec = type(spec)(spec.path, args.layer, spec.z_field)
-    inputs = read_tin_inputs(spec, breaklines=args.breaklines,
+    inputs = read_tin_inputs(spec, **_cloud_filter(args), breaklines=args.breaklines,
                              soft_breaklines=args.soft_breaklines, boundary=args.boundary,
                              holes=args.holes, assume_crs=args.crs,
                              working_crs=args.working_crs)
@@ -610,6 +654,18 @@ def _add_layer_options(parser):
                         help="layer to read (needed when the file has several)")
     parser.add_argument("--z-field", metavar="F",
                         help="numeric field to use as z (default: PointZ geometry)")
+    parser.add_argument("--classes", type=_class_list, metavar="C,C",
+                        help="LAS/LAZ input: keep only these classes, e.g. 2 (ground) "
+                             "or 2,9 (ground and water)")
+    parser.add_argument("--returns", type=_return_choice, metavar="R",
+                        help="LAS/LAZ input: keep only the first, last or single returns, "
+                             "or these return numbers (e.g. 1,2)")
+
+
+def _cloud_filter(args):
+    """The point-cloud filter keywords of ``read_points`` that the user gave."""
+    return {key: value for key, value in (("classes", args.classes),
+                                          ("returns", args.returns)) if value is not None}
 
 
 def _add_crs_options(parser):
@@ -754,6 +810,35 @@ def _non_negative(text):
     if value < 0:
         raise argparse.ArgumentTypeError(f"expected 0 or more, got {text!r}")
     return value
+
+
+def _whole_numbers(text, low, high, what):
+    values = []
+    for word in text.split(","):
+        try:
+            value = int(word.strip())
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {what} separated by commas, "
+                                             f"got {text!r}") from None
+        if not low <= value <= high:
+            raise argparse.ArgumentTypeError(f"{what} go from {low} to {high}, got {value}")
+        values.append(value)
+    return tuple(values)
+
+
+def _class_list(text):
+    return _whole_numbers(text, 0, 255, "class codes")
+
+
+def _return_choice(text):
+    from geotri.io.las import RETURN_CHOICES
+
+    if text in RETURN_CHOICES:
+        return text
+    if not text[:1].isdigit():
+        raise argparse.ArgumentTypeError(f"expected {', '.join(RETURN_CHOICES)} or return "
+                                         f"numbers such as 1,2, got {text!r}")
+    return _whole_numbers(text, 1, 15, "return numbers")
 
 
 def _count(text):

@@ -78,17 +78,19 @@ class TinInputs:
 
 
 def read_tin_inputs(points, *, z_field=None, breaklines=(), soft_breaklines=(), boundary=None,
-                    holes=(), assume_crs=None, working_crs=None):
+                    holes=(), assume_crs=None, working_crs=None, classes=None, returns=None):
     """Read and reproject every layer of a TIN (see :func:`build_tin_from_files`).
 
     Breakline layers with z (3D geometries or a ``zfield``) are hard; those
-    without are soft.
+    without are soft.  ``classes`` and ``returns`` filter a LAS/LAZ points
+    input (see :func:`geotri.io.read_points`).
     """
     assumed = as_crs(assume_crs, "--crs")
     point_spec = parse_layer_spec(points, z_field)
-    raw = read_points(point_spec.path, point_spec.layer, point_spec.z_field)
+    raw = read_points(point_spec.path, point_spec.layer, point_spec.z_field,
+                      classes=classes, returns=returns)
     if raw.z is None:
-        raise InputError(f"{raw.path}, layer '{raw.name}': the points have no z (2D "
+        raise InputError(f"{raw.where}: the points have no z (2D "
                          "geometries) and no z field was given (--z-field / zfield=)")
     projected = project_layer(raw, working=as_crs(working_crs, "--working-crs"),
                               assume_crs=assumed)
@@ -112,13 +114,14 @@ def read_tin_inputs(points, *, z_field=None, breaklines=(), soft_breaklines=(), 
 
 def build_tin_from_files(points, *, z_field=None, breaklines=(), soft_breaklines=(),
                          boundary=None, holes=(), assume_crs=None, working_crs=None,
-                         **options):
+                         classes=None, returns=None, **options):
     """Build a TIN from vector files.
 
     Parameters
     ----------
     points : str, path or LayerSpec
-        Elevation points (PointZ, or z from ``z_field`` / ``|zfield=``).
+        Elevation points (PointZ, or z from ``z_field`` / ``|zfield=``), or
+        a LAS/LAZ point cloud.
     z_field : str, optional
         z field of the points layer.
     breaklines, soft_breaklines : path(s) or LayerSpec(s)
@@ -132,6 +135,8 @@ def build_tin_from_files(points, *, z_field=None, breaklines=(), soft_breaklines
     working_crs : CRS-like, optional
         Projected CRS to build in; default: the points layer's CRS if it is
         projected, else its UTM zone.
+    classes, returns : optional
+        Filters of a LAS/LAZ points input (see :func:`geotri.io.read_points`).
     **options
         Passed to :func:`geotri.tin.build_tin` (crossing_z, tolerance,
         max_edge, min_angle, ...).
@@ -153,7 +158,8 @@ def build_tin_from_files(points, *, z_field=None, breaklines=(), soft_breaklines
     """
     inputs = read_tin_inputs(points, z_field=z_field, breaklines=breaklines,
                              soft_breaklines=soft_breaklines, boundary=boundary, holes=holes,
-                             assume_crs=assume_crs, working_crs=working_crs)
+                             assume_crs=assume_crs, working_crs=working_crs,
+                             classes=classes, returns=returns)
     return build_tin_from_inputs(inputs, **options)
 
 
