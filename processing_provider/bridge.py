@@ -17,7 +17,8 @@ from itertools import islice
 import numpy as np
 from qgis.core import (QgsApplication, QgsCoordinateReferenceSystem, QgsCoordinateTransform,
                        QgsCsException, QgsFeature, QgsFeatureRequest, QgsFeatureSink,
-                       QgsGeometry, QgsPointXY, QgsProcessingException, QgsWkbTypes)
+                       QgsGeometry, QgsPointXY, QgsProcessingException, QgsRectangle,
+                       QgsWkbTypes)
 
 INSTALL_HINT = (
     "Install geotri into a Python that QGIS can use (numpy < 2), then tell the plugin "
@@ -291,6 +292,86 @@ class Features:
         return len(self.geoms)
 
 
+# --- point clouds (LAS/LAZ) ---------------------------------------------------------
+# QGIS 3.22 has no point-cloud parameter this plugin can use (no PDAL provider
+# on Debian's build), so a LAS/LAZ path given as INPUT is read here, by geotri's
+# reader, into the same Features a point layer gives.
+
+def cloud_path(value):
+    """The path of ``value`` when it is a text naming a .las/.laz file, else None."""
+    if isinstance(value, str) and value.split("|")[0].lower().endswith((".las", ".laz")):
+        return value.split("|")[0]
+    return None
+
+
+class CloudSource:
+    """A LAS/LAZ file read (filtered) at once, answering what the algorithms ask
+    of a feature source: its CRS (from the file's WKT or GeoTIFF keys, read by
+    QGIS's PROJ), extent, name and count."""
+
+    def __init__(self, path, classes=None, returns=None):
+        _import_laspy_without_pyproj()
+        from geotri.io.las import crs_text, read_las_arrays
+
+        self.path = path
+        self.xyz, self.fids, self.attributes, _ = read_las_arrays(
+            path, classes=classes, returns=returns, with_crs=False)
+        text = crs_text(path)
+        self.crs = QgsCoordinateReferenceSystem() if text is None else \
+            QgsCoordinateReferenceSystem.fromWkt(text) if not text.startswith("EPSG:") else \
+            QgsCoordinateReferenceSystem(text)
+
+    def sourceCrs(self):
+        return self.crs
+
+    def sourceExtent(self):
+        lo, hi = self.xyz[:, :2].min(axis=0), self.xyz[:, :2].max(axis=0)
+        return QgsRectangle(float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1]))
+
+    def sourceName(self):
+        return os.path.basename(self.path)
+
+    def featureCount(self):
+        return len(self.xyz)
+
+    def features(self, crs, context, name):
+        """The points as shapely PointZ geometries in ``crs``, with their file index as fid."""
+        import shapely
+
+        xy = self.xyz[:, :2]
+        # A file without a CRS is in the WORKING_CRS (working_crs has warned so).
+        if self.crs.isValid() and self.crs != crs:
+            xy = _transformed(QgsCoordinateTransform(self.crs, crs, context.transformContext()),
+                              xy, name)
+        return Features(shapely.points(np.column_stack([xy, self.xyz[:, 2]])), self.fids, name)
+
+
+def _transformed(xform, xy, name):
+    out = np.empty_like(xy)
+    try:
+        for i, (x, y) in enumerate(xy.tolist()):
+            p = xform.transform(QgsPointXY(x, y))
+            out[i] = p.x(), p.y()
+    except QgsCsException:
+        raise QgsProcessingException(f"{name}: point {i} cannot be reprojected") from None
+    if not np.isfinite(out).all():
+        raise QgsProcessingException(f"{name}: some points cannot be reprojected")
+    return out
+
+
+def _import_laspy_without_pyproj():
+    """laspy imports pyproj when it can; pyproj's PROJ beside QGIS's crashes
+    qgis_process at its exit.  geotri reads the CRS as text here, so laspy is
+    imported with pyproj kept out (unless something loaded it already)."""
+    if "laspy" in sys.modules or "pyproj" in sys.modules:
+        return
+    sys.modules["pyproj"] = None      # import pyproj -> ModuleNotFoundError
+    try:
+        import laspy  # noqa: F401
+    finally:
+        del sys.modules["pyproj"]
+
+
 def read_features(source, crs, context, feedback, name, progress=None, chunk=5000,
                   assumed_crs=None):
     """Every non-empty geometry of ``source``, reprojected to ``crs``.
@@ -307,6 +388,8 @@ def read_features(source, crs, context, feedback, name, progress=None, chunk=500
     """
     import shapely
 
+    if isinstance(source, CloudSource):
+        return source.features(crs, context, name)
     xform = QgsCoordinateTransform(layer_crs(source, name, assumed_crs, feedback), crs,
                                    context.transformContext())
     same_crs = xform.isShortCircuited()
@@ -479,6 +562,9 @@ def points_of(features, z_field_values=None):
 
 def field_values(source, field, name):
     """The numeric ``field`` of every feature with a geometry, keyed by feature id."""
+    if isinstance(source, CloudSource):
+        raise QgsProcessingException(f"{name}: a LAS/LAZ file has its own z; leave Z_FIELD "
+                                     "empty")
     idx = source.fields().lookupField(field)
     if idx < 0:
         raise QgsProcessingException(f"{name}: no field named {field!r}")

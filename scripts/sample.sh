@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# Build the Rhine sample TIN and its products: the quickest way to
-# see geotri work end to end on a fresh machine.
+# Build the Rhine sample TIN and its products, and a TIN and DEM of a LiDAR
+# tile: the quickest way to see geotri work end to end on a fresh machine.
 #
 #   bash scripts/sample.sh        (from any folder)
 #
@@ -37,9 +37,17 @@ mkdir -p out/sample
     --contours out/sample/contours.gpkg --interval 250 \
     --png out/sample/tin.png --overwrite
 
+# The second example: a real airborne LiDAR tile (LAZ, 110,000 points,
+# Oregon Lambert in feet).  --classes 2 keeps the 26,107 ground points,
+# read chunk by chunk; the TIN and a 3 ft DEM are built in the file's CRS.
+.venv/bin/geotri tin sample_data/autzen/autzen_trim.laz --classes 2 \
+    -o out/sample/autzen_tin.gpkg --raster out/sample/autzen_dem.tif --cell-size 3 \
+    --overwrite
+
 echo "sample.sh: outputs"
 echo "  TIN layers: $repo_root/out/sample/tin.gpkg (triangles, edges, nodes)"
 echo "  mesh:       $repo_root/out/sample/tin.2dm (open in QGIS as a mesh layer; CRS EPSG:32632)"
 echo "  raster:     $repo_root/out/sample/dem.tif (1 km cells)"
 echo "  contours:   $repo_root/out/sample/contours.gpkg (every 250 m)"
 echo "  picture:    $repo_root/out/sample/tin.png"
+echo "  LiDAR:      $repo_root/out/sample/autzen_tin.gpkg and autzen_dem.tif (ground points, 3 ft cells)"

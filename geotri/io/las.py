@@ -19,7 +19,8 @@ import numpy as np
 
 from geotri.errors import InputError
 
-__all__ = ["LAS_SUFFIXES", "RETURN_CHOICES", "LasInfo", "is_las_path", "read_las", "las_info"]
+__all__ = ["LAS_SUFFIXES", "RETURN_CHOICES", "LasInfo", "is_las_path", "read_las",
+           "read_las_arrays", "las_info", "crs_text"]
 
 #: File name endings read as point clouds (``.copc.laz`` ends in ``.laz``).
 LAS_SUFFIXES = (".las", ".laz")
@@ -77,7 +78,7 @@ def is_las_path(path):
 
 
 def read_las(path, *, classes=None, returns=None, bounds=None, chunk_size=_CHUNK_POINTS,
-             progress=None):
+             progress=None, with_crs=True):
     """Read the points of a LAS/LAZ/COPC file, filtered chunk by chunk.
 
     Parameters
@@ -94,6 +95,10 @@ def read_las(path, *, classes=None, returns=None, bounds=None, chunk_size=_CHUNK
         Points decoded per step; the unfiltered cloud is never held whole.
     progress : callable, optional
         ``progress(fraction, message)`` after each chunk.
+    with_crs : bool
+        False leaves ``crs`` None without parsing it (pyproj is not used):
+        for callers that read it with :func:`crs_text`, as the QGIS plugin
+        does.
 
     Returns
     -------
@@ -116,34 +121,80 @@ def read_las(path, *, classes=None, returns=None, bounds=None, chunk_size=_CHUNK
     >>> len(ground), sorted(set(ground.attributes["classification"].tolist()))
     (26107, [2])
     """
-    import laspy
-
     from geotri.io.read import PointLayer
 
+    path = os.fspath(path)
+    xyz, fid, attributes, crs = read_las_arrays(path, classes=classes, returns=returns,
+                                                bounds=bounds, chunk_size=chunk_size,
+                                                progress=progress, with_crs=with_crs)
+    name = os.path.basename(path)
+    return PointLayer(np.ascontiguousarray(xyz[:, :2]), np.ascontiguousarray(xyz[:, 2]), crs,
+                      fid, name, path, attributes=attributes, kind="las")
+
+
+def read_las_arrays(path, *, classes=None, returns=None, bounds=None,
+                    chunk_size=_CHUNK_POINTS, progress=None, with_crs=True):
+    """:func:`read_las` as plain arrays: ``(xyz (n, 3), fid (n,), attributes, crs)``.
+
+    It needs neither fiona nor (with ``with_crs=False``) pyproj: the QGIS
+    plugin reads clouds with it.
+
+    Examples
+    --------
+    >>> xyz, fid, attributes, crs = read_las_arrays("tests/data/lidar/simple.laz",
+    ...                                             returns="first")
+    >>> xyz.shape, crs
+    ((925, 3), None)
+    """
     path = os.fspath(path)
     keep = _PointFilter(path, classes, returns, bounds)
     header = _check_header(path)
     if chunk_size < 1:
         raise InputError(f"chunk_size must be 1 or more, got {chunk_size}")
     parts, total, seen = [], header.point_count, 0
-    with _laspy_errors(path):
-        with laspy.open(path, laz_backend=_laz_backend(header)) as reader:
-            crs = _crs(reader.header, path)
-            names = [n for n in _ATTRIBUTES if n in reader.header.point_format.dimension_names]
-            for chunk in reader.chunk_iterator(chunk_size):
-                parts.append(_kept_part(chunk, keep, seen, names))
-                seen += len(chunk)
-                if progress is not None:
-                    progress(seen / max(total, 1), "reading points")
+    with _open(path, header) as reader:
+        crs = _crs(reader.header, path) if with_crs else None
+        names = [n for n in _ATTRIBUTES if n in reader.header.point_format.dimension_names]
+        for chunk in _chunks(reader, path, chunk_size):
+            parts.append(_kept_part(chunk, keep, seen, names))
+            seen += len(chunk)
+            if progress is not None:
+                progress(seen / max(total, 1), "reading points")
     if seen < total:
         raise InputError(f"{path}: truncated: the header declares {total:,} points but "
                          f"only {seen:,} could be read")
     xyz, fid, attributes = _joined(parts, names)
     if len(xyz) == 0:
         raise InputError(keep.nothing_left(total))
-    name = os.path.basename(path)
-    return PointLayer(np.ascontiguousarray(xyz[:, :2]), np.ascontiguousarray(xyz[:, 2]), crs,
-                      fid, name, path, attributes=attributes, kind="las")
+    return xyz, fid, attributes, crs
+
+
+def crs_text(path):
+    """The file's CRS as text, without pyproj: its WKT, else ``"EPSG:n"`` from its
+    GeoTIFF keys; None when it declares neither.
+
+    For QGIS, which reads the text with its own PROJ.
+
+    Examples
+    --------
+    >>> crs_text("tests/data/lidar/4_6_crop.las")
+    'EPSG:2903'
+    """
+    path = os.fspath(path)
+    header = _check_header(path)
+    with _open(path, header) as reader:
+        vlrs = list(reader.header.vlrs) + list(getattr(reader.header, "evlrs", None) or [])
+    for vlr in vlrs:
+        if type(vlr).__name__ == "WktCoordinateSystemVlr" and vlr.string.strip("\0 "):
+            return vlr.string.strip("\0 ")
+    for vlr in vlrs:
+        if type(vlr).__name__ == "GeoKeyDirectoryVlr":
+            codes = {key.id: key.value_offset for key in vlr.geo_keys}
+            # ProjectedCSTypeGeoKey, then GeographicTypeGeoKey; 32767 = user-defined.
+            for key in (3072, 2048):
+                if 0 < codes.get(key, 0) < 32767:
+                    return f"EPSG:{codes[key]}"
+    return None
 
 
 def las_info(path, *, chunk_size=_CHUNK_POINTS):
@@ -158,21 +209,18 @@ def las_info(path, *, chunk_size=_CHUNK_POINTS):
     >>> info.version, info.point_format, info.count, info.classes
     ('1.2', 3, 110000, {1: 83893, 2: 26107})
     """
-    import laspy
-
     path = os.fspath(path)
     header = _check_header(path)
     counts = np.zeros(256, dtype=np.int64)
     lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
-    with _laspy_errors(path):
-        with laspy.open(path, laz_backend=_laz_backend(header)) as reader:
-            crs = _crs(reader.header, path)
-            for chunk in reader.chunk_iterator(chunk_size):
-                xyz = np.column_stack([np.asarray(chunk.x, np.float64),
-                                       np.asarray(chunk.y, np.float64),
-                                       np.asarray(chunk.z, np.float64)])
-                lo, hi = np.minimum(lo, xyz.min(axis=0)), np.maximum(hi, xyz.max(axis=0))
-                counts += np.bincount(np.asarray(chunk.classification), minlength=256)
+    with _open(path, header) as reader:
+        crs = _crs(reader.header, path)
+        for chunk in _chunks(reader, path, chunk_size):
+            xyz = np.column_stack([np.asarray(chunk.x, np.float64),
+                                   np.asarray(chunk.y, np.float64),
+                                   np.asarray(chunk.z, np.float64)])
+            lo, hi = np.minimum(lo, xyz.min(axis=0)), np.maximum(hi, xyz.max(axis=0))
+            counts += np.bincount(np.asarray(chunk.classification), minlength=256)
     count = int(counts.sum())
     bounds = (*lo.tolist(), *hi.tolist()) if count else None
     classes = {int(c): int(counts[c]) for c in np.flatnonzero(counts)}
@@ -195,14 +243,14 @@ class _PointFilter:
             keep &= np.isin(np.asarray(chunk.classification), self.classes)
         if self.returns is not None:
             number = np.asarray(chunk.return_number)
-            if self.returns == "first":
+            if not isinstance(self.returns, str):
+                keep &= np.isin(number, self.returns)
+            elif self.returns == "first":
                 keep &= number == 1
             elif self.returns == "last":
                 keep &= number == np.asarray(chunk.number_of_returns)
-            elif self.returns == "single":
-                keep &= np.asarray(chunk.number_of_returns) == 1
             else:
-                keep &= np.isin(number, self.returns)
+                keep &= np.asarray(chunk.number_of_returns) == 1
         if self.bounds is not None:
             xmin, ymin, xmax, ymax = self.bounds
             keep &= (x >= xmin) & (x <= xmax) & (y >= ymin) & (y <= ymax)
@@ -211,13 +259,20 @@ class _PointFilter:
     def nothing_left(self, total):
         if total == 0:
             return f"{self.path}: no points to read (the file holds none)"
-        asked = [f"classes {', '.join(map(str, self.classes.tolist()))}"
-                 if self.classes is not None else None,
-                 f"returns {self.returns if isinstance(self.returns, str) else ', '.join(map(str, self.returns.tolist()))}"
-                 if self.returns is not None else None,
-                 f"bounds {self.bounds}" if self.bounds is not None else None]
+        asked = []
+        if self.classes is not None:
+            asked.append(f"classes {_listed(self.classes)}")
+        if self.returns is not None:
+            named = isinstance(self.returns, str)
+            asked.append(f"returns {self.returns if named else _listed(self.returns)}")
+        if self.bounds is not None:
+            asked.append(f"bounds {self.bounds}")
         return (f"{self.path}: none of its {total:,} points is left by the filter "
-                f"({'; '.join(a for a in asked if a)}); 'geotri info' lists its classes")
+                f"({'; '.join(asked)}); 'geotri info' lists its classes")
+
+
+def _listed(numbers):
+    return ", ".join(str(n) for n in numbers.tolist())
 
 
 def _kept_part(chunk, keep, start, names):
@@ -390,12 +445,27 @@ class _HeaderCheck:
                        self.point_count, self.compressed)
 
 
-def _laz_backend(header):
-    if not header.compressed:
-        return None
+def _open(path, header):
+    """laspy's reader of a checked file (LAZ through lazrs)."""
     import laspy
 
-    return laspy.LazBackend.Lazrs
+    backend = laspy.LazBackend.Lazrs if header.compressed else None
+    with _laspy_errors(path):
+        return laspy.open(path, laz_backend=backend)
+
+
+def _chunks(reader, path, size):
+    """The reader's chunks of ``size`` points; laspy's and lazrs's errors as InputError.
+
+    Only laspy's own calls are wrapped: an error of geotri's code stays a bug.
+    """
+    chunks = reader.chunk_iterator(size)
+    while True:
+        with _laspy_errors(path):
+            chunk = next(chunks, None)
+        if chunk is None:
+            return
+        yield chunk
 
 
 class _laspy_errors:

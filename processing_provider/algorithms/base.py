@@ -3,11 +3,21 @@ import math
 
 from qgis.core import (QgsProcessingAlgorithm, QgsProcessingException,
                        QgsProcessingFeatureSourceDefinition, QgsProcessingParameterCrs,
-                       QgsProcessingParameterNumber, QgsProperty)
+                       QgsProcessingParameterNumber, QgsProcessingParameterString, QgsProperty)
 
 from .. import bridge, outputs
 
 _compiled_message_shown = False
+
+CLOUD_HELP = (
+    "A LAS/LAZ file (LAS 1.0-1.4, LAZ, COPC) can be given as INPUT by its path "
+    "(e.g. INPUT=/data/tile.laz with qgis_process, or typed into the INPUT field); its "
+    "points are read by geotri, with their z, the file's CRS and the index of each "
+    "point in the file as fid.\n"
+    "<b>CLASSES</b> (optional, LAS/LAZ input only): classification codes to keep, e.g. 2 "
+    "(ground) or 2,9.\n"
+    "<b>RETURNS</b> (optional, LAS/LAZ input only): first, last, single, or return "
+    "numbers such as 1,2.\n")
 
 WORKING_CRS_HELP = (
     "<b>WORKING_CRS</b> (optional): the projected CRS geotri works in (a geographic or "
@@ -203,6 +213,9 @@ class GeotriAlgorithm(QgsProcessingAlgorithm):
         return bridge.working_crs(crs, first_source, context, feedback)
 
     def source(self, parameters, name, context, required=True):
+        cloud = self.cloud_input(parameters, name)
+        if cloud is not None:
+            return self.cloud_source(cloud, parameters, context)
         src = self.parameterAsSource(parameters, name, context)
         if src is None and required:
             raise QgsProcessingException(self.invalidSourceError(parameters, name))
@@ -215,6 +228,55 @@ class GeotriAlgorithm(QgsProcessingAlgorithm):
                     value.flags & override:
                 src.geotri_invalid_check = value.geometryCheck
         return src
+
+    def add_cloud_filters(self):
+        """CLASSES and RETURNS: the filters of a LAS/LAZ file given as INPUT."""
+        self.addParameter(QgsProcessingParameterString(
+            "CLASSES", "LAS/LAZ input: keep these classes (e.g. 2 or 2,9; optional)",
+            optional=True))
+        self.addParameter(QgsProcessingParameterString(
+            "RETURNS", "LAS/LAZ input: keep these returns (first, last, single, or "
+            "numbers such as 1,2; optional)", optional=True))
+
+    def cloud_input(self, parameters, name="INPUT"):
+        """The LAS/LAZ path given as INPUT to an algorithm that reads clouds, else None."""
+        if name != "INPUT" or self.parameterDefinition("CLASSES") is None:
+            return None
+        return bridge.cloud_path(parameters.get(name))
+
+    def checkParameterValues(self, parameters, context):
+        # QGIS would try to load a LAS/LAZ INPUT as a vector layer and fail; such
+        # an INPUT is checked by geotri when it is read, every other parameter here.
+        cloud = self.cloud_input(parameters)
+        if cloud is None:
+            return super().checkParameterValues(parameters, context)
+        for definition in self.parameterDefinitions():
+            name = definition.name()
+            if name != "INPUT" and not definition.checkValueIsAcceptable(
+                    parameters.get(name), context):
+                return False, f"Incorrect parameter value for {name}"
+        return True, ""
+
+    def cloud_source(self, path, parameters, context):
+        """INPUT given as a LAS/LAZ path: the file read with the CLASSES/RETURNS filters."""
+        filters = {}
+        for name, key, named in (("CLASSES", "classes", ()),
+                                 ("RETURNS", "returns", ("first", "last", "single"))):
+            text = (self.parameterAsString(parameters, name, context) or "").strip() \
+                if self.parameterDefinition(name) is not None else ""
+            if not text:
+                continue
+            if text in named:
+                filters[key] = text
+                continue
+            try:
+                filters[key] = [int(word) for word in text.split(",")]
+            except ValueError:
+                raise QgsProcessingException(
+                    f"{name} must be whole numbers separated by commas"
+                    + (f" or one of {', '.join(named)}" if named else "")
+                    + f", got {text!r}") from None
+        return bridge.CloudSource(path, **filters)
 
     def sources(self, parameters, name, context):
         """The layers of a multiple-layer parameter (each as a feature source)."""

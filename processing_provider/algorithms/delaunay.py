@@ -6,7 +6,7 @@ from qgis.core import (QgsProcessing, QgsProcessingException,
                        QgsProcessingParameterField, QgsWkbTypes)
 
 from .. import bridge
-from .base import WORKING_CRS_HELP, GeotriAlgorithm, Phases
+from .base import CLOUD_HELP, WORKING_CRS_HELP, GeotriAlgorithm, Phases
 
 FIELDS = [("tri_id", "int"), ("fid_a", "int"), ("fid_b", "int"), ("fid_c", "int"),
           ("area", "double"), ("min_angle", "double")]
@@ -19,11 +19,12 @@ class DelaunayAlgorithm(GeotriAlgorithm):
         "Delaunay triangulation of the points of a layer, with exact predicates "
         "(geotri.delaunay). Multipoints contribute every part; exact duplicate points "
         "become one vertex.\n\n"
-        "<b>INPUT</b>: point layer (any CRS).\n"
+        "<b>INPUT</b>: point layer (any CRS), or the path of a LAS/LAZ file.\n"
         "<b>Z_FIELD</b> (optional): numeric field giving each point's z; otherwise the "
         "geometry's Z is used when it has one. With z the triangles are PolygonZ.\n"
-        + WORKING_CRS_HELP +
-        "Duplicate points with different z keep the first one's z; the log lists them.\n"
+        + CLOUD_HELP + WORKING_CRS_HELP +
+        "Duplicate points with different z (a LAS file's returns) keep the first one's z "
+        "(in file order); the log lists them.\n"
         "<b>OUTPUT</b>: triangles with tri_id, fid_a/fid_b/fid_c (source feature id of "
         "each corner), area (CRS units²) and min_angle (degrees).")
 
@@ -33,6 +34,7 @@ class DelaunayAlgorithm(GeotriAlgorithm):
         self.addParameter(QgsProcessingParameterField(
             "Z_FIELD", "Z field (optional)", parentLayerParameterName="INPUT",
             type=QgsProcessingParameterField.Numeric, optional=True))
+        self.add_cloud_filters()
         self.add_working_crs()
         self.addParameter(QgsProcessingParameterFeatureSink(
             "OUTPUT", "Triangles", QgsProcessing.TypeVectorPolygon))

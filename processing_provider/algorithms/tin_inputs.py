@@ -4,12 +4,14 @@ from qgis.core import (QgsProcessing, QgsProcessingException, QgsProcessingParam
                        QgsProcessingParameterMultipleLayers)
 
 from .. import bridge
+from .base import CLOUD_HELP
 
 CROSSING_RULES = ["min", "max", "mean", "first", "last", "error"]
 
 HELP = (
-    "<b>INPUT</b>: elevation points (any CRS); z from Z_FIELD or the geometry's Z.\n"
-    "<b>Z_FIELD</b> (optional): numeric field with each point's elevation.\n"
+    "<b>INPUT</b>: elevation points (any CRS); z from Z_FIELD or the geometry's Z; or "
+    "the path of a LAS/LAZ file.\n"
+    "<b>Z_FIELD</b> (optional): numeric field with each point's elevation.\n" + CLOUD_HELP +
     "<b>BREAKLINES</b> (optional): hard breakline layers (LineStringZ: rivers, roads, "
     "contours); their z is kept along them; a feature without Z acts as a soft one.\n"
     "<b>SOFT_BREAKLINES</b> (optional): lines kept as edges whose z comes from the "
@@ -33,6 +35,7 @@ def add_parameters(alg, crossing=True):
     alg.addParameter(QgsProcessingParameterField(
         "Z_FIELD", "Z field (optional; default the geometry's Z)", parentLayerParameterName="INPUT",
         type=QgsProcessingParameterField.Numeric, optional=True))
+    alg.add_cloud_filters()
     alg.addParameter(QgsProcessingParameterMultipleLayers(
         "BREAKLINES", "Hard breaklines (optional)", QgsProcessing.TypeVectorLine, optional=True))
     alg.addParameter(QgsProcessingParameterMultipleLayers(
