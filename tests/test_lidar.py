@@ -454,5 +454,7 @@ def test_the_readme_lidar_example(tmp_path, capsys):
         assert len(src) == len(tin)
     with rasterio.open(out / "autzen_dem.tif") as src:
         values = src.read(1)
-        assert np.nanmin(values) >= 406.26 - 1e-3 and np.nanmax(values) <= 520.51 + 1e-3
-        assert np.isfinite(values).mean() > 0.9
+    grid = tin.to_raster(3.0)
+    assert np.array_equal(values, grid.values.astype(values.dtype), equal_nan=True)
+    assert np.nanmin(values) >= 406.26 - 1e-3 and np.nanmax(values) <= 520.51 + 1e-3
+    assert np.isfinite(values).mean() > 0.8        # the ground's hull covers most of the tile

@@ -114,3 +114,11 @@ def test_qgis_install_compiles_into_the_cache_the_plugin_reads(monkeypatch, tmp_
         tmp_path / "profiles" / "default" / "geotri" / "numba-cache"
     monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "elsewhere"))
     assert qgis_install.kernel_cache(config_path=tmp_path) == tmp_path / "elsewhere"
+
+
+def test_the_point_cloud_reader_loads_no_gdal_binding_nor_pyproj():
+    """The QGIS plugin reads LAS/LAZ files with geotri.io.las (the CRS as text for
+    QGIS's PROJ): importing it must bring neither GDAL bindings nor pyproj."""
+    loaded = modules_after("import geotri.io.las")
+    assert {m for m in loaded if m.split(".")[0] in {"fiona", "pyogrio", "rasterio", "osgeo",
+                                                     "pyproj", "laspy"}} == set()

@@ -141,10 +141,10 @@ def read_las_arrays(path, *, classes=None, returns=None, bounds=None,
 
     Examples
     --------
-    >>> xyz, fid, attributes, crs = read_las_arrays("tests/data/lidar/simple.laz",
-    ...                                             returns="first")
+    >>> xyz, fid, attributes, crs = read_las_arrays("sample_data/autzen/autzen_trim.laz",
+    ...                                             returns="single", with_crs=False)
     >>> xyz.shape, crs
-    ((925, 3), None)
+    ((90221, 3), None)
     """
     path = os.fspath(path)
     keep = _PointFilter(path, classes, returns, bounds)
@@ -177,8 +177,8 @@ def crs_text(path):
 
     Examples
     --------
-    >>> crs_text("tests/data/lidar/4_6_crop.las")
-    'EPSG:2903'
+    >>> crs_text("sample_data/autzen/autzen_trim.laz")[:46]
+    'PROJCS["NAD_1983_HARN_Lambert_Conformal_Conic"'
     """
     path = os.fspath(path)
     header = _check_header(path)
