@@ -122,3 +122,16 @@ def test_the_point_cloud_reader_loads_no_gdal_binding_nor_pyproj():
     loaded = modules_after("import geotri.io.las")
     assert {m for m in loaded if m.split(".")[0] in {"fiona", "pyogrio", "rasterio", "osgeo",
                                                      "pyproj", "laspy"}} == set()
+
+
+def test_a_cloud_reads_without_pyproj_as_the_qgis_plugin_reads_it():
+    """The plugin imports laspy with pyproj kept out (bridge._import_laspy_without_pyproj);
+    reading then, and the CRS as text, must not need it."""
+    loaded = modules_after(
+        "import sys\nsys.modules['pyproj'] = None\nimport laspy\ndel sys.modules['pyproj']\n"
+        "from geotri.io.las import crs_text, read_las_arrays\n"
+        "xyz, fid, attributes, crs = read_las_arrays('sample_data/autzen/autzen_trim.laz', "
+        "classes=[2], with_crs=False)\n"
+        "assert len(xyz) == 26107 and crs is None\n"
+        "assert crs_text('tests/data/lidar/4_6_crop.las') == 'EPSG:2903'")
+    assert "laspy" in loaded and "pyproj" not in loaded

@@ -2,7 +2,8 @@
 
 The numeric core of geotri never sees a file or a CRS; this package turns
 vector files (anything fiona reads: GeoPackage, shapefile, GeoJSON,
-FlatGeobuf, ...) into coordinate arrays in a projected working CRS and
+FlatGeobuf, ...) and LiDAR point clouds (LAS/LAZ/COPC, through laspy:
+``geotri.io.las``) into coordinate arrays in a projected working CRS and
 writes triangulations back, atomically.
 
 Its submodules load when a name of theirs is first used: ``geotri.io.outputs``
@@ -25,6 +26,7 @@ import types
 # Public name -> the submodule that defines it.
 _HOMES = {
     "plot": ("plot_mesh",),
+    "las": ("read_las", "las_info"),
     "read": ("LINES", "POLYGONS", "FeatureLayer", "LayerInfo", "PointLayer", "layer_info",
              "read_features", "read_points"),
     "reproject": ("as_crs", "project_features", "project_layer", "reproject", "reproject_geometries",
@@ -38,7 +40,7 @@ _HOMES = {
 _HOME_OF = {name: module for module, names in _HOMES.items() for name in names}
 
 __all__ = [
-    "PointLayer", "LayerInfo", "read_points", "layer_info",
+    "PointLayer", "LayerInfo", "read_points", "layer_info", "read_las", "las_info",
     "as_crs", "working_crs", "reproject", "project_layer",
     "write_triangles", "write_points", "driver_for", "check_output",
     "check_file_output", "atomic_path", "output_set", "plot_mesh",
