@@ -458,3 +458,39 @@ def test_the_readme_lidar_example(tmp_path, capsys):
     assert np.array_equal(values, grid.values.astype(values.dtype), equal_nan=True)
     assert np.nanmin(values) >= 406.26 - 1e-3 and np.nanmax(values) <= 520.51 + 1e-3
     assert np.isfinite(values).mean() > 0.8        # the ground's hull covers most of the tile
+
+
+@pytest.mark.parametrize("version, point_format", [("1.0", 1), ("1.0", 0), ("1.1", 0), ("1.3", 3),
+                                                   ("1.4", 6), ("1.4", 8)])
+@pytest.mark.parametrize("suffix", [".las", ".laz"])
+def test_every_las_version_as_las_and_laz(tmp_path, version, point_format, suffix):
+    """Files laspy writes in each version (and compressed by lazrs), read back."""
+    rng = np.random.default_rng(5)
+    header = laspy.LasHeader(point_format=point_format,
+                             version="1.1" if version == "1.0" else version)
+    header.scales, header.offsets = [0.001] * 3, [500_000.0, 5_000_000.0, 0.0]
+    header.add_crs(pyproj.CRS("EPSG:32632"))
+    las = laspy.LasData(header)
+    las.x = 500_000 + rng.random(300) * 100
+    las.y = 5_000_000 + rng.random(300) * 100
+    las.z = rng.random(300) * 10
+    las.classification = rng.integers(1, 3, 300)
+    path = tmp_path / f"cloud{suffix}"
+    if version == "1.0":
+        # laspy writes no 1.0: a 1.1 file with the version byte set to 1.0 (the layouts
+        # are the same), compared with laspy's reading of the 1.1 file.
+        las.write(tmp_path / f"v11{suffix}")
+        back = oracle(tmp_path / f"v11{suffix}")
+        raw = bytearray((tmp_path / f"v11{suffix}").read_bytes())
+        raw[25] = 0
+        path.write_bytes(bytes(raw))
+    else:
+        las.write(path)
+        back = oracle(path)
+    layer = read_points(path, classes=[2])
+    rows = np.flatnonzero(np.asarray(back.classification) == 2)
+    assert_same_points(layer, back, rows)
+    assert layer.crs.to_epsg() == 32632
+    info = las_info(path)
+    assert (info.version, info.point_format, info.compressed) == (version, point_format,
+                                                                  suffix == ".laz")
