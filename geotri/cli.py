@@ -304,7 +304,9 @@ an overlapping one, a point on it) --crossing-z picks the z, where points
 alone coincide --merge-z does, and the command reports each place whose z
 differ (a bridge over a river).  Geographic
 inputs are reprojected to the UTM zone of the points (or --working-crs);
-a layer without a CRS needs --crs.
+a layer without a CRS needs --crs.  POINTS may be a .las/.laz point cloud,
+filtered with --classes and --returns as it is read; its points of one
+place with different z (multiple returns) take the z --merge-z picks.
 
 The TIN output has the layers 'triangles' (area, slope, aspect, min_angle,
 region) and 'nodes' (kind, source layer and feature id); --edges adds
@@ -323,6 +325,8 @@ examples:
       --boundary site.gpkg --holes ponds.gpkg -o tin.gpkg --mesh tin.2dm
   geotri tin points.gpkg -o tin.gpkg --raster dem.tif --cell-size 10 \\
       --contours contours.gpkg --interval 5 --png tin.png --overwrite
+  geotri tin sample_data/autzen/autzen_trim.laz --classes 2 -o tin.gpkg \\
+      --raster dem.tif --cell-size 3
 """
 
 
