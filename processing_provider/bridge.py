@@ -314,7 +314,7 @@ class CloudSource:
         from geotri.io.las import crs_text, read_las_arrays
 
         self.path = path
-        self.xyz, self.fids, self.attributes, _ = read_las_arrays(
+        self.xy, self.z, self.fids, self.attributes, _ = read_las_arrays(
             path, classes=classes, returns=returns, with_crs=False)
         text = crs_text(path)
         self.crs = QgsCoordinateReferenceSystem() if text is None else \
@@ -325,25 +325,25 @@ class CloudSource:
         return self.crs
 
     def sourceExtent(self):
-        lo, hi = self.xyz[:, :2].min(axis=0), self.xyz[:, :2].max(axis=0)
+        lo, hi = self.xy.min(axis=0), self.xy.max(axis=0)
         return QgsRectangle(float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1]))
 
     def sourceName(self):
         return os.path.basename(self.path)
 
     def featureCount(self):
-        return len(self.xyz)
+        return len(self.xy)
 
     def features(self, crs, context, name):
         """The points as shapely PointZ geometries in ``crs``, with their file index as fid."""
         import shapely
 
-        xy = self.xyz[:, :2]
+        xy = self.xy
         # A file without a CRS is in the WORKING_CRS (working_crs has warned so).
         if self.crs.isValid() and self.crs != crs:
             xy = _transformed(QgsCoordinateTransform(self.crs, crs, context.transformContext()),
                               xy, name)
-        return Features(shapely.points(np.column_stack([xy, self.xyz[:, 2]])), self.fids, name)
+        return Features(shapely.points(np.column_stack([xy, self.z])), self.fids, name)
 
 
 def _transformed(xform, xy, name):

@@ -130,8 +130,8 @@ def test_a_cloud_reads_without_pyproj_as_the_qgis_plugin_reads_it():
     loaded = modules_after(
         "import sys\nsys.modules['pyproj'] = None\nimport laspy\ndel sys.modules['pyproj']\n"
         "from geotri.io.las import crs_text, read_las_arrays\n"
-        "xyz, fid, attributes, crs = read_las_arrays('sample_data/autzen/autzen_trim.laz', "
+        "xy, z, fid, attributes, crs = read_las_arrays('sample_data/autzen/autzen_trim.laz', "
         "classes=[2], with_crs=False)\n"
-        "assert len(xyz) == 26107 and crs is None\n"
+        "assert len(xy) == 26107 and crs is None\n"
         "assert crs_text('tests/data/lidar/4_6_crop.las') == 'EPSG:2903'")
     assert "laspy" in loaded and "pyproj" not in loaded

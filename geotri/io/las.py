@@ -124,27 +124,26 @@ def read_las(path, *, classes=None, returns=None, bounds=None, chunk_size=_CHUNK
     from geotri.io.read import PointLayer
 
     path = os.fspath(path)
-    xyz, fid, attributes, crs = read_las_arrays(path, classes=classes, returns=returns,
-                                                bounds=bounds, chunk_size=chunk_size,
-                                                progress=progress, with_crs=with_crs)
-    name = os.path.basename(path)
-    return PointLayer(np.ascontiguousarray(xyz[:, :2]), np.ascontiguousarray(xyz[:, 2]), crs,
-                      fid, name, path, attributes=attributes, kind="las")
+    xy, z, fid, attributes, crs = read_las_arrays(path, classes=classes, returns=returns,
+                                                  bounds=bounds, chunk_size=chunk_size,
+                                                  progress=progress, with_crs=with_crs)
+    return PointLayer(xy, z, crs, fid, os.path.basename(path), path, attributes=attributes,
+                      kind="las")
 
 
 def read_las_arrays(path, *, classes=None, returns=None, bounds=None,
                     chunk_size=_CHUNK_POINTS, progress=None, with_crs=True):
-    """:func:`read_las` as plain arrays: ``(xyz (n, 3), fid (n,), attributes, crs)``.
+    """:func:`read_las` as plain arrays: ``(xy (n, 2), z (n,), fid (n,), attributes, crs)``.
 
     It needs neither fiona nor (with ``with_crs=False``) pyproj: the QGIS
     plugin reads clouds with it.
 
     Examples
     --------
-    >>> xyz, fid, attributes, crs = read_las_arrays("sample_data/autzen/autzen_trim.laz",
-    ...                                             returns="single", with_crs=False)
-    >>> xyz.shape, crs
-    ((90221, 3), None)
+    >>> xy, z, fid, attributes, crs = read_las_arrays("sample_data/autzen/autzen_trim.laz",
+    ...                                               returns="single", with_crs=False)
+    >>> xy.shape, crs
+    ((90221, 2), None)
     """
     path = os.fspath(path)
     keep = _PointFilter(path, classes, returns, bounds)
@@ -163,10 +162,11 @@ def read_las_arrays(path, *, classes=None, returns=None, bounds=None,
     if seen < total:
         raise InputError(f"{path}: truncated: the header declares {total:,} points but "
                          f"only {seen:,} could be read")
-    xyz, fid, attributes = _joined(parts, names)
-    if len(xyz) == 0:
+    columns = _joined(parts, ("xy", "z", "fid", *names))
+    if len(columns["z"]) == 0:
         raise InputError(keep.nothing_left(total))
-    return xyz, fid, attributes, crs
+    attributes = {n: columns[n] for n in names}
+    return columns["xy"], columns["z"], columns["fid"], attributes, crs
 
 
 def crs_text(path):
@@ -276,23 +276,25 @@ def _listed(numbers):
 
 
 def _kept_part(chunk, keep, start, names):
-    """(xyz, file index, attributes) of the chunk's points that pass ``keep``."""
+    """The columns (xy, z, fid: the file index, attributes) of the chunk's points
+    that pass ``keep``."""
     x = np.asarray(chunk.x, dtype=np.float64)
     y = np.asarray(chunk.y, dtype=np.float64)
     rows = np.flatnonzero(keep.mask(chunk, x, y))
-    z = np.asarray(chunk.z, dtype=np.float64)[rows]
-    xyz = np.column_stack([x[rows], y[rows], z])
-    attributes = {n: np.array(np.asarray(chunk[n])[rows]) for n in names}
-    return xyz, rows + start, attributes
+    part = {"xy": np.column_stack([x[rows], y[rows]]),
+            "z": np.asarray(chunk.z, dtype=np.float64)[rows],
+            "fid": (rows + start).astype(np.int64)}
+    part.update((n, np.array(np.asarray(chunk[n])[rows])) for n in names)
+    return part
 
 
 def _joined(parts, names):
+    """Each column of the parts joined; a part's column is let go once it is copied,
+    so the peak is the kept points plus one column, not twice the kept points."""
     if not parts:
-        return np.empty((0, 3)), np.empty(0, np.int64), {n: np.empty(0) for n in names}
-    xyz = np.concatenate([p[0] for p in parts])
-    fid = np.concatenate([p[1] for p in parts]).astype(np.int64)
-    attributes = {n: np.concatenate([p[2][n] for p in parts]) for n in names}
-    return xyz, fid, attributes
+        return {"xy": np.empty((0, 2)), "z": np.empty(0), "fid": np.empty(0, np.int64),
+                **{n: np.empty(0) for n in names if n not in ("xy", "z", "fid")}}
+    return {n: np.concatenate([part.pop(n) for part in parts]) for n in names}
 
 
 def _class_codes(classes):

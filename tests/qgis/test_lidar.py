@@ -18,8 +18,8 @@ DATA = Path(__file__).resolve().parents[1] / "data" / "lidar"
 def library_points(name, **filters):
     from geotri.io.las import read_las_arrays
 
-    xyz, fid, _, _ = read_las_arrays(DATA / name, **filters)
-    return xyz, fid
+    xy, z, fid, _, _ = read_las_arrays(DATA / name, **filters)
+    return np.column_stack([xy, z]), fid
 
 
 def test_delaunay_of_the_ground_points_of_a_las_file(recording_feedback):
