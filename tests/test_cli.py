@@ -337,9 +337,37 @@ def test_a_failed_commit_of_the_second_output_puts_the_first_back(tmp_path):
     assert contents(tmp_path) == before and temporaries(tmp_path) == []
 
 
-def test_temporaries_of_a_killed_run_are_removed_by_the_next_run(tmp_path):
-    run = geotri_popen("delaunay", RHINE_POINTS, "-o", "mesh.gpkg", cwd=tmp_path)
-    wait_for_temporary(tmp_path, ".mesh.gpkg.geotri-", run)
+# The geotri command, stopped where it would give its finished output its name:
+# killing it there leaves a temporary whatever the machine's load (a kill sent
+# when a temporary is seen may come after the rename).
+STOPPED_AT_THE_RENAME = """
+import os, sys, time
+from geotri.cli import main
+
+def stopped_at_the_output(real):
+    def link_or_replace(source, target, *args, **kwargs):
+        if os.fspath(target).endswith("mesh.gpkg"):
+            open(os.environ["GEOTRI_TEST_MARKER"], "w").close()
+            time.sleep(600)
+        return real(source, target, *args, **kwargs)
+    return link_or_replace
+
+os.link, os.replace = stopped_at_the_output(os.link), stopped_at_the_output(os.replace)
+sys.exit(main(sys.argv[1:]))
+"""
+
+
+def test_temporaries_of_a_killed_run_are_removed_by_the_next_run(tmp_path, tmp_path_factory):
+    marker = tmp_path_factory.mktemp("marker") / "at-the-rename"
+    env = {**os.environ, "GEOTRI_TEST_MARKER": os.fspath(marker), "PYTHONPATH": os.pathsep.join(
+        filter(None, [os.fspath(REPO), os.environ.get("PYTHONPATH")]))}
+    run = subprocess.Popen([sys.executable, "-c", STOPPED_AT_THE_RENAME, "delaunay",
+                            os.fspath(RHINE_POINTS), "-o", "mesh.gpkg"], cwd=tmp_path, env=env,
+                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 300
+    while not marker.exists():
+        assert run.poll() is None and time.monotonic() < deadline, run.communicate()
+        time.sleep(0.01)
     run.kill()
     run.wait(timeout=60)
     left, = temporaries(tmp_path)
