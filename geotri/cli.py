@@ -52,7 +52,9 @@ examples:
   geotri delaunay local.geojson -o mesh.gpkg --crs EPSG:31467   (input without a CRS)
 
 Layers: PATH, or PATH|layername=NAME|zfield=FIELD (QGIS style).
-Output formats follow the extension: .gpkg, .shp, .geojson, .fgb.
+Output formats follow the extension: .gpkg, .shp, .geojson, .fgb, .parquet
+(GeoParquet 1.1, written by pyarrow); rasters are tiled, compressed GeoTIFFs
+with overviews (--cog: Cloud Optimized).
 Run 'geotri COMMAND --help' for the options of one command.
 """
 
@@ -176,7 +178,7 @@ def _add_delaunay(subparsers):
         formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("input", metavar="INPUT", help="vector file with points")
     parser.add_argument("-o", "--output", required=True, metavar="OUTPUT",
-                        help="output file (.gpkg, .shp, .geojson, .fgb)")
+                        help="output file (.gpkg, .shp, .geojson, .fgb, .parquet)")
     _add_layer_options(parser)
     _add_crs_options(parser)
     parser.add_argument("--png", metavar="PICTURE",
@@ -321,13 +323,15 @@ def _add_tin(subparsers):
     _add_tin_inputs(parser)
     parser.add_argument("-o", "--output", required=True, metavar="OUTPUT",
                         help="TIN layers triangles and nodes (.gpkg: one file; "
-                             ".shp/.geojson/.fgb: one per layer)")
+                             ".shp/.geojson/.fgb/.parquet: one per layer, "
+                             "OUTPUT_triangles.EXT, ...)")
     parser.add_argument("--edges", action="store_true",
                         help="also write the edges layer (every edge once, with its "
                              "breakline flag; about 3 per vertex, so the largest layer)")
     parser.add_argument("--mesh", metavar="MESH", help="also write a .2dm mesh")
     parser.add_argument("--raster", metavar="TIF", help="also write a GeoTIFF (needs --cell-size)")
     parser.add_argument("--cell-size", type=_positive, metavar="C", help="raster cell size")
+    _add_cog_option(parser)
     parser.add_argument("--contours", metavar="FILE", help="also write contours (needs --interval)")
     parser.add_argument("--interval", type=_positive, metavar="DZ", help="contour interval")
     parser.add_argument("--png", metavar="PICTURE", help="also save a picture (.png)")
@@ -360,7 +364,14 @@ def _add_raster(subparsers):
     _add_tin_inputs(parser)
     parser.add_argument("-o", "--output", required=True, metavar="TIF")
     parser.add_argument("--cell-size", type=_positive, required=True, metavar="C")
+    _add_cog_option(parser)
     parser.set_defaults(run=_run_raster)
+
+
+def _add_cog_option(parser):
+    parser.add_argument("--cog", action="store_true",
+                        help="write the raster as a Cloud Optimized GeoTIFF (the same 512 x "
+                             "512 DEFLATE tiles and overviews, laid out for reading over HTTP)")
 
 
 def _tin_outputs(args):
@@ -375,6 +386,8 @@ def _tin_outputs(args):
         raise InputError("--raster needs --cell-size")
     if args.contours and args.interval is None:
         raise InputError("--contours needs --interval")
+    if args.cog and not args.raster:
+        raise InputError("--cog needs --raster")
     outputs = [("vector", p) for p in tin_layer_paths(args.output, _tin_layers(args))]
     return outputs + [(kind, path) for kind, path in (("mesh", args.mesh), ("raster", args.raster),
                                                       ("vector", args.contours),
@@ -398,8 +411,9 @@ def _build_tin(args):
                              holes=args.holes, assume_crs=args.crs,
                              working_crs=args.working_crs)
     if args.run is _run_raster or getattr(args, "raster", None):
-        # A raster too big for memory is refused now, not after the TIN is built.
-        check_raster_size(inputs, args.cell_size, args.output_crs)
+        # A raster too big for the disk is refused now, not after the TIN is built.
+        check_raster_size(inputs, args.cell_size, args.output_crs, path=_raster_path(args),
+                          cog=args.cog)
     return build_tin_from_inputs(
         inputs, crossing_z=args.crossing_z, merge_z=args.merge_z,
         z_tolerance=args.z_tolerance, tolerance=args.tolerance, max_edge=args.max_edge,
@@ -431,6 +445,20 @@ def _report_conflicts(tin):
                          for c in items[:3]))
 
 
+def _raster_path(args):
+    return args.output if args.run is _run_raster else args.raster
+
+
+def _write_raster_of(tin, path, args, output_crs):
+    """The GeoTIFF of a TIN command, sampled and written tile by tile."""
+    from geotri.io import raster_plan_in_crs, write_raster
+
+    plan = raster_plan_in_crs(tin, args.cell_size, output_crs)
+    write_raster(path, plan, overwrite=args.overwrite, cog=args.cog,
+                 progress=None if args.quiet else _progress_bar())
+    return plan
+
+
 def _tin_from_args(args):
     """What every TIN command does first: build the TIN, report conflicts.
 
@@ -445,8 +473,7 @@ def _tin_from_args(args):
 
 
 def _run_tin(args):
-    from geotri.io import (plot_mesh, raster_in_crs, write_2dm, write_contours, write_raster,
-                           write_tin)
+    from geotri.io import plot_mesh, write_2dm, write_contours, write_tin
 
     started = time.perf_counter()
     with _run_outputs(_tin_outputs(args), _tin_inputs(args), args.overwrite):
@@ -457,9 +484,8 @@ def _run_tin(args):
             written.append(write_2dm(args.mesh, tin, overwrite=args.overwrite,
                                      output_crs=output_crs))
         if args.raster:
-            written.append(write_raster(args.raster,
-                                        raster_in_crs(tin, args.cell_size, output_crs),
-                                        overwrite=args.overwrite))
+            _write_raster_of(tin, args.raster, args, output_crs)
+            written.append(args.raster)
         if args.contours:
             written.append(write_contours(args.contours, tin.contours(interval=args.interval),
                                           tin.crs, overwrite=args.overwrite,
@@ -494,14 +520,11 @@ def _run_contours(args):
 
 
 def _run_raster(args):
-    from geotri.io import raster_in_crs, write_raster
-
     started = time.perf_counter()
     with _run_outputs(_tin_outputs(args), _tin_inputs(args), args.overwrite):
         tin, output_crs = _tin_from_args(args)
-        grid = raster_in_crs(tin, args.cell_size, output_crs)
-        write_raster(args.output, grid, overwrite=args.overwrite)
-    rows, cols = grid.values.shape
+        grid = _write_raster_of(tin, args.output, args, output_crs)
+    rows, cols = grid.shape
     print(f"geotri raster: {cols} x {rows} cells of {args.cell_size:g} in "
           f"{_crs_label(grid.crs)} -> {args.output} ({time.perf_counter() - started:.1f} s)")
     return EXIT_OK

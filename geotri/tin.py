@@ -63,8 +63,9 @@ from .triangulation import Triangulation
 
 kernels = deferred("tin")
 
-__all__ = ["Layer", "Tin", "Crossing", "MergeConflict", "Contours", "Raster", "Volume",
-           "ExtrapolatedZWarning", "build_tin", "raster_grid", "raster_shape", "sample_raster",
+__all__ = ["Layer", "Tin", "Crossing", "MergeConflict", "Contours", "Raster", "RasterPlan",
+           "Volume", "ExtrapolatedZWarning", "build_tin", "raster_grid", "raster_shape",
+           "raster_layout", "sample_raster",
            "interval_levels", "CROSSING_RULES", "SOURCE_NAMES"]
 
 # Kinds of vertices (``Tin.vertex_kind``) and of segments.
@@ -787,6 +788,74 @@ class Raster(NamedTuple):
         return np.meshgrid(x, y)
 
 
+class RasterPlan(NamedTuple):
+    """A grid laid over a surface whose cells are sampled only when asked for.
+
+    The layout of a :class:`Raster` without its values: ``window`` samples
+    any block of cells, so a writer can fill a GeoTIFF tile by tile and a
+    grid far larger than memory never exists whole
+    (:func:`geotri.io.write_raster`).  ``to_raster`` samples every cell
+    into a :class:`Raster`; a window's cells get exactly the values they
+    get there.
+
+    Attributes
+    ----------
+    x0, y0, cell_size, crs
+        As for :class:`Raster` (west edge, north edge).
+    rows, cols : int
+    sample : callable(x, y) -> ndarray
+        z at cell centres (arrays of one shape); NaN where there is none.
+    z_bound : float
+        No sampled value is larger in magnitude (for a TIN, its largest
+        abs(z): linear interpolation stays within its vertices' range).
+
+    Examples
+    --------
+    >>> tin = build_tin([[0, 0, 0], [4, 0, 4], [0, 4, 0], [4, 4, 4]])
+    >>> plan = tin.raster_plan(1.0)
+    >>> plan.shape, plan.window(0, 1, 1, 3).tolist()
+    ((4, 4), [[1.5, 2.5]])
+    """
+
+    x0: float
+    y0: float
+    cell_size: float
+    rows: int
+    cols: int
+    sample: object
+    crs: object = None
+    z_bound: float = math.inf
+
+    @property
+    def shape(self):
+        return (self.rows, self.cols)
+
+    @property
+    def transform(self):
+        """The GDAL geotransform ``(x0, cell, 0, y0, 0, -cell)``."""
+        return (self.x0, self.cell_size, 0.0, self.y0, 0.0, -self.cell_size)
+
+    def window(self, row0, row1, col0=0, col1=None):
+        """The sampled values of rows ``row0:row1`` and columns ``col0:col1``."""
+        col1 = self.cols if col1 is None else col1
+        x = self.x0 + (np.arange(col0, col1) + 0.5) * self.cell_size
+        y = self.y0 - (np.arange(row0, row1) + 0.5) * self.cell_size
+        cx, cy = np.meshgrid(x, y)
+        return self.sample(cx, cy)
+
+    def to_raster(self, progress=None):
+        """Every cell sampled into a :class:`Raster`, a block of rows at a time.
+
+        Raises an :class:`InputError` giving the grid's size, before
+        anything is allocated, when it would not fit in memory
+        (``RASTER_BYTES_PER_CELL`` per cell).  ``progress``: as for
+        :meth:`Tin.to_raster`.
+        """
+        _require_raster_memory(self.rows, self.cols, self.cell_size)
+        grid = Raster(np.empty(self.shape), self.x0, self.y0, self.cell_size, self.crs)
+        return sample_raster(grid, self.sample, progress)
+
+
 class Tin(Triangulation):
     """A triangulated irregular network: a Triangulation with z and provenance.
 
@@ -1009,13 +1078,35 @@ class Tin(Triangulation):
         >>> r.values.tolist(), r.transform
         ([[1.0, 3.0], [1.0, 3.0]], (0.0, 2.0, 0.0, 4.0, 0.0, -2.0))
         """
+        return self.raster_plan(cell_size, bounds).to_raster(progress)
+
+    def raster_plan(self, cell_size, bounds=None):
+        """The grid of :meth:`to_raster`, sampled only window by window.
+
+        Same parameters and layout; for rasters larger than memory (written
+        tile by tile by :func:`geotri.io.write_raster`).
+
+        Returns
+        -------
+        RasterPlan
+
+        Examples
+        --------
+        >>> tin = build_tin([[0, 0, 0], [4, 0, 4], [0, 4, 0], [4, 4, 4]])
+        >>> plan = tin.raster_plan(2.0)
+        >>> plan.shape, plan.window(0, 2).tolist() == tin.to_raster(2.0).values.tolist()
+        ((2, 2), True)
+        """
         if bounds is None:
             lo, hi = self.points.min(axis=0), self.points.max(axis=0)
-            grid = raster_grid((lo[0], lo[1], hi[0], hi[1]), cell_size, snap=True)
+            bounds, snap = (lo[0], lo[1], hi[0], hi[1]), True
         else:
-            grid = raster_grid(bounds, cell_size)
-        sample_raster(grid, self.interpolate, progress)
-        return grid._replace(crs=getattr(self, "crs", None))
+            snap = False
+        x0, y0, rows, cols = raster_layout(bounds, cell_size, snap)
+        # Linear interpolation stays within the vertices' z range.
+        z_bound = float(np.abs(self.z).max(initial=0.0))
+        return RasterPlan(x0, y0, float(cell_size), rows, cols, self.interpolate,
+                          getattr(self, "crs", None), z_bound)
 
     def volume(self, reference_z=0.0):
         """Cut and fill volumes between the TIN and the plane z = ``reference_z``.
@@ -1064,6 +1155,28 @@ def raster_shape(bounds, cell_size, snap=False):
     >>> raster_shape((0, 0, 10, 5), 2.5)
     (0.0, 5.0, 2, 4)
     """
+    xmin, ymax, rows, cols = raster_layout(bounds, cell_size, snap)
+    _require_raster_memory(rows, cols, cell_size)
+    return xmin, ymax, rows, cols
+
+
+def _require_raster_memory(rows, cols, cell_size):
+    _memory.require_memory(rows * cols * RASTER_BYTES_PER_CELL,
+                           f"raster: {rows:,} x {cols:,} cells ({rows * cols:,}) of "
+                           f"{float(cell_size):g}")
+
+
+def raster_layout(bounds, cell_size, snap=False):
+    """``(west, north, rows, cols)`` of a grid over ``bounds``, whatever its size.
+
+    As :func:`raster_shape`, without the memory check: for grids sampled
+    window by window (:class:`RasterPlan`).
+
+    Examples
+    --------
+    >>> raster_layout((0, 0, 1e6, 1e6), 0.01)
+    (0.0, 1000000.0, 100000000, 100000000)
+    """
     cell = float(cell_size)
     if not (math.isfinite(cell) and cell > 0):
         raise InputError(f"raster: cell size must be > 0, got {cell_size!r}")
@@ -1075,8 +1188,6 @@ def raster_shape(bounds, cell_size, snap=False):
         raise InputError(f"raster: bounds {tuple(bounds)} are empty")
     cols = max(int(round((xmax - xmin) / cell)), 1)
     rows = max(int(round((ymax - ymin) / cell)), 1)
-    _memory.require_memory(rows * cols * RASTER_BYTES_PER_CELL,
-                           f"raster: {rows:,} x {cols:,} cells ({rows * cols:,}) of {cell:g}")
     return float(xmin), float(ymax), rows, cols
 
 

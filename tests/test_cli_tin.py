@@ -209,9 +209,11 @@ def test_contours_and_raster_commands(files):
 
 @pytest.mark.parametrize("command", ["raster", "tin"])
 def test_raster_too_big_is_refused_before_the_tin_is_built(files, command, capsys):
-    """#14.10: exit 2 with the grid's size and memory, before any TIN work:
-    these breaklines cross with different z, which --crossing-z error would
-    refuse while building, so the raster's message shows it came first."""
+    """#14.10: exit 2 with the grid's size and the disk it could need, before
+    any TIN work (#15.4: it is written tile by tile, so memory is not the
+    limit): these breaklines cross with different z, which --crossing-z
+    error would refuse while building, so the raster's message shows it
+    came first."""
     out = files["out"]
     target = ["-o", out / "r.tif"] if command == "raster" else \
         ["-o", out / "tin.gpkg", "--raster", out / "r.tif"]
@@ -221,7 +223,7 @@ def test_raster_too_big_is_refused_before_the_tin_is_built(files, command, capsy
     assert code == 2, err
     (line,) = err.strip().splitlines()
     assert line.startswith("geotri: error: raster: ") and " x " in line
-    assert "of memory" in line and "cross" not in line
+    assert "on disk" in line and "is free in" in line and "cross" not in line
     assert list(out.iterdir()) == []
 
 

@@ -33,7 +33,7 @@ _HOMES = {
               "tin_layer_paths", "write_2dm", "write_contours", "write_points", "write_raster",
               "write_tin", "write_triangles"),
     "tin": ("LayerSpec", "build_tin_from_files", "build_tin_from_inputs", "check_raster_size",
-            "parse_layer_spec", "raster_in_crs", "read_tin_inputs"),
+            "parse_layer_spec", "raster_in_crs", "raster_plan_in_crs", "read_tin_inputs"),
 }
 _HOME_OF = {name: module for module, names in _HOMES.items() for name in names}
 
@@ -45,7 +45,7 @@ __all__ = [
     "LINES", "POLYGONS", "FeatureLayer", "read_features", "project_features", "reproject_geometries",
     "write_tin", "write_2dm", "write_raster", "write_contours", "tin_layer_paths",
     "LayerSpec", "parse_layer_spec", "read_tin_inputs", "build_tin_from_files",
-    "build_tin_from_inputs", "raster_in_crs", "check_raster_size",
+    "build_tin_from_inputs", "raster_in_crs", "raster_plan_in_crs", "check_raster_size",
 ]
 
 

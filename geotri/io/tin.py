@@ -9,20 +9,22 @@ transformer.  Nothing is triangulated in degrees.
 from __future__ import annotations
 
 import os
+import shutil
 from dataclasses import dataclass
 
 import numpy as np
 import pyproj
 import shapely
 
+from geotri._memory import format_bytes
 from geotri.errors import InputError
 from geotri.io.read import LINES, POLYGONS, read_features, read_points
 from geotri.io.reproject import as_crs, project_features, project_layer
-from geotri.tin import Layer, build_tin, raster_grid, raster_shape, sample_raster
+from geotri.tin import Layer, RasterPlan, build_tin, raster_layout
 
 __all__ = ["LayerSpec", "TinInputs", "parse_layer_spec", "read_tin_inputs",
            "build_tin_from_files", "build_tin_from_inputs", "raster_in_crs",
-           "check_raster_size"]
+           "raster_plan_in_crs", "check_raster_size"]
 
 _OPTIONS = ("layername", "zfield")
 
@@ -179,7 +181,8 @@ def raster_in_crs(tin, cell_size, output_crs=None, *, progress=None):
     made in another CRS (what warping a finished raster would give).
     A grid too big for memory raises an :class:`InputError` before it is
     allocated; ``progress(fraction, message)`` is called between blocks of
-    rows (see :meth:`geotri.tin.Tin.to_raster`).
+    rows (see :meth:`geotri.tin.Tin.to_raster`).  For grids larger than
+    memory, write :func:`raster_plan_in_crs` instead.
 
     Examples
     --------
@@ -189,11 +192,27 @@ def raster_in_crs(tin, cell_size, output_crs=None, *, progress=None):
     >>> grid.crs.to_epsg(), grid.values.shape
     (4326, (10, 9))
     """
+    return raster_plan_in_crs(tin, cell_size, output_crs).to_raster(progress)
+
+
+def raster_plan_in_crs(tin, cell_size, output_crs=None):
+    """The grid of :func:`raster_in_crs` as a :class:`geotri.tin.RasterPlan`:
+    sampled only window by window, so :func:`geotri.io.write_raster` writes
+    it tile by tile and it never needs memory for the whole grid.
+
+    Examples
+    --------
+    >>> tin = build_tin([[500_000, 0, 1], [501_000, 0, 2], [500_000, 1_000, 3]])
+    >>> tin.crs = pyproj.CRS("EPSG:32632")
+    >>> plan = raster_plan_in_crs(tin, 0.001, "EPSG:4326")
+    >>> plan.crs.to_epsg(), plan.shape
+    (4326, (10, 9))
+    """
     target = as_crs(output_crs, "output CRS")
     if target is None or target == tin.crs:
-        return tin.to_raster(cell_size, progress=progress)
+        return tin.raster_plan(cell_size)
     bounds = _bounds_in(tin.crs, target, *tin.points.min(axis=0), *tin.points.max(axis=0))
-    grid = raster_grid(bounds, cell_size, snap=True, crs=target)
+    x0, y0, rows, cols = raster_layout(bounds, cell_size, snap=True)
     backward = pyproj.Transformer.from_crs(target, tin.crs, always_xy=True)
 
     def sample(cx, cy):
@@ -203,7 +222,9 @@ def raster_in_crs(tin, cell_size, output_crs=None, *, progress=None):
         values[known] = tin.interpolate(x[known], y[known])
         return values
 
-    return sample_raster(grid, sample, progress)
+    # Linear interpolation stays within the vertices' z range.
+    z_bound = float(np.abs(tin.z).max(initial=0.0))
+    return RasterPlan(x0, y0, float(cell_size), rows, cols, sample, target, z_bound)
 
 
 def _bounds_in(crs, target, xmin, ymin, xmax, ymax):
@@ -222,23 +243,41 @@ def _bounds_in(crs, target, xmin, ymin, xmax, ymax):
     return bounds
 
 
-def check_raster_size(inputs, cell_size, output_crs=None):
-    """Refuse, before the TIN is built, a raster of it that would not fit
-    in memory (:func:`geotri.tin.raster_shape`); returns ``(rows, cols)``.
+def check_raster_size(inputs, cell_size, output_crs=None, *, path=None, cog=False):
+    """Refuse, before the TIN is built, a GeoTIFF of it that the disk could
+    not hold; returns ``(rows, cols)``.
 
-    The TIN's extent is not known yet: the extent of every vertex it can
-    have (points, breaklines and boundary rings) bounds it.
+    The raster is written window by window (:func:`geotri.io.write_raster`
+    of a :class:`~geotri.tin.RasterPlan`), so its size is bounded by the
+    disk, not by memory: refused when its largest possible file, float32
+    cells uncompressed with overviews (a third more), twice for a COG
+    (written as a tiled GeoTIFF first), exceeds the free space of the
+    folder of `path` (the current folder by default).  The TIN's extent is
+    not known yet: the extent of every vertex it can have (points,
+    breaklines and boundary rings) bounds it.
 
     Examples
     --------
     >>> inputs = read_tin_inputs("sample_data/rhine_basin/elevation_points.gpkg")
-    >>> check_raster_size(inputs, 0.01)       # doctest: +ELLIPSIS
+    >>> check_raster_size(inputs, 0.001)       # doctest: +ELLIPSIS
     Traceback (most recent call last):
-    geotri.errors.InputError: raster: ... cells ... would need about ... of memory; ...
+    geotri.errors.InputError: raster: ... cells ... could need up to ... on disk ...
     """
     lo, hi = _inputs_extent(inputs)
     bounds = _bounds_in(inputs.crs, as_crs(output_crs, "output CRS"), *lo, *hi)
-    _, _, rows, cols = raster_shape(bounds, cell_size, snap=True)
+    _, _, rows, cols = raster_layout(bounds, cell_size, snap=True)
+    folder = os.path.dirname(os.path.abspath(os.fspath(path if path is not None else "x")))
+    largest = rows * cols * 4 * 4 // 3 * (2 if cog else 1)
+    try:
+        free = shutil.disk_usage(folder).free
+    except OSError:         # the folder's own check reports it
+        return rows, cols
+    if largest > free:
+        raise InputError(f"raster: {rows:,} x {cols:,} cells ({rows * cols:,}) of "
+                         f"{float(cell_size):g} could need up to {format_bytes(largest)} on "
+                         f"disk (float32 uncompressed, with overviews"
+                         f"{', and the tiled GeoTIFF a COG is made from' if cog else ''}); "
+                         f"{format_bytes(free)} is free in {folder}")
     return rows, cols
 
 

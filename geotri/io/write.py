@@ -11,8 +11,10 @@ from __future__ import annotations
 
 import contextlib
 import functools
+import itertools
 import os
 import warnings
+from typing import NamedTuple
 
 import fiona
 import numpy as np
@@ -30,15 +32,20 @@ __all__ = ["write_triangles", "write_points", "driver_for", "check_output",
 # Drivers that hold several layers in one file; the others get one file per layer.
 MULTI_LAYER_DRIVERS = ("GPKG",)
 
+# GeoParquet is written by pyarrow itself (geotri.io.parquet), not by GDAL.
+PARQUET = "Parquet"
+
 DRIVERS_BY_EXTENSION = {
     ".gpkg": "GPKG",
     ".shp": "ESRI Shapefile",
     ".geojson": "GeoJSON",
     ".json": "GeoJSON",
     ".fgb": "FlatGeobuf",
+    ".parquet": PARQUET,
 }
-# Records are built and handed to GDAL in chunks so that memory stays bounded
-# for millions of triangles.
+# Records (and Arrow batches, and GeoParquet row groups) are built and handed
+# on in chunks of this many features, so that memory stays bounded for
+# millions of triangles.
 _CHUNK = 65_536
 
 
@@ -102,6 +109,9 @@ def write_triangles(path, tri, crs, layer="triangles", driver=None,
     vertices = _vertex_coordinates(tri)
     target = _target_crs(crs, output_crs)
     drawn = _moved(vertices, crs, target, path)
+    if driver_for(path, driver) == PARQUET:
+        return _write_parquet_layer(path, _triangle_layer(vertices, drawn, triangles,
+                                                          tri.source_index), target, overwrite)
     chunks = (_triangle_records(vertices, drawn, triangles, tri.source_index, start)
               for start in range(0, len(triangles), _CHUNK))
     return _write_layer(path, schema, target, layer, driver, overwrite, chunks)
@@ -146,6 +156,9 @@ def write_points(path, tri, crs, fid=None, layer="nodes", driver=None,
     vertices = _moved(_vertex_coordinates(tri), crs, target, path)
     source = np.asarray(tri.source_index, dtype=np.int64)
     source_fid = None if fid is None else _lookup(np.asarray(fid, np.int64), source)
+    if driver_for(path, driver) == PARQUET:
+        return _write_parquet_layer(path, _point_layer(vertices, source, source_fid),
+                                    target, overwrite)
     chunks = (_point_records(vertices, source, source_fid, start)
               for start in range(0, len(vertices), _CHUNK))
     return _write_layer(path, schema, target, layer, driver, overwrite, chunks)
@@ -160,6 +173,8 @@ def driver_for(path, driver=None):
     'FlatGeobuf'
     """
     if driver is not None:
+        if driver == PARQUET:
+            return driver
         if "w" not in fiona.supported_drivers.get(driver, ""):
             writable = sorted(d for d, m in fiona.supported_drivers.items() if "w" in m)
             raise InputError(f"driver '{driver}' cannot write here; "
@@ -283,6 +298,34 @@ def _triangle_records(vertices, drawn, triangles, source_index, start):
                             "v0": s0, "v1": s1, "v2": s2}}
             for ring, i, a, m, s0, s1, s2 in zip(rings, ids, area, min_angle,
                                                   v0, v1, v2)]
+
+
+def _triangle_layer(vertices, drawn, triangles, source_index):
+    """The features of :func:`write_triangles` as a :class:`_Layer` (GeoParquet)."""
+    source_index = np.asarray(source_index, dtype=np.int64)
+
+    def chunk(start, stop):
+        tris = triangles[start:stop]
+        v0, v1, v2 = source_index[tris].T
+        fields = {"id": np.arange(start, stop, dtype=np.int64),
+                  "area": _triangle_areas(vertices, tris),
+                  "min_angle": _min_angles_degrees(vertices, tris), "v0": v0, "v1": v1,
+                  "v2": v2}
+        return _Wkb(np.take(drawn, tris, axis=0), _WKB_POLYGON, close_ring=True), fields
+
+    return _Layer(_geometry_type("Polygon", vertices), len(triangles),
+                  _extent(drawn, _used(triangles, len(drawn))), chunk)
+
+
+def _point_layer(vertices, source, source_fid):
+    """The features of :func:`write_points` as a :class:`_Layer` (GeoParquet)."""
+    def chunk(start, stop):
+        fields = {"id": np.arange(start, stop, dtype=np.int64), "src_row": source[start:stop]}
+        if source_fid is not None:
+            fields["src_fid"] = source_fid[start:stop]
+        return _Wkb(vertices[start:stop, None, :], _WKB_POINT), fields
+
+    return _Layer(_geometry_type("Point", vertices), len(vertices), _extent(vertices), chunk)
 
 
 def _point_records(vertices, source, source_fid, start):
@@ -429,18 +472,58 @@ def tin_layer_paths(path, layers=("triangles", "edges", "nodes"), driver=None):
     return [f"{stem}_{name}{ext}" for name in layers]
 
 
-def _tin_triangle_layer(tin, vertices, drawn):
-    """(geometry type, geometry column, fields) of the triangles layer.
+class _Layer(NamedTuple):
+    """One layer's features, made a chunk of rows at a time.
 
-    Rings come from `drawn` (the output CRS), measures from `vertices`.
+    ``chunk(start, stop)`` returns ``(geometries, fields)`` of those rows: a
+    :class:`_Wkb` and ``{name: array or _Strings}``.  Only one chunk's
+    geometries exist at a time, so memory stays bounded for any size.
+    ``bounds`` is the extent of all geometries (None when there are none).
     """
+
+    geometry_type: str
+    count: int
+    bounds: tuple | None
+    chunk: object
+
+    def chunks(self):
+        """Every chunk of `_CHUNK` rows in order; one empty chunk for an empty layer."""
+        for start in range(0, max(self.count, 1), _CHUNK):
+            yield self.chunk(start, min(start + _CHUNK, self.count))
+
+
+def _extent(drawn, used=None):
+    """(xmin, ymin, xmax, ymax) of the rows `used` of `drawn` (all by default)."""
+    xy = drawn[:, :2] if used is None else drawn[used, :2]
+    if len(xy) == 0:
+        return None
+    lo, hi = xy.min(axis=0), xy.max(axis=0)
+    return (float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1]))
+
+
+def _used(triangles, n):
+    """Mask of the vertices that some triangle uses."""
+    mask = np.zeros(n, dtype=bool)
+    mask[np.asarray(triangles).ravel()] = True
+    return mask
+
+
+def _tin_triangle_layer(tin, vertices, drawn):
+    """The triangles layer: rings from `drawn` (the output CRS), measures from `vertices`."""
     triangles = np.asarray(tin.triangles, dtype=np.int64)
-    rings = drawn[np.concatenate([triangles, triangles[:, :1]], axis=1)]
     measures = tin.measures()
-    fields = {"id": np.arange(len(triangles), dtype=np.int64),
-              "area": measures.area, "slope": measures.slope, "aspect": measures.aspect,
-              "min_angle": measures.min_angle, "region": np.asarray(tin.region, np.int64)}
-    return _geometry_type("Polygon", vertices), _Wkb(rings, _WKB_POLYGON), fields
+    region = np.asarray(tin.region, np.int64)
+
+    def chunk(start, stop):
+        corners = np.take(drawn, triangles[start:stop], axis=0)   # take: faster than []
+        fields = {"id": np.arange(start, stop, dtype=np.int64),
+                  "area": measures.area[start:stop], "slope": measures.slope[start:stop],
+                  "aspect": measures.aspect[start:stop],
+                  "min_angle": measures.min_angle[start:stop], "region": region[start:stop]}
+        return _Wkb(corners, _WKB_POLYGON, close_ring=True), fields
+
+    return _Layer(_geometry_type("Polygon", vertices), len(triangles),
+                  _extent(drawn, _used(triangles, len(drawn))), chunk)
 
 
 _EDGE_KIND_NAMES = ("", "breakline", "soft breakline", "boundary")
@@ -461,6 +544,11 @@ class _Strings:
         codes = np.asarray(codes, dtype=np.int64)
         self.codes = np.where(codes >= 0, codes, len(self.names)).astype(np.int32)
 
+    def __getitem__(self, rows):
+        part = _Strings([], self.names)
+        part.codes = self.codes[rows]
+        return part
+
     def to_numpy(self):
         return np.array(self.names + [""], dtype=object)[self.codes]
 
@@ -480,7 +568,13 @@ def _tin_edge_layer(tin, vertices, drawn):
               "kind": _Strings(np.maximum(kind, 0), _EDGE_KIND_NAMES),
               "layer": _Strings(np.asarray(tin.edge_layer)[once], tin.layers),
               "src_fid": np.asarray(tin.edge_fid, np.int64)[once]}
-    return _geometry_type("LineString", drawn), _Wkb(drawn[ends], _WKB_LINESTRING), fields
+
+    def chunk(start, stop):
+        return (_Wkb(np.take(drawn, ends[start:stop], axis=0), _WKB_LINESTRING),
+                {name: values[start:stop] for name, values in fields.items()})
+
+    return _Layer(_geometry_type("LineString", drawn), len(ends),
+                  _extent(drawn, _used(tin.triangles, len(drawn))), chunk)
 
 
 def _tin_node_layer(tin, vertices, drawn):
@@ -489,7 +583,12 @@ def _tin_node_layer(tin, vertices, drawn):
               "layer": _Strings(tin.vertex_layer, tin.layers),
               "src_fid": np.asarray(tin.vertex_fid, np.int64),
               "src_row": np.asarray(tin.source_index, np.int64)}
-    return _geometry_type("Point", drawn), _Wkb(drawn[:, None, :], _WKB_POINT), fields
+
+    def chunk(start, stop):
+        return (_Wkb(drawn[start:stop, None, :], _WKB_POINT),
+                {name: values[start:stop] for name, values in fields.items()})
+
+    return _Layer(_geometry_type("Point", drawn), len(drawn), _extent(drawn), chunk)
 
 
 def _geometry_type(name, vertices):
@@ -504,20 +603,22 @@ class _Wkb:
     """Little-endian ISO WKB of n simple geometries, built in one numpy pass.
 
     `coords` is (n, k, d): one point (k = 1), a k-point line string, or a
-    polygon with one closed k-point ring; d is 2 or 3.  Every geometry has
-    the same byte size, so the whole column is one packed record array
+    polygon with one ring of k points, closed (first point repeated) unless
+    `close_ring` asks for that to be done here; d is 2 or 3.  Every geometry
+    has the same byte size, so the whole column is one packed record array
     (header fields and coordinates) whose bytes are the concatenated WKB.
     """
 
-    def __init__(self, coords, kind):
+    def __init__(self, coords, kind, close_ring=False):
         coords = np.asarray(coords, dtype=np.float64)
         n, k, d = coords.shape
+        points = k + 1 if close_ring else k
         header = [("order", "u1"), ("type", "<u4")]
         if kind == _WKB_POLYGON:
             header.append(("rings", "<u4"))
         if kind != _WKB_POINT:
             header.append(("count", "<u4"))
-        shape = (d,) if kind == _WKB_POINT else (k, d)
+        shape = (d,) if kind == _WKB_POINT else (points, d)
         dtype = np.dtype(header + [("xyz", "<f8", shape)])     # packed, no padding
         records = np.empty(n, dtype)
         records["order"] = 1
@@ -525,11 +626,24 @@ class _Wkb:
         if kind == _WKB_POLYGON:
             records["rings"] = 1
         if kind != _WKB_POINT:
-            records["count"] = k
-        records["xyz"] = coords.reshape((n,) + shape)
+            records["count"] = points
+        xyz = records["xyz"].reshape(n, points, d)
+        xyz[:, :k] = coords
+        if close_ring:
+            xyz[:, k] = coords[:, 0]
         self.size = dtype.itemsize
         self.count = n
         self.data = records.view(np.uint8)
+        self._coords = coords
+
+    def bounds(self):
+        """``(xmin, ymin, xmax, ymax)``: arrays of each geometry's extent."""
+        # Elementwise over the k points: far faster than a reduction along
+        # a short axis.
+        x = [self._coords[:, j, 0] for j in range(self._coords.shape[1])]
+        y = [self._coords[:, j, 1] for j in range(self._coords.shape[1])]
+        return (functools.reduce(np.minimum, x), functools.reduce(np.minimum, y),
+                functools.reduce(np.maximum, x), functools.reduce(np.maximum, y))
 
     def to_numpy(self):
         """Object array of one ``bytes`` per geometry (pyogrio.raw.write)."""
@@ -541,6 +655,71 @@ class _Wkb:
         offsets = np.arange(self.count + 1, dtype=np.int64 if large else np.int32) * self.size
         return pa.Array.from_buffers(pa.large_binary() if large else pa.binary(), self.count,
                                      [None, pa.py_buffer(offsets), pa.py_buffer(self.data)])
+
+
+class _GeosWkb:
+    """ISO WKB of shapely geometries of any size (contour lines), with the
+    :class:`_Wkb` interface."""
+
+    def __init__(self, geometries, dimension=3):
+        import shapely
+
+        geometries = np.asarray(geometries, dtype=object)
+        self.wkb = shapely.to_wkb(geometries, flavor="iso", output_dimension=dimension,
+                                  byte_order=1)
+        self._bounds = shapely.bounds(geometries).reshape(-1, 4)
+
+    def bounds(self):
+        return tuple(self._bounds[:, k] for k in range(4))
+
+    def to_numpy(self):
+        return self.wkb
+
+    def to_arrow(self, pa):
+        return pa.array(self.wkb, type=pa.binary())
+
+
+def _arrow_columns(pa, geometries, fields, bbox=False):
+    """``{name: pyarrow array}`` of one chunk: fields, ``geometry`` (and ``bbox``)."""
+    from geotri.io.parquet import bbox_column
+
+    columns = {key: value.to_arrow(pa) if isinstance(value, _Strings) else pa.array(value)
+               for key, value in fields.items()}
+    columns["geometry"] = geometries.to_arrow(pa)
+    if bbox:
+        columns["bbox"] = bbox_column(pa, *geometries.bounds())
+    return columns
+
+
+def _write_geoparquet(tmp, layer, crs):
+    """`layer` as a GeoParquet file at `tmp`, one row group per chunk."""
+    from geotri.io.parquet import geo_metadata, write_batches
+
+    pa = _parquet_arrow()
+    batches = (pa.record_batch(_arrow_columns(pa, geometries, fields, bbox=True))
+               for geometries, fields in layer.chunks())
+    write_batches(tmp, batches, geo_metadata(layer.geometry_type, as_crs(crs), layer.bounds))
+
+
+def _parquet_arrow():
+    try:
+        import pyarrow
+        import pyarrow.parquet  # noqa: F401
+    except ImportError:
+        raise GeotriError("GeoParquet output needs pyarrow: pip install pyarrow") from None
+    return pyarrow
+
+
+def _write_parquet_layer(path, layer, crs, overwrite):
+    """Write one layer as a GeoParquet file, atomically."""
+    path = os.fspath(path)
+    check_output(path, overwrite, PARQUET)
+    with atomic_path(path, overwrite) as tmp:
+        try:
+            _write_geoparquet(tmp, layer, crs)
+        except write_errors() as exc:
+            raise write_failure(path, exc) from exc
+    return path
 
 
 # For the temporary file only: it is renamed into place when complete and
@@ -576,53 +755,82 @@ def _arrow():
 def _write_arrays(files, crs, driver, overwrite):
     """Write ``[(path, [(layer name, maker)])]``: all files or none.
 
-    ``maker()`` returns ``(geometry type, _Wkb, fields)``; each layer is made
-    just before it is written, so only one layer's arrays are in memory at a
-    time.  With pyarrow, each layer goes to GDAL as one Arrow table through
-    ``pyogrio.write_arrow`` (GDAL's columnar write: no per-feature Python);
-    without it, through ``pyogrio.raw.write``.  Either way in one transaction
-    per layer; a GeoPackage (and a FlatGeobuf) gets its spatial index.
+    ``maker()`` returns a :class:`_Layer`; each layer is made just before it
+    is written, and its features a chunk at a time, so memory stays bounded
+    by one chunk's geometries.  GeoParquet goes through pyarrow
+    (:mod:`geotri.io.parquet`).  For GDAL's formats, with pyarrow, each
+    layer is one stream of Arrow batches through ``pyogrio.write_arrow``
+    (GDAL's columnar write: no per-feature Python); without it, one
+    ``pyogrio.raw.write`` of the whole layer.  Either way in one
+    transaction per layer; a GeoPackage (and a FlatGeobuf) gets its
+    spatial index.
 
     Every file is written to its own temporary folder; only when all of them
     are complete are they committed, together (one :func:`output_set`), so a
     failure in the last layer of a shapefile TIN leaves none of its files.
     """
-    try:
-        import pyogrio
-        import pyogrio.errors
-        from pyogrio.raw import write as write_raw
-    except ImportError:
-        raise GeotriError("writing TINs needs pyogrio: pip install pyogrio") from None
-    pa = _arrow()
     parts = _vector_parts(files[0][0], driver)
-    crs_text = _crs_text(crs)
-    layer_options = {"SPATIAL_INDEX": "YES"} if driver in ("GPKG", "FlatGeobuf") else None
     current = files[0][0]
     with output_set(), contextlib.ExitStack() as stack:
         temporary = [stack.enter_context(atomic_path(path, overwrite, parts))
                      for path, _ in files]
-        stack.enter_context(_gdal_config(_TEMPORARY_FILE_CONFIG))
         try:
-            for tmp, (current, specs) in zip(temporary, files):
-                for name, maker in specs:
-                    geometry_type, wkb, fields = maker()
-                    if pa is not None:
-                        columns = {key: value.to_arrow(pa) if isinstance(value, _Strings)
-                                   else pa.array(value) for key, value in fields.items()}
-                        columns["geometry"] = wkb.to_arrow(pa)
-                        pyogrio.write_arrow(pa.table(columns), tmp, layer=name,
-                                            driver=driver, geometry_name="geometry",
-                                            geometry_type=geometry_type, crs=crs_text,
-                                            layer_options=layer_options)
-                    else:
-                        values = [v.to_numpy() if isinstance(v, _Strings) else v
-                                  for v in fields.values()]
-                        write_raw(tmp, wkb.to_numpy(), values, list(fields), layer=name,
-                                  driver=driver, crs=crs_text, geometry_type=geometry_type,
-                                  promote_to_multi=False, layer_options=layer_options)
-                    del wkb, fields
+            if driver == PARQUET:
+                for tmp, (current, specs) in zip(temporary, files):
+                    for _, maker in specs:
+                        _write_geoparquet(tmp, maker(), crs)
+            else:
+                _write_gdal_layers(stack, temporary, files, crs, driver)
         except write_errors() as exc:
             raise write_failure(current, exc) from exc
+
+
+def _write_gdal_layers(stack, temporary, files, crs, driver):
+    try:
+        import pyogrio
+        import pyogrio.errors  # noqa: F401  (write_errors() names its classes)
+    except ImportError:
+        raise GeotriError("writing TINs needs pyogrio: pip install pyogrio") from None
+    pa = _arrow()
+    crs_text = _crs_text(crs)
+    layer_options = {"SPATIAL_INDEX": "YES"} if driver in ("GPKG", "FlatGeobuf") else None
+    stack.enter_context(_gdal_config(_TEMPORARY_FILE_CONFIG))
+    for tmp, (path, specs) in zip(temporary, files):
+        for name, maker in specs:
+            layer = maker()
+            options = dict(layer=name, driver=driver, crs=crs_text,
+                           geometry_type=layer.geometry_type, layer_options=layer_options)
+            try:
+                if pa is not None:
+                    pyogrio.write_arrow(_arrow_stream(pa, layer), tmp,
+                                        geometry_name="geometry", **options)
+                else:
+                    _write_raw(tmp, layer, options)
+            except write_errors() as exc:
+                raise write_failure(path, exc) from exc
+
+
+def _arrow_stream(pa, layer):
+    """A RecordBatchReader of `layer`'s chunks: GDAL pulls them one by one."""
+    batches = (pa.record_batch(_arrow_columns(pa, geometries, fields))
+               for geometries, fields in layer.chunks())
+    first = next(batches)
+    return pa.RecordBatchReader.from_batches(first.schema, itertools.chain([first], batches))
+
+
+def _write_raw(tmp, layer, options):
+    """The whole layer in one ``pyogrio.raw.write`` (pyogrio without Arrow)."""
+    from pyogrio.raw import write as write_raw
+
+    geometries, columns = [], {}
+    for wkb, fields in layer.chunks():
+        geometries.append(wkb.to_numpy())
+        for key, value in fields.items():
+            columns.setdefault(key, []).append(
+                value.to_numpy() if isinstance(value, _Strings) else value)
+    values = [np.concatenate(parts) for parts in columns.values()]
+    write_raw(tmp, np.concatenate(geometries), values, list(columns),
+              promote_to_multi=False, **options)
 
 
 def write_contours(path, contours, crs, layer="contours", driver=None, overwrite=False,
@@ -649,12 +857,33 @@ def write_contours(path, contours, crs, layer="contours", driver=None, overwrite
     if output_crs is not None:
         lines = reproject_geometries(lines, crs, target,
                                      name=f"{os.fspath(path)}: output coordinates")
+    if driver_for(path, driver) == PARQUET:
+        return _write_parquet_layer(path, _contour_layer(lines, contours.levels), target,
+                                    overwrite)
     coords = [shapely.get_coordinates(g, include_z=True).tolist() for g in lines]
     records = [{"geometry": {"type": "LineString", "coordinates": c},
                 "properties": {"level": float(v)}}
                for c, v in zip(coords, np.asarray(contours.levels).tolist())]
     chunks = (records[i:i + _CHUNK] for i in range(0, len(records), _CHUNK))
     return _write_layer(path, schema, target, layer, driver, overwrite, chunks)
+
+
+def _contour_layer(lines, levels):
+    """Contour lines as a :class:`_Layer`: WKB by GEOS, one call per chunk."""
+    import shapely
+
+    lines = np.asarray(lines, dtype=object)
+    levels = np.asarray(levels, dtype=np.float64)
+    bounds = None
+    if len(lines):
+        lo = shapely.bounds(lines)
+        bounds = (float(lo[:, 0].min()), float(lo[:, 1].min()), float(lo[:, 2].max()),
+                  float(lo[:, 3].max()))
+
+    def chunk(start, stop):
+        return _GeosWkb(lines[start:stop]), {"level": levels[start:stop]}
+
+    return _Layer("LineString Z", len(lines), bounds, chunk)
 
 
 def write_2dm(path, tin, overwrite=False, output_crs=None):
@@ -698,11 +927,62 @@ def write_2dm(path, tin, overwrite=False, output_crs=None):
     return path
 
 
-def write_raster(path, raster, crs=None, overwrite=False, dtype="float32"):
-    """Write an elevation grid (:meth:`geotri.tin.Tin.to_raster`) as a GeoTIFF.
+# GeoTIFF layout: 512 x 512 tiles, DEFLATE with the floating-point predictor
+# (PREDICTOR=3: it differences the bytes of neighbouring floats, which DEFLATE
+# then packs about twice as well), internal overviews averaged 2x, 4x, ...
+# until the smallest fits one tile.
+RASTER_BLOCK = 512
+# Columns of one window of writing: 512 rows x 1024 columns, two tiles, about
+# 14 MB of float64 work arrays whatever the raster's size.
+_WINDOW_COLUMNS = 2 * RASTER_BLOCK
+# GDAL's block cache (MB) while writing: the tiles waiting to be compressed,
+# and the source rows of the overviews.  Its default, 5 % of RAM, would hold a
+# whole 10,000 x 10,000 grid.  GDAL reads it once per process, at its first
+# raster; later runs in a process that used rasters before keep that size.
+_GDAL_CACHE_MB = 64
 
-    NaN cells are nodata (the nodata value is NaN); the CRS is
-    ``raster.crs`` unless `crs` is given.  Needs rasterio.
+
+def write_raster(path, raster, crs=None, overwrite=False, dtype="float32", *, cog=False,
+                 progress=None):
+    """Write an elevation grid as a tiled, compressed GeoTIFF with overviews.
+
+    `raster` is a :class:`geotri.tin.Raster` (:meth:`geotri.tin.Tin.to_raster`,
+    values in memory) or a :class:`geotri.tin.RasterPlan`
+    (:meth:`geotri.tin.Tin.raster_plan`, :func:`geotri.io.raster_plan_in_crs`),
+    which is sampled and written one window (512 rows x 1024 columns) at a
+    time: the whole grid is never in memory, whatever its size.  Either way
+    the file has the same cells.
+
+    The GeoTIFF: 512 x 512 tiles, DEFLATE compression with the
+    floating-point predictor (``PREDICTOR=3``), internal overviews
+    (averages over 2 x 2, 4 x 4, ... cells, down to one tile), BigTIFF
+    when it could pass 4 GB.  NaN cells are nodata (the nodata value is
+    NaN); the CRS is ``raster.crs`` unless `crs` is given.  Needs rasterio.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        A ``.tif`` or ``.tiff`` file.
+    raster : Raster or RasterPlan
+    crs : CRS-like, optional
+    overwrite : bool
+        Replace an existing file.
+    dtype : str
+        Cell type; a z beyond float32's range makes it float64 (with a
+        warning).
+    cog : bool
+        Write a Cloud Optimized GeoTIFF (GDAL's COG driver): the same
+        tiles, compression and overviews, laid out so that readers over
+        HTTP fetch only the tiles they show.  Made from a tiled GeoTIFF
+        written first next to it, so it needs twice the disk while written.
+    progress : callable(fraction, message), optional
+        Called before each window; an exception it raises (a cancel) stops
+        the writing and propagates, and nothing is written.
+
+    Returns
+    -------
+    str
+        `path`.
 
     Examples
     --------
@@ -710,42 +990,115 @@ def write_raster(path, raster, crs=None, overwrite=False, dtype="float32"):
     >>> tin = build_tin([[0, 0, 0], [4, 0, 4], [0, 4, 0], [4, 4, 4]])
     >>> write_raster("out/dem.tif", tin.to_raster(1.0), "EPSG:32632", overwrite=True)
     'out/dem.tif'
+    >>> write_raster("out/dem_cog.tif", tin.raster_plan(0.01), "EPSG:32632", cog=True,
+    ...              overwrite=True)
+    'out/dem_cog.tif'
     """
     path = os.fspath(path)
     if not path.lower().endswith((".tif", ".tiff")):
         raise InputError(f"{path}: the raster must be a GeoTIFF (.tif)")
     rasterio = _rasterio()
-    from rasterio.transform import Affine
+    import rasterio.enums
+    import rasterio.shutil
 
     crs = raster.crs if crs is None else crs
-    values = _raster_values(raster.values, dtype, path)
-    rows, cols = values.shape
-    transform = Affine(raster.cell_size, 0.0, raster.x0, 0.0, -raster.cell_size, raster.y0)
-    profile = {"driver": "GTiff", "width": cols, "height": rows, "count": 1,
-               "dtype": values.dtype.name, "nodata": float("nan"), "transform": transform,
-               "crs": None if crs is None else _crs_text(crs), "compress": "deflate"}
-    if rows >= 256 and cols >= 256:
-        profile.update(tiled=True, blockxsize=256, blockysize=256)
-    with atomic_path(path, overwrite) as tmp, gdal_messages() as logged:
+    source = _RasterSource(raster)
+    dtype = _raster_dtype(dtype, source.largest(), path)
+    profile = _geotiff_profile(raster, source.shape, dtype, crs)
+    with atomic_path(path, overwrite) as tmp, gdal_messages() as logged, \
+            rasterio.Env(GDAL_CACHEMAX=_GDAL_CACHE_MB):
+        tiled = os.path.join(os.path.dirname(tmp), "tiled." + os.path.basename(tmp)) \
+            if cog else tmp
         try:
-            with rasterio.open(tmp, "w", **profile) as dst:
-                dst.write(values, 1)
+            with rasterio.open(tiled, "w", **profile) as dst:
+                _write_windows(dst, source, dtype, progress)
+                factors = _overview_factors(*source.shape)
+                if factors:
+                    dst.build_overviews(factors, rasterio.enums.Resampling.average)
+                    dst.update_tags(ns="rio_overview", resampling="average")
+            if cog:
+                rasterio.shutil.copy(tiled, tmp, driver="COG", **_COG_OPTIONS)
+                os.remove(tiled)
         except write_errors() as exc:
             raise write_failure(path, exc, logged) from exc
+        if progress is not None:
+            progress(1.0, "raster")
     return path
 
 
-def _raster_values(values, dtype, path):
-    """`values` as `dtype`; float64 instead where z would overflow a float32 to inf."""
-    values = np.asarray(values)
+_COG_OPTIONS = {"BLOCKSIZE": RASTER_BLOCK, "COMPRESS": "DEFLATE",
+                "PREDICTOR": "FLOATING_POINT", "OVERVIEWS": "AUTO", "RESAMPLING": "AVERAGE",
+                "BIGTIFF": "IF_SAFER", "NUM_THREADS": "ALL_CPUS"}
+
+
+class _RasterSource:
+    """The cells of a Raster (in memory) or a RasterPlan (sampled), by window."""
+
+    def __init__(self, raster):
+        self.raster = raster
+        self.planned = not hasattr(raster, "values")
+        self.shape = raster.shape if self.planned else np.shape(raster.values)
+
+    def window(self, row0, row1, col0, col1):
+        if self.planned:
+            return self.raster.window(row0, row1, col0, col1)
+        return np.asarray(self.raster.values)[row0:row1, col0:col1]
+
+    def largest(self):
+        """The largest abs(z) the cells can have (NaN cells aside)."""
+        if self.planned:
+            return self.raster.z_bound
+        values = np.asarray(self.raster.values)
+        return float(np.nanmax(np.abs(values), initial=0.0)) if values.size else 0.0
+
+
+def _raster_dtype(dtype, largest, path):
+    """`dtype`, or float64 where z would overflow a float32 to inf."""
     dtype = np.dtype(dtype)
-    if dtype.kind == "f" and values.size:
-        largest = np.nanmax(np.abs(values), initial=0.0)
-        if np.isfinite(largest) and largest > np.finfo(dtype).max:
-            warnings.warn(f"{path}: z up to {largest:.3g} does not fit {dtype.name}; the "
-                          "raster is written as float64", GeotriWarning, stacklevel=3)
-            dtype = np.dtype(np.float64)
-    return values.astype(dtype, copy=False)
+    # A margin of a millionth: interpolation may round a hair above the
+    # largest vertex z.
+    if dtype.kind == "f" and np.isfinite(largest) and \
+            largest * (1 + 1e-6) > np.finfo(dtype).max:
+        warnings.warn(f"{path}: z up to {largest:.3g} does not fit {dtype.name}; the "
+                      "raster is written as float64", GeotriWarning, stacklevel=3)
+        dtype = np.dtype(np.float64)
+    return dtype
+
+
+def _geotiff_profile(raster, shape, dtype, crs):
+    from rasterio.transform import Affine
+
+    rows, cols = shape
+    transform = Affine(raster.cell_size, 0.0, raster.x0, 0.0, -raster.cell_size, raster.y0)
+    return {"driver": "GTiff", "width": cols, "height": rows, "count": 1,
+            "dtype": dtype.name, "nodata": float("nan"), "transform": transform,
+            "crs": None if crs is None else _crs_text(crs), "tiled": True,
+            "blockxsize": RASTER_BLOCK, "blockysize": RASTER_BLOCK, "compress": "deflate",
+            "predictor": 3 if dtype.kind == "f" else 2, "BIGTIFF": "IF_SAFER",
+            "NUM_THREADS": "ALL_CPUS"}
+
+
+def _write_windows(dst, source, dtype, progress):
+    """Sample and write the raster one window (a row of tiles, in part) at a time."""
+    from rasterio.windows import Window
+
+    rows, cols = source.shape
+    windows = [(r, c) for r in range(0, rows, RASTER_BLOCK)
+               for c in range(0, cols, _WINDOW_COLUMNS)]
+    for k, (r0, c0) in enumerate(windows):
+        if progress is not None:
+            progress(k / len(windows), "raster")
+        r1, c1 = min(r0 + RASTER_BLOCK, rows), min(c0 + _WINDOW_COLUMNS, cols)
+        values = source.window(r0, r1, c0, c1).astype(dtype, copy=False)
+        dst.write(values, 1, window=Window(c0, r0, c1 - c0, r1 - r0))
+
+
+def _overview_factors(rows, cols):
+    """2, 4, 8, ... until the overview fits one tile (none for a one-tile raster)."""
+    factors = []
+    while max(rows, cols) > RASTER_BLOCK * (factors[-1] if factors else 1):
+        factors.append(2 * factors[-1] if factors else 2)
+    return factors
 
 
 def _rasterio():
