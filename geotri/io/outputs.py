@@ -300,27 +300,41 @@ def write_failure(path, exc, logged=()):
     return GeotriError(f"cannot write {path}: {text or type(exc).__name__}")
 
 
+# How rasterio and fiona log a GDAL failure they do not raise.
+_UNRAISED_FAILURE = "GDAL signalled an error"
+
+
 @contextlib.contextmanager
 def gdal_messages():
     """Collect the errors GDAL logs through fiona and rasterio during the block.
 
-    Yields the list they are appended to (for :func:`write_failure`).
+    Yields the list they are appended to (for :func:`write_failure`).  Also
+    the failures (``CE_Failure``) that the bindings only log, at INFO, as
+    "GDAL signalled an error: ...": those of GDAL's worker threads and of
+    the flush when a dataset is closed, which raise nothing.  A writer that
+    finds any of those has failed (a tile not written: a full disk).
     """
     messages = []
 
     class Collect(logging.Handler):
         def emit(self, record):
-            messages.append(record.getMessage())
+            message = record.getMessage()
+            if record.levelno >= logging.ERROR or message.startswith(_UNRAISED_FAILURE):
+                messages.append(message)
 
-    handler = Collect(logging.ERROR)
+    handler = Collect(logging.INFO)
     loggers = [logging.getLogger(name) for name in ("fiona", "rasterio")]
+    levels = [logger.level for logger in loggers]
     for logger in loggers:
         logger.addHandler(handler)
+        if logger.getEffectiveLevel() > logging.INFO:   # else INFO records are dropped
+            logger.setLevel(logging.INFO)
     try:
         yield messages
     finally:
-        for logger in loggers:
+        for logger, level in zip(loggers, levels):
             logger.removeHandler(handler)
+            logger.setLevel(level)
 
 
 def _disk_full(path):

@@ -939,7 +939,7 @@ _WINDOW_COLUMNS = 2 * RASTER_BLOCK
 # and the source rows of the overviews.  Its default, 5 % of RAM, would hold a
 # whole 10,000 x 10,000 grid.  GDAL reads it once per process, at its first
 # raster; later runs in a process that used rasters before keep that size.
-_GDAL_CACHE_MB = 64
+_GDAL_CACHE_MB = 32
 
 
 def write_raster(path, raster, crs=None, overwrite=False, dtype="float32", *, cog=False,
@@ -1021,6 +1021,8 @@ def write_raster(path, raster, crs=None, overwrite=False, dtype="float32", *, co
                 os.remove(tiled)
         except write_errors() as exc:
             raise write_failure(path, exc, logged) from exc
+        if logged:      # a failure GDAL only logged (a worker thread, the final flush)
+            raise write_failure(path, GeotriError(f"GDAL: {logged[0]}"), logged)
         if progress is not None:
             progress(1.0, "raster")
     return path
@@ -1058,7 +1060,7 @@ def _raster_dtype(dtype, largest, path):
     # A margin of a millionth: interpolation may round a hair above the
     # largest vertex z.
     if dtype.kind == "f" and np.isfinite(largest) and \
-            largest * (1 + 1e-6) > np.finfo(dtype).max:
+            largest * (1 + 1e-6) > float(np.finfo(dtype).max):
         warnings.warn(f"{path}: z up to {largest:.3g} does not fit {dtype.name}; the "
                       "raster is written as float64", GeotriWarning, stacklevel=3)
         dtype = np.dtype(np.float64)
