@@ -53,7 +53,7 @@ def main():
     tin.validate()
     tin.measures()
     rows = []
-    with tempfile.TemporaryDirectory(dir=".") as folder:
+    with tempfile.TemporaryDirectory() as folder:
         for label, layers in (("triangles", ("triangles",)),
                               ("triangles + nodes", ("triangles", "nodes"))):
             for ext in (".parquet", ".gpkg"):

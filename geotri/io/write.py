@@ -63,7 +63,9 @@ def write_triangles(path, tri, crs, layer="triangles", driver=None,
     ----------
     path : str or os.PathLike
         Output file.  Its extension picks the driver unless `driver` is
-        given: ``.gpkg``, ``.shp``, ``.geojson``/``.json``, ``.fgb``.
+        given: ``.gpkg``, ``.shp``, ``.geojson``/``.json``, ``.fgb``, and
+        ``.parquet`` (driver ``"Parquet"``): GeoParquet 1.1 written by
+        pyarrow, one layer per file (see :mod:`geotri.io.parquet`).
     tri : Triangulation
     crs : pyproj.CRS, str or None
         CRS of ``tri.points``.
@@ -390,13 +392,14 @@ def write_tin(path, tin, crs=None, driver=None, overwrite=False,
       and ``src_row``.
 
     A GeoPackage gets all three layers in one file; for one-layer formats
-    (.shp, .geojson, .fgb) each goes to its own file,
+    (.shp, .geojson, .fgb, .parquet) each goes to its own file,
     ``<stem>_<layer><ext>`` (see :func:`tin_layer_paths`).  Written
     atomically: every file goes to a temporary file first and all are
     renamed into place only when all are complete (a failure leaves none of
-    them).  Geometries are built as WKB in one numpy pass and each layer is
-    handed to GDAL as one Arrow table (``pyogrio.write_arrow``; without
-    pyarrow, ``pyogrio.raw.write``); a GeoPackage gets an R-tree index.
+    them).  Geometries are built as WKB by numpy, 65,536 features at a
+    time, and handed on as Arrow batches: to GDAL (``pyogrio.write_arrow``;
+    without pyarrow, ``pyogrio.raw.write``; a GeoPackage gets an R-tree
+    index), or to pyarrow's Parquet writer for GeoParquet.
     The ``breakline`` flag is a 16-bit integer.
 
     Parameters
