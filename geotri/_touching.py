@@ -68,15 +68,17 @@ def ring_name(k):
     return "exterior" if k == 0 else f"hole {k - 1}"
 
 
-def layout(kx, ky, order, ring_start):
+def layout(kx, ky, order, ring_start, touch_scan=None):
     """The rewritten rings (module docstring) of kernel rings that touch.
 
     ``kx``, ``ky``, ``order``, ``ring_start`` as ``prepare_rings`` returns
-    them.  Raises InputError where the rings do more than touch at points.
+    them; ``touch_scan`` a function like ``polygon_check.touch_scan`` (the
+    default), as one that runs it in steps.  Raises InputError where the
+    rings do more than touch at points.
     """
     kx, ky, order = kx.copy(), ky.copy(), order.copy()
     _check.orient_rings(order, kx, ky, ring_start)    # right for simple rings, checked next
-    a, b, on_edge = _check.touch_scan(kx, ky, ring_start)
+    a, b, on_edge = (touch_scan or _check.touch_scan)(kx, ky, ring_start)
     if a >= 0:
         _raise_conflict(kx, ky, ring_start, a, b)
     x, y, number, ring = _insert_on_edges(kx, ky, order, ring_start, on_edge)
@@ -91,7 +93,7 @@ def layout(kx, ky, order, ring_start):
     _check_topology(rings, ring, groups, x, y)
     sequence = np.concatenate(rings)
     start = np.r_[0, np.cumsum([len(r) for r in rings])].astype(np.int64)
-    canon = _lowest_numbers(x, y, number)
+    canon = _lowest_numbers(number, groups)
     moved, direction = _moves(x, y, nxt, prv, groups)
     new_index = np.empty(len(x), np.int64)
     new_index[sequence] = np.arange(len(x))
@@ -131,8 +133,10 @@ def _touch_points(x, y):
     """Groups (arrays) of occurrences at one point, two or more each."""
     by = np.lexsort((y, x))
     same = (x[by][1:] == x[by][:-1]) & (y[by][1:] == y[by][:-1])
-    cuts = np.flatnonzero(~same) + 1
-    return [g for g in np.split(by, cuts) if len(g) > 1]
+    first = np.flatnonzero(np.r_[True, ~same])
+    end = np.r_[first[1:], len(by)]
+    shared = np.flatnonzero(end - first > 1)      # (np.split of every point: seconds)
+    return [by[first[k]:end[k]] for k in shared.tolist()]
 
 
 def _half(dx_pos, dx_zero, dy_pos, dy_zero):
@@ -181,19 +185,8 @@ def _repair(x, y, nxt, prv, group):
 
 def _rings_of_links(nxt, ring):
     """The cycles of ``nxt``, the one through the exterior first."""
-    seen = np.zeros(len(nxt), bool)
-    rings = []
-    for s in range(len(nxt)):
-        if seen[s]:
-            continue
-        cycle = [s]
-        seen[s] = True
-        v = nxt[s]
-        while v != s:
-            cycle.append(v)
-            seen[v] = True
-            v = nxt[v]
-        rings.append(np.array(cycle, np.int64))
+    sequence, start = _check.cycles(nxt)
+    rings = [sequence[a:b] for a, b in zip(start[:-1].tolist(), start[1:].tolist())]
     rings.sort(key=lambda c: 0 if (ring[c] == 0).any() else 1)
     return rings
 
@@ -223,10 +216,10 @@ def _check_topology(rings, ring, groups, x, y):
         raise InputError("rings touch in a way that disconnects the polygon's interior")
 
 
-def _lowest_numbers(x, y, number):
+def _lowest_numbers(number, groups):
     """The lowest input number of the vertices at each occurrence's point."""
     canon = number.copy()
-    for g in _touch_points(x, y):
+    for g in groups:
         canon[g] = number[g].min()
     return canon
 
@@ -267,7 +260,7 @@ def unflatten(tri, xy):
     flat = [int(t) for t in np.flatnonzero(o == 0)]
     if not flat:
         return tri
-    owner = {(int(r[k]), int(r[(k + 1) % 3])): t for t, r in enumerate(tri) for k in range(3)}
+    owner = {(r[k], r[(k + 1) % 3]): t for t, r in enumerate(tri.tolist()) for k in range(3)}
     for _ in range(8 * len(flat) + 8):
         if not flat:
             return tri

@@ -93,6 +93,30 @@ def _links(ring_start):
 
 
 @kernel
+def cycles(nxt):
+    """The cycles of the permutation ``nxt``: (sequence, start), cycle k being
+    ``sequence[start[k]:start[k + 1]]``, each from its lowest element,
+    cycles in the order of those elements."""
+    n = len(nxt)
+    seen = np.zeros(n, np.bool_)
+    sequence = np.empty(n, np.int64)
+    start = np.zeros(n + 1, np.int64)
+    count, k = 0, 0
+    for s in range(n):
+        if seen[s]:
+            continue
+        v = s
+        while not seen[v]:
+            seen[v] = True
+            sequence[count] = v
+            count += 1
+            v = nxt[v]
+        k += 1
+        start[k] = count
+    return sequence, start[:k + 1].copy()
+
+
+@kernel
 def _fold_back(x, y, ring_start, nxt):
     """Consecutive edges (v - 1, v) and (v, v + 1) may only share v: the
     first pair that shares more, or (-1, -1)."""
