@@ -35,6 +35,7 @@ Methods of :func:`triangulate` (papers and complexity in
 ``"greedy"``, ``"delaunay"``; :func:`pseudo_triangulate` cuts a y-monotone
 polygon into pseudo-triangles.
 """
+import functools
 import math
 from typing import NamedTuple
 
@@ -141,31 +142,42 @@ def prepare(polygon, holes=None, *, allow_holes=True, progress=None):
     if not allow_holes and len(lens) > 1:
         raise InputError(f"polygon has {len(lens) - 1} hole(s): this method supports "
                          "polygons without holes only")
-    if progress is None:
-        xy, order, ring_start, x, y, code, info, where = _check.prepare_rings(coords, lens,
-                                                                              strip)
-    else:
-        xy, order, ring_start, x, y, code, info, where = _check.ring_numbering(coords, lens,
-                                                                               strip)
-        if code == _check.OK:
-            a, b = _first_conflict_in_steps(x, y, ring_start, progress)
-            code = _check.check_rings(order, ring_start, x, y, a, b, info, where)
+    xy, order, ring_start, x, y, code, info, where = _checked_rings(coords, lens, strip,
+                                                                   progress, DOOR)
     if code != _check.OK:
         _raise_door(code, info, where, (x, y, order, ring_start))
     return _Polygon(xy, order, ring_start, len(lens) - 1, x, y)
 
 
-def _first_conflict_in_steps(x, y, ring_start, progress):
-    """``polygon_check.first_conflict``, a bounded number of pair tests per
-    kernel call: on spiky rings (long edges, close together) the grid's
-    cells hold thousands of edges, and the scan takes seconds."""
+DOOR = "checking the rings"
+
+
+def _checked_rings(coords, lens, strip, progress=None, message=DOOR):
+    """``polygon_check.prepare_rings``: one compiled call, or with
+    ``progress`` its three steps, the scan in bounded calls between the
+    first and the last."""
+    if progress is None:
+        return _check.prepare_rings(coords, lens, strip)
+    xy, order, ring_start, x, y, code, info, where = _check.ring_numbering(coords, lens, strip)
+    if code == _check.OK:
+        a, b, _ = _scan_in_steps(x, y, ring_start, progress, message)
+        code = _check.check_rings(order, ring_start, x, y, a, b, info, where)
+    return xy, order, ring_start, x, y, code, info, where
+
+
+def _scan_in_steps(x, y, ring_start, progress, message, points_ok=False):
+    """The scan of ``polygon_check.first_conflict`` (``touch_scan`` with
+    ``points_ok``), a bounded number of pair tests per kernel call: on
+    spiky rings (long edges, close together) the grid's cells hold
+    thousands of edges, and the scan takes seconds.  Returns (edge a, edge
+    b, on_edge) as ``touch_scan``."""
     a, b, nxt, ring, on_edge, grid, state = _check.scan_setup(x, y, ring_start)
     total, cells = max(_check.scan_pairs(grid), 1), len(grid[1]) - 1
     while a < 0 and state[0] < cells:
-        _report(progress, state[2] / total, "checking the rings")
-        a, b = _check.scan_steps(x, y, nxt, ring, on_edge, grid, False, state,
+        _report(progress, state[2] / total, message)
+        a, b = _check.scan_steps(x, y, nxt, ring, on_edge, grid, points_ok, state,
                                  WORK_PER_CALL // 20)
-    return a, b
+    return a, b, on_edge
 
 
 class _RingsTouch(InputError):
@@ -284,8 +296,7 @@ def triangulate(polygon, method="earclip", *, holes=None, progress=None, **optio
             tri = _one_call(method, polygon, holes, **options)
         else:
             poly = prepare(polygon, holes, allow_holes=method not in _NO_HOLES, progress=door)
-            run = _IN_STEPS.get(method) if progress is not None else None
-            tri = (run or _METHOD_RUNNERS[method])(poly, progress=work, **options)
+            tri = _runner(method, progress)(poly, progress=work, **options)
     except _RingsTouch as touch:
         tri = _triangulate_touching(method, polygon, holes, touch.rings, work, **options)
     _report(progress, 1.0, method)
@@ -328,13 +339,15 @@ def _within(span, fraction):
 
 
 def _earclip_in_steps(poly, progress, **options):
-    """Ear clipping of a checked polygon, a bounded number of ear tests per
-    kernel call (the one-call path is faster on small polygons)."""
+    """Ear clipping of a checked polygon: the hole bridges, then the ears,
+    a bounded amount of work per kernel call (the one-call path is faster
+    on small polygons)."""
     _no_options("earclip", options)
-    (ok, node_vert, nx, ny, nxt, prv, twin, is_reflex, cell_start, cell_live, cell_item,
-     geometry, state, out) = _earclip.clip_setup(poly.x, poly.y, poly.ring_start)
-    if not ok:
-        raise _kernel_failed("earclip")
+    holes = len(poly.ring_start) - 2
+    bridged = BRIDGE_SHARE if holes else 0.0
+    node_vert, nxt, prv, start = _bridges_in_steps(poly, _share(progress, 0.0, bridged))
+    (nx, ny, nxt, prv, twin, is_reflex, cell_start, cell_live, cell_item, geometry, state,
+     out) = _earclip.clip_setup(poly.x, poly.y, node_vert, nxt, prv, start)
     # An ear test scans the reflex vertices in the ear's grid cells: up to a
     # few thousand inner steps on spiky polygons.
     tests_per_call = max(WORK_PER_CALL // 5000, 1)
@@ -344,10 +357,34 @@ def _earclip_in_steps(poly, progress, **options):
                                 cell_item, geometry, state, out, tests_per_call)
         if m != _earclip.UNFINISHED:
             break
-        _report(progress, state[3] / total, "earclip")
+        _report(progress, _within((bridged, 1.0), state[3] / total), "earclip")
     if m < 0:
         raise _kernel_failed("earclip")
     return _to_input(poly, _earclip.clipped_triangles(node_vert, out, m))
+
+
+# The share of earclip's range that the hole bridges report in.
+BRIDGE_SHARE = 0.2
+
+
+def _bridges_in_steps(poly, progress):
+    """earclip's hole bridges (``_earclip.bridge_holes``), about
+    ``WORK_PER_CALL`` units of work per kernel call: each hole scans the
+    ring built so far, and one whose nearest candidate is hidden tests
+    the others, O(n) each.  Returns (node_vert, nxt, prv, start node)."""
+    x, y = poly.x, poly.y
+    node_vert, nxt, prv, bridging, state = _earclip.bridge_setup(x, y, poly.ring_start)
+    holes = max(len(poly.ring_start) - 2, 1)
+    while True:
+        start = _earclip.bridge_steps(x, y, node_vert, nxt, prv, bridging, state,
+                                      WORK_PER_CALL)
+        if start != _earclip.UNFINISHED:
+            break
+        done, listed, tried = state.tolist()
+        _report(progress, (done + max(tried, 0) / max(listed, 1)) / holes, "earclip bridges")
+    if start < 0:
+        raise _kernel_failed("earclip")
+    return node_vert, nxt, prv, start
 
 
 def _monotone_in_steps(poly, progress, **options):
@@ -546,7 +583,7 @@ def _inside_only(tri, poly):
 
 
 def _run_ring_kernel(method, poly, progress=None, **options):
-    """earclip, monotone or seidel on a checked polygon (the touching path)."""
+    """earclip, monotone or seidel on a checked polygon in one kernel call."""
     extra = ()
     if method == "seidel":
         extra = (_seidel.random_order(len(poly.x), _seed(options.pop("seed", 0))),)
@@ -557,31 +594,52 @@ def _run_ring_kernel(method, poly, progress=None, **options):
     return _to_input(poly, tri)
 
 
+def _runner(method, progress):
+    """The function that triangulates a checked polygon by ``method``: in
+    bounded steps when ``progress`` is given and the method has them."""
+    if progress is not None and method in _IN_STEPS:
+        return _IN_STEPS[method]
+    if method in _RING_KERNELS:
+        return functools.partial(_run_ring_kernel, method)
+    return _METHOD_RUNNERS[method]
+
+
 def _triangulate_touching(method, polygon, holes, rings, progress=None, **options):
     """Rings touching at points (valid OGC): moved apart by a tiny eps, then
-    triangulated and checked exactly (see :mod:`geotri._touching`)."""
-    lay = _touching.layout(*rings)
+    triangulated and checked exactly (see :mod:`geotri._touching`).
+
+    With ``progress``, the scan of the touches and the check of the moved
+    rings run in bounded steps, and the method as with disjoint rings; each
+    retry with a smaller eps takes most of the range still left."""
+    scan = None
+    if progress is not None:
+        scan = functools.partial(_scan_in_steps, progress=_share(progress, 0.0, TOUCH_SHARE),
+                                 message="checking where the rings touch", points_ok=True)
+    lay = _touching.layout(*rings, touch_scan=scan)
     xy = vertices(polygon, holes)
     h = len(lay.ring_start) - 2
     if method == "delaunay":
         _no_options(method, options)
         poly = _Polygon(xy, lay.number, lay.ring_start, h, lay.x, lay.y)
         given = _rings_of(polygon, holes)
-        tri = _delaunay(poly, shapely.Polygon(given[0], given[1:]), progress)
+        tri = _delaunay(poly, shapely.Polygon(given[0], given[1:]),
+                        _share(progress, TOUCH_SHARE, 1.0))
         if lay.accepts(tri, xy):
             return tri
         raise _kernel_failed(method)
     lens = np.diff(lay.ring_start)
+    lo = TOUCH_SHARE
     for eps in lay.epsilons():
-        _, order, ring_start, x, y, code, _, where = \
-            _check.prepare_rings(lay.coords(eps), lens, False)
+        hi = _within((lo, 1.0), 0.9)
+        check, work = _share(progress, lo, _within((lo, hi), 0.2)), \
+            _share(progress, _within((lo, hi), 0.2), hi)
+        lo = hi
+        _, order, ring_start, x, y, code, _, where = _checked_rings(
+            lay.coords(eps), lens, False, check, "checking the separated rings")
         if code != _check.OK:
             continue            # eps too big here: a moved copy met something
         poly = _Polygon(xy, lay.number[order], ring_start, h, x, y)
-        if method in _RING_KERNELS:
-            tri = _run_ring_kernel(method, poly, **options)
-        else:
-            tri = _METHOD_RUNNERS[method](poly, progress=progress, **options)
+        tri = _runner(method, work)(poly, progress=work, **options)
         tri = _touching.unflatten(tri, xy)
         if tri is not None and lay.accepts(tri, xy):
             return tri
@@ -590,6 +648,11 @@ def _triangulate_touching(method, polygon, holes, rings, progress=None, **option
                          f"another hole (its vertex {(float(where[0]), float(where[1]))})")
     raise GeotriError(f"{method}: could not separate the rings where they touch (please "
                       "report this polygon)")
+
+
+# The share of the range of triangulating touching rings that the scan of
+# the touches reports in.
+TOUCH_SHARE = 0.1
 
 
 def _run_graham(poly, progress=None, **options):

@@ -76,6 +76,16 @@ def bridge_holes(x, y, ring_start):
     Nodes 0..n-1 are the vertices; each bridge adds two nodes (copies of its
     ends).  Returns start = -1 if some hole found no bridge.
     """
+    node_vert, nxt, prv, bridging, state = bridge_setup(x, y, ring_start)
+    start = bridge_steps(x, y, node_vert, nxt, prv, bridging, state, 1 << 62)
+    return node_vert, nxt, prv, start
+
+
+@kernel
+def bridge_setup(x, y, ring_start):
+    """Everything :func:`bridge_steps` works on: (node_vert, nxt, prv,
+    bridging, state), the ring links before any bridge, and ``state`` at
+    the first hole."""
     n = len(x)
     h = len(ring_start) - 2
     ring_nxt, ring_prv = ring_links(ring_start)
@@ -86,50 +96,99 @@ def bridge_holes(x, y, ring_start):
     prv = np.empty(size, np.int64)
     nxt[:n] = ring_nxt
     prv[:n] = ring_prv
-    if h == 0:
-        return node_vert, nxt, prv, 0
     tops = np.empty(h, np.int64)
     keys = np.empty(h)
     for k in range(h):
         tops[k] = _rightmost(x, y, ring_start[k + 1], ring_start[k + 2])
         keys[k] = -x[tops[k]]
+    queue = tops[np.argsort(keys, kind="mergesort")]        # rightmost hole first
     bridges = np.empty((h, 2), np.int64)
     cand = np.empty(size, np.int64)
     dist = np.empty(size)
-    used = n
-    for nb, k in enumerate(np.argsort(keys, kind="mergesort")):
-        m = tops[k]
-        # Candidates: nodes of the merged ring at or right of m, nearest first
-        # (the nearest one nearly always sees m: sort only when it does not).
-        count = 0
-        c = 0
-        while True:
-            v = node_vert[c]
-            if x[v] >= x[m]:
-                cand[count] = c
-                dist[count] = (x[v] - x[m]) ** 2 + (y[v] - y[m]) ** 2
-                count += 1
-            c = nxt[c]
-            if c == 0:
-                break
+    rank = np.empty(size, np.int64)
+    state = np.array([0, -1, -1], np.int64)
+    return node_vert, nxt, prv, (ring_nxt, ring_prv, queue, bridges, cand, dist, rank), state
+
+
+@kernel
+def bridge_steps(x, y, node_vert, nxt, prv, bridging, state, budget):
+    """The bridges of :func:`bridge_holes` from ``state`` = [holes bridged,
+    candidates listed for the next hole (-1: not yet), candidates tried in
+    order of distance (-1: only the nearest)], for about ``budget`` units
+    of work (a node visited, an edge or bridge tested; then ``state`` is
+    updated, so that a caller can report progress between calls).
+
+    Returns the start node 0 when every hole is bridged, -1 if a hole found
+    no bridge, ``UNFINISHED`` when the budget ran out.  A hole whose nearest
+    candidate is hidden tries the others nearest first, each test O(n):
+    the work is cut between two tests.
+    """
+    ring_nxt, ring_prv, queue, bridges, cand, dist, rank = bridging
+    n = len(x)
+    nb, count, tried = state[0], state[1], state[2]
+    work = 0
+    while nb < len(queue):
+        if work >= budget:
+            state[0], state[1], state[2] = nb, count, tried
+            return UNFINISHED
+        m = queue[nb]
+        if count < 0:
+            count, visited = _candidates(x, y, node_vert, nxt, m, cand, dist)
+            work += visited
+            tried = -1
+            continue
         found = -1
-        if count > 0:
-            first = cand[np.argmin(dist[:count])]
-            if _bridge_ok(x, y, ring_nxt, ring_prv, node_vert, nxt, prv, bridges, nb, first, m):
-                found = first
-        if found < 0:
-            for i in np.argsort(dist[:count], kind="mergesort"):
+        if tried < 0:
+            # The nearest candidate nearly always sees m: sort only when it does not.
+            if count > 0:
+                first = cand[np.argmin(dist[:count])]
+                work += count + n + nb
                 if _bridge_ok(x, y, ring_nxt, ring_prv, node_vert, nxt, prv, bridges, nb,
-                              cand[i], m):
-                    found = cand[i]
+                              first, m):
+                    found = first
+            if found < 0:
+                rank[:count] = np.argsort(dist[:count], kind="mergesort")
+                work += count
+                tried = 0
+        else:
+            while tried < count and work < budget:
+                c = cand[rank[tried]]
+                work += n + nb
+                if _bridge_ok(x, y, ring_nxt, ring_prv, node_vert, nxt, prv, bridges, nb, c, m):
+                    found = c
                     break
-        if found < 0:
-            return node_vert, nxt, prv, -1
-        bridges[nb, 0] = node_vert[found]
-        bridges[nb, 1] = m
-        _splice(node_vert, nxt, prv, found, m, used)
-        used += 2
-    return node_vert, nxt, prv, 0
+                tried += 1
+            if found < 0 and tried >= count:
+                return -1
+        if found >= 0:
+            bridges[nb, 0] = node_vert[found]
+            bridges[nb, 1] = m
+            _splice(node_vert, nxt, prv, found, m, n + 2 * nb)
+            nb += 1
+            count = -1
+    state[0], state[1], state[2] = nb, count, tried
+    return 0
+
+
+@kernel
+def _candidates(x, y, node_vert, nxt, m, cand, dist):
+    """The nodes of the merged ring (through node 0) at or right of hole
+    vertex m, with their squared distances to m, into ``cand``, ``dist``:
+    (their count, the nodes visited)."""
+    count = 0
+    visited = 0
+    c = 0
+    while True:
+        v = node_vert[c]
+        if x[v] >= x[m]:
+            cand[count] = c
+            dist[count] = (x[v] - x[m]) ** 2 + (y[v] - y[m]) ** 2
+            count += 1
+        visited += 1
+        c = nxt[c]
+        if c == 0:
+            break
+    return count, visited
 
 
 @kernel
@@ -377,11 +436,11 @@ def clip_steps(nx, ny, nxt, prv, twin, is_reflex, cstart, live, item, geometry, 
 
 
 @kernel
-def clip_setup(x, y, ring_start):
-    """Everything ``clip_steps`` works on, for checked rings: (ok, node_vert,
-    nx, ny, nxt, prv, twin, is_reflex, cell_start, cell_live, cell_item,
-    geometry, state, out)."""
-    node_vert, nxt, prv, start = bridge_holes(x, y, ring_start)
+def clip_setup(x, y, node_vert, nxt, prv, start):
+    """Everything ``clip_steps`` works on, for the ring that the bridges
+    made (:func:`bridge_holes`, or :func:`bridge_steps` done): (nx, ny, nxt,
+    prv, twin, is_reflex, cell_start, cell_live, cell_item, geometry,
+    state, out)."""
     size = len(node_vert)
     out = np.empty((max(size - 2, 0), 3), np.int64)
     nx, ny = node_coords(x, y, node_vert)
@@ -391,8 +450,7 @@ def clip_setup(x, y, ring_start):
         twin[node_vert[v]] = True
     is_reflex, cstart, live, item, geometry = reflex_grid(nx, ny, nxt, prv)
     state = np.array([start, start, size, 0], np.int64)
-    return (start >= 0, node_vert, nx, ny, nxt, prv, twin, is_reflex, cstart, live, item,
-            geometry, state, out)
+    return nx, ny, nxt, prv, twin, is_reflex, cstart, live, item, geometry, state, out
 
 
 @kernel
