@@ -411,10 +411,12 @@ def _seidel_in_steps(poly, progress, seed=0, **options):
     order = _seidel.random_order(len(x), _seed(seed))
     first, last, east, west, hi, lo, leaf, after_node, scratch, dag, state = \
         _seidel.trapezoid_setup(x, y, poly.ring_start)
+    # Each crossed trapezoid costs a query down the search DAG (tens of
+    # levels, mostly cache misses on big polygons).
     while state[0] < len(order):
         _report(progress, 0.9 * state[0] / len(order), "seidel trapezoids")
         dag = _seidel.insert_steps(x, y, order, first, last, east, west, hi, lo, leaf,
-                                   after_node, scratch, dag, state, WORK_PER_CALL // 100)
+                                   after_node, scratch, dag, state, WORK_PER_CALL // 400)
     _report(progress, 0.9, "seidel pieces")
     t = state[2]
     diag = _seidel.cusp_diagonals(east[:t], west[:t], lo[:t], hi[:t], first, last)

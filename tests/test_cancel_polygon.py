@@ -64,14 +64,18 @@ class Recorder:
 
 
 def assert_triangulates(polygon, tri):
-    """``tri`` is an exact triangulation of ``polygon`` (disjoint rings, no
-    repeated vertex): n + 2h - 2 counter-clockwise triangles, each ring edge
-    in one triangle and from inside, each diagonal in two, areas summing to
-    shapely's area.  (tests/test_polygon_support.py's general check is
-    quadratic on rings of thousands of vertices.)"""
+    """``tri`` is an exact triangulation of ``polygon`` (rings disjoint, or
+    sharing vertices: then the triangles use the lowest of their numbers;
+    no repeated vertex): 2V - B + 2h - 2 counter-clockwise triangles (V
+    points, B ring edges; n + 2h - 2 if disjoint), each ring edge in one
+    triangle and from inside, each diagonal in two, areas summing to
+    shapely's area.  (tests/test_polygon_support.py's general check takes
+    seconds on rings of thousands of vertices.)"""
     rings = [np.asarray(r.coords)[:-1] for r in (polygon.exterior, *polygon.interiors)]
     xy = np.concatenate(rings)
-    assert tri.shape == (len(xy) + 2 * len(rings) - 4, 3)
+    _, first, inverse = np.unique(xy, axis=0, return_index=True, return_inverse=True)
+    lowest = first[inverse.ravel()].tolist()      # the lowest number at each vertex's point
+    assert tri.shape == (2 * len(first) - len(xy) + 2 * len(rings) - 4, 3)
     a, b, c = xy[tri[:, 0]], xy[tri[:, 1]], xy[tri[:, 2]]
     assert (orient2d(a, b, c) > 0).all()
     directed = {}
@@ -84,7 +88,7 @@ def assert_triangulates(polygon, tri):
     for ring in rings:
         inside = 1 if shapely.LinearRing(ring).is_ccw == (start == 0) else -1
         for v in range(len(ring)):
-            edge = (start + v, start + (v + 1) % len(ring))[::inside]
+            edge = (lowest[start + v], lowest[start + (v + 1) % len(ring)])[::inside]
             assert edge in directed and edge[::-1] not in directed, edge
             ring_edges.add(edge)
         start += len(ring)
@@ -204,3 +208,117 @@ def test_triangulate_each_shares_the_range_between_geometries(monkeypatch, in_on
     assert every.count("refining") >= 3            # (at least one per refinement)
     if not in_one_call:     # a CDT in steps reports inside its unit
         assert len(every.calls) > len(units) + every.count("refining")
+
+
+# ---------------------------------------------------- rings that touch, hole bridges
+
+def touching_hole_polygon(n):
+    """``spiky_polygon(n)`` with one more hole: a thin triangle from the
+    exterior's inner vertex nearest 60 degrees towards the centre, touching
+    the exterior there (a valid polygon: the touching path of
+    :func:`geotri.polygon.triangulate`)."""
+    spiky = spiky_polygon(n)
+    shell = np.asarray(spiky.exterior.coords)[:-1]
+    centre = np.array([500_000.0, 500_000.0])
+    tip = shell[2 * round(n / 12) + 1]               # odd: radius near 500
+    out = (tip - centre) / np.hypot(*(tip - centre))
+    side = np.array([-out[1], out[0]])
+    hole = [tip, centre + 300 * out + side, centre + 300 * out - side]
+    polygon = shapely.Polygon(shell, [*spiky.interiors, hole])
+    assert polygon.is_valid and shapely.touches(polygon.exterior, shapely.Polygon(hole))
+    return polygon
+
+
+def hidden_bridge_polygon(k):
+    """A box whose right side is a run of k vertices behind a wall (a slot
+    of the outside from the top edge down to y = -8), and a small
+    triangular hole left of the wall.  Ear clipping bridges the hole from
+    its rightmost vertex to the nearest ring vertex right of it that sees
+    it: most of the k vertices are nearer than the foot of the wall, and
+    hidden behind it, so about k tests of O(n) each come first."""
+    run = np.column_stack([2.5 + 0.005 * (-1.0) ** np.arange(k), np.linspace(-9, 9, k)])
+    shell = np.vstack([[(-10, -10), (2.5, -10)], run,
+                       [(2.5, 10), (1.2, 10), (1.2, -8), (1, -8), (1, 10), (-10, 10)]])
+    return shapely.Polygon(shell, [[(0, 0), (-1, 0.5), (-1, -0.5)]])
+
+
+def many_holes_polygon(side, holes):
+    """A square of 4 * side vertices with holes x holes small triangles."""
+    t = np.linspace(0, 100, side, endpoint=False)
+    shell = np.vstack([np.column_stack([t, 0 * t]), np.column_stack([100 + 0 * t, t]),
+                       np.column_stack([100 - t, 100 + 0 * t]), np.column_stack([0 * t, 100 - t])])
+    centres = (np.arange(holes) + 0.5) * 100 / holes
+    return shapely.Polygon(shell, [[(cx, cy), (cx - 1, cy + 0.5), (cx - 1, cy - 0.5)]
+                                   for cx in centres for cy in centres])
+
+
+@pytest.fixture(scope="module")
+def touching():
+    return touching_hole_polygon(4000)
+
+
+TOUCH_SCAN, SEPARATED = "checking where the rings touch", "checking the separated rings"
+METHOD_STEP = {"earclip": "earclip", "monotone": "monotone sweep", "seidel": "seidel trapezoids"}
+
+
+@pytest.mark.parametrize("method", ["earclip", "monotone", "seidel"])
+def test_touching_rings_report_between_bounded_steps(touching, small_steps, method):
+    """A hole touching the exterior: the scan of the touches, the check of
+    the rings moved apart and the method were one compiled call each (with
+    a Python pass, over a second in all on 150,000 vertices); now each runs
+    in bounded steps, and no step takes a big share of the range."""
+    every = Recorder()
+    tri = gp.triangulate(touching, method, progress=every)
+    assert_triangulates(touching, tri)
+    assert np.array_equal(tri, gp.triangulate(touching, method))
+    assert every.count(TOUCH_SCAN) > 10
+    assert every.count(SEPARATED) > 10
+    assert every.count(METHOD_STEP[method]) > 10
+    fractions = every.fractions()
+    assert fractions == sorted(fractions)
+    assert max(np.diff(fractions)) < 0.15       # (the monotone pieces: one call, 12 %)
+
+
+@pytest.mark.parametrize("method", ["earclip", "monotone", "seidel"])
+@pytest.mark.parametrize("phase", [TOUCH_SCAN, SEPARATED, "method"])
+def test_a_raising_progress_stops_touching_rings_mid_way(touching, small_steps, method, phase):
+    every = Recorder()
+    gp.triangulate(touching, method, progress=every)
+    messages = [m for _, m in every.calls]
+    inside = [k for k, m in enumerate(messages, 1)
+              if m == (METHOD_STEP[method] if phase == "method" else phase)]
+    k = inside[len(inside) // 2]             # a call in the middle of the phase
+    stop = Recorder(k)
+    with pytest.raises(Recorder.Canceled):
+        gp.triangulate(touching, method, progress=stop)
+    assert len(stop.calls) == k and stop.calls[-1][1] == messages[k - 1]
+
+
+BRIDGES = "earclip bridges"
+
+
+@pytest.mark.parametrize("polygon", [hidden_bridge_polygon(3000), many_holes_polygon(250, 20)],
+                         ids=["one hidden hole", "400 holes"])
+def test_earclip_bridges_holes_in_bounded_steps(small_steps, polygon):
+    """Ear clipping joined all holes to the exterior in one compiled call:
+    O(n) per hole at best, O(n) per hidden candidate at worst."""
+    every = Recorder()
+    tri = gp.triangulate(polygon, "earclip", progress=every)
+    assert_triangulates(polygon, tri)
+    assert np.array_equal(tri, gp.triangulate(polygon, "earclip"))
+    bridges = [f for f, m in every.calls if m == BRIDGES]
+    assert len(bridges) > 5 and bridges == sorted(bridges) and bridges[-1] > bridges[0]
+    assert every.fractions() == sorted(every.fractions())
+
+
+def test_a_raising_progress_stops_the_bridges_of_one_hole_mid_way(small_steps):
+    polygon = hidden_bridge_polygon(3000)
+    every = Recorder()
+    gp.triangulate(polygon, "earclip", progress=every)
+    inside = [k for k, (_, m) in enumerate(every.calls, 1) if m == BRIDGES]
+    assert len(inside) > 10                  # one hole, cut between its candidates
+    k = inside[len(inside) // 2]
+    stop = Recorder(k)
+    with pytest.raises(Recorder.Canceled):
+        gp.triangulate(polygon, "earclip", progress=stop)
+    assert len(stop.calls) == k and stop.calls[-1][1] == BRIDGES
