@@ -287,6 +287,7 @@ def test_a_raising_progress_stops_touching_rings_mid_way(touching, small_steps, 
     messages = [m for _, m in every.calls]
     inside = [k for k, m in enumerate(messages, 1)
               if m == (METHOD_STEP[method] if phase == "method" else phase)]
+    assert len(inside) > 2, f"no steps in {phase}"
     k = inside[len(inside) // 2]             # a call in the middle of the phase
     stop = Recorder(k)
     with pytest.raises(Recorder.Canceled):

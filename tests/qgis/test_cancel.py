@@ -94,14 +94,37 @@ def many_points():
     return point_layer(xy, z, crs="EPSG:32632")
 
 
-def ring_wkt(n, seed=0, radius=1000.0):
-    """A star-shaped polygon of n vertices (random radii), as WKT."""
+def star(n, seed=0, radius=1000.0):
+    """The vertices (n, 2) of a star-shaped ring round (500000, 500000), random radii."""
     rng = np.random.default_rng(seed)
     angle = np.linspace(0, 2 * np.pi, n, endpoint=False)
     r = radius * (0.6 + 0.4 * rng.random(n))
-    xy = np.column_stack([r * np.cos(angle), r * np.sin(angle)]) + 500_000
-    coords = ", ".join(f"{x!r} {y!r}" for x, y in np.vstack([xy, xy[:1]]))
-    return f"POLYGON (({coords}))"
+    return np.column_stack([r * np.cos(angle), r * np.sin(angle)]) + 500_000
+
+
+def polygon_wkt(*rings):
+    rings = (", ".join(f"{x!r} {y!r}" for x, y in np.vstack([xy, xy[:1]])) for xy in rings)
+    return "POLYGON (" + ", ".join(f"({coords})" for coords in rings) + ")"
+
+
+def ring_wkt(n, seed=0, radius=1000.0):
+    """A star-shaped polygon of n vertices (random radii), as WKT."""
+    return polygon_wkt(star(n, seed, radius))
+
+
+def touching_hole_wkt(n):
+    """``ring_wkt(n)`` with a thin triangular hole from the ring's innermost
+    vertex towards the centre: it touches the exterior there (valid OGC)."""
+    import shapely
+    ring = star(n)
+    centre = np.array([500_000.0, 500_000.0])
+    tip = ring[np.argmin(np.hypot(*(ring - centre).T))]
+    out = (tip - centre) / np.hypot(*(tip - centre))
+    side = np.array([-out[1], out[0]])
+    hole = np.array([tip, centre + 300 * out + 0.01 * side, centre + 300 * out - 0.01 * side])
+    wkt = polygon_wkt(ring, hole)
+    assert shapely.from_wkt(wkt).is_valid
+    return wkt
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -117,6 +140,8 @@ def compiled():
             ("tininterpolation", {"INPUT": points, "CELL_SIZE": 10.0,
                                   "OUTPUT": "TEMPORARY_OUTPUT"})]
     runs += [("triangulatepolygons", {"INPUT": polygon, "METHOD": m}) for m in range(6)]
+    touching = memory_layer("Polygon", "EPSG:32632", [touching_hole_wkt(40)])
+    runs += [("triangulatepolygons", {"INPUT": touching, "METHOD": m}) for m in range(3)]
     for alg, params in runs:
         processing.run(f"geotri:{alg}", {"OUTPUT": "memory:", **params})
 
@@ -199,3 +224,35 @@ def test_cancel_inside_one_huge_spiky_ring(method, phase):
                                   {"INPUT": layer, "METHOD": method, "OUTPUT": "memory:"},
                                   *phase)
     assert_canceled_quickly(took, error)
+
+
+# A hole touching the exterior takes the touching path of geotri.polygon
+# (after the check of the rings, in the polygon's share from DOOR_SHARE):
+# the scan of the touches (TOUCH_SHARE of the rest), the check of the rings
+# moved apart (a fifth of 0.9 of what is left), then the method.
+def _touching_phase(lo, hi):
+    from geotri import polygon as gp
+    local = [gp.DOOR_SHARE + (1 - gp.DOOR_SHARE) * f for f in (lo, hi)]
+    return POLYGONS[0] + local[0] * POLYGONS[1] + 0.5, POLYGONS[0] + local[1] * POLYGONS[1]
+
+
+def _separated_check():
+    from geotri import polygon as gp
+    lo = gp.TOUCH_SHARE
+    return _touching_phase(lo, lo + 0.2 * 0.9 * (1 - lo))
+
+
+@pytest.mark.parametrize("phase", ["touches", "separated"])
+def test_cancel_a_hole_touching_one_huge_spiky_ring(phase, tmp_path):
+    """#20.2: with a hole touching the exterior, the scan of the touches and
+    the check of the rings moved apart were one compiled call each (about
+    20 s each on this ring) with no progress; now they run in bounded
+    steps, and a canceled run writes nothing."""
+    from geotri import polygon as gp
+    span = _touching_phase(0.0, gp.TOUCH_SHARE) if phase == "touches" else _separated_check()
+    layer = memory_layer("Polygon", "EPSG:32632", [touching_hole_wkt(100_000)])
+    output = tmp_path / "triangles.gpkg"
+    took, error = cancel_in_phase("triangulatepolygons",
+                                  {"INPUT": layer, "METHOD": 0, "OUTPUT": str(output)}, *span)
+    assert_canceled_quickly(took, error)
+    assert list(tmp_path.iterdir()) == []
