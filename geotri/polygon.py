@@ -257,14 +257,17 @@ def triangulate(polygon, method="earclip", *, holes=None, progress=None, **optio
         ``DOOR_SHARE`` of the range: seconds on spiky rings of 10^5
         vertices) and of the long methods (``"optimal"``, ``"greedy"``:
         their O(n^2) diagonal test and their main loop; ``"earclip"``:
-        batches of ear tests; ``"monotone"``: the sweep; ``"seidel"``: the
-        trapezoidation; each step a bounded share of work, well under a
-        second; ``"delaunay"``: as :func:`geotri.triangulate`), and at the
-        start and end of the others (one compiled call each: seconds only
-        for polygons of 10^5 vertices or more).  An exception it raises (a
-        cancel) stops the work and propagates.  The kernels release the
-        GIL, so other threads run meanwhile.  Without it, earclip, monotone
-        and seidel run the check and the method in one compiled call.
+        the hole bridges, then batches of ear tests; ``"monotone"``: the
+        sweep; ``"seidel"``: the trapezoidation; each step a bounded share
+        of work, well under a second; ``"delaunay"``: as
+        :func:`geotri.triangulate`), and at the start and end of the others
+        (one compiled call each: seconds only for polygons of 10^5 vertices
+        or more).  Where rings touch, the scan of the touches and the check
+        of the rings moved apart run in bounded steps too.  An exception it
+        raises (a cancel) stops the work and propagates.  The kernels
+        release the GIL, so other threads run meanwhile.  Without it,
+        earclip, monotone and seidel run the check and the method in one
+        compiled call.
 
     Returns
     -------

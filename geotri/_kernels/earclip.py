@@ -8,7 +8,9 @@ Clipping" for the hole bridges):
    by a bridge from its rightmost vertex M to the nearest vertex P (x >= M.x)
    of the ring built so far that sees it -- checked exactly: open cones at
    both ends and no ring edge or earlier bridge touching PM.  The bridge
-   duplicates M and P, giving one weakly simple ring;
+   duplicates M and P, giving one weakly simple ring.  O(n) per hole, and
+   O(n) more per candidate P that does not see M (``bridge_steps`` runs it
+   in bounded calls, for a caller that reports progress);
 2. a vertex b with neighbours a, c is an ear when it is strictly convex
    and no reflex or flat vertex lies in the closed triangle abc (a vertex
    inside implies a reflex one inside, so only reflex vertices are looked
