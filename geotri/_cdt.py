@@ -37,19 +37,17 @@ def distinct_delaunay(xy, tolerance, n_segments=0, progress=None):
     entries; the arrays have the room :func:`constrained_mesh` needs for
     ``n_segments`` constraints), or None if they are fewer than 3 or all
     collinear.  Without a tolerance, the sweep itself finds the exact
-    duplicates (cheaper than sorting the rows first).  ``progress`` is
+    duplicates, in its own sort (cheaper than sorting the rows first).  ``progress`` is
     called between chunks of the sweep.
     """
     spare = 2 * vertex_room(n_segments)
     if tolerance > 0:
         vertex_of_row, first_row = merge_vertices(xy, tolerance)
-        tri, half, count, _, status = _sweep(xy[first_row], spare, progress)
+        tri, half, count, _, _, status = _sweep(xy[first_row], spare, progress)
     else:
-        tri, half, count, duplicate_of, status = _sweep(xy, spare, progress)
-        if status == 0:
-            vertex_of_row, first_row = sweep.vertices_of_rows(duplicate_of, tri, 3 * count)
-        else:
-            vertex_of_row, first_row = merge_vertices(xy, 0.0)
+        tri, half, count, vertex_of_row, first_row, status = _sweep(xy, spare, progress)
+        if vertex_of_row is None:
+            vertex_of_row = first_row = np.arange(len(xy), dtype=np.int64)
     if status == 3:
         raise GeotriError("constrained triangulation: internal error (a point fell outside "
                           "the hull during the sweep); please report this input")

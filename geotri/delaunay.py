@@ -86,16 +86,18 @@ def delaunay(points, *, progress=None):
     [1.0]
     """
     xy, z = as_points(points)
-    x = np.ascontiguousarray(xy[:, 0])
-    y = np.ascontiguousarray(xy[:, 1])
-    tri, half, duplicate_of, status = _sweep.delaunay_sweep(x, y, progress)
+    # Column views, not copies: the kernels read them with their strides.
+    tri, half, vertex_of_row, first_row, status = _sweep.delaunay_sweep(
+        xy[:, 0], xy[:, 1], progress)
     if status == 3:
         raise GeotriError("internal error: a point fell outside the hull during the sweep")
-    if status in (1, 2):
-        duplicate_of = _duplicates_of(xy)
-    result = _compact(xy, z, tri, half, duplicate_of)
-    if z is not None and len(result.points) < len(xy):
-        _warn_z_conflicts(xy, z, result.vertex_of_input)
+    if vertex_of_row is None:
+        result = Triangulation(xy, tri, half, z=z)
+    else:
+        result = Triangulation(xy[first_row], tri, half, z=None if z is None else z[first_row],
+                               source_index=first_row, vertex_of_input=vertex_of_row)
+        if z is not None:
+            _warn_z_conflicts(xy, z, first_row, vertex_of_row)
     if status in (1, 2):
         distinct = len(result.points)
         why = f"only {distinct} distinct point(s)" if distinct < 3 else "all points are collinear"
@@ -103,11 +105,9 @@ def delaunay(points, *, progress=None):
     return result
 
 
-def _warn_z_conflicts(xy, z, vertex_of_input):
+def _warn_z_conflicts(xy, z, first_row, vertex_of_input):
     """A ZConflictWarning if rows of one vertex have different z."""
-    first_z = np.full(vertex_of_input.max() + 1, np.nan)
-    first_z[vertex_of_input[::-1]] = z[::-1]           # the first row's z wins
-    kept = first_z[vertex_of_input]
+    kept = z[first_row][vertex_of_input]                # the first row's z wins
     differs = (z != kept) & ~(np.isnan(z) & np.isnan(kept))
     if not differs.any():
         return
@@ -121,45 +121,3 @@ def _warn_z_conflicts(xy, z, vertex_of_input):
     warnings.warn(ZConflictWarning(
         f"delaunay: {len(bad)} duplicate point(s) with different z; each vertex keeps "
         f"the first row's z: {shown}{more}", len(bad), locations), stacklevel=3)
-
-
-def _duplicates_of(xy):
-    """duplicate_of for the degenerate case, where the sweep never ran."""
-    _, first, inverse = np.unique(xy, axis=0, return_index=True, return_inverse=True)
-    duplicate_of = first[inverse.ravel()].astype(np.int64)
-    duplicate_of[duplicate_of == np.arange(len(xy))] = -1
-    return duplicate_of
-
-
-def first_rows(duplicate_of):
-    """duplicate_of re-pointed so each group of equal points is named by its first row.
-
-    The sweep keeps whichever copy it met first, which need not be the
-    first in the input; the caller's first row should carry the vertex.
-    """
-    n = len(duplicate_of)
-    rows = np.arange(n, dtype=np.int64)
-    group = np.where(duplicate_of < 0, rows, duplicate_of)
-    first = rows.copy()
-    np.minimum.at(first, group, rows)
-    first_of_row = first[group]
-    return np.where(first_of_row == rows, -1, first_of_row)
-
-
-def _compact(xy, z, tri, half, duplicate_of):
-    """Drop duplicate rows from the vertex list, keeping first occurrences in input order."""
-    if (duplicate_of >= 0).any():
-        duplicate_of = first_rows(duplicate_of)
-        tri = np.where(duplicate_of[tri] >= 0, duplicate_of[tri], tri)
-    keep = duplicate_of < 0
-    if keep.all():
-        n = len(xy)
-        return Triangulation(xy, tri, half, z=z,
-                             source_index=np.arange(n, dtype=np.int64),
-                             vertex_of_input=np.arange(n, dtype=np.int64))
-    new_id = np.cumsum(keep, dtype=np.int64) - 1
-    vertex_of_input = np.where(keep, new_id, new_id[np.maximum(duplicate_of, 0)])
-    source_index = np.flatnonzero(keep).astype(np.int64)
-    return Triangulation(xy[keep], new_id[tri], half,
-                         z=None if z is None else z[keep],
-                         source_index=source_index, vertex_of_input=vertex_of_input)

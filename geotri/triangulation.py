@@ -81,10 +81,10 @@ class Triangulation:
         self.vertex_of_input = (np.arange(n, dtype=np.int64) if vertex_of_input is None
                                 else vertex_of_input)
         self._fixed = np.zeros(triangles.size, np.bool_) if fixed is None else fixed
-        self.edge_segment = (np.full(triangles.size, -1, np.int64) if edge_segment is None
-                             else edge_segment)
-        self.region = (np.full(triangles.size // 3, -1, np.int64) if region is None
-                       else region)
+        # None: all -1, made on first use (a Delaunay result never needs
+        # them, and at 10**7 points they would take 64 bytes a point).
+        self._edge_segment = edge_segment
+        self._region = region
         self.clipped = bool(clipped)
         self._segment_checks = None   # the two arrays below, or a function making them
         self._hole_seeds = None       # (h, 2)
@@ -94,6 +94,26 @@ class Triangulation:
         self.refinement_complete = True
         self.unrefined = _NO_TRIANGLES
         self.unrefined_reason = _NO_REASONS
+
+    @property
+    def edge_segment(self):
+        if self._edge_segment is None:
+            self._edge_segment = np.full(self._tri.size, -1, np.int64)
+        return self._edge_segment
+
+    @edge_segment.setter
+    def edge_segment(self, value):
+        self._edge_segment = value
+
+    @property
+    def region(self):
+        if self._region is None:
+            self._region = np.full(self._tri.size // 3, -1, np.int64)
+        return self._region
+
+    @region.setter
+    def region(self, value):
+        self._region = value
 
     def _set_checks(self, segment_xy, segment_vertices, hole_seeds, domain, snap=0.0):
         """Remember what the input asked for, so that ``validate`` can check it.

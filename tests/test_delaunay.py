@@ -641,6 +641,125 @@ def test_duplicates_merged_under_many_orders():
         check_all(q[rng.permutation(len(q))])
 
 
+# ================================== LiDAR orders and duplicates (issue #15)
+
+
+def lidar_cloud(n_base, rng):
+    """xyz of two overlapping flight-line strips of zigzag scan lines on a
+    jittered near-grid (file order), z from a smooth terrain."""
+    parts = []
+    for strip in range(2):
+        j = np.repeat(np.arange(40), n_base // 80)
+        i = np.tile(np.arange(n_base // 80), 40)
+        i = np.where(j % 2 == 1, i.max() - i, i)
+        x = strip * 0.8 * i.max() + i + rng.uniform(-0.3, 0.3, i.size)
+        y = (j if strip == 0 else 39 - j) + rng.uniform(-0.3, 0.3, j.size)
+        parts.append(np.stack([x, y, np.sin(x / 7) + y / 10], axis=1))
+    return np.concatenate(parts)
+
+
+def with_returns(xyz, fraction, rng):
+    """Copies of ``fraction`` of the rows, each right after its original
+    with a lower z (a later return of the same pulse)."""
+    rows = np.sort(rng.choice(len(xyz), int(fraction * len(xyz)), replace=False))
+    copies = xyz[rows].copy()
+    copies[:, 2] -= rng.uniform(0.5, 5.0, len(rows))
+    return np.insert(xyz, rows + 1, copies, axis=0)
+
+
+def morton(xy):
+    q = ((xy - xy.min(0)) / np.ptp(xy, axis=0) * 65535).astype(np.uint64)
+    key = np.zeros(len(xy), np.uint64)
+    for b in range(16):
+        for axis in range(2):
+            key |= ((q[:, axis] >> np.uint64(b)) & np.uint64(1)) << np.uint64(2 * b + axis)
+    return key
+
+
+def storage_orders(xyz, rng):
+    """The orders LiDAR files come in: file (scan), shuffled, by x, Morton,
+    tiles, coarse to fine (levels, each in Morton order)."""
+    n = len(xyz)
+    tile = np.floor(xyz[:, :2] / 10).astype(np.int64)
+    level = np.minimum(np.log2(1 + rng.permutation(n)).astype(np.int64) // 2, 20)
+    return {"file": np.arange(n), "shuffled": rng.permutation(n),
+            "x-sorted": np.argsort(xyz[:, 0], kind="stable"),
+            "morton": np.argsort(morton(xyz[:, :2]), kind="stable"),
+            "tiles": np.lexsort((tile[:, 0], tile[:, 1])),
+            "coarse-to-fine": np.lexsort((morton(xyz[:, :2]), level))}
+
+
+def check_duplicates_of_rows(tri, xyz):
+    """vertex_of_input maps every row to a vertex at its xy; each vertex is
+    named by (and has the z of) the first row at its xy, in row order."""
+    np.testing.assert_array_equal(tri.points[tri.vertex_of_input], xyz[:, :2])
+    _, first, inverse = np.unique(xyz[:, :2], axis=0, return_index=True, return_inverse=True)
+    np.testing.assert_array_equal(tri.source_index, np.sort(first))
+    np.testing.assert_array_equal(tri.source_index[tri.vertex_of_input],
+                                  first[inverse.ravel()])
+    np.testing.assert_array_equal(tri.z, xyz[tri.source_index, 2])
+
+
+@pytest.mark.parametrize("fraction", [0.0, 0.0004, 0.3])
+def test_lidar_orders_with_returns_give_scipys_delaunay(fraction):
+    """#15.2: in every storage order, with 0.04 % or 30 % of the points
+    repeated with another z, the result is the Delaunay triangulation of
+    the distinct points (scipy's: the points are in general position),
+    each vertex with its first row's z."""
+    rng = np.random.default_rng(15)
+    xyz = with_returns(lidar_cloud(8000, rng), fraction, rng)
+    distinct = xyz[np.sort(np.unique(xyz[:, :2], axis=0, return_index=True)[1])]
+    want = {tuple(sorted(map(tuple, distinct[t, :2].tolist())))
+            for t in scipy.spatial.Delaunay(distinct[:, :2]).simplices}
+    for name, order in storage_orders(xyz, rng).items():
+        rows = xyz[order]
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            tri = geotri.delaunay(rows).validate()
+        got = {tuple(sorted(map(tuple, tri.points[t].tolist()))) for t in tri.triangles}
+        assert got == want, name
+        check_duplicates_of_rows(tri, rows)
+        conflicts = [w.message for w in caught if w.category is geotri.ZConflictWarning]
+        assert [w.count for w in conflicts] == ([len(xyz) - len(distinct)] if fraction else [])
+
+
+def test_duplicates_are_found_before_the_sweep_not_in_it():
+    """#15.2: the copies of a point are removed by the sort, so the sweep
+    (whose chunks report progress) runs over the distinct points only; it
+    used to meet every copy, and a copy not next to its first in the
+    distance order cost a walk through the mesh."""
+    from geotri._kernels import delaunay_sweep as sweep
+    rng = np.random.default_rng(7)
+    xyz = with_returns(lidar_cloud(4000, rng), 0.3, rng)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", geotri.ZConflictWarning)
+        tri, fractions = delaunay_in_chunks(xyz[rng.permutation(len(xyz))], 100)
+    tri.validate()
+    assert len(tri.points) < 0.8 * len(xyz)
+    assert len(fractions) == -(-len(tri.points) // 100)
+    assert sweep.POINTS_PER_CALL == 1 << 17
+
+
+@pytest.mark.parametrize("copies", [1, 3])
+def test_copies_in_a_long_run_of_equal_distance(copies):
+    """Cocircular points about the sweep centre tie in the distance order:
+    a run longer than SHORT_RUN is searched by x; every copy is found and
+    named by its first row, whatever the order."""
+    from geotri._kernels import delaunay_sweep as sweep
+    circle = pythagorean_circle(1105)                    # 72 points, one circle
+    assert len(circle) > 2 * sweep.SHORT_RUN
+    rng = np.random.default_rng(copies)
+    xy = np.concatenate([circle] * (copies + 1) + [[[0.0, 0.0]]])
+    xyz = np.column_stack([xy, np.arange(len(xy), dtype=np.float64)])
+    for order in (np.arange(len(xy)), rng.permutation(len(xy))):
+        rows = xyz[order]
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", geotri.ZConflictWarning)
+            tri = geotri.delaunay(rows).validate()
+        assert len(tri.points) == len(circle) + 1 and len(tri) == len(circle)
+        check_duplicates_of_rows(tri, rows)
+
+
 # ================================================================ input errors
 
 
@@ -1053,7 +1172,7 @@ def check_chunked_is_identical(p, size=7):
     chunked.validate()
     assert_same_triangulation(whole, chunked)
     if len(whole):                      # the sweep ran (not a degenerate input)
-        assert len(fractions) == -(-len(p) // size)
+        assert len(fractions) == -(-len(whole.points) // size)      # distinct points
         assert fractions == sorted(fractions) and fractions[-1] == 1.0
 
 

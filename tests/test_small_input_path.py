@@ -25,16 +25,14 @@ def first_row_vertices(xy):
 def test_duplicate_rows_become_vertices_named_by_their_first_row(seed):
     rng = np.random.default_rng(seed)
     xy = rng.integers(0, 6, size=(60, 2)).astype(float)        # many duplicates
-    tri, half, count, duplicate_of, status = delaunay_sweep.delaunay_sweep_room(
+    tri, half, count, vertex_of_row, first_row, status = delaunay_sweep.delaunay_sweep_room(
         xy[:, 0].copy(), xy[:, 1].copy(), 0)
     assert status == 0
-    rows_of_tri = tri[:3 * count].copy()
-    vertex_of_row, first_row = delaunay_sweep.vertices_of_rows(duplicate_of, tri, 3 * count)
     want_vertex, want_first = first_row_vertices(xy)
     assert vertex_of_row.tolist() == want_vertex.tolist()
     assert first_row.tolist() == want_first.tolist()
-    # The triangles now name vertices, at the same coordinates as before.
-    assert (xy[first_row][tri[:3 * count]] == xy[rows_of_tri]).all()
+    # The triangles name vertices: every distinct point is a corner once.
+    assert np.array_equal(np.unique(tri[:3 * count]), np.arange(len(first_row)))
 
 
 def overlapping_squares(n, seed):

@@ -19,8 +19,8 @@ import numpy as np
 
 from .cdt import (BUDGET_SPENT, FINISHED, NEED_ROOM, SNAP, insert_constraints,
                   new_workspace, start_insertion)
-from .delaunay_sweep import (STABLE_ORDER_ROWS, sweep_begin, sweep_centre, sweep_chunk,
-                             sweep_end, vertices_of_rows)
+from .delaunay_sweep import (STABLE_ORDER_ROWS, copies_in_order, name_vertices,
+                             number_vertices, sweep_begin, sweep_centre, sweep_chunk)
 from .jit import kernel
 from .parity import (classify_few_parts, cut_mesh, flood_removed, kept_vertices,
                      suspect_parts, triangles_at)
@@ -92,14 +92,17 @@ def triangulate_rows(xy, seg, seg_part, part_feature, seeds, keep_exterior, remo
         return _failed(DEGENERATE)
     # A stable order, as geotri._cdt's for these sizes: ties at equal
     # distance (cocircular input) then go the same way in both drivers.
-    order = np.argsort((x - cx) ** 2 + (y - cy) ** 2, kind="mergesort")
+    distance = (x - cx) ** 2 + (y - cy) ** 2
+    order = np.argsort(distance, kind="mergesort")
+    leader, m = copies_in_order(x, y, distance, order)
+    rows, vertex_at, vertex_of_row, first_row, seed_at = number_vertices(order, leader, m,
+                                                                         seed_rows)
     room = max(64, k // 2)
-    state = sweep_begin(x, y, order, seed_rows, cx, cy, 2 * room)
-    if not sweep_chunk(*state, cx, cy, 0, n):
+    state = sweep_begin(x, y, rows, seed_at, cx, cy, 2 * room)
+    if not sweep_chunk(*state, cx, cy, 0, m):
         return _failed(UNRESOLVED)
     tri0, half0, count0 = state[3], state[4], state[7]
-    duplicate_of = sweep_end(order, tri0, count0, state[12])
-    vertex_of_row, first_row = vertices_of_rows(duplicate_of, tri0, 3 * count0[0])
+    name_vertices(tri0, count0[0], vertex_at)
     vseg = np.empty((k, 2), np.int64)
     for s in range(k):
         vseg[s, 0], vseg[s, 1] = vertex_of_row[seg[s, 0]], vertex_of_row[seg[s, 1]]

@@ -7,11 +7,14 @@ convex hull, so it is connected to the hull edges it sees and the new
 edges are legalised by flips (Lawson).  A hash of hull vertices by
 pseudo-angle finds a visible edge in O(1) expected time.
 
+Duplicates: equal points have equal distances from the centre, so after
+the sort the copies of a point lie in one run of equal distance; they are
+found there, once, and only distinct points are swept.
+
 Robustness: orient2d and incircle are exact, so every visibility and flip
 decision is correct.  Rounding in the distance order (or an unlucky seed)
 can put a point inside or on the hull; such a point is located by a walk
-and inserted into its triangle or edge, and a point equal to an existing
-vertex is recorded as its duplicate.  No point is ever skipped.
+and inserted into its triangle or edge.  No point is ever skipped.
 
 Guarantees: for distinct input points, not all collinear, the result is a
 Delaunay triangulation of all of them whose boundary is their convex hull
@@ -108,40 +111,203 @@ STABLE_ORDER_ROWS = 1 << 16
 
 
 def delaunay_sweep(x, y, progress=None):
-    """Delaunay-triangulate the points (x, y) (contiguous float64 arrays).
+    """Delaunay-triangulate the points (x, y) (float64 arrays, any strides).
 
-    Returns (triangles, halfedges, duplicate_of, status):
-    ``duplicate_of[i]`` is -1 for a vertex and otherwise the index of an
-    earlier-kept point with the same coordinates; status is 0 on success,
-    1 when all points coincide, 2 when they are all collinear (no triangles).
+    Returns (triangles, halfedges, vertex_of_row, first_row, status): the
+    vertices are the distinct points, numbered in order of their first input
+    row ``first_row[v]``; ``vertex_of_row[i]`` is the vertex of input row i
+    (both None when the rows are all distinct: then vertex i is row i).
+    status is 0 on success, 1 when all points coincide, 2 when they are all
+    collinear (no triangles), 3 on an internal error.
     ``progress(fraction, message)``, if given, is called between chunks of
     ``POINTS_PER_CALL`` insertions; an exception from it stops the sweep.
     """
-    tri, half, count, duplicate_of, status = delaunay_sweep_room(x, y, 0, progress)
-    return tri[:3 * count], half[:3 * count], duplicate_of, status
+    tri, half, count, vertex_of_row, first_row, status = delaunay_sweep_room(x, y, 0, progress)
+    return tri[:3 * count], half[:3 * count], vertex_of_row, first_row, status
 
 
 def delaunay_sweep_room(x, y, spare, progress=None):
     """As ``delaunay_sweep``, in arrays with room for ``spare`` more triangles.
 
-    Returns (triangles, halfedges, count, duplicate_of, status): the first
-    ``3 * count`` entries of the two arrays are the triangulation, the rest
-    is uninitialised room (the constrained triangulation grows into it
-    instead of copying).
+    Returns (triangles, halfedges, count, vertex_of_row, first_row, status):
+    the first ``3 * count`` entries of the two arrays are the triangulation,
+    the rest is uninitialised room (the constrained triangulation grows into
+    it instead of copying).
 
-    Kernels around numpy's argsort (about three times as fast as
-    numba's, which took a tenth of the whole sweep).
+    Exact duplicates are found once, in the distance order of the sweep
+    (``distinct_in_order``), and only distinct points are swept; the
+    triangles then name vertices directly, so no pass over them looks up
+    the rows again (such passes jump through memory, and cost more than the
+    sweep on large files in storage order).  Kernels around numpy's argsort
+    (about three times as fast as numba's, which took a tenth of the whole
+    sweep).
     """
     seeds, cx, cy, status = sweep_centre(x, y)
-    if status != 0:
-        empty = np.empty(0, np.int64)
-        return empty, empty, 0, np.full(x.size, -1, np.int64), status
+    # Any centre serves to find the duplicates: equal points, equal distances.
     distance = (x - cx) ** 2 + (y - cy) ** 2
     # Up to STABLE_ORDER_ROWS points, ties go by row, as in the one-call
     # driver for small inputs (cdt_whole): the two then agree on cocircular
     # input.  Above, numpy's quicksort (a fifth faster at 10**7 points).
     order = np.argsort(distance, kind="stable" if x.size <= STABLE_ORDER_ROWS else None)
-    return sweep_in_order(x, y, order, seeds, cx, cy, spare, progress)
+    rows, vertex_at, vertex_of_row, first_row, seed_at = distinct_points(x, y, distance,
+                                                                         order, seeds)
+    del distance, order
+    if status != 0:
+        empty = np.empty(0, np.int64)
+        return empty, empty, 0, vertex_of_row, first_row, status
+    tri, half, count, ok = sweep_in_order(x, y, rows, seed_at, cx, cy, spare, progress)
+    name_vertices(tri, count, vertex_at)
+    return tri, half, count, vertex_of_row, first_row, 0 if ok else 3
+
+
+def distinct_points(x, y, distance, order, seed_rows):
+    """The distinct points in sweep order: ``(rows, vertex_at, vertex_of_row,
+    first_row, seeds)``.
+
+    ``rows[j]`` is the input row of the j-th distinct point in ``order``
+    (its first copy there), ``vertex_at[j]`` its vertex; ``seeds`` are the
+    positions j of the points of ``seed_rows``.  ``vertex_of_row`` and
+    ``first_row`` as for ``delaunay_sweep`` (None without duplicates).
+    """
+    leader, m = copies_in_order(x, y, distance, order)
+    if m == order.size:                        # all distinct: vertex i is row i
+        seeds = np.full(3, -1, np.int64)
+        if seed_rows[0] >= 0:
+            seeds = seed_positions(order, seed_rows)
+        return order, order, None, None, seeds
+    return number_vertices(order, leader, m, seed_rows)
+
+
+@kernel
+def copies_in_order(x, y, distance, order):
+    """For each position k of ``order``, the position of the first copy of
+    its point (k itself for a first copy), and the number of distinct points.
+
+    Equal points have equal distances, so the copies of a point lie in one
+    run of equal distance; only such runs are searched.
+    """
+    n = order.size
+    leader = np.empty(n, np.int64)
+    m = 0
+    a = 0
+    while a < n:
+        d = distance[order[a]]
+        b = a + 1
+        while b < n and distance[order[b]] == d:
+            b += 1
+        if b - a == 1:
+            leader[a] = a
+        else:
+            mark_copies(x, y, order, a, b, leader)
+        for k in range(a, b):
+            m += leader[k] == k
+        a = b
+    return leader, m
+
+
+# Runs of equal distance up to this long are searched pair by pair.
+SHORT_RUN = 16
+
+
+@kernel
+def mark_copies(x, y, order, a, b, leader):
+    """``leader`` over the run a .. b - 1 of equal distance.
+
+    A long run (cocircular points) is ordered by x first (stably, so the
+    first copy comes first); points of one distance and one x are few, and
+    each is compared only with the first copies among them.
+    """
+    size = b - a
+    if size <= SHORT_RUN:
+        by_x = np.arange(size)
+    else:
+        run_x = np.empty(size)
+        for i in range(size):
+            run_x[i] = x[order[a + i]]
+        by_x = np.argsort(run_x, kind="mergesort")
+    firsts = np.empty(size, np.int64)
+    s = 0
+    while s < size:
+        t = s + 1
+        if size > SHORT_RUN:
+            while t < size and x[order[a + by_x[t]]] == x[order[a + by_x[s]]]:
+                t += 1
+        else:
+            t = size
+        count = 0
+        for i in range(s, t):
+            k = a + by_x[i]
+            r = order[k]
+            leader[k] = k
+            for f in range(count):
+                q = order[firsts[f]]
+                if x[q] == x[r] and y[q] == y[r]:
+                    leader[k] = firsts[f]
+                    break
+            if leader[k] == k:
+                firsts[count] = k
+                count += 1
+        s = t
+
+
+@kernel
+def seed_positions(order, seed_rows):
+    seeds = np.full(3, -1, np.int64)
+    for k in range(order.size):
+        for j in range(3):
+            if order[k] == seed_rows[j]:
+                seeds[j] = k
+    return seeds
+
+
+@kernel
+def number_vertices(order, leader, m, seed_rows):
+    """``distinct_points`` from the first copies: each group of copies is
+    one vertex, named by its smallest row and numbered in row order."""
+    n = order.size
+    least = np.empty(n, np.int64)           # at a first copy: its group's smallest row
+    for k in range(n):
+        if leader[k] == k:
+            least[k] = order[k]
+    for k in range(n):
+        f = leader[k]
+        if f != k and order[k] < least[f]:
+            least[f] = order[k]
+    vertex = np.full(n, -1, np.int64)       # by row: the vertex a first row names
+    for k in range(n):
+        if leader[k] == k:
+            vertex[least[k]] = 0
+    first_row = np.empty(m, np.int64)
+    v = 0
+    for r in range(n):
+        if vertex[r] == 0:
+            vertex[r] = v
+            first_row[v] = r
+            v += 1
+    rows = np.empty(m, np.int64)
+    vertex_at = np.empty(m, np.int64)
+    vertex_of_row = np.empty(n, np.int64)
+    j = 0
+    for k in range(n):
+        if leader[k] == k:
+            rows[j] = order[k]
+            vertex_at[j] = vertex[least[k]]
+            least[k] = j                    # now: the position of the group
+            j += 1
+        vertex_of_row[order[k]] = vertex_at[least[leader[k]]]
+    seeds = np.full(3, -1, np.int64)
+    for k in range(n):
+        for s in range(3):
+            if order[k] == seed_rows[s]:
+                seeds[s] = least[leader[k]]
+    return rows, vertex_at, vertex_of_row, first_row, seeds
+
+
+@kernel
+def name_vertices(tri, count, vertex_at):
+    """Renumber the triangles' corners from sweep positions to vertices, in place."""
+    for e in range(3 * count):
+        tri[e] = vertex_at[tri[e]]
 
 
 @kernel
@@ -164,80 +330,65 @@ def sweep_centre(x, y):
     return seeds, cx, cy, 0
 
 
-def sweep_in_order(x, y, order, seed_rows, cx, cy, spare, progress=None):
-    """The sweep over the points in ``order`` (by distance from (cx, cy)),
-    in chunks of points between calls of ``progress`` when one is given.
+def sweep_in_order(x, y, rows, seeds, cx, cy, spare, progress=None):
+    """The sweep over the distinct points ``rows`` (in order of distance
+    from (cx, cy)), in chunks of points between calls of ``progress`` when
+    one is given; ``seeds`` are the positions in ``rows`` of the seed
+    triangle.  Returns (tri, half, count, ok), the corners numbered by
+    position in ``rows``.
 
     The kernels keep all their state in the arrays of ``state`` (the mesh
     so far, the hull and its hash), so a chunk resumes exactly where the
     last one stopped: the result does not depend on the chunk size.
     """
-    n = x.size
-    state = sweep_begin(x, y, order, seed_rows, cx, cy, spare)
-    step = n if progress is None else POINTS_PER_CALL
+    m = rows.size
+    state = sweep_begin(x, y, rows, seeds, cx, cy, spare)
+    step = m if progress is None else POINTS_PER_CALL
     ok = True
-    for k0 in range(0, n, step):
-        k1 = min(k0 + step, n)
+    for k0 in range(0, m, step):
+        k1 = min(k0 + step, m)
         ok &= sweep_chunk(*state, cx, cy, k0, k1)
         if progress is not None:
-            progress(k1 / n, "Delaunay sweep")
-    tri, half, count, dup = state[3], state[4], state[7], state[12]
-    duplicate_of = sweep_end(order, tri, count, dup)
-    return tri, half, count[0], duplicate_of, 0 if ok else 3
+            progress(k1 / m, "Delaunay sweep")
+    tri, half, count = state[3], state[4], state[7]
+    return tri, half, count[0], ok
 
 
 @kernel
-def sweep_begin(x, y, order, seed_rows, cx, cy, spare):
+def sweep_begin(x, y, rows, seeds, cx, cy, spare):
     """The state of a sweep that has placed its seed triangle.
 
     Returns (xs, ys, seeds, tri, half, fixed, hull_tri, count, hull_next,
-    hull_prev, hull_hash, stack, dup); the mesh arrays have room for
-    ``spare`` triangles beyond the sweep's.
+    hull_prev, hull_hash, stack); the mesh arrays have room for ``spare``
+    triangles beyond the sweep's.
     """
-    n = x.size
+    n = rows.size
     # Work on coordinates stored in sweep order: consecutive insertions then
     # touch nearby memory.
-    xs = x[order]
-    ys = y[order]
-    seeds = np.empty(3, np.int64)
+    xs = np.empty(n)
+    ys = np.empty(n)
     for k in range(n):
-        i = order[k]
-        for j in range(3):
-            if i == seed_rows[j]:
-                seeds[j] = k
+        xs[k] = x[rows[k]]
+        ys[k] = y[rows[k]]
     tri, half, fixed, hull_tri, count = new_mesh(n, 2 * n + spare)
     hull_next = np.full(n, -1, np.int64)
     hull_prev = np.full(n, -1, np.int64)
     hull_hash = np.full(max(int(np.ceil(np.sqrt(n))), 1), -1, np.int64)
     stack = new_stack(n)
-    dup = np.full(n, -1, np.int64)
     seed_hull(xs, ys, seeds, cx, cy, tri, half, fixed, hull_tri, count,
               hull_next, hull_prev, hull_hash)
-    return (xs, ys, seeds, tri, half, fixed, hull_tri, count, hull_next, hull_prev,
-            hull_hash, stack, dup)
+    return (xs, ys, seeds.copy(), tri, half, fixed, hull_tri, count, hull_next, hull_prev,
+            hull_hash, stack)
 
 
 @kernel
 def sweep_chunk(xs, ys, seeds, tri, half, fixed, hull_tri, count, hull_next, hull_prev,
-                hull_hash, stack, dup, cx, cy, k0, k1):
+                hull_hash, stack, cx, cy, k0, k1):
     """Insert the points k0 .. k1 - 1 (in sweep order); False if one fell
-    outside the hull (an internal error)."""
+    outside the hull or on a vertex (an internal error: the points are
+    distinct)."""
     return sweep_loop(xs, ys, seeds, cx, cy, tri, half, fixed, hull_tri, count,
-                      hull_next, hull_prev, hull_hash, stack, dup, k0, k1)
-
-
-@kernel
-def sweep_end(order, tri, count, dup):
-    """Back from sweep order to input rows: renumber the triangles' vertices
-    in place; returns duplicate_of by input row."""
-    n = order.size
-    for e in range(3 * count[0]):
-        tri[e] = order[tri[e]]
-    duplicate_of = np.full(n, -1, np.int64)
-    for k in range(n):
-        if dup[k] >= 0:
-            duplicate_of[order[k]] = order[dup[k]]
-    return duplicate_of
+                      hull_next, hull_prev, hull_hash, stack, k0, k1)
 
 
 @noalloc
@@ -255,16 +406,13 @@ def seed_hull(xs, ys, seeds, cx, cy, tri, half, fixed, hull_tri, count,
 
 @noalloc
 def sweep_loop(xs, ys, seeds, cx, cy, tri, half, fixed, hull_tri, count,
-               hull_next, hull_prev, hull_hash, stack, dup, k0, k1):
+               hull_next, hull_prev, hull_hash, stack, k0, k1):
     s0, s1, s2 = seeds[0], seeds[1], seeds[2]
     ok = True
     for k in range(k0, k1):
         if k == s0 or k == s1 or k == s2:
             continue
         px, py = xs[k], ys[k]
-        if k > 0 and px == xs[k - 1] and py == ys[k - 1]:
-            dup[k] = k - 1 if dup[k - 1] < 0 else dup[k - 1]
-            continue
         key = hash_key(px - cx, py - cy, hull_hash.size)
         start = hull_vertex_near(hull_hash, hull_next, key)
         e = find_visible_edge(xs, ys, hull_next, hull_prev, start, px, py, cx, cy)
@@ -277,9 +425,7 @@ def sweep_loop(xs, ys, seeds, cx, cy, tri, half, fixed, hull_tri, count,
         # Not outside the hull after all: insert it where it lies.
         status = insert_vertex(xs, ys, tri, half, fixed, hull_tri, count, k,
                                hull_tri[start] // 3, stack)
-        if status >= 0:
-            dup[k] = status
-        elif status == -2:
+        if status >= 0 or status == -2:
             ok = False
         elif hull_tri[k] >= 0:
             link_into_hull(tri, hull_tri, hull_next, hull_prev, k)
@@ -424,32 +570,3 @@ def link_into_hull(tri, hull_tri, hull_next, hull_prev, k):
     hull_prev[k] = a
     hull_next[k] = b
     hull_prev[b] = k
-
-
-@kernel
-def vertices_of_rows(duplicate_of, tri, m3):
-    """Distinct vertices from the sweep's ``duplicate_of``: ``(vertex_of_row,
-    first_row)``, each group of equal rows one vertex named by its first row
-    (the sweep may have kept a later copy), numbered in order of first rows.
-    Renumbers the sweep's ``tri[:m3]`` (row ids) to those vertices in place."""
-    n = duplicate_of.size
-    first = np.arange(n)
-    for i in range(n):
-        g = duplicate_of[i]
-        if g >= 0 and i < first[g]:
-            first[g] = i
-    vertex_of_row = np.empty(n, np.int64)
-    first_row = np.empty(n, np.int64)
-    count = 0
-    for i in range(n):
-        g = i if duplicate_of[i] < 0 else duplicate_of[i]
-        if first[g] == i:
-            vertex_of_row[g] = count       # the kept row names the group
-            first_row[count] = i
-            count += 1
-    for i in range(n):
-        if duplicate_of[i] >= 0:
-            vertex_of_row[i] = vertex_of_row[duplicate_of[i]]
-    for e in range(m3):
-        tri[e] = vertex_of_row[tri[e]]
-    return vertex_of_row, first_row[:count].copy()
