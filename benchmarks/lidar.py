@@ -21,6 +21,9 @@ warmed up, the cloud is built, then the call is timed ``--repeat`` times
 call (VmHWM, reset just before it through /proc/self/clear_refs) minus the
 RSS just before it, per input point: what the call adds to its input.
 
+Run it from the checkout with ``PYTHONPATH=.`` to time that checkout's
+geotri rather than an installed one (the versions line shows which).
+
 Usage::
 
     python benchmarks/lidar.py                            # n = 1e6, every case
@@ -238,7 +241,6 @@ def worker(case, tool, n, repeat, seed):
     run(warm)
     run(warm)
     p = np.ascontiguousarray(make_case(case, n, seed))
-    distinct = len(np.unique(p[:, :2], axis=0)) if n <= 2 * 10 ** 6 else None
     rss_before = _rss_bytes()
     reset = _reset_peak()
     times = []
@@ -249,7 +251,6 @@ def worker(case, tool, n, repeat, seed):
         if i == 0:
             hwm = _hwm_bytes() if reset else None
     print(json.dumps({"case": case, "tool": tool, "n": n, "times": times, "triangles": m,
-                      "distinct": distinct,
                       "extra": None if hwm is None else max(hwm - rss_before, 0)}))
 
 
@@ -277,7 +278,8 @@ def versions():
     for mod in ("geotri", "triangle", "startinpy"):
         try:
             m = __import__(mod)
-            out.append(f"{mod} {getattr(m, '__version__', '?')}")
+            where = f" ({os.path.dirname(m.__file__)})" if mod == "geotri" else ""
+            out.append(f"{mod} {getattr(m, '__version__', '?')}{where}")
         except ImportError:
             out.append(f"{mod} (not installed)")
     return ", ".join(out)
@@ -292,6 +294,9 @@ def main(argv=None):
                     + ", ".join(TOOLS))
     ap.add_argument("--repeat", type=int, default=3, help="timed runs per case and tool")
     ap.add_argument("--seed", type=int, default=2026)
+    ap.add_argument("--results", metavar="FILE",
+                    help="keep each result as a JSON line in FILE, and reuse those already "
+                         "there (to resume, or to run the tools at different times)")
     ap.add_argument("--worker", nargs=5, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.worker:
@@ -301,6 +306,12 @@ def main(argv=None):
     sizes = [int(float(s)) for s in args.sizes.split(",") if s]
     cases = [c for c in args.cases.split(",") if c]
     tools = [t for t in args.tools.split(",") if t]
+    stored = {}
+    if args.results and os.path.exists(args.results):
+        with open(args.results) as f:
+            for line in f:
+                r = json.loads(line)
+                stored[r["case"], r["tool"], r["n"]] = r
     model, cores = machine()
     print("Delaunay triangulation of synthetic LiDAR clouds, by storage order")
     print(f"machine: {model}; {cores} logical cores; {platform.system()} {platform.machine()}")
@@ -316,8 +327,13 @@ def main(argv=None):
         for case in cases:
             results = {}
             for tool in tools:
-                results[tool] = _spawn(["--worker", case, tool, str(n),
-                                        str(max(args.repeat, 1)), str(args.seed)])
+                results[tool] = stored.get((case, tool, n))
+                if results[tool] is None:
+                    results[tool] = _spawn(["--worker", case, tool, str(n),
+                                            str(max(args.repeat, 1)), str(args.seed)])
+                    if args.results:
+                        with open(args.results, "a") as f:
+                            f.write(json.dumps(results[tool]) + "\n")
             ref = results.get("triangle")
             ref_t = statistics.median(ref["times"]) if ref else None
             for tool in tools:

@@ -94,10 +94,11 @@ def delaunay(points, *, progress=None):
     if vertex_of_row is None:
         result = Triangulation(xy, tri, half, z=z)
     else:
-        result = Triangulation(xy[first_row], tri, half, z=None if z is None else z[first_row],
-                               source_index=first_row, vertex_of_input=vertex_of_row)
         if z is not None:
             _warn_z_conflicts(xy, z, first_row, vertex_of_row)
+        result = Triangulation(_keep_rows(xy, first_row), tri, half,
+                               z=None if z is None else _keep_rows(z, first_row),
+                               source_index=first_row, vertex_of_input=vertex_of_row)
     if status in (1, 2):
         distinct = len(result.points)
         why = f"only {distinct} distinct point(s)" if distinct < 3 else "all points are collinear"
@@ -121,3 +122,14 @@ def _warn_z_conflicts(xy, z, first_row, vertex_of_input):
     warnings.warn(ZConflictWarning(
         f"delaunay: {len(bad)} duplicate point(s) with different z; each vertex keeps "
         f"the first row's z: {shown}{more}", len(bad), locations), stacklevel=3)
+
+
+def _keep_rows(values, rows):
+    """``values[rows]`` for increasing ``rows``, moved in place in the
+    (private) array ``values``: a copy would cost 16 bytes a point at the peak.
+    Chunk by chunk, every row read lies at or after every row written."""
+    step = 1 << 16
+    for a in range(0, len(rows), step):
+        b = min(a + step, len(rows))
+        values[a:b] = values[rows[a:b]]
+    return values[:len(rows)]

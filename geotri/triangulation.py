@@ -76,13 +76,15 @@ class Triangulation:
         self.z = z
         self._tri = triangles
         self.halfedges = halfedges
-        n = len(points)
-        self.source_index = np.arange(n, dtype=np.int64) if source_index is None else source_index
-        self.vertex_of_input = (np.arange(n, dtype=np.int64) if vertex_of_input is None
-                                else vertex_of_input)
+        # None: vertex i is input row i (an arange, made on first use).
+        self._vertex_count = len(points)
+        self._source_index = source_index
+        self._vertex_of_input = vertex_of_input
         self._fixed = np.zeros(triangles.size, np.bool_) if fixed is None else fixed
         # None: all -1, made on first use (a Delaunay result never needs
-        # them, and at 10**7 points they would take 64 bytes a point).
+        # them, and at 10**7 points they would take 64 bytes a point), in
+        # the size of the triangles given here.
+        self._edge_count = triangles.size
         self._edge_segment = edge_segment
         self._region = region
         self.clipped = bool(clipped)
@@ -96,9 +98,29 @@ class Triangulation:
         self.unrefined_reason = _NO_REASONS
 
     @property
+    def source_index(self):
+        if self._source_index is None:
+            self._source_index = np.arange(self._vertex_count, dtype=np.int64)
+        return self._source_index
+
+    @source_index.setter
+    def source_index(self, value):
+        self._source_index = value
+
+    @property
+    def vertex_of_input(self):
+        if self._vertex_of_input is None:
+            self._vertex_of_input = np.arange(self._vertex_count, dtype=np.int64)
+        return self._vertex_of_input
+
+    @vertex_of_input.setter
+    def vertex_of_input(self, value):
+        self._vertex_of_input = value
+
+    @property
     def edge_segment(self):
         if self._edge_segment is None:
-            self._edge_segment = np.full(self._tri.size, -1, np.int64)
+            self._edge_segment = np.full(self._edge_count, -1, np.int64)
         return self._edge_segment
 
     @edge_segment.setter
@@ -108,7 +130,7 @@ class Triangulation:
     @property
     def region(self):
         if self._region is None:
-            self._region = np.full(self._tri.size // 3, -1, np.int64)
+            self._region = np.full(self._edge_count // 3, -1, np.int64)
         return self._region
 
     @region.setter

@@ -122,8 +122,32 @@ def delaunay_sweep(x, y, progress=None):
     ``progress(fraction, message)``, if given, is called between chunks of
     ``POINTS_PER_CALL`` insertions; an exception from it stops the sweep.
     """
-    tri, half, count, vertex_of_row, first_row, status = delaunay_sweep_room(x, y, 0, progress)
-    return tri[:3 * count], half[:3 * count], vertex_of_row, first_row, status
+    if 3 * x.size >= 2 ** 30:                # half-edge ids might not fit in int32
+        tri, half, count, vertex_of_row, first_row, status = delaunay_sweep_room(
+            x, y, 0, progress)
+        return tri[:3 * count], half[:3 * count], vertex_of_row, first_row, status
+    seeds, cx, cy, status, swept = sorted_distinct(x, y)
+    vertex_of_row, first_row = swept["vertex_of_row"], swept["first_row"]
+    if status != 0:
+        empty = np.empty(0, np.int64)
+        return empty, empty, vertex_of_row, first_row, status
+    tri, half, ok = lean_sweep(x, y, swept, cx, cy, progress)
+    return tri, half, vertex_of_row, first_row, 0 if ok else 3
+
+
+def sorted_distinct(x, y):
+    """The seeds, centre and status of ``sweep_centre``, and the distinct
+    points in order of distance from the centre (``distinct_points``)."""
+    seeds, cx, cy, status = sweep_centre(x, y)
+    # Any centre serves to find the duplicates: equal points, equal distances.
+    distance = (x - cx) ** 2 + (y - cy) ** 2
+    # Up to STABLE_ORDER_ROWS points, ties go by row, as in the one-call
+    # driver for small inputs (cdt_whole): the two then agree on cocircular
+    # input.  Above, numpy's quicksort (a fifth faster at 10**7 points).
+    order = np.argsort(distance, kind="stable" if x.size <= STABLE_ORDER_ROWS else None)
+    swept = distinct_points(x, y, distance, order, seeds)
+    return seeds, cx, cy, status, dict(zip(("rows", "vertex_at", "vertex_of_row", "first_row",
+                                            "seeds"), swept))
 
 
 def delaunay_sweep_room(x, y, spare, progress=None):
@@ -135,29 +159,99 @@ def delaunay_sweep_room(x, y, spare, progress=None):
     it instead of copying).
 
     Exact duplicates are found once, in the distance order of the sweep
-    (``distinct_in_order``), and only distinct points are swept; the
+    (``distinct_points``), and only distinct points are swept; the
     triangles then name vertices directly, so no pass over them looks up
     the rows again (such passes jump through memory, and cost more than the
     sweep on large files in storage order).  Kernels around numpy's argsort
     (about three times as fast as numba's, which took a tenth of the whole
     sweep).
     """
-    seeds, cx, cy, status = sweep_centre(x, y)
-    # Any centre serves to find the duplicates: equal points, equal distances.
-    distance = (x - cx) ** 2 + (y - cy) ** 2
-    # Up to STABLE_ORDER_ROWS points, ties go by row, as in the one-call
-    # driver for small inputs (cdt_whole): the two then agree on cocircular
-    # input.  Above, numpy's quicksort (a fifth faster at 10**7 points).
-    order = np.argsort(distance, kind="stable" if x.size <= STABLE_ORDER_ROWS else None)
-    rows, vertex_at, vertex_of_row, first_row, seed_at = distinct_points(x, y, distance,
-                                                                         order, seeds)
-    del distance, order
+    seeds, cx, cy, status, swept = sorted_distinct(x, y)
+    rows, vertex_at, vertex_of_row, first_row, seed_at = swept.values()
     if status != 0:
         empty = np.empty(0, np.int64)
         return empty, empty, 0, vertex_of_row, first_row, status
     tri, half, count, ok = sweep_in_order(x, y, rows, seed_at, cx, cy, spare, progress)
     name_vertices(tri, count, vertex_at)
     return tri, half, count, vertex_of_row, first_row, 0 if ok else 3
+
+
+def lean_sweep(x, y, swept, cx, cy, progress):
+    """The sweep of ``sweep_in_order`` in the memory of its result only.
+
+    The triangles and half-edges are built as int32 in the lower halves of
+    their int64 result arrays; the upper halves hold the sweep's own arrays
+    (coordinates in sweep order, the hull, ``vertex_at``).  At the end each
+    array is widened in place, from its last entry down (entry i as int64
+    covers int32 entries 2i and 2i + 1, both already read), renaming the
+    corners to vertices.  ``swept`` is the dict of ``sorted_distinct``;
+    its ``rows`` and ``vertex_at`` are taken out of it, so that they are
+    freed as soon as they are copied.  Returns (tri, half, ok), trimmed to
+    the triangles.
+    """
+    rows, vertex_at, seeds = swept.pop("rows"), swept.pop("vertex_at"), swept["seeds"]
+    m = rows.size
+    tri_wide = np.empty(6 * m, np.int64)
+    half_wide = np.empty(6 * m, np.int64)
+    narrow_tri = tri_wide.view(np.int32)
+    tri, hull_next, hull_prev, hull_tri = (narrow_tri[:6 * m], narrow_tri[6 * m:7 * m],
+                                           narrow_tri[7 * m:8 * m], narrow_tri[8 * m:9 * m])
+    half = half_wide.view(np.int32)[:6 * m]
+    xs, ys = half_wide.view(np.float64)[3 * m:4 * m], half_wide.view(np.float64)[4 * m:5 * m]
+    names = half_wide[5 * m:]
+    names[:] = vertex_at
+    del vertex_at
+    fixed = np.zeros(6 * m, np.bool_)          # never written: no memory is touched
+    count = np.zeros(1, np.int64)
+    hull_hash = np.full(max(int(np.ceil(np.sqrt(m))), 1), -1, np.int64)
+    stack = new_stack(m)
+    state = (xs, ys, seeds.copy(), tri, half, fixed, hull_tri, count, hull_next, hull_prev,
+             hull_hash, stack)
+    begin_in_place(x, y, rows, cx, cy, *state)
+    del rows
+    step = m if progress is None else POINTS_PER_CALL
+    ok = True
+    for k0 in range(0, m, step):
+        k1 = min(k0 + step, m)
+        ok &= sweep_chunk(*state, cx, cy, k0, k1)
+        if progress is not None:
+            progress(k1 / m, "Delaunay sweep")
+    size = 3 * count[0]
+    del state, xs, ys, hull_next, hull_prev, hull_tri, fixed, stack
+    widen_named(tri_wide, tri, size, names)
+    del names
+    widen(half_wide, half, size)
+    return tri_wide[:size], half_wide[:size], ok
+
+
+@kernel
+def begin_in_place(x, y, rows, cx, cy, xs, ys, seeds, tri, half, fixed, hull_tri, count,
+                   hull_next, hull_prev, hull_hash, stack):
+    """``sweep_begin`` into arrays the caller made."""
+    for k in range(rows.size):
+        xs[k] = x[rows[k]]
+        ys[k] = y[rows[k]]
+    hull_next[:] = -1
+    hull_prev[:] = -1
+    hull_tri[:] = -1
+    seed_hull(xs, ys, seeds, cx, cy, tri, half, fixed, hull_tri, count,
+              hull_next, hull_prev, hull_hash)
+
+
+@kernel
+def widen_named(wide, narrow, size, names):
+    """wide[i] = names[narrow[i]] for i < size, where narrow is the int32
+    view of wide's memory: from the top down, so nothing is overwritten
+    before it is read."""
+    for i in range(size - 1, -1, -1):
+        wide[i] = names[narrow[i]]
+
+
+@kernel
+def widen(wide, narrow, size):
+    """wide[i] = narrow[i] in place, as ``widen_named``."""
+    for i in range(size - 1, -1, -1):
+        wide[i] = narrow[i]
 
 
 def distinct_points(x, y, distance, order, seed_rows):
