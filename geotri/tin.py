@@ -207,7 +207,10 @@ class _Rows:
             self.seg_kind.append(np.full(n - 1, line_kind, np.int8))
 
     def arrays(self):
-        cat = (lambda parts, empty: np.concatenate(parts) if parts else empty)
+        # One part (points alone) is used as it is: these arrays are
+        # build_tin's own, and a copy of 10**7 rows costs 40 bytes a row.
+        cat = (lambda parts, empty: (parts[0] if len(parts) == 1 else np.concatenate(parts))
+               if parts else empty)
         return (cat(self.xy, np.zeros((0, 2))), cat(self.z, np.zeros(0)),
                 cat(self.kind, np.zeros(0, np.int8)), cat(self.layer, np.zeros(0, np.int64)),
                 np.array(cat(self.fid, np.zeros(0, np.int64)), dtype=np.int64),
@@ -514,6 +517,9 @@ def _line_claims(tin, tri, g, site_of_vertex):
     through: its chain of edges.  The line's z comes from its own rows,
     not from the (perhaps conflicting) z of its end vertices.
     """
+    if not (g.seg_kind == HARD).any():
+        return _Claims(np.zeros(0, np.int64), np.zeros(0), np.zeros(0, np.int64),
+                       np.zeros(0, np.int8))
     v, s = _vertices_on_segments(tri, g.seg_kind == HARD)
     v, s = _with_overlapping(v, s, tin.points, g.xy[g.first_row], g.seg,
                              _overlapping_pairs(g.xy[g.first_row], g.seg, g.seg_kind == HARD))
@@ -596,7 +602,14 @@ def _resolve_z(claims, n_sites, crossing_z, merge_z, z_tolerance):
     out = np.full(n_sites, np.nan)
     if len(claims.site) == 0:
         return out, []
-    order = np.lexsort((claims.row, claims.site))
+    # A site with one claim takes its value; only the others are sorted (a
+    # TIN of points has one claim a vertex but where rows repeat a point).
+    single = np.bincount(claims.site, minlength=n_sites)[claims.site] == 1
+    out[claims.site[single]] = claims.value[single]
+    shared = np.flatnonzero(~single)
+    if len(shared) == 0:
+        return out, []
+    order = shared[np.lexsort((claims.row[shared], claims.site[shared]))]
     site, values = claims.site[order], claims.value[order]
     starts = np.flatnonzero(np.r_[True, site[1:] != site[:-1]])
     ends = np.r_[starts[1:], len(site)]
@@ -823,6 +836,40 @@ class Tin(Triangulation):
     crs : pyproj.CRS or None
         Set by :mod:`geotri.io` when the TIN comes from files.
     """
+
+    # None: all -1 (no breakline or ring along any edge), made on first use:
+    # a TIN of points alone would spend 100 bytes a point on them.
+    _edge_kind = _edge_layer = _edge_fid = None
+
+    @property
+    def edge_kind(self):
+        if self._edge_kind is None:
+            self._edge_kind = np.full(self._edge_count, -1, np.int8)
+        return self._edge_kind
+
+    @edge_kind.setter
+    def edge_kind(self, value):
+        self._edge_kind = value
+
+    @property
+    def edge_layer(self):
+        if self._edge_layer is None:
+            self._edge_layer = np.full(self._edge_count, -1, np.int64)
+        return self._edge_layer
+
+    @edge_layer.setter
+    def edge_layer(self, value):
+        self._edge_layer = value
+
+    @property
+    def edge_fid(self):
+        if self._edge_fid is None:
+            self._edge_fid = np.full(self._edge_count, -1, np.int64)
+        return self._edge_fid
+
+    @edge_fid.setter
+    def edge_fid(self, value):
+        self._edge_fid = value
 
     def _adopt(self, tri):
         self.__dict__.update(tri.__dict__)
@@ -1253,8 +1300,11 @@ def build_tin(points, *, z=None, breaklines=(), soft_breaklines=(), boundary=Non
     hole_layers = _as_layers(holes, "holes")
     line_sets = [(layer, _line_parts(layer, soft=False)) for layer in hard_layers] + \
                 [(layer, _line_parts(layer, soft=True)) for layer in soft_layers]
-    data_xy = np.concatenate([pxy] + [xy for _, (parts, _) in line_sets for xy, _, _ in parts])
+    line_xy = [xy for _, (parts, _) in line_sets for xy, _, _ in parts]
+    data_xy = np.concatenate([pxy] + line_xy) if line_xy else pxy
     domain = _domain(boundary_layers, hole_layers, data_xy)
+    extent = float(np.ptp(data_xy, axis=0).max()) if domain is not None else None
+    del data_xy, line_xy
     all_ends = []
     for layer, (parts, geoms) in line_sets:
         index = rows.add_layer(layer.name)
@@ -1264,7 +1314,7 @@ def build_tin(points, *, z=None, breaklines=(), soft_breaklines=(), boundary=Non
             kind = np.where(np.isfinite(zz), HARD, SOFT).astype(np.int8)
             rows.add_chain(xy, zz, kind, index, fid, HARD if (kind == HARD).all() else SOFT)
     if domain is not None:
-        domain = _ring_through(domain, all_ends, float(np.ptp(data_xy, axis=0).max()))
+        domain = _ring_through(domain, all_ends, extent)
         _add_rings(rows, domain, boundary_layers, hole_layers)
     return _build(rows, domain, boundary_layers, hole_layers, crossing_z, merge_z, z_tolerance,
                   max_edge, tolerance, progress, refine)
@@ -1299,13 +1349,17 @@ def _build(rows, domain, boundary_layers, hole_layers, crossing_z, merge_z, z_to
            max_edge, tolerance, progress, refine):
     xy, z, kind, layer, fid, seg, seg_kind = rows.arrays()
     tolerance = _non_negative(tolerance, "tolerance")
-    cluster_of_row, first_row = _pslg.merge_vertices(xy, tolerance)
-    cseg, seg_kind, seg_rows = _cluster_segments(cluster_of_row, seg, seg_kind)
+    if tolerance == 0 and len(seg) == 0 and domain is None:
+        tri, cluster_of_row, first_row = _points_delaunay(xy, progress)
+        cseg, seg_kind, seg_rows = _cluster_segments(cluster_of_row, seg, seg_kind)
+    else:
+        cluster_of_row, first_row = _pslg.merge_vertices(xy, tolerance)
+        cseg, seg_kind, seg_rows = _cluster_segments(cluster_of_row, seg, seg_kind)
+        cxy = xy[first_row]
+        seeds = _hole_seeds(domain, cxy) if domain is not None else None
+        tri = _triangulate(cxy, cseg, seeds, domain is not None, progress)
     g = _Graph(xy, z, kind, layer, fid, rows.names, cluster_of_row, first_row, cseg, seg_kind,
                seg_rows)
-    cxy = xy[first_row]
-    seeds = _hole_seeds(domain, cxy) if domain is not None else None
-    tri = _triangulate(cxy, cseg, seeds, domain is not None, progress)
     if len(tri) == 0:
         raise DegenerateInputError("no TIN: fewer than 3 distinct points, or all collinear")
     tin = Tin.__new__(Tin)
@@ -1337,14 +1391,18 @@ def _set_z(tin, tri, g, crossing_z, merge_z, z_tolerance):
     claims = _joined(_own_claims(g), _line_claims(tin, tri, g, site_of_vertex))
     site_z, groups = _resolve_z(claims, g.n_clusters + n_vertices, crossing_z, merge_z,
                                 z_tolerance)
+    z = site_z[site_of_vertex]
+    soft = np.flatnonzero(np.isnan(z))
+    if not groups and len(soft) == 0:           # points alone, say: nothing to report
+        tin.crossings, tin.merges = [], []
+        tin.z = z
+        return soft
     site_vertex = np.concatenate([tri.vertex_of_input[:g.n_clusters],
                                   np.arange(n_vertices)])
     site_xy = np.concatenate([g.xy[g.first_row], tin.points])
     tin.crossings, tin.merges = _conflict_reports(groups, claims, site_z, site_vertex,
                                                   site_xy, g)
     _raise_for_error_rules(tin.crossings, tin.merges, crossing_z, merge_z)
-    z = site_z[site_of_vertex]
-    soft = np.flatnonzero(np.isnan(z))
     hard = np.flatnonzero(np.isfinite(site_z[:g.n_clusters]))
     hard_seg = _segments_within(g.seg[g.seg_kind == HARD], np.isfinite(site_z[:g.n_clusters]),
                                 hard)
@@ -1455,6 +1513,24 @@ def _triangulate(xyz, seg, seeds, clip, progress):
                        progress=progress)
 
 
+def _points_delaunay(xy, progress):
+    """The Delaunay triangulation of points alone, whose sweep finds the
+    exact duplicates in its own sort (no sort of the rows before it).
+
+    Returns ``(tri, cluster_of_row, first_row)`` as ``_triangulate`` and
+    ``merge_vertices`` would: ``tri`` over the distinct points, numbered in
+    order of their first rows.
+    """
+    from .delaunay import delaunay
+    tri = delaunay(xy, progress=progress)
+    if tri._source_index is None:                           # all distinct
+        cluster_of_row = first_row = np.arange(len(xy), dtype=np.int64)
+    else:
+        cluster_of_row, first_row = tri.vertex_of_input, tri.source_index
+    tri.source_index = tri.vertex_of_input = None          # vertex i is cluster i
+    return tri, cluster_of_row, first_row
+
+
 def _cluster_segments(cluster_of_row, seg, seg_kind):
     """Segments in cluster indices, their kind and the rows they join (the
     first gives layer and feature); zero-length ones (both ends merged)
@@ -1473,11 +1549,16 @@ def _segments_within(seg, member, ids):
 
 
 def _set_identity(tin, tri, first_row, cluster_of_row, kind, layer, fid, names):
-    cluster = tri.source_index
-    made = cluster < 0
-    row = np.where(made, -1, first_row[np.maximum(cluster, 0)])
+    if tri._source_index is None:           # vertex i is cluster i (points alone)
+        made = np.zeros(len(first_row), bool)
+        row = first_row
+        tin.vertex_of_input = cluster_of_row
+    else:
+        cluster = tri.source_index
+        made = cluster < 0
+        row = np.where(made, -1, first_row[np.maximum(cluster, 0)])
+        tin.vertex_of_input = tri.vertex_of_input[cluster_of_row]
     tin.source_index = row
-    tin.vertex_of_input = tri.vertex_of_input[cluster_of_row]
     tin.layers = list(names)
     tin.vertex_layer = np.where(made, -1, layer[np.maximum(row, 0)])
     tin.vertex_fid = np.where(made, -1, fid[np.maximum(row, 0)])
@@ -1496,6 +1577,8 @@ def _vertices_on_segments(tri, segment_mask):
     """Distinct (vertex, segment) pairs: the vertices of each segment's chain
     of edges (its ends included), for the segments in ``segment_mask``
     (all if None)."""
+    if tri._edge_segment is None:              # no segments (not even made)
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
     es = edge_segments(tri)
     e = np.flatnonzero(es >= 0)
     if segment_mask is not None:
@@ -1524,6 +1607,10 @@ def _parameter(p, a, b):
 
 def _set_edges(tin, seg_kind, seg_row, layer, fid):
     """Kind, layer and feature of the breakline or ring along each half-edge."""
+    tin._edge_count = tin._tri.size
+    if tin._edge_segment is None:          # no segments: all -1, made when asked for
+        tin.edge_kind = tin.edge_layer = tin.edge_fid = None
+        return
     es = edge_segments(tin)
     row = _lookup(seg_row, es)
     tin.edge_kind = _lookup(seg_kind, es).astype(np.int8)

@@ -290,6 +290,35 @@ def test_tolerance_merge_of_points_only_is_kind_merged_and_ignores_crossing_z():
     assert tin.z[conflict.vertex] == 20.0 and tin.crossings == []
 
 
+@pytest.mark.parametrize("rule", ["first", "last", "min", "max", "mean"])
+def test_returns_repeated_with_other_z_in_any_order(rule):
+    """#15.2: 30 % of the points repeated with another z (later returns),
+    in file order and shuffled: points alone take the sweep's own search for
+    duplicates; every row maps to the vertex at its xy, each vertex is named
+    by its first row and takes the merge_z rule over its rows' z, reported
+    once per vertex whose rows disagree."""
+    rng = np.random.default_rng(30)
+    base = np.column_stack([rng.random((3000, 2)) * 100, rng.random(3000)])
+    rows = np.sort(rng.choice(3000, 900, replace=False))
+    copies = base[rows] - [0, 0, 1.0]
+    xyz = np.insert(base, rows + 1, copies, axis=0)
+    pick = {"first": lambda v: v[0], "last": lambda v: v[-1], "min": min, "max": max,
+            "mean": lambda v: sum(v) / len(v)}[rule]
+    for order in (np.arange(len(xyz)), rng.permutation(len(xyz))):
+        pts = xyz[order]
+        tin = build_tin(pts, merge_z=rule).validate()
+        assert len(tin.points) == 3000 and len(tin.merges) == 900
+        np.testing.assert_array_equal(tin.points[tin.vertex_of_input], pts[:, :2])
+        _, first = np.unique(pts[:, :2], axis=0, return_index=True)
+        np.testing.assert_array_equal(tin.source_index, np.sort(first))
+        for conflict in tin.merges[:50]:
+            members = np.flatnonzero(tin.vertex_of_input == conflict.vertex)
+            assert conflict.z_values == tuple(pts[members, 2])
+            assert tin.z[conflict.vertex] == pytest.approx(pick(list(pts[members, 2])))
+        single = np.bincount(tin.vertex_of_input) == 1
+        np.testing.assert_array_equal(tin.z[single], pts[tin.source_index[single], 2])
+
+
 @pytest.mark.parametrize("rule, expected", [("min", -100.0), ("max", 100.0), ("mean", 0.0),
                                             ("first", 100.0), ("last", -100.0)])
 def test_duplicate_points_follow_merge_z(rule, expected):
