@@ -367,7 +367,10 @@ def number_vertices(order, leader, m, seed_rows):
         f = leader[k]
         if f != k and order[k] < least[f]:
             least[f] = order[k]
-    vertex = np.full(n, -1, np.int64)       # by row: the vertex a first row names
+    # By row: the vertex a first row names.  The same array becomes
+    # vertex_of_row below: a row is written there after it was read (its
+    # own group's vertex, the same value at a first row).
+    vertex = np.full(n, -1, np.int64)
     for k in range(n):
         if leader[k] == k:
             vertex[least[k]] = 0
@@ -380,7 +383,7 @@ def number_vertices(order, leader, m, seed_rows):
             v += 1
     rows = np.empty(m, np.int64)
     vertex_at = np.empty(m, np.int64)
-    vertex_of_row = np.empty(n, np.int64)
+    vertex_of_row = vertex
     j = 0
     for k in range(n):
         if leader[k] == k:
