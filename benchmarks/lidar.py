@@ -43,6 +43,9 @@ import time
 
 import numpy as np
 
+# The memory probes and machine line of the Delaunay benchmark beside this script.
+from delaunay import _hwm_bytes, _reset_peak, _rss_bytes, machine
+
 TOOLS = ("geotri", "geotri-tin", "triangle", "startinpy")
 
 # Points per square metre, and LAS's usual scale of coordinates.
@@ -212,28 +215,6 @@ def _setup(tool):
     return run
 
 
-def _rss_bytes():
-    with open("/proc/self/statm") as f:
-        return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
-
-
-def _reset_peak():
-    try:
-        with open("/proc/self/clear_refs", "w") as f:
-            f.write("5")
-        return True
-    except OSError:
-        return False
-
-
-def _hwm_bytes():
-    with open("/proc/self/status") as f:
-        for line in f:
-            if line.startswith("VmHWM:"):
-                return int(line.split()[1]) * 1024
-    return None
-
-
 def worker(case, tool, n, repeat, seed):
     """Runs in a fresh process; prints one JSON line."""
     run = _setup(tool)
@@ -260,17 +241,6 @@ def _spawn(args, timeout=3600):
     if out.returncode != 0:
         raise RuntimeError(f"worker {args} failed:\n{out.stderr[-3000:]}")
     return json.loads(out.stdout.strip().splitlines()[-1])
-
-
-def machine():
-    model = "unknown CPU"
-    try:
-        with open("/proc/cpuinfo") as f:
-            model = next(line.split(":", 1)[1].strip() for line in f
-                         if line.startswith("model name"))
-    except (OSError, StopIteration):
-        pass
-    return model, os.cpu_count()
 
 
 def versions():
@@ -312,7 +282,7 @@ def main(argv=None):
             for line in f:
                 r = json.loads(line)
                 stored[r["case"], r["tool"], r["n"]] = r
-    model, cores = machine()
+    model, cores, _ = machine()
     print("Delaunay triangulation of synthetic LiDAR clouds, by storage order")
     print(f"machine: {model}; {cores} logical cores; {platform.system()} {platform.machine()}")
     print(f"versions: {versions()}")
