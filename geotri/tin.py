@@ -59,7 +59,7 @@ from .refine import refine as refine_mesh
 from ._options import CROSSING_RULES
 from ._validate import as_values
 from .errors import DegenerateInputError, GeotriError, GeotriWarning, InputError
-from .triangulation import Triangulation
+from .triangulation import MadeOnFirstUse, Triangulation
 
 kernels = deferred("tin")
 
@@ -906,39 +906,11 @@ class Tin(Triangulation):
         Set by :mod:`geotri.io` when the TIN comes from files.
     """
 
-    # None: all -1 (no breakline or ring along any edge), made on first use:
-    # a TIN of points alone would spend 100 bytes a point on them.
-    _edge_kind = _edge_layer = _edge_fid = None
-
-    @property
-    def edge_kind(self):
-        if self._edge_kind is None:
-            self._edge_kind = np.full(self._edge_count, -1, np.int8)
-        return self._edge_kind
-
-    @edge_kind.setter
-    def edge_kind(self, value):
-        self._edge_kind = value
-
-    @property
-    def edge_layer(self):
-        if self._edge_layer is None:
-            self._edge_layer = np.full(self._edge_count, -1, np.int64)
-        return self._edge_layer
-
-    @edge_layer.setter
-    def edge_layer(self, value):
-        self._edge_layer = value
-
-    @property
-    def edge_fid(self):
-        if self._edge_fid is None:
-            self._edge_fid = np.full(self._edge_count, -1, np.int64)
-        return self._edge_fid
-
-    @edge_fid.setter
-    def edge_fid(self, value):
-        self._edge_fid = value
+    # All -1 until set (no breakline or ring along any edge): a TIN of points
+    # alone would spend 100 bytes a point on them.
+    edge_kind = MadeOnFirstUse(lambda t: np.full(t._edge_count, -1, np.int8))
+    edge_layer = MadeOnFirstUse(lambda t: np.full(t._edge_count, -1, np.int64))
+    edge_fid = MadeOnFirstUse(lambda t: np.full(t._edge_count, -1, np.int64))
 
     def _adopt(self, tri):
         self.__dict__.update(tri.__dict__)

@@ -27,6 +27,30 @@ _NO_TRIANGLES = _read_only(np.zeros(0, np.int64))
 _NO_REASONS = _read_only(np.zeros(0, dtype=object))
 
 
+class MadeOnFirstUse:
+    """An array attribute whose default, ``make(obj)``, is made only when it is
+    first read: a Delaunay result of 10**7 points never needs its all -1 edge
+    arrays, which would take 64 bytes a point.  ``None`` in ``obj._name``
+    means "the default"; setting the attribute stores the given array."""
+
+    def __init__(self, make):
+        self.make = make
+
+    def __set_name__(self, owner, name):
+        self.key = "_" + name
+
+    def __get__(self, obj, owner=None):
+        if obj is None:
+            return self
+        value = obj.__dict__.get(self.key)
+        if value is None:
+            value = obj.__dict__[self.key] = self.make(obj)
+        return value
+
+    def __set__(self, obj, value):
+        obj.__dict__[self.key] = value
+
+
 class Triangulation:
     """A planar triangulation with the identity of its input kept.
 
@@ -69,6 +93,11 @@ class Triangulation:
         holes cut away); then the boundary need not be one convex cycle.
     """
 
+    source_index = MadeOnFirstUse(lambda t: np.arange(t._vertex_count, dtype=np.int64))
+    vertex_of_input = MadeOnFirstUse(lambda t: np.arange(t._vertex_count, dtype=np.int64))
+    edge_segment = MadeOnFirstUse(lambda t: np.full(t._edge_count, -1, np.int64))
+    region = MadeOnFirstUse(lambda t: np.full(t._edge_count // 3, -1, np.int64))
+
     def __init__(self, points, triangles, halfedges, *, z=None, source_index=None,
                  vertex_of_input=None, fixed=None, region=None, clipped=False,
                  edge_segment=None):
@@ -76,14 +105,12 @@ class Triangulation:
         self.z = z
         self._tri = triangles
         self.halfedges = halfedges
-        # None: vertex i is input row i (an arange, made on first use).
+        # None: vertex i is input row i (the class's defaults above).
         self._vertex_count = len(points)
         self._source_index = source_index
         self._vertex_of_input = vertex_of_input
         self._fixed = np.zeros(triangles.size, np.bool_) if fixed is None else fixed
-        # None: all -1, made on first use (a Delaunay result never needs
-        # them, and at 10**7 points they would take 64 bytes a point), in
-        # the size of the triangles given here.
+        # None: all -1, in the size of the triangles given here.
         self._edge_count = triangles.size
         self._edge_segment = edge_segment
         self._region = region
@@ -96,46 +123,6 @@ class Triangulation:
         self.refinement_complete = True
         self.unrefined = _NO_TRIANGLES
         self.unrefined_reason = _NO_REASONS
-
-    @property
-    def source_index(self):
-        if self._source_index is None:
-            self._source_index = np.arange(self._vertex_count, dtype=np.int64)
-        return self._source_index
-
-    @source_index.setter
-    def source_index(self, value):
-        self._source_index = value
-
-    @property
-    def vertex_of_input(self):
-        if self._vertex_of_input is None:
-            self._vertex_of_input = np.arange(self._vertex_count, dtype=np.int64)
-        return self._vertex_of_input
-
-    @vertex_of_input.setter
-    def vertex_of_input(self, value):
-        self._vertex_of_input = value
-
-    @property
-    def edge_segment(self):
-        if self._edge_segment is None:
-            self._edge_segment = np.full(self._edge_count, -1, np.int64)
-        return self._edge_segment
-
-    @edge_segment.setter
-    def edge_segment(self, value):
-        self._edge_segment = value
-
-    @property
-    def region(self):
-        if self._region is None:
-            self._region = np.full(self._edge_count // 3, -1, np.int64)
-        return self._region
-
-    @region.setter
-    def region(self, value):
-        self._region = value
 
     def _set_checks(self, segment_xy, segment_vertices, hole_seeds, domain, snap=0.0):
         """Remember what the input asked for, so that ``validate`` can check it.
