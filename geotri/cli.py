@@ -193,6 +193,7 @@ def _add_delaunay(subparsers):
                         help="also save a picture of the mesh (.png)")
     parser.add_argument("--overwrite", action="store_true",
                         help="replace existing outputs")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.set_defaults(run=_run_delaunay)
 
 
@@ -205,9 +206,9 @@ def _run_delaunay(args):
     outputs = [("vector", args.output)] + ([("png", args.png)] if args.png else [])
     with _run_outputs(outputs, [args.input], args.overwrite):
         layer = project_layer(read_points(args.input, args.layer, args.z_field,
-                                          **_cloud_filter(args)),
+                                          **_cloud_filter(args), progress=_bar(args)),
                               working=working, assume_crs=assumed)
-        tri = geotri.delaunay(_points_with_z(layer))
+        tri = geotri.delaunay(_points_with_z(layer), progress=_bar(args))
         _require_triangles(tri, args.input)
         _write_outputs(args, tri, layer.crs, output_crs, title=f"Delaunay of {layer.name}")
     print(f"geotri delaunay: {len(tri.points):,} vertices, "
@@ -454,7 +455,8 @@ def _build_tin(args):
     spec = parse_layer_spec(args.input, args.z_field)
     if args.layer:
         spec = type(spec)(spec.path, args.layer, spec.z_field)
-    inputs = read_tin_inputs(spec, **_cloud_filter(args), breaklines=args.breaklines,
+    inputs = read_tin_inputs(spec, **_cloud_filter(args), progress=_bar(args),
+                             breaklines=args.breaklines,
                              soft_breaklines=args.soft_breaklines, boundary=args.boundary,
                              holes=args.holes, assume_crs=args.crs,
                              working_crs=args.working_crs)
@@ -466,7 +468,7 @@ def _build_tin(args):
         inputs, crossing_z=args.crossing_z, merge_z=args.merge_z,
         z_tolerance=args.z_tolerance, tolerance=args.tolerance, max_edge=args.max_edge,
         min_angle=args.min_angle, max_area=args.max_area, max_steiner=args.max_steiner,
-        progress=None if args.quiet else _progress_bar())
+        progress=_bar(args))
 
 
 # How each kind of z conflict is named in the note (geotri.tin.Crossing.kind).
@@ -503,7 +505,7 @@ def _write_raster_of(tin, path, args, output_crs):
 
     plan = raster_plan_in_crs(tin, args.cell_size, output_crs)
     write_raster(path, plan, overwrite=args.overwrite, cog=args.cog,
-                 progress=None if args.quiet else _progress_bar())
+                 progress=_bar(args))
     return plan
 
 
@@ -576,6 +578,11 @@ def _run_raster(args):
     print(f"geotri raster: {cols} x {rows} cells of {args.cell_size:g} in "
           f"{_crs_label(grid.crs)} -> {args.output} ({time.perf_counter() - started:.1f} s)")
     return EXIT_OK
+
+
+def _bar(args):
+    """The progress callback of one step of a command (None with --quiet)."""
+    return None if args.quiet else _progress_bar()
 
 
 def _progress_bar():

@@ -1,6 +1,7 @@
 """LAS/LAZ point clouds in: geotri.io.read_points / geotri.io.las against laspy
 reading the whole file (the oracle), damaged files, and the commands on them."""
 import math
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -494,3 +495,48 @@ def test_every_las_version_as_las_and_laz(tmp_path, version, point_format, suffi
     info = las_info(path)
     assert (info.version, info.point_format, info.compressed) == (version, point_format,
                                                                   suffix == ".laz")
+
+
+def terminal_output(argv, cwd):
+    """What ``geotri ARGV`` draws on a terminal (its stderr is a pty), and its exit code."""
+    import os
+    import pty
+
+    master, slave = pty.openpty()
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(
+        filter(None, [os.fspath(ROOT), os.environ.get("PYTHONPATH")]))}
+    run = subprocess.Popen([sys.executable, "-m", "geotri", *map(os.fspath, argv)], cwd=cwd,
+                           env=env, stdout=subprocess.DEVNULL, stderr=slave)
+    os.close(slave)
+    chunks = []
+    while True:
+        try:
+            data = os.read(master, 4096)
+        except OSError:            # the child closed the terminal
+            break
+        if not data:
+            break
+        chunks.append(data)
+    os.close(master)
+    return run.wait(timeout=600), b"".join(chunks).decode()
+
+
+def drawn_bars(drawn):
+    """(step, fraction drawn) of every progress bar drawn, in order."""
+    return [(step, bar.count("#") / len(bar))
+            for bar, step in re.findall(r"\[([#.]+)\] ([^\r\n]*?) *(?=[\r\n]|$)", drawn)]
+
+
+@pytest.mark.parametrize("command", ["raster", "delaunay"])
+def test_a_terminal_shows_each_step_reading_triangulating_writing(tmp_path, command):
+    output = ["-o", "dem.tif", "--cell-size", "10"] if command == "raster" else ["-o", "t.gpkg"]
+    code, drawn = terminal_output([command, AUTZEN, "--classes", "2", *output], tmp_path)
+    assert code == 0, drawn
+    bars = drawn_bars(drawn)
+    steps = list(dict.fromkeys(step for step, _ in bars))
+    expected = ["reading points", "Delaunay sweep"] + (["raster"] if command == "raster" else [])
+    assert steps == expected, drawn
+    assert all(fraction == 1.0 for fraction in dict(bars).values()), drawn   # each step ends full
+    quiet = terminal_output([command, AUTZEN, "--classes", "2", *output, "--overwrite",
+                             "--quiet"], tmp_path)
+    assert quiet == (0, "")

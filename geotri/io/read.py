@@ -144,7 +144,8 @@ class LayerInfo:
     driver: str
 
 
-def read_points(path, layer=None, z_field=None, *, classes=None, returns=None, bounds=None):
+def read_points(path, layer=None, z_field=None, *, classes=None, returns=None, bounds=None,
+                progress=None):
     """Read the points of one layer of a vector file, or of a LAS/LAZ point cloud.
 
     Parameters
@@ -168,6 +169,9 @@ def read_points(path, layer=None, z_field=None, *, classes=None, returns=None, b
         Point clouds only: keep these returns (by name, or return numbers).
     bounds : (xmin, ymin, xmax, ymax), optional
         Keep only the points inside (edges included), in the file's CRS.
+    progress : callable(fraction, message), optional
+        Point clouds only: called after each chunk read; an exception it
+        raises (a cancel) stops the reading.
 
     Returns
     -------
@@ -202,7 +206,8 @@ def read_points(path, layer=None, z_field=None, *, classes=None, returns=None, b
             if value is not None:
                 raise InputError(f"{path}: a LAS/LAZ file holds one point cloud with its own "
                                  f"z; {option}= does not apply to it")
-        return read_las(path, classes=classes, returns=returns, bounds=bounds)
+        return read_las(path, classes=classes, returns=returns, bounds=bounds,
+                        progress=progress)
     for option, value in (("classes", classes), ("returns", returns)):
         if value is not None:
             raise InputError(f"{path}: {option}= applies to LAS/LAZ point clouds only, "

@@ -80,17 +80,18 @@ class TinInputs:
 
 
 def read_tin_inputs(points, *, z_field=None, breaklines=(), soft_breaklines=(), boundary=None,
-                    holes=(), assume_crs=None, working_crs=None, classes=None, returns=None):
+                    holes=(), assume_crs=None, working_crs=None, classes=None, returns=None,
+                    progress=None):
     """Read and reproject every layer of a TIN (see :func:`build_tin_from_files`).
 
     Breakline layers with z (3D geometries or a ``zfield``) are hard; those
-    without are soft.  ``classes`` and ``returns`` filter a LAS/LAZ points
-    input (see :func:`geotri.io.read_points`).
+    without are soft.  ``classes``, ``returns`` and ``progress`` are for a
+    LAS/LAZ points input (see :func:`geotri.io.read_points`).
     """
     assumed = as_crs(assume_crs, "--crs")
     point_spec = parse_layer_spec(points, z_field)
     raw = read_points(point_spec.path, point_spec.layer, point_spec.z_field,
-                      classes=classes, returns=returns)
+                      classes=classes, returns=returns, progress=progress)
     if raw.z is None:
         raise InputError(f"{raw.where}: the points have no z (2D "
                          "geometries) and no z field was given (--z-field / zfield=)")
