@@ -57,7 +57,7 @@ from .constrained import triangulate
 from .predicates import orient2d
 from .refine import refine as refine_mesh
 from ._options import CROSSING_RULES
-from ._validate import as_values
+from ._validate import as_points, as_values
 from .errors import DegenerateInputError, GeotriError, GeotriWarning, InputError
 from .triangulation import MadeOnFirstUse, Triangulation
 
@@ -230,8 +230,11 @@ def _point_layer(points, z):
         xy = coords[:, :2].copy()
         values = layer.z[owner] if layer.z is not None else coords[:, 2].copy()
         fid, name = layer.fid[owner], layer.name
+    elif _is_point_arrays(points):
+        xy, _ = as_points(points.xy, f"layer '{points.name}'")
+        values = None if points.z is None else np.asarray(points.z, dtype=np.float64)
+        fid, name = np.asarray(points.fid, dtype=np.int64), points.name
     else:
-        from ._validate import as_points
         xy, values = as_points(points, "points")
         fid, name = np.arange(len(xy), dtype=np.int64), "points"
     if z is not None:
@@ -250,6 +253,12 @@ def _point_layer(points, z):
         raise InputError(f"layer '{name}', feature {int(fid[np.flatnonzero(bad)[0]])}: "
                          "coordinates not finite")
     return xy, values, fid, name
+
+
+def _is_point_arrays(value):
+    # geotri.io.read_points's PointLayer, or any object of the same arrays:
+    # 10**7 LiDAR points need not become 10**7 shapely Points and back.
+    return all(hasattr(value, name) for name in ("xy", "z", "fid", "name"))
 
 
 def _is_geometry_list(value):
@@ -1285,8 +1294,10 @@ def build_tin(points, *, z=None, breaklines=(), soft_breaklines=(), boundary=Non
 
     Parameters
     ----------
-    points : array (n, 3) or (n, 2), sequence of shapely Points, or Layer
-        Elevation points (PointZ geometries, or z from ``z`` / a Layer's z).
+    points : array (n, 3) or (n, 2), sequence of shapely Points, Layer, or PointLayer
+        Elevation points (PointZ geometries, or z from ``z`` / a Layer's z),
+        or what :func:`geotri.io.read_points` returns (arrays ``xy``, ``z``,
+        ``fid`` and a ``name``).
     z : array (n,), optional
         z of the points, when ``points`` has none (or to replace it).
     breaklines : Layer, LineString(s), or sequence of Layers

@@ -540,3 +540,24 @@ def test_a_terminal_shows_each_step_reading_triangulating_writing(tmp_path, comm
     quiet = terminal_output([command, AUTZEN, "--classes", "2", *output, "--overwrite",
                              "--quiet"], tmp_path)
     assert quiet == (0, "")
+
+
+def test_build_tin_takes_read_points_arrays_as_it_takes_their_shapely_points(returns_cloud):
+    # The arrays path must give what the geometry path gives, vertex by vertex:
+    # the same mesh, z (merged), and each vertex's feature id (its point's index).
+    import shapely
+
+    from geotri.tin import Layer, build_tin
+
+    path, _ = returns_cloud
+    layer = read_points(path, bounds=(400_000, 400_000, 400_080, 400_100))
+    from_arrays = build_tin(layer, merge_z="max").validate()
+    geometries = Layer(shapely.points(np.column_stack([layer.xy, layer.z])), fid=layer.fid,
+                       name=layer.name)
+    from_points = build_tin(geometries, merge_z="max").validate()
+    for name in ("points", "z", "triangles", "vertex_fid", "vertex_layer", "source_index"):
+        assert np.array_equal(getattr(from_arrays, name), getattr(from_points, name)), name
+    assert from_arrays.layers == from_points.layers == [layer.name]
+    assert [(m.x, m.y, m.z) for m in from_arrays.merges] == \
+        [(m.x, m.y, m.z) for m in from_points.merges] and from_arrays.merges
+    assert not np.array_equal(layer.fid, np.arange(len(layer.fid)))   # ids are not row numbers

@@ -168,10 +168,7 @@ def build_tin_from_files(points, *, z_field=None, breaklines=(), soft_breaklines
 
 def build_tin_from_inputs(inputs, **options):
     """:func:`geotri.tin.build_tin` on layers read by :func:`read_tin_inputs`."""
-    pts = inputs.points
-    point_layer = Layer(shapely.points(np.column_stack([pts.xy, pts.z])), fid=pts.fid,
-                        name=pts.name)
-    tin = build_tin(point_layer, breaklines=inputs.breaklines,
+    tin = build_tin(inputs.points, breaklines=inputs.breaklines,
                     soft_breaklines=inputs.soft_breaklines,
                     boundary=inputs.boundary or None, holes=inputs.holes, **options)
     tin.crs = inputs.crs
