@@ -87,18 +87,20 @@ def delaunay(points, *, progress=None):
     """
     xy, z = as_points(points)
     # Column views, not copies: the kernels read them with their strides.
-    tri, half, vertex_of_row, first_row, status = _sweep.delaunay_sweep(
-        xy[:, 0], xy[:, 1], progress)
+    tri, half, vertex_of_row, status = _sweep.delaunay_sweep(xy[:, 0], xy[:, 1], progress)
     if status == 3:
         raise GeotriError("internal error: a point fell outside the hull during the sweep")
     if vertex_of_row is None:
         result = Triangulation(xy, tri, half, z=z)
     else:
         if z is not None:
-            _warn_z_conflicts(xy, z, first_row, vertex_of_row)
-        result = Triangulation(_keep_rows(xy, first_row), tri, half,
-                               z=None if z is None else _keep_rows(z, first_row),
-                               source_index=first_row, vertex_of_input=vertex_of_row)
+            _warn_z_conflicts(xy, z, vertex_of_row)
+        # source_index is made from vertex_of_input when first read: kept,
+        # it would cost 8 bytes a point (the vertices are numbered in order
+        # of their first rows).
+        result = Triangulation(_keep_rows(xy, vertex_of_row), tri, half,
+                               z=None if z is None else _keep_rows(z, vertex_of_row),
+                               vertex_of_input=vertex_of_row)
     if status in (1, 2):
         distinct = len(result.points)
         why = f"only {distinct} distinct point(s)" if distinct < 3 else "all points are collinear"
@@ -106,9 +108,11 @@ def delaunay(points, *, progress=None):
     return result
 
 
-def _warn_z_conflicts(xy, z, first_row, vertex_of_input):
+def _warn_z_conflicts(xy, z, vertex_of_input):
     """A ZConflictWarning if rows of one vertex have different z."""
+    first_row = _sweep.first_rows(vertex_of_input, int(vertex_of_input.max()) + 1)
     kept = z[first_row][vertex_of_input]                # the first row's z wins
+    del first_row
     differs = (z != kept) & ~(np.isnan(z) & np.isnan(kept))
     if not differs.any():
         return
@@ -124,12 +128,7 @@ def _warn_z_conflicts(xy, z, first_row, vertex_of_input):
         f"the first row's z: {shown}{more}", len(bad), locations), stacklevel=3)
 
 
-def _keep_rows(values, rows):
-    """``values[rows]`` for increasing ``rows``, moved in place in the
-    (private) array ``values``: a copy would cost 16 bytes a point at the peak.
-    Chunk by chunk, every row read lies at or after every row written."""
-    step = 1 << 16
-    for a in range(0, len(rows), step):
-        b = min(a + step, len(rows))
-        values[a:b] = values[rows[a:b]]
-    return values[:len(rows)]
+def _keep_rows(values, vertex_of_row):
+    """``values`` at the first row of each vertex, moved in place in the
+    (private) array ``values``: a copy would cost 16 bytes a point at the peak."""
+    return values[:_sweep.keep_first_rows(values, vertex_of_row)]

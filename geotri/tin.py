@@ -193,7 +193,9 @@ class _Rows:
         self.z.append(np.asarray(z, np.float64).reshape(-1))
         self.kind.append(np.asarray(kind, np.int8).reshape(-1) if np.ndim(kind)
                          else np.full(len(self.xy[-1]), kind, np.int8))
-        self.layer.append(np.full(len(self.xy[-1]), layer, np.int64))
+        # Views, not arrays, of one value: a point layer of 10**7 rows would
+        # spend 8 bytes a row on its layer index.
+        self.layer.append(np.broadcast_to(np.int64(layer), (len(self.xy[-1]),)))
         self.fid.append(np.broadcast_to(np.asarray(fid, np.int64), (len(self.xy[-1]),)))
         self.count += len(self.xy[-1])
         return first
@@ -210,11 +212,12 @@ class _Rows:
     def arrays(self):
         # One part (points alone) is used as it is: these arrays are
         # build_tin's own, and a copy of 10**7 rows costs 40 bytes a row.
+        # (layer and fid may then be read-only views; nothing writes them.)
         cat = (lambda parts, empty: (parts[0] if len(parts) == 1 else np.concatenate(parts))
                if parts else empty)
         return (cat(self.xy, np.zeros((0, 2))), cat(self.z, np.zeros(0)),
                 cat(self.kind, np.zeros(0, np.int8)), cat(self.layer, np.zeros(0, np.int64)),
-                np.array(cat(self.fid, np.zeros(0, np.int64)), dtype=np.int64),
+                np.asarray(cat(self.fid, np.zeros(0, np.int64)), dtype=np.int64),
                 cat(self.seg, np.zeros((0, 2), np.int64)), cat(self.seg_kind, np.zeros(0, np.int8)))
 
 
@@ -506,9 +509,18 @@ def _pick(values, starts, rule):
 
 def _own_claims(g):
     """A claim per point or hard breakline row: its own z, for its cluster."""
-    rows = np.flatnonzero(np.isfinite(g.z) & ((g.kind == POINT) | (g.kind == HARD)))
-    source = np.where(g.kind[rows] == POINT, _FROM_POINT, _FROM_VERTEX).astype(np.int8)
-    return _Claims(g.cluster_of_row[rows], g.z[rows], rows, source)
+    claims = np.isfinite(g.z) & ((g.kind == POINT) | (g.kind == HARD))
+    if claims.all():                    # every row (points alone): no copies
+        # int32 rows where they fit: 4 bytes a point less at build_tin's peak.
+        rows = np.arange(len(claims), dtype=np.int32 if len(claims) < 2 ** 31 else np.int64)
+        site, value = g.cluster_of_row, g.z
+    else:
+        rows = np.flatnonzero(claims)
+        site, value = g.cluster_of_row[rows], g.z[rows]
+    del claims
+    source = np.full(len(rows), _FROM_VERTEX, np.int8)
+    source[g.kind[rows] == POINT] = _FROM_POINT
+    return _Claims(site, value, rows, source)
 
 
 def _line_claims(tin, tri, g, site_of_vertex):
@@ -530,7 +542,8 @@ def _line_claims(tin, tri, g, site_of_vertex):
     cxy = g.xy[g.first_row]
     t = _parameter(tin.points[v], cxy[g.seg[s, 0]], cxy[g.seg[s, 1]])
     za, zb = g.z[g.seg_rows[s, 0]], g.z[g.seg_rows[s, 1]]
-    return _Claims(site_of_vertex[v], za + t * (zb - za), g.seg_rows[s, 0],
+    site = v if site_of_vertex is None else site_of_vertex[v]
+    return _Claims(site, za + t * (zb - za), g.seg_rows[s, 0],
                    np.full(len(v), _FROM_LINE, np.int8))
 
 
@@ -590,6 +603,8 @@ def _with_overlapping(v, s, points, xy, seg, pairs):
 
 
 def _joined(a, b):
+    if len(b.site) == 0:                # no line claims: no copy of a
+        return a
     return _Claims(*(np.concatenate([x, y]) for x, y in zip(a, b)))
 
 
@@ -605,9 +620,12 @@ def _resolve_z(claims, n_sites, crossing_z, merge_z, z_tolerance):
         return out, []
     # A site with one claim takes its value; only the others are sorted (a
     # TIN of points has one claim a vertex but where rows repeat a point).
-    single = np.bincount(claims.site, minlength=n_sites)[claims.site] == 1
-    out[claims.site[single]] = claims.value[single]
-    shared = np.flatnonzero(~single)
+    # Every site takes one of its values first (shared ones are overwritten
+    # below): no index arrays of the single claims.
+    out[claims.site] = claims.value
+    is_shared = kernels.shared_sites(claims.site, n_sites)
+    shared = np.flatnonzero(is_shared[claims.site])
+    del is_shared
     if len(shared) == 0:
         return out, []
     order = shared[np.lexsort((claims.row[shared], claims.site[shared]))]
@@ -624,10 +642,18 @@ def _resolve_z(claims, n_sites, crossing_z, merge_z, z_tolerance):
     return out, groups
 
 
-def _conflict_reports(groups, claims, site_z, site_vertex, site_xy, g):
-    """``(crossings, merges)``: a Crossing or MergeConflict per disagreeing site."""
+def _conflict_reports(groups, claims, site_z, tri, points, g):
+    """``(crossings, merges)``: a Crossing or MergeConflict per disagreeing site
+    (a cluster, or ``n_clusters + v`` for a vertex v that geotri made)."""
     crossings, merges = [], []
     for site, members, by_line in groups:
+        if site < g.n_clusters:
+            # (vertex_of_input None: the identity, not made as an array here)
+            vertex = site if tri._vertex_of_input is None else int(tri.vertex_of_input[site])
+            x, y = g.xy[g.first_row[site]]
+        else:
+            vertex = site - g.n_clusters
+            x, y = points[vertex]
         rows, sources = claims.row[members], claims.source[members]
         own_xy = g.xy[rows[sources != _FROM_LINE]]
         if site >= g.n_clusters:
@@ -637,7 +663,7 @@ def _conflict_reports(groups, claims, site_z, site_vertex, site_xy, g):
         else:
             kind = "merged" if (own_xy != own_xy[0]).any() else "duplicate"
         report = (Crossing if by_line else MergeConflict)(
-            int(site_vertex[site]), float(site_xy[site, 0]), float(site_xy[site, 1]),
+            vertex, float(x), float(y),
             float(site_z[site]), tuple(claims.value[members].tolist()),
             tuple(g.names[i] for i in g.layer[rows]), tuple(g.fid[rows].tolist()), kind,
             tuple(SOURCE_NAMES[s] for s in sources))
@@ -1469,28 +1495,27 @@ def _set_z(tin, tri, g, crossing_z, merge_z, z_tolerance):
     the surface (their z is the nearest hard vertex's).
     """
     n_vertices = len(tin.points)
-    made = tri.source_index < 0
-    site_of_vertex = np.where(made, g.n_clusters + np.arange(n_vertices), tri.source_index)
+    if tri._source_index is None:       # no vertex made: vertex i is cluster (site) i
+        site_of_vertex, n_sites = None, g.n_clusters
+    else:
+        made = tri.source_index < 0
+        site_of_vertex = np.where(made, g.n_clusters + np.arange(n_vertices), tri.source_index)
+        n_sites = g.n_clusters + n_vertices
     claims = _joined(_own_claims(g), _line_claims(tin, tri, g, site_of_vertex))
-    site_z, groups = _resolve_z(claims, g.n_clusters + n_vertices, crossing_z, merge_z,
-                                z_tolerance)
-    z = site_z[site_of_vertex]
+    site_z, groups = _resolve_z(claims, n_sites, crossing_z, merge_z, z_tolerance)
+    z = site_z if site_of_vertex is None else site_z[site_of_vertex]
+    del site_of_vertex
     soft = np.flatnonzero(np.isnan(z))
-    if not groups and len(soft) == 0:           # points alone, say: nothing to report
-        tin.crossings, tin.merges = [], []
-        tin.z = z
-        return soft
-    site_vertex = np.concatenate([tri.vertex_of_input[:g.n_clusters],
-                                  np.arange(n_vertices)])
-    site_xy = np.concatenate([g.xy[g.first_row], tin.points])
-    tin.crossings, tin.merges = _conflict_reports(groups, claims, site_z, site_vertex,
-                                                  site_xy, g)
+    tin.crossings, tin.merges = _conflict_reports(groups, claims, site_z, tri, tin.points, g)
     _raise_for_error_rules(tin.crossings, tin.merges, crossing_z, merge_z)
+    tin.z = z
+    if len(soft) == 0:                  # points alone, say: every vertex has its z
+        return soft
     hard = np.flatnonzero(np.isfinite(site_z[:g.n_clusters]))
     hard_seg = _segments_within(g.seg[g.seg_kind == HARD], np.isfinite(site_z[:g.n_clusters]),
                                 hard)
-    z[soft], outside = _surface_z(site_xy[hard], site_z[hard], hard_seg, tin.points[soft])
-    tin.z = z
+    z[soft], outside = _surface_z(g.xy[g.first_row[hard]], site_z[hard], hard_seg,
+                                  tin.points[soft])
     return soft[outside]
 
 
@@ -1606,7 +1631,7 @@ def _points_delaunay(xy, progress):
     """
     from .delaunay import delaunay
     tri = delaunay(xy, progress=progress)
-    if tri._source_index is None:                           # all distinct
+    if tri._vertex_of_input is None:                        # all distinct
         cluster_of_row = first_row = np.arange(len(xy), dtype=np.int64)
     else:
         cluster_of_row, first_row = tri.vertex_of_input, tri.source_index
@@ -1632,15 +1657,17 @@ def _segments_within(seg, member, ids):
 
 
 def _set_identity(tin, tri, first_row, cluster_of_row, kind, layer, fid, names):
-    if tri._source_index is None:           # vertex i is cluster i (points alone)
-        made = np.zeros(len(first_row), bool)
-        row = first_row
-        tin.vertex_of_input = cluster_of_row
-    else:
-        cluster = tri.source_index
-        made = cluster < 0
-        row = np.where(made, -1, first_row[np.maximum(cluster, 0)])
-        tin.vertex_of_input = tri.vertex_of_input[cluster_of_row]
+    if tri._source_index is None and tri._vertex_of_input is None:  # vertex i is cluster i
+        # Nothing made: the arrays come straight from the rows (no -1 masks).
+        tin.vertex_of_input, tin.source_index = cluster_of_row, first_row
+        tin.layers = list(names)
+        tin.vertex_layer, tin.vertex_fid = layer[first_row], fid[first_row]
+        tin.vertex_kind = kind[first_row].astype(np.int8, copy=False)
+        return
+    cluster = tri.source_index
+    made = cluster < 0
+    row = np.where(made, -1, first_row[np.maximum(cluster, 0)])
+    tin.vertex_of_input = tri.vertex_of_input[cluster_of_row]
     tin.source_index = row
     tin.layers = list(names)
     tin.vertex_layer = np.where(made, -1, layer[np.maximum(row, 0)])
@@ -1650,6 +1677,8 @@ def _set_identity(tin, tri, first_row, cluster_of_row, kind, layer, fid, names):
 
 def _mark_crossings(tin, tri):
     """Vertices geotri made where two or more segments meet have kind CROSSING."""
+    if tri._source_index is None:       # none made (reading it would make an arange)
+        return
     v, _ = _vertices_on_segments(tri, None)
     made = v[tri.source_index[v] < 0]
     counts = np.bincount(made, minlength=len(tin.points))

@@ -8,6 +8,7 @@ from .errors import ValidationError
 
 checks = deferred("checks")
 parity = deferred("parity")
+sweep = deferred("delaunay_sweep")
 
 #: Relative distance (to the segment length) within which a vertex created at
 #: a crossing counts as lying on its segment (plus a few ulps of the
@@ -93,7 +94,11 @@ class Triangulation:
         holes cut away); then the boundary need not be one convex cycle.
     """
 
-    source_index = MadeOnFirstUse(lambda t: np.arange(t._vertex_count, dtype=np.int64))
+    # Without duplicates both are the identity; with them (geotri.delaunay)
+    # only vertex_of_input is kept, and the first rows are found from it.
+    source_index = MadeOnFirstUse(lambda t: np.arange(t._vertex_count, dtype=np.int64)
+                                  if t._vertex_of_input is None
+                                  else sweep.first_rows(t._vertex_of_input, t._vertex_count))
     vertex_of_input = MadeOnFirstUse(lambda t: np.arange(t._vertex_count, dtype=np.int64))
     edge_segment = MadeOnFirstUse(lambda t: np.full(t._edge_count, -1, np.int64))
     region = MadeOnFirstUse(lambda t: np.full(t._edge_count // 3, -1, np.int64))
@@ -105,7 +110,8 @@ class Triangulation:
         self.z = z
         self._tri = triangles
         self.halfedges = halfedges
-        # None: vertex i is input row i (the class's defaults above).
+        # None: vertex i is input row i (the class's defaults above); a
+        # vertex_of_input alone numbers the vertices in order of their first rows.
         self._vertex_count = len(points)
         self._source_index = source_index
         self._vertex_of_input = vertex_of_input

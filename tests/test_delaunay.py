@@ -1235,3 +1235,40 @@ def test_progress_at_the_default_chunk_size_changes_nothing():
     assert_same_triangulation(with_progress, geotri.delaunay(p))
     # 2**17 points a call: three calls for 300,000 points.
     assert fractions == [2 ** 17 / 300_000, 2 ** 18 / 300_000, 1.0]
+
+
+def test_duplicates_keep_only_vertex_of_input_and_make_source_index_when_read():
+    # 8 bytes a point at the peak: the first rows are found from
+    # vertex_of_input when asked for, and mean the same as before.
+    rng = np.random.default_rng(15)
+    xy = rng.random((3000, 2))
+    xy = np.concatenate([xy, xy[rng.integers(0, 3000, 500)]])[rng.permutation(3500)]
+    tri = geotri.delaunay(xy)
+    tri.validate()
+    assert tri._source_index is None and tri._vertex_of_input is not None
+    _, first = np.unique(xy, axis=0, return_index=True)
+    np.testing.assert_array_equal(tri.source_index, np.sort(first))
+    np.testing.assert_array_equal(xy[tri.source_index], tri.points)
+    np.testing.assert_array_equal(tri.points[tri.vertex_of_input], xy)
+
+
+def test_delaunay_with_duplicates_peaks_below_its_old_bytes_a_point():
+    # tracemalloc counts every array (numba's too, and the untouched zeros
+    # of Triangulation._fixed): ~150 bytes a point when the first rows were
+    # kept through the sweep and in the result, ~142 now.
+    import tracemalloc
+    rng = np.random.default_rng(15)
+    n = 200_000
+    xy = rng.random((n, 2)) * 1000
+    dup = rng.integers(0, n, 80)
+    xy[dup[:40]] = xy[dup[40:]]
+    geotri.delaunay(np.concatenate([xy[:2000], xy[dup[:40]]])).validate()  # kernels loaded
+    tracemalloc.start()
+    try:
+        tri = geotri.delaunay(xy)
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    tri.validate()
+    assert len(tri.points) < n
+    assert peak / n < 146, f"{peak / n:.0f} bytes a point"

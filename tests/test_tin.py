@@ -791,3 +791,27 @@ def test_a_raising_progress_stops_the_delaunay_sweep_of_a_tin(monkeypatch, stop_
     with pytest.raises(stop_at.Canceled):
         build_tin(pts, progress=stop)
     assert stop.calls == 2
+
+
+def test_points_alone_tin_holds_few_numpy_bytes_a_point_at_its_peak():
+    # Issue #15: build_tin of points alone within 200 bytes a point above its
+    # input (as peak RSS at 10**7 points).  tracemalloc counts every array
+    # (numba's too, and untouched zeros); the peak was ~354 bytes a point
+    # (per-site concatenations, copies of the claims, an arange of the
+    # source rows, layer and fid copies), now ~199.
+    import tracemalloc
+    rng = np.random.default_rng(15)
+    n = 200_000
+    pts = np.column_stack([rng.random((n, 2)) * 1000, rng.random(n)])
+    dup = rng.integers(0, n, 80)
+    pts[dup[:40], :2] = pts[dup[40:], :2]          # exact xy duplicates, other z
+    build_tin(np.concatenate([pts[:2000], pts[dup[:40]]])).validate()  # kernels loaded
+    tracemalloc.start()
+    try:
+        tin = build_tin(pts)
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    tin.validate()
+    assert len(tin.merges) > 0
+    assert peak / n < 240, f"{peak / n:.0f} bytes a point"

@@ -113,26 +113,54 @@ STABLE_ORDER_ROWS = 1 << 16
 def delaunay_sweep(x, y, progress=None):
     """Delaunay-triangulate the points (x, y) (float64 arrays, any strides).
 
-    Returns (triangles, halfedges, vertex_of_row, first_row, status): the
-    vertices are the distinct points, numbered in order of their first input
-    row ``first_row[v]``; ``vertex_of_row[i]`` is the vertex of input row i
-    (both None when the rows are all distinct: then vertex i is row i).
+    Returns (triangles, halfedges, vertex_of_row, status): the vertices are
+    the distinct points, numbered in order of their first input rows;
+    ``vertex_of_row[i]`` is the vertex of input row i (None when the rows
+    are all distinct: then vertex i is row i).  The first rows are not
+    returned: kept through the sweep they would cost 8 bytes a point at its
+    peak (``first_rows`` makes them from ``vertex_of_row``).
     status is 0 on success, 1 when all points coincide, 2 when they are all
     collinear (no triangles), 3 on an internal error.
     ``progress(fraction, message)``, if given, is called between chunks of
     ``POINTS_PER_CALL`` insertions; an exception from it stops the sweep.
     """
     if 3 * x.size >= 2 ** 30:                # half-edge ids might not fit in int32
-        tri, half, count, vertex_of_row, first_row, status = delaunay_sweep_room(
-            x, y, 0, progress)
-        return tri[:3 * count], half[:3 * count], vertex_of_row, first_row, status
+        tri, half, count, vertex_of_row, _, status = delaunay_sweep_room(x, y, 0, progress)
+        return tri[:3 * count], half[:3 * count], vertex_of_row, status
     seeds, cx, cy, status, swept = sorted_distinct(x, y)
-    vertex_of_row, first_row = swept["vertex_of_row"], swept["first_row"]
+    vertex_of_row = swept["vertex_of_row"]
+    del swept["first_row"]
     if status != 0:
         empty = np.empty(0, np.int64)
-        return empty, empty, vertex_of_row, first_row, status
+        return empty, empty, vertex_of_row, status
     tri, half, ok = lean_sweep(x, y, swept, cx, cy, progress)
-    return tri, half, vertex_of_row, first_row, 0 if ok else 3
+    return tri, half, vertex_of_row, 0 if ok else 3
+
+
+@kernel
+def first_rows(vertex_of_row, m):
+    """The first row of each of the ``m`` vertices that ``vertex_of_row``
+    numbers in order of their first rows."""
+    out = np.empty(m, np.int64)
+    v = 0
+    for r in range(vertex_of_row.size):
+        if vertex_of_row[r] == v:
+            out[v] = r
+            v += 1
+    return out
+
+
+@kernel
+def keep_first_rows(values, vertex_of_row):
+    """Move the first row of each vertex to position (vertex) in place, as
+    ``values[first_rows(...)]`` without the index array: vertex v's first
+    row is at or after v, and every row below it is already moved."""
+    v = 0
+    for r in range(vertex_of_row.size):
+        if vertex_of_row[r] == v:
+            values[v] = values[r]
+            v += 1
+    return v
 
 
 def sorted_distinct(x, y):

@@ -279,3 +279,16 @@ def triangle_measures(x, y, z, tri):
 def _angle(ux, uy, vx, vy):
     """The angle between two vectors, in radians."""
     return math.atan2(abs(_cross(ux, uy, vx, vy)), ux * vx + uy * vy)
+
+
+@kernel
+def shared_sites(site, n_sites):
+    """Per site in ``range(n_sites)``: whether ``site`` names it more than
+    once (two bytes a site; a bincount would take eight)."""
+    seen = np.zeros(n_sites, np.bool_)
+    shared = np.zeros(n_sites, np.bool_)
+    for s in site:
+        if seen[s]:
+            shared[s] = True
+        seen[s] = True
+    return shared
