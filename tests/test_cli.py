@@ -218,7 +218,7 @@ def test_degenerate_input_exits_2(tmp_path, capsys):
 
 
 def test_internal_error_exits_1_and_asks_for_a_report(tmp_path, capsys, monkeypatch):
-    def broken(points):
+    def broken(points, **options):
         raise ZeroDivisionError("oops")
 
     monkeypatch.setattr(geotri, "delaunay", broken)
