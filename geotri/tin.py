@@ -712,8 +712,10 @@ class _Locator:
         lo = points.min(axis=0) if len(points) else np.zeros(2)
         hi = points.max(axis=0) if len(points) else np.ones(2)
         span = np.maximum(hi - lo, 1e-300)
-        # About one triangle's bounding box per cell on average.
-        cell = float(max(math.sqrt(span[0] * span[1] / m), span.max() / 4096, 1e-300))
+        # About four triangles per cell: a query tests a handful of them, and
+        # each triangle's box overlaps few cells.  (At one a cell the lists
+        # took 190 bytes a vertex: 1.1 GB at 6 M points, for the same speed.)
+        cell = float(max(math.sqrt(4 * span[0] * span[1] / m), span.max() / 4096, 1e-300))
         self.nx = int(min(span[0] / cell, 4096)) + 1
         self.ny = int(min(span[1] / cell, 4096)) + 1
         self.cell = max(cell, float(span[0] / self.nx), float(span[1] / self.ny))

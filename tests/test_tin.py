@@ -815,3 +815,24 @@ def test_points_alone_tin_holds_few_numpy_bytes_a_point_at_its_peak():
     tin.validate()
     assert len(tin.merges) > 0
     assert peak / n < 240, f"{peak / n:.0f} bytes a point"
+
+
+def test_the_interpolation_index_of_a_big_tin_takes_few_bytes_a_vertex():
+    # A 10**7-point LAS raster run must stay under 2 GB (issue #15): with one
+    # triangle a cell, the grid index of uniform points took 154 bytes a
+    # vertex (227 on LiDAR strips), with four 75 (92).  Answers unchanged.
+    import tracemalloc
+    rng = np.random.default_rng(16)
+    n = 200_000
+    tin = build_tin(np.column_stack([rng.random((n, 2)) * 1000, rng.random(n)])).validate()
+    qx, qy = rng.random(5000) * 1000, rng.random(5000) * 1000
+    from scipy.interpolate import LinearNDInterpolator    # the same (unique) Delaunay
+    expected = LinearNDInterpolator(tin.points, tin.z)(qx, qy)
+    tracemalloc.start()
+    try:
+        values = tin.interpolate(qx, qy)
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    assert peak / n < 115, f"{peak / n:.0f} bytes a vertex"
+    assert np.allclose(values, expected, rtol=0, atol=1e-9, equal_nan=True)
