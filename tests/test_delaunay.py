@@ -261,8 +261,11 @@ def check_all(points, *, exact_delaunay=True, union=True):
     assert exact_area_sum(tri.points, tri.triangles) == hull.area
     # ... and in floats against shapely (relative 1e-9, plus an absolute
     # slack for thin hulls, whose float area is ill-conditioned).
+    # The hull is found on the points themselves: shifted first, a nearly
+    # collinear point can round across the hull's edge (it once cut 5 % off).
     shifted = tri.points - tri.points[0]
-    hull_area = shapely.MultiPoint(shifted).convex_hull.area
+    hull_area = shapely.transform(shapely.MultiPoint(tri.points).convex_hull,
+                                  lambda c: c - tri.points[0]).area
     slack = 1e-12 * float(np.ptp(shifted, axis=0).max()) ** 2
     assert math.isclose(tri_area_sum(tri.points, tri.triangles), hull_area,
                         rel_tol=1e-9, abs_tol=slack)
