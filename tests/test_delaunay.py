@@ -259,13 +259,13 @@ def check_all(points, *, exact_delaunay=True, union=True):
         check_exactly_delaunay(tri)
     # The triangles tile the convex hull: exactly (rational arithmetic) ...
     assert exact_area_sum(tri.points, tri.triangles) == hull.area
-    # ... and in floats against shapely (relative 1e-9, plus an absolute
-    # slack for thin hulls, whose float area is ill-conditioned).
-    # The hull is found on the points themselves: shifted first, a nearly
-    # collinear point can round across the hull's edge (it once cut 5 % off).
+    # ... and in floats, summed here and as shapely's union (relative 1e-9,
+    # plus an absolute slack for thin hulls, whose float area is
+    # ill-conditioned), against the exact hull's area: GEOS's float hull
+    # drops nearly collinear hull points (2 % of a rotated grid's area, 5 %
+    # of a shifted collinear set's, both found by hypothesis).
     shifted = tri.points - tri.points[0]
-    hull_area = shapely.transform(shapely.MultiPoint(tri.points).convex_hull,
-                                  lambda c: c - tri.points[0]).area
+    hull_area = float(hull.area)
     slack = 1e-12 * float(np.ptp(shifted, axis=0).max()) ** 2
     assert math.isclose(tri_area_sum(tri.points, tri.triangles), hull_area,
                         rel_tol=1e-9, abs_tol=slack)
