@@ -237,13 +237,7 @@ def lean_sweep(x, y, swept, cx, cy, progress):
              hull_hash, stack)
     begin_in_place(x, y, rows, cx, cy, *state)
     del rows
-    step = m if progress is None else POINTS_PER_CALL
-    ok = True
-    for k0 in range(0, m, step):
-        k1 = min(k0 + step, m)
-        ok &= sweep_chunk(*state, cx, cy, k0, k1)
-        if progress is not None:
-            progress(k1 / m, "Delaunay sweep")
+    ok = sweep_chunks(state, cx, cy, m, progress)
     size = 3 * count[0]
     del state, xs, ys, hull_next, hull_prev, hull_tri, fixed, stack
     widen_named(tri_wide, tri, size, names)
@@ -455,6 +449,20 @@ def sweep_centre(x, y):
     return seeds, cx, cy, 0
 
 
+def sweep_chunks(state, cx, cy, m, progress):
+    """Insert the m points of ``state`` (a sweep begun by ``sweep_begin`` or
+    ``begin_in_place``), in chunks between calls of ``progress`` when one
+    is given; False if one failed (see ``sweep_chunk``)."""
+    step = m if progress is None else POINTS_PER_CALL
+    ok = True
+    for k0 in range(0, m, step):
+        k1 = min(k0 + step, m)
+        ok &= sweep_chunk(*state, cx, cy, k0, k1)
+        if progress is not None:
+            progress(k1 / m, "Delaunay sweep")
+    return ok
+
+
 def sweep_in_order(x, y, rows, seeds, cx, cy, spare, progress=None):
     """The sweep over the distinct points ``rows`` (in order of distance
     from (cx, cy)), in chunks of points between calls of ``progress`` when
@@ -468,13 +476,7 @@ def sweep_in_order(x, y, rows, seeds, cx, cy, spare, progress=None):
     """
     m = rows.size
     state = sweep_begin(x, y, rows, seeds, cx, cy, spare)
-    step = m if progress is None else POINTS_PER_CALL
-    ok = True
-    for k0 in range(0, m, step):
-        k1 = min(k0 + step, m)
-        ok &= sweep_chunk(*state, cx, cy, k0, k1)
-        if progress is not None:
-            progress(k1 / m, "Delaunay sweep")
+    ok = sweep_chunks(state, cx, cy, m, progress)
     tri, half, count = state[3], state[4], state[7]
     return tri, half, count[0], ok
 
