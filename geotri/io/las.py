@@ -298,15 +298,7 @@ def _joined(parts, names):
 
 
 def _class_codes(classes):
-    codes = []
-    for value in np.atleast_1d(np.asarray(classes, dtype=object)).tolist():
-        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) \
-                or not 0 <= value <= 255:
-            raise InputError(f"classes: expected class codes 0..255, got {value!r}")
-        codes.append(int(value))
-    if not codes:
-        raise InputError("classes: name at least one class code (e.g. 2 for ground)")
-    return np.unique(np.array(codes, dtype=np.int64))
+    return _distinct_ints(classes, "classes", "class codes", 0, 255, " (e.g. 2 for ground)")
 
 
 def _return_filter(returns):
@@ -315,14 +307,20 @@ def _return_filter(returns):
             raise InputError(f"returns: expected {', '.join(RETURN_CHOICES)} or return "
                              f"numbers, got {returns!r}")
         return returns
+    return _distinct_ints(returns, "returns", "return numbers", 1, 15)
+
+
+def _distinct_ints(values, option, what, lo, hi, hint=""):
+    """The distinct integers ``lo..hi`` of ``values``, sorted; or an InputError
+    naming ``option`` and the first bad value."""
     numbers = []
-    for value in np.atleast_1d(np.asarray(returns, dtype=object)).tolist():
+    for value in np.atleast_1d(np.asarray(values, dtype=object)).tolist():
         if isinstance(value, bool) or not isinstance(value, (int, np.integer)) \
-                or not 1 <= value <= 15:
-            raise InputError(f"returns: expected return numbers 1..15, got {value!r}")
+                or not lo <= value <= hi:
+            raise InputError(f"{option}: expected {what} {lo}..{hi}, got {value!r}")
         numbers.append(int(value))
     if not numbers:
-        raise InputError("returns: name at least one return number")
+        raise InputError(f"{option}: name at least one {what[:-1]}{hint}")
     return np.unique(np.array(numbers, dtype=np.int64))
 
 
