@@ -703,11 +703,11 @@ def _conflict_message(rule, what, reports):
 class _Locator:
     """Linear interpolation on a triangulation (grid of triangle buckets)."""
 
-    def __init__(self, points, triangles, z):
-        self.x = np.ascontiguousarray(points[:, 0], dtype=np.float64)
-        self.y = np.ascontiguousarray(points[:, 1], dtype=np.float64)
+    def __init__(self, points, triangles, halfedges, z):
+        self.xy = np.ascontiguousarray(points, dtype=np.float64)
         self.z = np.ascontiguousarray(z, dtype=np.float64)
         self.tri = np.ascontiguousarray(np.asarray(triangles, np.int64).ravel())
+        self.half = np.ascontiguousarray(halfedges, dtype=np.int64)
         m = max(len(self.tri) // 3, 1)
         lo = points.min(axis=0) if len(points) else np.zeros(2)
         hi = points.max(axis=0) if len(points) else np.ones(2)
@@ -722,14 +722,14 @@ class _Locator:
         self.nx = int(span[0] / self.cell) + 1
         self.ny = int(span[1] / self.cell) + 1
         self.x0, self.y0 = float(lo[0]), float(lo[1])
-        self.start, self.items = kernels.triangle_grid(self.x, self.y, self.tri, self.x0,
+        self.start, self.items = kernels.triangle_grid(self.xy, self.tri, self.x0,
                                                        self.y0, self.cell, self.nx, self.ny)
 
     def __call__(self, qx, qy, z=None):
         qx = np.ascontiguousarray(qx, dtype=np.float64).ravel()
         qy = np.ascontiguousarray(qy, dtype=np.float64).ravel()
-        return kernels.interpolate_linear(self.x, self.y, self.z if z is None else z,
-                                          self.tri, self.start, self.items, self.x0,
+        return kernels.interpolate_linear(self.xy, self.z if z is None else z,
+                                          self.tri, self.half, self.start, self.items, self.x0,
                                           self.y0, self.cell, self.nx, self.ny, qx, qy)
 
 
@@ -749,7 +749,7 @@ def _surface_z(hard_xy, hard_z, hard_seg, query_xy):
     # algorithms on several threads at once.
     if _spans_an_area(hard_xy):
         surface = _triangulate(np.column_stack([hard_xy, hard_z]), hard_seg, None, False, None)
-        values, _ = _Locator(surface.points, surface.triangles, surface.z)(
+        values, _ = _Locator(surface.points, surface.triangles, surface.halfedges, surface.z)(
             query_xy[:, 0], query_xy[:, 1])
         out[:] = values
     outside = np.isnan(out)
@@ -858,6 +858,10 @@ class RasterPlan(NamedTuple):
     z_bound : float
         No sampled value is larger in magnitude (for a TIN, its largest
         abs(z): linear interpolation stays within its vertices' range).
+    fill : callable(row0, row1, col0, col1) -> ndarray, optional
+        The cells of a window, as ``sample`` gives them at their centres,
+        made another way (a TIN's plan rasterises its triangles: no search
+        per cell).
 
     Examples
     --------
@@ -875,6 +879,7 @@ class RasterPlan(NamedTuple):
     sample: object
     crs: object = None
     z_bound: float = math.inf
+    fill: object = None
 
     @property
     def shape(self):
@@ -888,6 +893,8 @@ class RasterPlan(NamedTuple):
     def window(self, row0, row1, col0=0, col1=None):
         """The sampled values of rows ``row0:row1`` and columns ``col0:col1``."""
         col1 = self.cols if col1 is None else col1
+        if self.fill is not None:
+            return self.fill(row0, row1, col0, col1)
         x = self.x0 + (np.arange(col0, col1) + 0.5) * self.cell_size
         y = self.y0 - (np.arange(row0, row1) + 0.5) * self.cell_size
         cx, cy = np.meshgrid(x, y)
@@ -903,7 +910,8 @@ class RasterPlan(NamedTuple):
         """
         _require_raster_memory(self.rows, self.cols, self.cell_size)
         grid = Raster(np.empty(self.shape), self.x0, self.y0, self.cell_size, self.crs)
-        return sample_raster(grid, self.sample, progress)
+        _fill_by_rows(grid.values, self.window, progress)
+        return grid
 
 
 class Tin(Triangulation):
@@ -943,6 +951,8 @@ class Tin(Triangulation):
         Set by :mod:`geotri.io` when the TIN comes from files.
     """
 
+    # Made on first use (also for a Tin made straight from arrays).
+    _locator = _measures = crs = None
     # All -1 until set (no breakline or ring along any edge): a TIN of points
     # alone would spend 100 bytes a point on them.
     edge_kind = MadeOnFirstUse(lambda t: np.full(t._edge_count, -1, np.int8))
@@ -1026,7 +1036,7 @@ class Tin(Triangulation):
         """
         x, y = np.broadcast_arrays(np.asarray(x, np.float64), np.asarray(y, np.float64))
         if self._locator is None:
-            self._locator = _Locator(self.points, self.triangles, self.z)
+            self._locator = _Locator(self.points, self.triangles, self.halfedges, self.z)
         values, _ = self._locator(x.ravel(), y.ravel(), self.z)
         return values.reshape(x.shape)
 
@@ -1162,7 +1172,8 @@ class Tin(Triangulation):
         # Linear interpolation stays within the vertices' z range.
         z_bound = float(np.abs(self.z).max(initial=0.0))
         return RasterPlan(x0, y0, float(cell_size), rows, cols, self.interpolate,
-                          getattr(self, "crs", None), z_bound)
+                          getattr(self, "crs", None), z_bound,
+                          _Rasterizer(self, x0, y0, float(cell_size), rows, cols))
 
     def volume(self, reference_z=0.0):
         """Cut and fill volumes between the TIN and the plane z = ``reference_z``.
@@ -1253,16 +1264,44 @@ def sample_raster(grid, sample, progress=None):
     between blocks: the memory beyond the grid stays small, and a cancel
     (an exception from ``progress``) acts within a block."""
     rows, cols = grid.values.shape
-    x = grid.x0 + (np.arange(cols) + 0.5) * grid.cell_size
-    step = max(CHUNK_CELLS // cols, 1)
+    plan = RasterPlan(grid.x0, grid.y0, grid.cell_size, rows, cols, sample)
+    _fill_by_rows(grid.values, plan.window, progress)
+    return grid
+
+
+def _fill_by_rows(values, window, progress):
+    rows, cols = values.shape
+    step = max(CHUNK_CELLS // max(cols, 1), 1)
     for r0 in range(0, rows, step):
         if progress is not None:
             progress(r0 / rows, "raster")
         r1 = min(r0 + step, rows)
-        y = grid.y0 - (np.arange(r0, r1) + 0.5) * grid.cell_size
-        cx, cy = np.meshgrid(x, y)
-        grid.values[r0:r1] = sample(cx, cy)
-    return grid
+        values[r0:r1] = window(r0, r1, 0, cols)
+
+
+class _Rasterizer:
+    """The cells of a TIN's grid, window by window, from its triangles
+    (``kernels.rasterize_window``): the values ``Tin.interpolate`` gives at
+    the cell centres, bit for bit.  The triangles are listed by block of
+    cells on the first window."""
+
+    BLOCK = 512
+
+    def __init__(self, tin, x0, y0, cell_size, rows, cols):
+        self.tin, self.grid = tin, (x0, y0, cell_size, rows, cols)
+        self.arrays = None
+
+    def __call__(self, row0, row1, col0, col1):
+        if self.arrays is None:
+            tin = self.tin
+            xy = np.ascontiguousarray(tin.points, dtype=np.float64)
+            tri = np.ascontiguousarray(tin.triangles, dtype=np.int64).ravel()
+            half = np.ascontiguousarray(tin.halfedges, dtype=np.int64)
+            blocks = kernels.triangle_blocks(xy, tri, *self.grid, self.BLOCK)
+            self.arrays = (xy, np.ascontiguousarray(tin.z, dtype=np.float64), tri, half,
+                           *blocks)
+        return kernels.rasterize_window(*self.arrays, *self.grid, self.BLOCK,
+                                        row0, row1, col0, col1)
 
 
 def interval_levels(lo, hi, interval, base=0.0, max_levels=MAX_LEVELS):

@@ -589,6 +589,79 @@ def test_raster_agrees_with_interpolate():
     assert grid.x0 <= pts[:, 0].min() and grid.y0 >= pts[:, 1].max()
 
 
+def _stored_otherwise(tin, seed):
+    """The same TIN with its triangles in another order, each starting at
+    another corner (half-edge twins renumbered to match)."""
+    from geotri.tin import Tin
+    rng = np.random.default_rng(seed)
+    m = len(tin.triangles)
+    position, turn = rng.permutation(m), rng.integers(0, 3, m)
+    e = np.arange(3 * m)
+    renamed = 3 * position[e // 3] + (e % 3 - turn[e // 3]) % 3
+    tri = np.empty(3 * m, np.int64)
+    half = np.full(3 * m, -1, np.int64)
+    tri[renamed] = tin.triangles.ravel()
+    twin = tin.halfedges
+    half[renamed[twin >= 0]] = renamed[twin[twin >= 0]]
+    return Tin(tin.points.copy(), tri, half, z=tin.z.copy())
+
+
+def _exact_value(tin, t, X, Y):
+    from fractions import Fraction as F
+    (ax, ay), (bx, by), (cx, cy) = (map(F, tin.points[v]) for v in tin.triangles[t])
+    X, Y = F(X), F(Y)
+    wa = (bx - X) * (cy - Y) - (by - Y) * (cx - X)
+    wb = (cx - X) * (ay - Y) - (cy - Y) * (ax - X)
+    wc = (ax - X) * (by - Y) - (ay - Y) * (bx - X)
+    za, zb, zc = (F(tin.z[v]) for v in tin.triangles[t])
+    return float((wa * za + wb * zb + wc * zc) / (wa + wb + wc))
+
+
+def test_raster_cells_on_edges_and_vertices_do_not_depend_on_storage():
+    """Cell centres on the vertices and edges of a grid TIN (and inside its
+    squares, on their diagonals) each take the value of the one triangle that
+    owns them, computed from its corners in one order: any storage of the
+    same triangles gives the same bits, the hull's own edges are covered,
+    and each value is the exact interpolation, rounded."""
+    gx, gy = np.meshgrid(np.arange(11.0), np.arange(8.0))
+    rng = np.random.default_rng(3)
+    pts = np.column_stack([gx.ravel(), gy.ravel(), rng.random(gx.size) * 100])
+    tin = build_tin(pts).validate()
+    bounds = (-0.25, -0.25, 10.25, 7.25)     # cells of 0.5: centres on 0, 0.5, 1, ...
+    grid = tin.to_raster(0.5, bounds=bounds)
+    assert grid.values.shape == (15, 21) and not np.isnan(grid.values).any()
+    cx, cy = grid.cell_centres()
+    assert np.array_equal(grid.values, tin.interpolate(cx, cy))
+    at_vertex = (cx == np.round(cx)) & (cy == np.round(cy))
+    assert np.array_equal(grid.values[at_vertex],
+                          pts[(cy[at_vertex] * 11 + cx[at_vertex]).astype(int), 2])
+    for seed in range(4):
+        other = _stored_otherwise(tin, seed).validate()
+        assert np.array_equal(other.to_raster(0.5, bounds=bounds).values, grid.values)
+        assert np.array_equal(other.interpolate(cx, cy), grid.values)
+    _, owner = tin._locator(cx.ravel(), cy.ravel())
+    exact = [_exact_value(tin, t, X, Y) for t, X, Y in zip(owner, cx.ravel(), cy.ravel())]
+    assert np.allclose(grid.values.ravel(), exact, rtol=1e-14, atol=1e-12)
+
+
+def test_raster_of_fine_triangles_matches_interpolate_whatever_the_storage():
+    """Triangles far smaller than a cell mostly hold no cell centre: the
+    rasteriser lists only the others, and still gives every cell the value
+    of interpolate (also for a window of a plan with bounds beyond the TIN),
+    bit for bit, whatever order the triangles and their corners are in."""
+    tin = build_tin(random_points(4000, seed=8)).validate()
+    plan = tin.raster_plan(3.0, bounds=(-20, -20, 130, 110))
+    cx, cy = plan.to_raster().cell_centres()
+    expected = tin.interpolate(cx, cy)
+    assert np.array_equal(plan.window(0, plan.rows), expected, equal_nan=True)
+    assert np.array_equal(plan.window(5, 17, 3, 29), expected[5:17, 3:29], equal_nan=True)
+    assert np.isnan(expected[0]).all() and (~np.isnan(expected)).sum() > 900
+    for seed in range(3):       # each cell's sum in one order, whatever the storage
+        other = _stored_otherwise(tin, seed).validate()
+        assert np.array_equal(other.raster_plan(3.0, bounds=(-20, -20, 130, 110)).window(
+            0, plan.rows), expected, equal_nan=True)
+
+
 def test_raster_is_sampled_in_blocks_and_a_raising_progress_stops_it(monkeypatch, stop_at):
     """#20.3: a cancel (progress raising) acts between blocks of rows."""
     import geotri.tin as tinmod

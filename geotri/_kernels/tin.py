@@ -3,11 +3,15 @@
 * ``triangle_grid`` / ``interpolate_linear``: a uniform grid of buckets over
   the triangles' bounding boxes (each triangle listed in every cell its box
   overlaps), then, per query point, the first candidate triangle that
-  contains it by the exact ``orient2d`` (closed: a point on an edge or a
-  vertex counts).  Works on any triangulation, also clipped, non-convex ones
+  owns it by the exact ``orient2d`` (its inside, its boundary edges and its
+  top and left edges: each point belongs to one triangle).  Works on any triangulation, also clipped, non-convex ones
   with holes, where a walk could get stuck.  Linear interpolation uses the
   barycentric weights; a query exactly at a vertex returns that vertex's z
   unchanged (so a TIN passes through its input points bit for bit).
+* ``triangle_blocks`` / ``rasterize_window``: the same values on a grid of
+  cells, triangle by triangle (each visits the cell centres in its box), a
+  window at a time: time and memory in the triangles plus the cells, with no
+  search per cell.
 * ``contour_level``: marching triangles for one level.  A vertex counts as
   *above* when ``z >= level``, so every triangle has zero or two crossing
   edges and each contour piece runs from the edge going above -> below to
@@ -41,7 +45,7 @@ from .predicates import orient2d
 
 
 @kernel
-def triangle_grid(x, y, tri, x0, y0, cell, nx, ny):
+def triangle_grid(xy, tri, x0, y0, cell, nx, ny):
     """CSR lists of the triangles whose bounding box overlaps each grid cell.
 
     Cell (i, j) covers ``[x0 + i*cell, x0 + (i+1)*cell) x [y0 + j*cell, ...)``;
@@ -50,7 +54,7 @@ def triangle_grid(x, y, tri, x0, y0, cell, nx, ny):
     m = tri.size // 3
     count = np.zeros(nx * ny + 1, np.int64)
     for t in range(m):
-        i0, i1, j0, j1 = _cell_range(x, y, tri, t, x0, y0, cell, nx, ny)
+        i0, i1, j0, j1 = _cell_range(xy, tri, t, x0, y0, cell, nx, ny)
         for j in range(j0, j1 + 1):
             for i in range(i0, i1 + 1):
                 count[j * nx + i + 1] += 1
@@ -58,7 +62,7 @@ def triangle_grid(x, y, tri, x0, y0, cell, nx, ny):
     fill = start[:-1].copy()
     items = np.empty(start[-1], np.int64)
     for t in range(m):
-        i0, i1, j0, j1 = _cell_range(x, y, tri, t, x0, y0, cell, nx, ny)
+        i0, i1, j0, j1 = _cell_range(xy, tri, t, x0, y0, cell, nx, ny)
         for j in range(j0, j1 + 1):
             for i in range(i0, i1 + 1):
                 items[fill[j * nx + i]] = t
@@ -67,12 +71,12 @@ def triangle_grid(x, y, tri, x0, y0, cell, nx, ny):
 
 
 @kernel
-def _cell_range(x, y, tri, t, x0, y0, cell, nx, ny):
+def _cell_range(xy, tri, t, x0, y0, cell, nx, ny):
     a, b, c = tri[3 * t], tri[3 * t + 1], tri[3 * t + 2]
-    i0 = _clamp(int((min(x[a], x[b], x[c]) - x0) / cell), nx)
-    i1 = _clamp(int((max(x[a], x[b], x[c]) - x0) / cell), nx)
-    j0 = _clamp(int((min(y[a], y[b], y[c]) - y0) / cell), ny)
-    j1 = _clamp(int((max(y[a], y[b], y[c]) - y0) / cell), ny)
+    i0 = _clamp(int((min(xy[a, 0], xy[b, 0], xy[c, 0]) - x0) / cell), nx)
+    i1 = _clamp(int((max(xy[a, 0], xy[b, 0], xy[c, 0]) - x0) / cell), nx)
+    j0 = _clamp(int((min(xy[a, 1], xy[b, 1], xy[c, 1]) - y0) / cell), ny)
+    j1 = _clamp(int((max(xy[a, 1], xy[b, 1], xy[c, 1]) - y0) / cell), ny)
     return i0, i1, j0, j1
 
 
@@ -82,10 +86,11 @@ def _clamp(i, n):
 
 
 @kernel
-def interpolate_linear(x, y, z, tri, start, items, x0, y0, cell, nx, ny, qx, qy):
+def interpolate_linear(xy, z, tri, half, start, items, x0, y0, cell, nx, ny, qx, qy):
     """Linear interpolation of ``z`` at each query point; NaN outside.
 
-    Returns ``(values, triangle)``: the containing triangle (-1 outside).
+    Returns ``(values, triangle)``: the triangle that owns the point
+    (``_value_in``; -1 outside).
     """
     n = qx.size
     out = np.full(n, np.nan)
@@ -97,7 +102,7 @@ def interpolate_linear(x, y, z, tri, start, items, x0, y0, cell, nx, ny, qx, qy)
         c = _clamp(int((Y - y0) / cell), ny) * nx + _clamp(int((X - x0) / cell), nx)
         for s in range(start[c], start[c + 1]):
             t = items[s]
-            value = _value_in(x, y, z, tri, t, X, Y)
+            value = _value_in(xy, z, tri, half, t, X, Y)
             if value == value:
                 out[k] = value
                 where[k] = t
@@ -106,16 +111,30 @@ def interpolate_linear(x, y, z, tri, start, items, x0, y0, cell, nx, ny, qx, qy)
 
 
 @kernel
-def _value_in(x, y, z, tri, t, X, Y):
-    """z at (X, Y) if the closed triangle ``t`` contains it, else NaN."""
-    a, b, c = tri[3 * t], tri[3 * t + 1], tri[3 * t + 2]
-    if (X < min(x[a], x[b], x[c]) or X > max(x[a], x[b], x[c])
-            or Y < min(y[a], y[b], y[c]) or Y > max(y[a], y[b], y[c])):
+def _value_in(xy, z, tri, half, t, X, Y):
+    """z at (X, Y) if triangle ``t`` owns that point, else NaN.
+
+    A triangle owns its interior and, of its boundary, the points of the
+    edges no other triangle has (``half`` -1) and of its top and left edges
+    (a point on a shared edge, or at a shared vertex, then belongs to
+    exactly one triangle, as in GPU rasterisation).  The value is computed
+    from the corners taken from the lowest (x, y) one on, so it does not
+    depend on how the triangle is stored either: the same points give the
+    same bits in any triangulation that holds the triangle.
+    """
+    e = 3 * t
+    a, b, c = tri[e], tri[e + 1], tri[e + 2]
+    if (X < min(xy[a, 0], xy[b, 0], xy[c, 0]) or X > max(xy[a, 0], xy[b, 0], xy[c, 0])
+            or Y < min(xy[a, 1], xy[b, 1], xy[c, 1]) or Y > max(xy[a, 1], xy[b, 1], xy[c, 1])):
         return np.nan
-    sa = orient2d(x[b], y[b], x[c], y[c], X, Y)    # weight of a
-    sb = orient2d(x[c], y[c], x[a], y[a], X, Y)
-    sc = orient2d(x[a], y[a], x[b], y[b], X, Y)
+    sa = orient2d(xy[b, 0], xy[b, 1], xy[c, 0], xy[c, 1], X, Y)    # edge e + 1; weight of a
+    sb = orient2d(xy[c, 0], xy[c, 1], xy[a, 0], xy[a, 1], X, Y)    # edge e + 2
+    sc = orient2d(xy[a, 0], xy[a, 1], xy[b, 0], xy[b, 1], X, Y)    # edge e
     if sa < 0 or sb < 0 or sc < 0:
+        return np.nan
+    if ((sa == 0 and not _owns_edge(xy, half, e + 1, b, c))
+            or (sb == 0 and not _owns_edge(xy, half, e + 2, c, a))
+            or (sc == 0 and not _owns_edge(xy, half, e, a, b))):
         return np.nan
     # Exactly at a vertex: that vertex's own z, not a rounded weighted sum.
     if sb == 0 and sc == 0:
@@ -124,15 +143,129 @@ def _value_in(x, y, z, tri, t, X, Y):
         return z[b]
     if sa == 0 and sb == 0:
         return z[c]
+    if _before(xy, b, a) and _before(xy, b, c):
+        a, b, c = b, c, a
+    elif _before(xy, c, a) and _before(xy, c, b):
+        a, b, c = c, a, b
     # Weights from coordinates relative to the point: small numbers, little
     # cancellation; the exact signs above only decided containment.
-    wa = max(_cross(x[b] - X, y[b] - Y, x[c] - X, y[c] - Y), 0.0)
-    wb = max(_cross(x[c] - X, y[c] - Y, x[a] - X, y[a] - Y), 0.0)
-    wc = max(_cross(x[a] - X, y[a] - Y, x[b] - X, y[b] - Y), 0.0)
+    wa = max(_cross(xy[b, 0] - X, xy[b, 1] - Y, xy[c, 0] - X, xy[c, 1] - Y), 0.0)
+    wb = max(_cross(xy[c, 0] - X, xy[c, 1] - Y, xy[a, 0] - X, xy[a, 1] - Y), 0.0)
+    wc = max(_cross(xy[a, 0] - X, xy[a, 1] - Y, xy[b, 0] - X, xy[b, 1] - Y), 0.0)
     total = wa + wb + wc
     if total <= 0.0:
         return (z[a] + z[b] + z[c]) / 3.0
     return (wa * z[a] + wb * z[b] + wc * z[c]) / total
+
+
+@kernel
+def _owns_edge(xy, half, e, a, b):
+    """Does the triangle of half-edge ``e`` (a -> b, counter-clockwise) own
+    the points on it?  Yes on the boundary; else if it is a left edge (going
+    down) or a top edge (going left): the twin, reversed, is neither."""
+    return half[e] < 0 or xy[b, 1] < xy[a, 1] or (xy[b, 1] == xy[a, 1] and xy[b, 0] < xy[a, 0])
+
+
+@kernel
+def _before(xy, i, j):
+    return xy[i, 0] < xy[j, 0] or (xy[i, 0] == xy[j, 0] and xy[i, 1] < xy[j, 1])
+
+
+@kernel
+def triangle_blocks(xy, tri, x0, y0, size, rows, cols, block):
+    """CSR lists of the triangles with cell centres in their bounding boxes,
+    by the ``block`` x ``block`` blocks of a grid of cells (west edge ``x0``,
+    north edge ``y0``, cell ``size``) those cells fall in: returns
+    ``(start, items)``, block ``(i // block) * across + j // block`` for
+    cell (row i, column j).  A triangle smaller than a cell mostly has none,
+    and is not listed at all."""
+    down, across = (rows + block - 1) // block, (cols + block - 1) // block
+    count = np.zeros(down * across + 1, np.int64)
+    listed = np.empty(tri.size // 3, np.int64)
+    n = 0
+    for t in range(tri.size // 3):
+        r0, r1, c0, c1 = _cells_of(xy, tri, t, x0, y0, size, rows, cols)
+        if r0 <= r1 and c0 <= c1:
+            listed[n] = t
+            n += 1
+            for br in range(r0 // block, r1 // block + 1):
+                for bc in range(c0 // block, c1 // block + 1):
+                    count[br * across + bc + 1] += 1
+    start = np.cumsum(count)
+    fill = start[:-1].copy()
+    items = np.empty(start[-1], np.int64)
+    for t in listed[:n]:
+        r0, r1, c0, c1 = _cells_of(xy, tri, t, x0, y0, size, rows, cols)
+        for br in range(r0 // block, r1 // block + 1):
+            for bc in range(c0 // block, c1 // block + 1):
+                items[fill[br * across + bc]] = t
+                fill[br * across + bc] += 1
+    return start, items
+
+
+@kernel
+def _cells_of(xy, tri, t, x0, y0, size, rows, cols):
+    """Rows r0..r1 and columns c0..c1 (inclusive; empty when r0 > r1 or
+    c0 > c1) of the cells whose centres lie in triangle t's bounding box,
+    the centres computed as ``rasterize_window`` computes them."""
+    a, b, c = tri[3 * t], tri[3 * t + 1], tri[3 * t + 2]
+    xmin, xmax = min(xy[a, 0], xy[b, 0], xy[c, 0]), max(xy[a, 0], xy[b, 0], xy[c, 0])
+    ymin, ymax = min(xy[a, 1], xy[b, 1], xy[c, 1]), max(xy[a, 1], xy[b, 1], xy[c, 1])
+    # From a floating-point guess, a step or two to the exact first/last.
+    c0 = max(_grid_index((xmin - x0) / size - 0.5, cols), 0)
+    while c0 < cols and x0 + (c0 + 0.5) * size < xmin:
+        c0 += 1
+    while c0 > 0 and x0 + (c0 - 0.5) * size >= xmin:
+        c0 -= 1
+    c1 = min(_grid_index((xmax - x0) / size - 0.5, cols), cols - 1)
+    while c1 >= 0 and x0 + (c1 + 0.5) * size > xmax:
+        c1 -= 1
+    while c1 < cols - 1 and x0 + (c1 + 1.5) * size <= xmax:
+        c1 += 1
+    r0 = max(_grid_index((y0 - ymax) / size - 0.5, rows), 0)
+    while r0 < rows and y0 - (r0 + 0.5) * size > ymax:
+        r0 += 1
+    while r0 > 0 and y0 - (r0 - 0.5) * size <= ymax:
+        r0 -= 1
+    r1 = min(_grid_index((y0 - ymin) / size - 0.5, rows), rows - 1)
+    while r1 >= 0 and y0 - (r1 + 0.5) * size < ymin:
+        r1 -= 1
+    while r1 < rows - 1 and y0 - (r1 + 1.5) * size >= ymin:
+        r1 += 1
+    return r0, r1, c0, c1
+
+
+@kernel
+def _grid_index(f, n):
+    """floor(f), kept within -2..n + 1 (f may be far outside the grid)."""
+    return int(math.floor(min(max(f, -2.0), n + 1.0)))
+
+
+@kernel
+def rasterize_window(xy, z, tri, half, start, items, x0, y0, size, rows, cols, block,
+                     row0, row1, col0, col1):
+    """The cells (rows row0:row1, columns col0:col1) of the grid of
+    ``triangle_blocks``: each the z of the triangle that owns its centre
+    (``_value_in``, as ``interpolate_linear`` gives it), NaN where none does."""
+    out = np.full((row1 - row0, col1 - col0), np.nan)
+    across = (cols + block - 1) // block
+    for br in range(row0 // block, (row1 - 1) // block + 1):
+        for bc in range(col0 // block, (col1 - 1) // block + 1):
+            # Each triangle is listed in every block it touches: within a
+            # block, only that block's cells, so no cell is done twice.
+            lo_r, hi_r = max(row0, br * block), min(row1, (br + 1) * block) - 1
+            lo_c, hi_c = max(col0, bc * block), min(col1, (bc + 1) * block) - 1
+            b = br * across + bc
+            for s in range(start[b], start[b + 1]):
+                t = items[s]
+                r0, r1, c0, c1 = _cells_of(xy, tri, t, x0, y0, size, rows, cols)
+                for r in range(max(r0, lo_r), min(r1, hi_r) + 1):
+                    Y = y0 - (r + 0.5) * size
+                    for c in range(max(c0, lo_c), min(c1, hi_c) + 1):
+                        value = _value_in(xy, z, tri, half, t, x0 + (c + 0.5) * size, Y)
+                        if value == value:
+                            out[r - row0, c - col0] = value
+    return out
 
 
 @kernel

@@ -78,7 +78,7 @@ def is_las_path(path):
 
 
 def read_las(path, *, classes=None, returns=None, bounds=None, chunk_size=_CHUNK_POINTS,
-             progress=None, with_crs=True):
+             progress=None, with_crs=True, attributes=True):
     """Read the points of a LAS/LAZ/COPC file, filtered chunk by chunk.
 
     Parameters
@@ -99,6 +99,9 @@ def read_las(path, *, classes=None, returns=None, bounds=None, chunk_size=_CHUNK
         False leaves ``crs`` None without parsing it (pyproj is not used):
         for callers that read it with :func:`crs_text`, as the QGIS plugin
         does.
+    attributes : bool
+        False reads xyz only, leaving ``attributes`` empty (a fifth faster:
+        a TIN does not keep them).
 
     Returns
     -------
@@ -126,13 +129,14 @@ def read_las(path, *, classes=None, returns=None, bounds=None, chunk_size=_CHUNK
     path = os.fspath(path)
     xy, z, fid, attributes, crs = read_las_arrays(path, classes=classes, returns=returns,
                                                   bounds=bounds, chunk_size=chunk_size,
-                                                  progress=progress, with_crs=with_crs)
+                                                  progress=progress, with_crs=with_crs,
+                                                  attributes=attributes)
     return PointLayer(xy, z, crs, fid, os.path.basename(path), path, attributes=attributes,
                       kind="las")
 
 
 def read_las_arrays(path, *, classes=None, returns=None, bounds=None,
-                    chunk_size=_CHUNK_POINTS, progress=None, with_crs=True):
+                    chunk_size=_CHUNK_POINTS, progress=None, with_crs=True, attributes=True):
     """:func:`read_las` as plain arrays: ``(xy (n, 2), z (n,), fid (n,), attributes, crs)``.
 
     It needs neither fiona nor (with ``with_crs=False``) pyproj: the QGIS
@@ -153,7 +157,8 @@ def read_las_arrays(path, *, classes=None, returns=None, bounds=None,
     parts, total, seen = [], header.point_count, 0
     with _open(path, header) as reader:
         crs = _crs(reader.header, path) if with_crs else None
-        names = [n for n in _ATTRIBUTES if n in reader.header.point_format.dimension_names]
+        names = [n for n in _ATTRIBUTES
+                 if attributes and n in reader.header.point_format.dimension_names]
         for chunk in _chunks(reader, path, chunk_size):
             parts.append(_kept_part(chunk, keep, seen, names))
             seen += len(chunk)

@@ -145,7 +145,7 @@ class LayerInfo:
 
 
 def read_points(path, layer=None, z_field=None, *, classes=None, returns=None, bounds=None,
-                progress=None):
+                progress=None, attributes=True):
     """Read the points of one layer of a vector file, or of a LAS/LAZ point cloud.
 
     Parameters
@@ -172,6 +172,9 @@ def read_points(path, layer=None, z_field=None, *, classes=None, returns=None, b
     progress : callable(fraction, message), optional
         Point clouds only: called after each chunk read; an exception it
         raises (a cancel) stops the reading.
+    attributes : bool
+        Point clouds only: False reads xyz only (faster; ``attributes``
+        is then empty).
 
     Returns
     -------
@@ -207,7 +210,7 @@ def read_points(path, layer=None, z_field=None, *, classes=None, returns=None, b
                 raise InputError(f"{path}: a LAS/LAZ file holds one point cloud with its own "
                                  f"z; {option}= does not apply to it")
         return read_las(path, classes=classes, returns=returns, bounds=bounds,
-                        progress=progress)
+                        progress=progress, attributes=attributes)
     for option, value in (("classes", classes), ("returns", returns)):
         if value is not None:
             raise InputError(f"{path}: {option}= applies to LAS/LAZ point clouds only, "

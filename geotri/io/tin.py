@@ -91,7 +91,7 @@ def read_tin_inputs(points, *, z_field=None, breaklines=(), soft_breaklines=(), 
     assumed = as_crs(assume_crs, "--crs")
     point_spec = parse_layer_spec(points, z_field)
     raw = read_points(point_spec.path, point_spec.layer, point_spec.z_field,
-                      classes=classes, returns=returns, progress=progress)
+                      classes=classes, returns=returns, progress=progress, attributes=False)
     if raw.z is None:
         raise InputError(f"{raw.where}: the points have no z (2D "
                          "geometries) and no z field was given (--z-field / zfield=)")
