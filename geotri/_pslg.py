@@ -19,7 +19,7 @@ import numpy as np
 import shapely
 
 from ._kernels import deferred
-from ._validate import as_real_array, require_in_range
+from ._validate import as_real_array, column_bounds, require_in_range
 from .errors import GeotriWarning, InputError
 
 _snap = deferred("snap")
@@ -337,8 +337,8 @@ def _number(centre):
 
 
 def _snap_rows(xy, centre, tolerance):
-    lo = xy.min(axis=0)
-    span = float((xy.max(axis=0) - lo).max())
+    lo, hi = column_bounds(xy)
+    span = float((hi - lo).max())
     if span / tolerance > 2.0 ** 52:
         raise InputError(f"tolerance {tolerance!r} is below the float64 resolution of "
                          f"coordinates spanning {span!r}")

@@ -44,6 +44,7 @@ them to files is :mod:`geotri.io`'s job.
 from __future__ import annotations
 
 import math
+import threading
 import warnings
 from dataclasses import dataclass
 from typing import NamedTuple
@@ -52,12 +53,13 @@ import numpy as np
 import shapely
 
 from . import _memory, _pslg
+from ._parallel import each_slice
 from ._kernels import deferred
 from .constrained import triangulate
 from .predicates import orient2d
 from .refine import refine as refine_mesh
 from ._options import CROSSING_RULES
-from ._validate import as_points, as_values
+from ._validate import as_points, as_values, column_bounds
 from .errors import DegenerateInputError, GeotriError, GeotriWarning, InputError
 from .triangulation import MadeOnFirstUse, Triangulation
 
@@ -700,6 +702,9 @@ def _conflict_message(rule, what, reports):
 
 # --- the surface used for soft vertices ----------------------------------------
 
+_LOCATING = threading.Lock()
+
+
 class _Locator:
     """Linear interpolation on a triangulation (grid of triangle buckets)."""
 
@@ -709,8 +714,7 @@ class _Locator:
         self.tri = np.ascontiguousarray(np.asarray(triangles, np.int64).ravel())
         self.half = np.ascontiguousarray(halfedges, dtype=np.int64)
         m = max(len(self.tri) // 3, 1)
-        lo = points.min(axis=0) if len(points) else np.zeros(2)
-        hi = points.max(axis=0) if len(points) else np.ones(2)
+        lo, hi = column_bounds(points) if len(points) else (np.zeros(2), np.ones(2))
         span = np.maximum(hi - lo, 1e-300)
         # About four triangles per cell: a query tests a handful of them, and
         # each triangle's box overlaps few cells.  (At one a cell the lists
@@ -986,7 +990,11 @@ class Tin(Triangulation):
             x = np.ascontiguousarray(self.points[:, 0])
             y = np.ascontiguousarray(self.points[:, 1])
             z = np.ascontiguousarray(self.z, dtype=np.float64)
-            self._measures = TriangleMeasures(*kernels.triangle_measures(x, y, z, self._tri))
+            m = len(self._tri) // 3
+            measures = TriangleMeasures(*(np.empty(m) for _ in TriangleMeasures._fields))
+            each_slice(lambda t0, t1: kernels.triangle_measures(x, y, z, self._tri, t0, t1,
+                                                                *measures), m)
+            self._measures = measures
         return self._measures
 
     @property
@@ -1035,8 +1043,9 @@ class Tin(Triangulation):
         [3.0, 4.0, nan]
         """
         x, y = np.broadcast_arrays(np.asarray(x, np.float64), np.asarray(y, np.float64))
-        if self._locator is None:
-            self._locator = _Locator(self.points, self.triangles, self.halfedges, self.z)
+        with _LOCATING:          # once, also when raster windows are sampled on threads
+            if self._locator is None:
+                self._locator = _Locator(self.points, self.triangles, self.halfedges, self.z)
         values, _ = self._locator(x.ravel(), y.ravel(), self.z)
         return values.reshape(x.shape)
 
@@ -1164,7 +1173,7 @@ class Tin(Triangulation):
         ((2, 2), True)
         """
         if bounds is None:
-            lo, hi = self.points.min(axis=0), self.points.max(axis=0)
+            lo, hi = column_bounds(self.points)
             bounds, snap = (lo[0], lo[1], hi[0], hi[1]), True
         else:
             snap = False
@@ -1290,18 +1299,22 @@ class _Rasterizer:
     def __init__(self, tin, x0, y0, cell_size, rows, cols):
         self.tin, self.grid = tin, (x0, y0, cell_size, rows, cols)
         self.arrays = None
+        self.listing = threading.Lock()         # windows are sampled on threads
 
     def __call__(self, row0, row1, col0, col1):
-        if self.arrays is None:
-            tin = self.tin
-            xy = np.ascontiguousarray(tin.points, dtype=np.float64)
-            tri = np.ascontiguousarray(tin.triangles, dtype=np.int64).ravel()
-            half = np.ascontiguousarray(tin.halfedges, dtype=np.int64)
-            blocks = kernels.triangle_blocks(xy, tri, *self.grid, self.BLOCK)
-            self.arrays = (xy, np.ascontiguousarray(tin.z, dtype=np.float64), tri, half,
-                           *blocks)
+        with self.listing:
+            if self.arrays is None:
+                self.arrays = self._listed()
         return kernels.rasterize_window(*self.arrays, *self.grid, self.BLOCK,
                                         row0, row1, col0, col1)
+
+    def _listed(self):
+        tin = self.tin
+        xy = np.ascontiguousarray(tin.points, dtype=np.float64)
+        tri = np.ascontiguousarray(tin.triangles, dtype=np.int64).ravel()
+        half = np.ascontiguousarray(tin.halfedges, dtype=np.int64)
+        blocks = kernels.triangle_blocks(xy, tri, *self.grid, self.BLOCK)
+        return (xy, np.ascontiguousarray(tin.z, dtype=np.float64), tri, half, *blocks)
 
 
 def interval_levels(lo, hi, interval, base=0.0, max_levels=MAX_LEVELS):

@@ -151,6 +151,38 @@ def test_2dm_mesh_round_trip(files):
     assert np.array_equal(cells - 1, tin.triangles)
 
 
+def test_2dm_numbers_read_back_exactly_and_short(tmp_path):
+    """Coordinates of every kind (centimetre LiDAR, random doubles of 17
+    digits, tiny, huge, negative, beyond 2**53, -0.0) read back bit for bit;
+    centimetre ones are written as they were measured (``500123.45``), the
+    others as Python's shortest repr would write them.  Material and node
+    ids are exact past a million lines (a second block of lines)."""
+    from geotri.tin import build_tin
+    from geotri.io import write as writer
+    rng = np.random.default_rng(5)
+    xy = rng.random((3000, 2)) * 1000 + [500000, 5000000]
+    xy[:1500] = np.round(xy[:1500], 2)
+    z = rng.normal(0, 50, 3000)
+    z[:4] = [-0.0, 1e-20, -3.5e300, 2.0 ** 60 + 1024]
+    tin = build_tin(np.column_stack([xy, z])).validate()
+    lines = Path(write_2dm(tmp_path / "t.2dm", tin)).read_text().splitlines()
+    nodes = [l.split() for l in lines if l.startswith("ND")]
+    assert [int(l[1]) for l in nodes] == list(range(1, 3001))
+    values = np.array([[float(v) for v in l[2:]] for l in nodes])
+    assert np.array_equal(values, np.column_stack([tin.points, tin.z]))
+    assert all(len(text) <= len(repr(float(v)))
+               for l, row in zip(nodes, values) for text, v in zip(l[2:], row))
+    measured = [f"{v:.2f}".rstrip("0").rstrip(".") for v in xy[:1500, 0]]
+    assert [l[2] for l in nodes[:1500]] == measured
+    cells = [l.split() for l in lines if l.startswith("E3T")]
+    assert [int(l[1]) for l in cells] == list(range(1, len(tin.triangles) + 1))
+    assert np.array_equal(np.array([[int(v) for v in l[2:5]] for l in cells]) - 1,
+                          tin.triangles)
+    big = writer._number_lines(b"E3T", 1_048_577, np.array([[2 ** 40, -7, 0, 3]]),
+                               np.empty((1, 0)))
+    assert big.tobytes() == b"E3T 1048577 1099511627776 -7 0 3\n"
+
+
 def test_geotiff_round_trip(files):
     rasterio = pytest.importorskip("rasterio")
     tin = build_tin_from_files(files["points"]).validate()

@@ -375,18 +375,16 @@ def peel_long_edges(x, y, tri, half, fixed, max_edge):
 
 
 @kernel
-def triangle_measures(x, y, z, tri):
-    """Per triangle: area, slope, aspect and smallest angle (all angles in degrees).
+def triangle_measures(x, y, z, tri, t0, t1, area, slope, aspect, min_angle):
+    """Per triangle t0 <= t < t1, into the four arrays: area, slope, aspect
+    and smallest angle (all angles in degrees).
 
     Slope is the angle of the triangle's plane from horizontal; aspect the
     down-slope direction clockwise from +y (grid north), NaN when flat.
     The smallest angle is atan2(|cross|, dot) at each corner, which stays
     accurate for needles where an arccos of a cosine near 1 would not.
     """
-    m = len(tri) // 3
-    area, slope = np.empty(m), np.empty(m)
-    aspect, min_angle = np.empty(m), np.empty(m)
-    for t in range(m):
+    for t in range(t0, t1):
         a, b, c = tri[3 * t], tri[3 * t + 1], tri[3 * t + 2]
         ux, uy, uz = x[b] - x[a], y[b] - y[a], z[b] - z[a]
         vx, vy, vz = x[c] - x[a], y[c] - y[a], z[c] - z[a]
@@ -405,7 +403,6 @@ def triangle_measures(x, y, z, tri):
         smallest = min(_angle(ux, uy, vx, vy), _angle(wx, wy, -ux, -uy),
                        _angle(-vx, -vy, -wx, -wy))
         min_angle[t] = math.degrees(smallest)
-    return area, slope, aspect, min_angle
 
 
 @kernel

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from geotri._validate import column_bounds
 from geotri.errors import InputError
 
 __all__ = ["LAS_SUFFIXES", "RETURN_CHOICES", "LasInfo", "is_las_path", "read_las",
@@ -224,7 +225,8 @@ def las_info(path, *, chunk_size=_CHUNK_POINTS):
             xyz = np.column_stack([np.asarray(chunk.x, np.float64),
                                    np.asarray(chunk.y, np.float64),
                                    np.asarray(chunk.z, np.float64)])
-            lo, hi = np.minimum(lo, xyz.min(axis=0)), np.maximum(hi, xyz.max(axis=0))
+            part_lo, part_hi = column_bounds(xyz)
+            lo, hi = np.minimum(lo, part_lo), np.maximum(hi, part_hi)
             counts += np.bincount(np.asarray(chunk.classification), minlength=256)
     count = int(counts.sum())
     bounds = (*lo.tolist(), *hi.tolist()) if count else None
@@ -451,10 +453,15 @@ class _HeaderCheck:
 
 
 def _open(path, header):
-    """laspy's reader of a checked file (LAZ through lazrs)."""
+    """laspy's reader of a checked file (LAZ through lazrs, its chunks of points
+    decompressed on every core)."""
     import laspy
 
-    backend = laspy.LazBackend.Lazrs if header.compressed else None
+    backend = None
+    if header.compressed:
+        backend = laspy.LazBackend.LazrsParallel
+        if not backend.is_available():
+            backend = laspy.LazBackend.Lazrs
     with _laspy_errors(path):
         return laspy.open(path, laz_backend=backend)
 

@@ -17,6 +17,7 @@ import pyproj
 import shapely
 
 from geotri._memory import format_bytes
+from geotri._validate import column_bounds
 from geotri.errors import InputError
 from geotri.io.read import LINES, POLYGONS, read_features, read_points
 from geotri.io.reproject import as_crs, project_features, project_layer
@@ -215,7 +216,8 @@ def raster_plan_in_crs(tin, cell_size, output_crs=None):
     target = as_crs(output_crs, "output CRS")
     if target is None or target == tin.crs:
         return tin.raster_plan(cell_size)
-    bounds = _bounds_in(tin.crs, target, *tin.points.min(axis=0), *tin.points.max(axis=0))
+    lo, hi = column_bounds(tin.points)
+    bounds = _bounds_in(tin.crs, target, *lo, *hi)
     x0, y0, rows, cols = raster_layout(bounds, cell_size, snap=True)
     backward = pyproj.Transformer.from_crs(target, tin.crs, always_xy=True)
 
@@ -287,8 +289,8 @@ def check_raster_size(inputs, cell_size, output_crs=None, *, path=None, cog=Fals
 
 def _inputs_extent(inputs):
     """(lower-left, upper-right) of the vertices a TIN of ``inputs`` can have."""
-    xy = [np.asarray(inputs.points.xy, float).reshape(-1, 2)]
+    parts = [np.asarray(inputs.points.xy, float).reshape(-1, 2)]
     for layer in (*inputs.breaklines, *inputs.soft_breaklines, *inputs.boundary):
-        xy.append(shapely.get_coordinates(layer.geometries))
-    xy = np.concatenate(xy)
-    return xy.min(axis=0), xy.max(axis=0)
+        parts.append(shapely.get_coordinates(layer.geometries))
+    bounds = [column_bounds(xy) for xy in parts if len(xy)]
+    return (np.min([lo for lo, _ in bounds], axis=0), np.max([hi for _, hi in bounds], axis=0))

@@ -19,6 +19,9 @@ from typing import NamedTuple
 import fiona
 import numpy as np
 
+from geotri._kernels import deferred
+from geotri._parallel import in_order
+from geotri._validate import column_bounds
 from geotri.errors import GeotriError, GeotriWarning, InputError
 from geotri.io.outputs import (SHAPEFILE_PARTS, atomic_path, check_target,
                                check_writable_folder, gdal_messages, output_set,
@@ -500,7 +503,7 @@ def _extent(drawn, used=None):
     xy = drawn[:, :2] if used is None else drawn[used, :2]
     if len(xy) == 0:
         return None
-    lo, hi = xy.min(axis=0), xy.max(axis=0)
+    lo, hi = column_bounds(xy)
     return (float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1]))
 
 
@@ -914,20 +917,58 @@ def write_2dm(path, tin, overwrite=False, output_crs=None):
     z = np.zeros(len(points)) if tin.z is None else np.asarray(tin.z, dtype=np.float64)
     triangles = np.asarray(tin.triangles, dtype=np.int64)
     material = np.maximum(np.asarray(tin.region, dtype=np.int64) + 1, 0)
+    nodes = np.column_stack([points, z])
     with atomic_path(path, overwrite) as tmp:
         try:
-            with open(tmp, "w", encoding="ascii") as out:
-                out.write("MESH2D\n")
-                nodes = np.column_stack([np.arange(1, len(points) + 1), points, z])
-                # repr-exact coordinates (17 significant digits): a mesh
-                # read back has exactly the TIN's vertices.
-                np.savetxt(out, nodes, fmt=["ND %d", "%.17g", "%.17g", "%.17g"])
-                cells = np.column_stack([np.arange(1, len(triangles) + 1), triangles + 1,
-                                         material])
-                np.savetxt(out, cells, fmt="E3T %d %d %d %d %d")
+            with open(tmp, "wb") as out:
+                out.write(b"MESH2D\n")
+                # Coordinates that read back exactly: a mesh read back has the
+                # TIN's vertices bit for bit.
+                for text in in_order(lambda start: _node_lines(nodes, start),
+                                     range(0, len(nodes), _TEXT_ROWS)):
+                    out.write(text)
+                for text in in_order(lambda start: _cell_lines(triangles, material, start),
+                                     range(0, len(triangles), _TEXT_ROWS)):
+                    out.write(text)
         except OSError as exc:
             raise write_failure(path, exc) from exc
     return path
+
+
+_TEXT_ROWS = 1 << 20        # lines of a mesh file formatted at a time
+text_kernels = deferred("text")
+
+
+def _node_lines(nodes, start):
+    part = nodes[start:start + _TEXT_ROWS]
+    return _number_lines(b"ND", start + 1, np.empty((len(part), 0), np.int64), part)
+
+
+def _cell_lines(triangles, material, start):
+    stop = start + _TEXT_ROWS
+    cells = np.column_stack([triangles[start:stop] + 1, material[start:stop]])
+    return _number_lines(b"E3T", start + 1, cells, np.empty((len(cells), 0)))
+
+
+def _number_lines(prefix, first_id, ints, floats):
+    """The bytes of lines ``prefix id ints... floats...`` (ids from `first_id`),
+    floats in the shortest text that reads back as them
+    (``geotri._kernels.text``)."""
+    k, d = text_kernels.short_decimals(np.ascontiguousarray(floats, np.float64).ravel())
+    others = np.flatnonzero(d < 0)
+    if len(others):
+        import pyarrow as pa
+        import pyarrow.compute
+
+        texts = pa.compute.cast(pa.array(floats.ravel()[others]), pa.string())
+        start = np.frombuffer(texts.buffers()[1], np.int32)[texts.offset:][:len(others) + 1]
+        other = np.frombuffer(texts.buffers()[2], np.uint8)
+    else:
+        start, other = np.zeros(1, np.int64), np.zeros(0, np.uint8)
+    return text_kernels.number_lines(np.frombuffer(prefix, np.uint8), first_id,
+                                     np.ascontiguousarray(ints, np.int64),
+                                     k.reshape(floats.shape), d.reshape(floats.shape),
+                                     other, start.astype(np.int64))
 
 
 # GeoTIFF layout: 512 x 512 tiles, DEFLATE with the floating-point predictor
@@ -1088,13 +1129,16 @@ def _write_windows(dst, source, dtype, progress):
     from rasterio.windows import Window
 
     rows, cols = source.shape
-    windows = [(r, c) for r in range(0, rows, RASTER_BLOCK)
-               for c in range(0, cols, _WINDOW_COLUMNS)]
-    for k, (r0, c0) in enumerate(windows):
+    windows = [(r, min(r + RASTER_BLOCK, rows), c, min(c + _WINDOW_COLUMNS, cols))
+               for r in range(0, rows, RASTER_BLOCK) for c in range(0, cols, _WINDOW_COLUMNS)]
+
+    def cells(window):
+        return source.window(*window).astype(dtype, copy=False)
+
+    # The next windows are sampled on the other cores while one is written.
+    for k, ((r0, r1, c0, c1), values) in enumerate(zip(windows, in_order(cells, windows))):
         if progress is not None:
             progress(k / len(windows), "raster")
-        r1, c1 = min(r0 + RASTER_BLOCK, rows), min(c0 + _WINDOW_COLUMNS, cols)
-        values = source.window(r0, r1, c0, c1).astype(dtype, copy=False)
         dst.write(values, 1, window=Window(c0, r0, c1 - c0, r1 - r0))
 
 
