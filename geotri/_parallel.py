@@ -37,9 +37,9 @@ def each_slice(function, n):
 
 
 def in_order(function, items):
-    """``function(item)`` for each item, computed ahead on threads (at most
-    two per core in flight), yielded in order: the caller writes one result
-    while the next are made."""
+    """``function(item)`` for each item, computed ahead on threads (one per
+    core in flight beside the one yielded), yielded in order: the caller
+    writes one result while the next are made."""
     items = list(items)
     workers = min(cores(), len(items))
     if workers <= 1:
@@ -50,7 +50,7 @@ def in_order(function, items):
         try:
             for item in items:
                 pending.append(pool.submit(function, item))
-                if len(pending) > 2 * workers:
+                if len(pending) > workers:
                     yield pending.pop(0).result()
             while pending:
                 yield pending.pop(0).result()

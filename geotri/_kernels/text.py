@@ -76,7 +76,7 @@ def number_lines(prefix, first_id, ints, k, d, other, other_start):
                 j += 1
         out[n] = 10
         n += 1
-    return out[:n]
+    return out[:n].copy()           # not the room for the longest lines
 
 
 @kernel

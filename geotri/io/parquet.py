@@ -78,6 +78,7 @@ def write_batches(path, batches, metadata):
     `metadata` is the ``geo`` dict (:func:`geo_metadata`).  Each batch is
     one row group.
     """
+    import pyarrow as pa
     import pyarrow.parquet as pq
 
     batches = iter(batches)
@@ -90,6 +91,9 @@ def write_batches(path, batches, metadata):
                                             if path != "geometry"]) as writer:
         for batch in itertools.chain([first], batches):
             writer.write_batch(batch.replace_schema_metadata(schema.metadata))
+    # Arrow's allocator keeps what the batches freed (200 MB for 12 M
+    # triangles); the rest of a run needs it more.
+    pa.default_memory_pool().release_unused()
 
 
 def _leaf_columns(schema):

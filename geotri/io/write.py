@@ -917,15 +917,14 @@ def write_2dm(path, tin, overwrite=False, output_crs=None):
     z = np.zeros(len(points)) if tin.z is None else np.asarray(tin.z, dtype=np.float64)
     triangles = np.asarray(tin.triangles, dtype=np.int64)
     material = np.maximum(np.asarray(tin.region, dtype=np.int64) + 1, 0)
-    nodes = np.column_stack([points, z])
     with atomic_path(path, overwrite) as tmp:
         try:
             with open(tmp, "wb") as out:
                 out.write(b"MESH2D\n")
                 # Coordinates that read back exactly: a mesh read back has the
                 # TIN's vertices bit for bit.
-                for text in in_order(lambda start: _node_lines(nodes, start),
-                                     range(0, len(nodes), _TEXT_ROWS)):
+                for text in in_order(lambda start: _node_lines(points, z, start),
+                                     range(0, len(points), _TEXT_ROWS)):
                     out.write(text)
                 for text in in_order(lambda start: _cell_lines(triangles, material, start),
                                      range(0, len(triangles), _TEXT_ROWS)):
@@ -935,12 +934,13 @@ def write_2dm(path, tin, overwrite=False, output_crs=None):
     return path
 
 
-_TEXT_ROWS = 1 << 20        # lines of a mesh file formatted at a time
+_TEXT_ROWS = 1 << 18        # lines of a mesh file formatted at a time
 text_kernels = deferred("text")
 
 
-def _node_lines(nodes, start):
-    part = nodes[start:start + _TEXT_ROWS]
+def _node_lines(points, z, start):
+    stop = start + _TEXT_ROWS
+    part = np.column_stack([points[start:stop], z[start:stop]])
     return _number_lines(b"ND", start + 1, np.empty((len(part), 0), np.int64), part)
 
 
