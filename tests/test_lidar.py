@@ -461,6 +461,30 @@ def test_the_readme_lidar_example(tmp_path, capsys):
     assert np.isfinite(values).mean() > 0.8        # the ground's hull covers most of the tile
 
 
+def test_xyz_only_reading_of_a_layered_laz_keeps_the_filters_right(tmp_path):
+    """attributes=False decompresses only xyz, returns and classes of a LAS 1.4
+    LAZ (the layered point formats 6-10): the same points come out as with
+    every field decoded, filtered by class and return alike, and the TIN
+    inputs (read so) build the same TIN."""
+    las = laspy.read(DATA / "test1_4.las")
+    rng = np.random.default_rng(2)
+    las.classification = rng.integers(1, 4, len(las.points))
+    las.intensity = rng.integers(0, 60000, len(las.points))
+    las.write(tmp_path / "layered.laz")
+    path = tmp_path / "layered.laz"
+    for options in ({}, {"classes": [2]}, {"returns": "last"}, {"classes": [1, 3],
+                                                                 "returns": [1]}):
+        whole = read_points(path, **options)
+        lean = read_points(path, attributes=False, **options)
+        assert lean.attributes == {} and len(lean) > 0
+        assert np.array_equal(lean.xy, whole.xy) and np.array_equal(lean.z, whole.z)
+        assert np.array_equal(lean.fid, whole.fid)
+    ground = read_points(path, classes=[2])
+    assert set(ground.attributes["classification"].tolist()) == {2}
+    tin = build_tin_from_files(str(path), classes=[2]).validate()
+    assert len(tin.points) == len(np.unique(ground.xy, axis=0))
+
+
 @pytest.mark.parametrize("version, point_format", [("1.0", 1), ("1.0", 0), ("1.1", 0), ("1.3", 3),
                                                    ("1.4", 6), ("1.4", 8)])
 @pytest.mark.parametrize("suffix", [".las", ".laz"])

@@ -156,7 +156,7 @@ def read_las_arrays(path, *, classes=None, returns=None, bounds=None,
     if chunk_size < 1:
         raise InputError(f"chunk_size must be 1 or more, got {chunk_size}")
     parts, total, seen = [], header.point_count, 0
-    with _open(path, header) as reader:
+    with _open(path, header, xyz_only=not attributes) as reader:
         crs = _crs(reader.header, path) if with_crs else None
         names = [n for n in _ATTRIBUTES
                  if attributes and n in reader.header.point_format.dimension_names]
@@ -452,18 +452,23 @@ class _HeaderCheck:
                        self.point_count, self.compressed)
 
 
-def _open(path, header):
+def _open(path, header, xyz_only=False):
     """laspy's reader of a checked file (LAZ through lazrs, its chunks of points
-    decompressed on every core)."""
+    decompressed on every core).  ``xyz_only``: of a LAS 1.4 layered LAZ
+    (point formats 6-10), only xyz and what the filters read (return numbers,
+    classes) are decompressed; the other fields read as zeros."""
     import laspy
 
-    backend = None
+    backend, options = None, {}
     if header.compressed:
         backend = laspy.LazBackend.LazrsParallel
         if not backend.is_available():
             backend = laspy.LazBackend.Lazrs
+        if xyz_only:
+            d = laspy.DecompressionSelection
+            options["decompression_selection"] = d.XY_RETURNS_CHANNEL | d.Z | d.CLASSIFICATION
     with _laspy_errors(path):
-        return laspy.open(path, laz_backend=backend)
+        return laspy.open(path, laz_backend=backend, **options)
 
 
 def _chunks(reader, path, size):
