@@ -1,0 +1,949 @@
+"""Tiled TINs on Dask whose triangles are exactly those of the single run.
+
+The points' bounding box ``B`` is cut into square tiles on a global grid of
+``tile_size`` (tile ``(i, j)`` owns the half-open rectangle ``R``; the
+border tiles' rectangles reach to infinity outward, so they partition the
+plane).  Each tile is one Dask task that reads the points of its rectangle
+grown by a halo (the closed *window* ``Q``), builds their TIN with
+:func:`geotri.tin.build_tin` (the single run's own code) and keeps the
+triangles it *owns* once it has proved them *final*:
+
+* **Final.**  A local triangle whose closed circumdisk meets no part of
+  ``B`` outside ``Q`` has no unseen point in or on its circle (outside ``B``
+  there are no points), so it is a triangle of the global Delaunay
+  triangulation.  A local hull edge is final when no part of ``B`` outside
+  ``Q`` lies on its outer side or on its line (the closed outer half-plane):
+  then it is an edge of the global hull.  The circle tests run in floating
+  point with a bound of their rounding error added to the radius (so a
+  triangle is declared final only when it surely is); the half-plane tests
+  use the exact ``orient2d``.
+* **Star.**  If every local triangle and hull edge at a vertex ``v`` is
+  final, the local triangles around ``v`` are its global star: they cover a
+  full turn around ``v`` (or the angle between its two hull edges, which are
+  global hull edges) with global triangles, which cannot overlap the others.
+* **Owned.**  A triangle belongs to the tile whose rectangle holds its
+  lexicographically smallest vertex (by x, then y; exact, unlike a
+  centroid).  So each triangle has exactly one owner, and the owner holds the
+  global star of that vertex once the stars of all its vertices in ``R``
+  are final.  Until then the window grows to cover the circumdisks (and
+  outer half-planes) of what is not final, clipped to ``B``; at ``Q = B``
+  everything is final.  The grown windows are reported as retries.
+
+Identity: a triangle is reported as three *source ids*: the row of each
+vertex's first point in the input (an array), or ``file * 2**40 + row`` for
+files (``row``: the point's index in its LAS file, or its position in the
+vector layer as read).  Exact duplicate points become one vertex as in the
+single run: all copies of an xy fall in the same windows, and each window's
+points are handed to ``build_tin`` in source-id order, so the first row and
+the ``merge_z`` value (summed in that order) are the single run's.
+
+Cocircular points (grids) have several Delaunay triangulations; tiles agree
+with each other and with the single run only if the kernel breaks such
+ties by a rule that does not depend on the input order or subset.
+
+Dask stays at the edge: :func:`tile_triangles` is a plain function on arrays
+that tests call without a cluster; :func:`build_tin` maps it over the tiles.
+``import geotri`` does not import dask.
+"""
+from __future__ import annotations
+
+import math
+import os
+import shutil
+import time
+import uuid
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .errors import DegenerateInputError, GeotriError, InputError
+
+__all__ = ["TileGrid", "TileResult", "TiledTin", "build_tin", "tile_triangles",
+           "read_triangles", "read_triangulation", "array_reader", "FILE_ID_SHIFT"]
+
+#: Source ids of file inputs: ``file * 2**FILE_ID_SHIFT + row``.
+FILE_ID_SHIFT = 40
+_EPS = np.finfo(np.float64).eps
+# Safety factor on the rounding bound of a circumcircle (its derivation is
+# loose by design: a too large margin only costs a wider window).
+_ROUNDING_SAFETY = 64.0
+# Windows grown before a tile falls back to the whole bounding box.
+_MAX_ATTEMPTS = 12
+# Beyond B, a read window reaches this far (points there are an error).
+_FAR = 1e300
+
+
+# --- the grid ----------------------------------------------------------------
+
+@dataclass(frozen=True)
+class TileGrid:
+    """Square tiles of ``size`` on the global grid ``origin + k * size``.
+
+    ``bounds`` is ``B``, a closed rectangle holding every point.  Tile
+    ``(i, j)`` owns ``[xs[i], xs[i+1]) x [ys[j], ys[j+1])``; the first and
+    last tiles of a row or column reach to infinity outward.
+
+    Examples
+    --------
+    >>> grid = TileGrid.covering((10.0, 0.0, 25.0, 5.0), 10.0)
+    >>> grid.shape, grid.owner_of(np.array([[12.0, 1.0], [20.0, 4.9]])).tolist()
+    ((2, 1), [0, 1])
+    """
+
+    bounds: tuple
+    size: float
+    xs: tuple
+    ys: tuple
+
+    @classmethod
+    def covering(cls, bounds, size):
+        """The grid of ``size`` covering ``bounds`` (xmin, ymin, xmax, ymax)."""
+        size = float(size)
+        if not (math.isfinite(size) and size > 0):
+            raise InputError(f"tile_size: expected a number > 0, got {size!r}")
+        x0, y0, x1, y1 = (float(b) for b in bounds)
+        xs = _grid_lines(x0, x1, size)
+        ys = _grid_lines(y0, y1, size)
+        return cls((x0, y0, x1, y1), size, xs, ys)
+
+    @property
+    def shape(self):
+        """``(columns, rows)`` of tiles."""
+        return len(self.xs) - 1, len(self.ys) - 1
+
+    def __len__(self):
+        nx, ny = self.shape
+        return nx * ny
+
+    def tile_ij(self, tile):
+        return tile % self.shape[0], tile // self.shape[0]
+
+    def owned(self, tile):
+        """``(x0, y0, x1, y1)`` of the half-open rectangle of ``tile`` (with infinities)."""
+        i, j = self.tile_ij(tile)
+        nx, ny = self.shape
+        return (-np.inf if i == 0 else self.xs[i], -np.inf if j == 0 else self.ys[j],
+                np.inf if i == nx - 1 else self.xs[i + 1],
+                np.inf if j == ny - 1 else self.ys[j + 1])
+
+    def core(self, tile):
+        """The tile's rectangle clipped to ``B`` (closed)."""
+        return _clip(self.owned(tile), self.bounds)
+
+    def window(self, tile, halo):
+        """The tile's rectangle grown by ``halo``, clipped to ``B``."""
+        x0, y0, x1, y1 = self.core(tile)
+        return _clip((x0 - halo, y0 - halo, x1 + halo, y1 + halo), self.bounds)
+
+    def owner_of(self, xy):
+        """The tile owning each point (flat index ``i + j * columns``)."""
+        nx, ny = self.shape
+        i = np.clip(np.searchsorted(self.xs, xy[:, 0], side="right") - 1, 0, nx - 1)
+        j = np.clip(np.searchsorted(self.ys, xy[:, 1], side="right") - 1, 0, ny - 1)
+        return i + j * nx
+
+    def inside_owned(self, tile, xy):
+        x0, y0, x1, y1 = self.owned(tile)
+        return (xy[:, 0] >= x0) & (xy[:, 0] < x1) & (xy[:, 1] >= y0) & (xy[:, 1] < y1)
+
+
+def _grid_lines(lo, hi, size):
+    """Grid lines ``k * size`` from the one at or below ``lo`` past ``hi``."""
+    first = math.floor(lo / size)
+    count = max(1, math.floor(hi / size) - first + 1)
+    return tuple(float(v) for v in (first + np.arange(count + 1)) * size)
+
+
+def _clip(box, bounds):
+    return (max(box[0], bounds[0]), max(box[1], bounds[1]),
+            min(box[2], bounds[2]), min(box[3], bounds[3]))
+
+
+def _covers(outer, inner):
+    return (outer[0] <= inner[0] and outer[1] <= inner[1] and outer[2] >= inner[2]
+            and outer[3] >= inner[3])
+
+
+def _union(a, b):
+    return (min(a[0], b[0]), min(a[1], b[1]), max(a[2], b[2]), max(a[3], b[3]))
+
+
+def _unseen_pieces(window, bounds):
+    """Closed rectangles covering ``B`` minus the window (at most four)."""
+    bx0, by0, bx1, by1 = bounds
+    qx0, qy0, qx1, qy1 = window
+    pieces = []
+    if qx0 > bx0:
+        pieces.append((bx0, by0, qx0, by1))
+    if qx1 < bx1:
+        pieces.append((qx1, by0, bx1, by1))
+    if qy0 > by0:
+        pieces.append((qx0, by0, qx1, qy0))
+    if qy1 < by1:
+        pieces.append((qx0, qy1, qx1, by1))
+    return pieces
+
+
+# --- one tile: final triangles of a window ----------------------------------
+
+@dataclass
+class TileResult:
+    """What one tile made: its owned triangles and how it got them.
+
+    ``triangles`` are source ids (k, 3), counter-clockwise; ``xyz`` the
+    vertices' coordinates (k, 3, 3) with the single run's z; ``windows``
+    every window read, the last one sufficed.
+    """
+
+    tile: int
+    triangles: np.ndarray
+    xyz: np.ndarray
+    windows: list = field(default_factory=list)
+    points_read: int = 0
+
+    @property
+    def retries(self):
+        return max(len(self.windows) - 1, 0)
+
+
+def tile_triangles(read_window, grid, tile, halo, *, merge_z="mean"):
+    """The final triangles owned by ``tile``, growing its window until all are.
+
+    Parameters
+    ----------
+    read_window : callable(box) -> (xy (n, 2), z (n,), source ids (n,))
+        The points inside the closed ``box`` (xmin, ymin, xmax, ymax).
+    grid : TileGrid
+    tile : int
+        Flat tile index.
+    halo : float
+        The first window's margin around the tile.
+    merge_z : str
+        As :func:`geotri.tin.build_tin`.
+
+    Returns
+    -------
+    TileResult
+
+    Examples
+    --------
+    >>> pts = np.random.default_rng(1).random((400, 3))
+    >>> grid = TileGrid.covering((pts[:, 0].min(), pts[:, 1].min(),
+    ...                           pts[:, 0].max(), pts[:, 1].max()), 0.5)
+    >>> reader = array_reader(pts)
+    >>> parts = [tile_triangles(reader, grid, t, 0.1) for t in range(len(grid))]
+    >>> import geotri
+    >>> sum(len(p.triangles) for p in parts) == len(geotri.tin.build_tin(pts))
+    True
+    """
+    window = grid.window(tile, halo)
+    result = TileResult(tile, np.zeros((0, 3), np.int64), np.zeros((0, 3, 3)))
+    while True:
+        result.windows.append(window)
+        xy, z, ids = read_window(window)
+        result.points_read = len(ids)
+        if not grid.inside_owned(tile, xy).any():
+            return result                              # no vertex of its own
+        bigger = _try_window(result, xy, z, ids, grid, tile, window, merge_z)
+        if bigger is None:
+            return result
+        if _covers(window, bigger) or len(result.windows) >= _MAX_ATTEMPTS:
+            bigger = grid.bounds                       # no progress: take everything
+        window = bigger
+
+
+def _try_window(result, xy, z, ids, grid, tile, window, merge_z):
+    """Fill ``result`` and return None if the stars of the tile's vertices are
+    final in ``window``; else return the window that covers what is not."""
+    from . import tin as tin_module
+
+    everything = _covers(window, grid.bounds)
+    order = np.argsort(ids, kind="stable")             # first rows by source id
+    xy, z, ids = xy[order], z[order], ids[order]
+    try:
+        local = tin_module.build_tin(np.column_stack([xy, z]), merge_z=merge_z)
+    except DegenerateInputError:
+        if everything:
+            raise
+        return _grown(grid, tile, window, 2.0)
+    points, tris = local.points, local.triangles
+    mine = grid.inside_owned(tile, points)
+    star = mine[tris].any(axis=1)
+    pieces = [] if everything else _unseen_pieces(window, grid.bounds)
+    need = None
+    if pieces:
+        open_tris = np.flatnonzero(star)[~_disks_clear(points, tris[star], pieces)]
+        open_edges = _open_hull_edges(points, tris, local.halfedges, mine, pieces)
+        if len(open_tris) or len(open_edges):
+            need = _cover_disks(points, tris[open_tris], grid.bounds, window)
+            need = _cover_half_planes(points, open_edges, grid.bounds, need)
+    if need is not None:
+        return need
+    owned = np.flatnonzero(star & mine[_lexicographic_min(points, tris)])
+    t = tris[owned]
+    result.triangles = ids[local.source_index[t]]
+    result.xyz = np.concatenate([points[t], local.z[t][:, :, None]], axis=2)
+    return None
+
+
+def _grown(grid, tile, window, factor):
+    """A window ``factor`` times as far around the tile as ``window`` reaches."""
+    core = grid.core(tile)
+    reach = max(core[0] - window[0], core[1] - window[1], window[2] - core[2],
+                window[3] - core[3], grid.size / 8)
+    return grid.window(tile, reach * factor)
+
+
+def _lexicographic_min(points, tris):
+    """The vertex (0, 1 or 2) of each triangle with the smallest (x, y)."""
+    x, y = points[tris, 0], points[tris, 1]
+
+    def less(i, j):
+        return (x[:, i] < x[:, j]) | ((x[:, i] == x[:, j]) & (y[:, i] < y[:, j]))
+
+    best = np.where(less(1, 0), 1, 0)
+    rows = np.arange(len(tris))
+    third = (x[:, 2] < x[rows, best]) | ((x[:, 2] == x[rows, best]) & (y[:, 2] < y[rows, best]))
+    return tris[rows, np.where(third, 2, best)]
+
+
+def _circumcircles(points, tris):
+    """Centres (m, 2), radii (m,) and a bound (m,) of their rounding error.
+
+    The bound follows the error of each step (differences, the 2x2
+    determinant, the numerators) with generous constants; it is large only
+    for needle triangles, which then merely need a wider window.
+    """
+    a = points[tris[:, 0]]
+    b = points[tris[:, 1]] - a
+    c = points[tris[:, 2]] - a
+    cross = b[:, 0] * c[:, 1] - b[:, 1] * c[:, 0]
+    size = np.abs(b[:, 0] * c[:, 1]) + np.abs(b[:, 1] * c[:, 0])
+    b2, c2 = (b * b).sum(axis=1), (c * c).sum(axis=1)
+    ux = (c[:, 1] * b2 - b[:, 1] * c2) / (2 * cross)
+    uy = (b[:, 0] * c2 - c[:, 0] * b2) / (2 * cross)
+    radius = np.hypot(ux, uy)
+    length = np.sqrt(np.maximum(np.maximum(b2, c2), ((b - c) ** 2).sum(axis=1)))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        condition = size / np.abs(cross)
+        spread = (np.abs(b).sum(axis=1) + np.abs(c).sum(axis=1)) * np.maximum(b2, c2) \
+            / np.abs(2 * cross)
+    error = _ROUNDING_SAFETY * _EPS * (condition * (radius + length) + spread + length
+                                       + np.abs(a).max(axis=1) + radius)
+    error[~np.isfinite(error)] = np.inf
+    return a + np.column_stack([ux, uy]), radius, error
+
+
+def _disks_clear(points, tris, pieces):
+    """Whether each triangle's closed circumdisk surely misses every piece."""
+    centre, radius, error = _circumcircles(points, tris)
+    reach = radius + error
+    clear = np.isfinite(reach)
+    for x0, y0, x1, y1 in pieces:
+        dx = np.maximum(np.maximum(x0 - centre[:, 0], centre[:, 0] - x1), 0.0)
+        dy = np.maximum(np.maximum(y0 - centre[:, 1], centre[:, 1] - y1), 0.0)
+        clear &= dx * dx + dy * dy > reach * reach
+    return clear
+
+
+def _cover_disks(points, tris, bounds, box):
+    """``box`` grown to hold each triangle's circumdisk (widened by its error
+    bound) within ``bounds``."""
+    if len(tris) == 0:
+        return box
+    centre, radius, error = _circumcircles(points, tris)
+    reach = radius + 4 * error + 4 * _EPS * (np.abs(centre).max(axis=1) + radius)
+    bx0, by0, bx1, by1 = bounds
+    if not np.isfinite(reach).all():
+        return bounds
+    cx, cy = centre[:, 0], centre[:, 1]
+    # The widest chord of a disk inside a horizontal band is at the row of
+    # the band nearest its centre (and likewise for columns).
+    dy = np.maximum(np.maximum(by0 - cy, cy - by1), 0.0)
+    dx = np.maximum(np.maximum(bx0 - cx, cx - bx1), 0.0)
+    meets = (dy <= reach) & (dx <= reach)
+    half_w = np.sqrt(np.maximum(reach * reach - dy * dy, 0.0))[meets]
+    half_h = np.sqrt(np.maximum(reach * reach - dx * dx, 0.0))[meets]
+    cx, cy = cx[meets], cy[meets]
+    if len(cx) == 0:
+        return box
+    need = (max(bx0, float((cx - half_w).min())), max(by0, float((cy - half_h).min())),
+            min(bx1, float((cx + half_w).max())), min(by1, float((cy + half_h).max())))
+    return _union(box, need)
+
+
+def _hull_edges(tris, halfedges):
+    """``(start, end)`` vertices of the hull half-edges (interior on the left)."""
+    e = np.flatnonzero(np.asarray(halfedges) < 0)
+    flat = tris.reshape(-1)
+    following = e - e % 3 + (e % 3 + 1) % 3
+    return flat[e], flat[following]
+
+
+def _open_hull_edges(points, tris, halfedges, mine, pieces):
+    """Hull edges at a vertex of the tile whose closed outer half-plane may
+    hold unseen points (exact ``orient2d`` on the pieces' corners)."""
+    from .predicates import orient2d
+
+    start, end = _hull_edges(tris, halfedges)
+    at_mine = mine[start] | mine[end]
+    start, end = start[at_mine], end[at_mine]
+    if len(start) == 0:
+        return np.zeros((0, 2), np.int64)
+    a, b = points[start], points[end]
+    clear = np.ones(len(start), bool)
+    for x0, y0, x1, y1 in pieces:
+        for corner in ((x0, y0), (x1, y0), (x1, y1), (x0, y1)):
+            clear &= orient2d(a, b, np.array(corner, dtype=np.float64)) > 0
+    return np.column_stack([start, end])[~clear]
+
+
+def _cover_half_planes(points, edges, bounds, box):
+    """``box`` grown to hold ``bounds`` cut by each edge's closed outer half-plane."""
+    if len(edges) == 0:
+        return box
+    from .predicates import orient2d
+
+    bx0, by0, bx1, by1 = bounds
+    corners = np.array([(bx0, by0), (bx1, by0), (bx1, by1), (bx0, by1)], dtype=np.float64)
+    slack = 16 * _EPS * max(abs(v) for v in bounds) + 1e-9 * max(bx1 - bx0, by1 - by0)
+    for s, e in edges:
+        a, b = points[s], points[e]
+        side = orient2d(a, b, corners)
+        kept = [corners[k] for k in range(4) if side[k] <= 0]
+        for k in range(4):
+            p, q, sp, sq = corners[k], corners[(k + 1) % 4], side[k], side[(k + 1) % 4]
+            if (sp < 0 < sq) or (sq < 0 < sp):
+                kept.append(p + (sp / (sp - sq)) * (q - p))
+        if kept:
+            kept = np.array(kept)
+            lo, hi = kept.min(axis=0) - slack, kept.max(axis=0) + slack
+            box = _union(box, _clip((lo[0], lo[1], hi[0], hi[1]), bounds))
+    return box
+
+
+# --- reading windows -----------------------------------------------------------
+
+def array_reader(points):
+    """A ``read_window`` over an in-memory (n, 3) array (source id = row).
+
+    Examples
+    --------
+    >>> xy, z, ids = array_reader(np.array([[0, 0, 1], [2, 2, 3.0]]))((0, 0, 1, 1))
+    >>> ids.tolist(), z.tolist()
+    ([0], [1.0])
+    """
+    points = np.asarray(points, dtype=np.float64)
+
+    def read(box):
+        x0, y0, x1, y1 = box
+        x, y = points[:, 0], points[:, 1]
+        rows = np.flatnonzero((x >= x0) & (x <= x1) & (y >= y0) & (y <= y1))
+        return points[rows, :2], points[rows, 2], rows.astype(np.int64)
+
+    return read
+
+
+@dataclass(frozen=True)
+class _FileInput:
+    """One input file as the client scanned it (header only)."""
+
+    index: int
+    path: str
+    bounds: tuple          # of its points, per its header (a little widened)
+    las: bool
+    layer: str | None = None
+    z_field: str | None = None
+
+
+def _files_reader(files, bounds, classes, returns):
+    """A ``read_window`` over input files: each reads its part of the box itself."""
+
+    def read(box):
+        # Beyond B the window reaches far out: a point there (a header that
+        # lies about its bounds) is found and refused, not silently dropped.
+        wide = tuple(_FAR * (-1 if k < 2 else 1) if box[k] == bounds[k] else box[k]
+                     for k in range(4))
+        parts = [_read_file_window(f, wide, classes, returns) for f in files
+                 if _overlaps(f.bounds, wide)]
+        parts = [p for p in parts if p is not None]
+        if not parts:
+            return np.zeros((0, 2)), np.zeros(0), np.zeros(0, np.int64)
+        xy = np.concatenate([p[0] for p in parts])
+        z = np.concatenate([p[1] for p in parts])
+        ids = np.concatenate([p[2] for p in parts])
+        return xy, z, ids
+
+    return read
+
+
+def _overlaps(a, b):
+    return a[0] <= b[2] and b[0] <= a[2] and a[1] <= b[3] and b[1] <= a[3]
+
+
+def _read_file_window(f, box, classes, returns):
+    from .io.read import read_points
+
+    try:
+        if f.las:
+            layer = read_points(f.path, classes=classes, returns=returns, bounds=box)
+            rows = layer.fid
+        else:
+            layer = read_points(f.path, f.layer, f.z_field)
+            rows = np.arange(len(layer), dtype=np.int64)
+    except InputError as exc:
+        # An empty window is no error here (read_las says so in these words).
+        if "is left by the filter" in str(exc):
+            return None
+        raise
+    xy, z = layer.xy, layer.z
+    if z is None:
+        raise InputError(f"{layer.where}: the points have no z")
+    outside = ~((xy[:, 0] >= f.bounds[0]) & (xy[:, 0] <= f.bounds[2])
+                & (xy[:, 1] >= f.bounds[1]) & (xy[:, 1] <= f.bounds[3]))
+    if outside.any():
+        k = int(np.flatnonzero(outside)[0])
+        raise InputError(f"{f.path}: point {int(rows[k])} at ({xy[k, 0]:.6g}, {xy[k, 1]:.6g}) "
+                         f"lies outside the bounds its header declares {f.bounds}")
+    x0, y0, x1, y1 = box
+    keep = (xy[:, 0] >= x0) & (xy[:, 0] <= x1) & (xy[:, 1] >= y0) & (xy[:, 1] <= y1)
+    if not f.las:
+        xy, z, rows = xy[keep], z[keep], rows[keep]
+    return xy, z, (np.int64(f.index) << FILE_ID_SHIFT) + rows
+
+
+def _scan_files(paths, classes, returns):
+    """``(files, crs, bounds, count)`` from the files' headers (no points read)."""
+    from .io.las import crs_text, is_las_path
+
+    files, crs_seen, lo, hi, count = [], None, [np.inf, np.inf], [-np.inf, -np.inf], 0
+    for index, path in enumerate(paths):
+        path = os.fspath(path)
+        if is_las_path(path):
+            text = crs_text(path)                      # checks the header first
+            bounds, n = _las_header_bounds(path)
+            files.append(_FileInput(index, path, bounds, True))
+        else:
+            if classes is not None or returns is not None:
+                raise InputError(f"{path}: classes/returns apply to LAS/LAZ point clouds only")
+            text, bounds, n = _vector_header(path)
+            files.append(_FileInput(index, path, bounds, False))
+        crs_seen = _same_crs(crs_seen, text, path)
+        lo = [min(lo[0], bounds[0]), min(lo[1], bounds[1])]
+        hi = [max(hi[0], bounds[2]), max(hi[1], bounds[3])]
+        count += n
+    if not files:
+        raise InputError("no input files")
+    crs = crs_seen[1] if crs_seen else None
+    if crs is not None:
+        import pyproj
+
+        parsed = pyproj.CRS.from_user_input(crs)
+        if not parsed.is_projected:
+            raise InputError(f"{files[0].path}: CRS {parsed.name} is not projected; the tiled "
+                             "TIN does not reproject (reproject the files first)")
+        crs = parsed
+    return files, crs, (lo[0], lo[1], hi[0], hi[1]), count
+
+
+def _las_header_bounds(path):
+    import laspy
+
+    with laspy.open(path) as reader:
+        h = reader.header
+        pad = float(np.max(h.scales))                 # one unit of the stored integers
+        return ((float(h.mins[0]) - pad, float(h.mins[1]) - pad,
+                 float(h.maxs[0]) + pad, float(h.maxs[1]) + pad), int(h.point_count))
+
+
+def _vector_header(path):
+    import fiona
+
+    from .io.read import layer_info
+
+    info = layer_info(path)
+    info = info[0] if isinstance(info, list) else info
+    with fiona.open(path) as src:
+        x0, y0, x1, y1 = src.bounds
+    pad = 1e-9 * max(x1 - x0, y1 - y0, 1.0)
+    crs = None if info.crs is None else info.crs.to_wkt()
+    return crs, (x0 - pad, y0 - pad, x1 + pad, y1 + pad), info.count
+
+
+def _same_crs(seen, text, path):
+    """``(first path, CRS text)``; an InputError when ``path``'s CRS differs."""
+    if seen is None:
+        return (path, text)
+    first, first_text = seen
+    if text == first_text:
+        return seen
+    if text is not None and first_text is not None:
+        import pyproj
+
+        if pyproj.CRS.from_user_input(text) == pyproj.CRS.from_user_input(first_text):
+            return seen
+    name = (lambda t: "none" if t is None else t.split('"')[1] if '"' in t else t)
+    raise InputError(f"{path}: its CRS ({name(text)}) differs from that of {first} "
+                     f"({name(first_text)}); a tiled TIN needs one CRS for all files")
+
+
+# --- the Dask job ------------------------------------------------------------
+
+@dataclass
+class TiledTin:
+    """What :func:`build_tin` wrote and how it went.
+
+    ``path`` is the GeoParquet dataset (a folder of ``part-*.parquet`` and
+    ``_metadata``); ``tiles`` one dict per tile (triangles, retries,
+    windows, points read, seconds, worker peak memory).
+    """
+
+    path: str
+    triangles: int
+    tiles: list
+    retries: int
+    seconds: float
+    crs: object = None
+    dashboard: str | None = None
+
+    @property
+    def peak_memory(self):
+        """The largest resident memory a worker process reached (bytes)."""
+        return max((t["peak_memory"] for t in self.tiles), default=0)
+
+
+def build_tin(points, *, tile_size, output, client=None, workers=None, halo=None,
+              merge_z="mean", classes=None, returns=None, overwrite=False, progress=None,
+              processes=True):
+    """Build a TIN tile by tile on Dask; its triangles equal the single run's.
+
+    Parameters
+    ----------
+    points : array (n, 3), or sequence of paths
+        Elevation points, or LAS/LAZ files (or vector point layers) that the
+        workers read themselves, window by window.
+    tile_size : float
+        Side of the square tiles, in CRS units (tiles lie on the global grid
+        of multiples of it).
+    output : str or os.PathLike
+        The GeoParquet dataset folder to write (must not exist unless
+        ``overwrite``): one ``part-I-J.parquet`` per tile with triangles
+        (``v0, v1, v2``: source ids, see :mod:`geotri.tiled`), ``tile``,
+        ``geometry`` (Polygon Z) and ``bbox``; and ``_metadata``.  It is
+        written under a temporary name and renamed when complete.
+    client : dask.distributed.Client, optional
+        Where to run; by default a LocalCluster of ``workers`` processes
+        (one per core) started and closed here.
+    workers : int, optional
+        Workers of the LocalCluster started here.
+    halo : float, optional
+        The first window's margin around each tile; by default eight times
+        the mean point spacing.  Windows grow where that does not suffice.
+    merge_z : str
+        As :func:`geotri.tin.build_tin`.
+    classes, returns : optional
+        LAS/LAZ filters, as :func:`geotri.io.read_points`.
+    overwrite : bool
+    progress : callable(fraction, message), optional
+        Called as each tile finishes.
+    processes : bool
+        For the LocalCluster started here: worker processes (default) or
+        threads of this process.
+
+    Returns
+    -------
+    TiledTin
+
+    Raises
+    ------
+    InputError
+        Unreadable files, mixed CRSs (naming the file), bad arrays; nothing
+        is left under ``output``.
+    DegenerateInputError
+        Fewer than 3 distinct points, or all collinear.
+
+    Examples
+    --------
+    >>> import numpy as np, tempfile, os, geotri
+    >>> pts = np.random.default_rng(0).random((2000, 3))
+    >>> out = os.path.join(tempfile.mkdtemp(), "tin_parts")
+    >>> job = build_tin(pts, tile_size=0.25, output=out, workers=1,
+    ...                 processes=False)                       # doctest: +SKIP
+    >>> single = geotri.tin.build_tin(pts)                     # doctest: +SKIP
+    >>> len(read_triangles(out)) == len(single)                # doctest: +SKIP
+    True
+    """
+    started = time.perf_counter()
+    output = os.fspath(output)
+    _check_output(output, overwrite)
+    source, crs, bounds, count = _source(points, classes, returns)
+    grid = TileGrid.covering(bounds, tile_size)
+    if halo is None:
+        area = max((bounds[2] - bounds[0]) * (bounds[3] - bounds[1]), 0.0)
+        spacing = math.sqrt(area / max(count, 1)) if area > 0 else grid.size / 8
+        halo = min(8 * spacing, grid.size)
+    tiles = _candidate_tiles(grid, source)
+    staging = _staging_name(output)
+    own_cluster = client is None
+    if own_cluster:
+        client = _local_client(workers, processes)
+    try:
+        os.makedirs(staging)
+        try:
+            stats = _run_tiles(client, source, grid, tiles, float(halo), merge_z, staging,
+                               crs, progress)
+            _write_metadata(staging, stats)
+            dashboard = _dashboard(client)
+        except BaseException:
+            shutil.rmtree(staging, ignore_errors=True)
+            raise
+        _commit(staging, output, overwrite)
+    finally:
+        if own_cluster:
+            cluster = client.cluster
+            client.close()
+            cluster.close()
+    return TiledTin(output, sum(s["triangles"] for s in stats), stats,
+                    sum(s["retries"] for s in stats), time.perf_counter() - started, crs,
+                    dashboard)
+
+
+def _source(points, classes, returns):
+    """``(source, crs, bounds, count)``: an array or the files' headers."""
+    if isinstance(points, (str, os.PathLike)):
+        points = [points]
+    if isinstance(points, (list, tuple)) and points and \
+            all(isinstance(p, (str, os.PathLike)) for p in points):
+        files, crs, bounds, count = _scan_files(points, classes, returns)
+        return ("files", files, classes, returns), crs, bounds, count
+    from ._validate import as_points
+
+    xy, z = as_points(points)
+    if z is None:
+        raise InputError("points: expected an (n, 3) array with z")
+    array = np.column_stack([xy, z])
+    lo, hi = xy.min(axis=0), xy.max(axis=0)
+    return ("array", array), None, (float(lo[0]), float(lo[1]), float(hi[0]),
+                                    float(hi[1])), len(array)
+
+
+def _candidate_tiles(grid, source):
+    """Tiles that may own a point: those with points (arrays), or under a file."""
+    if source[0] == "array":
+        return np.unique(grid.owner_of(source[1][:, :2])).tolist()
+    tiles = set()
+    nx, _ = grid.shape
+    for f in source[1]:
+        box = _clip(f.bounds, grid.bounds)
+        lo = grid.owner_of(np.array([[box[0], box[1]]]))[0]
+        hi = grid.owner_of(np.array([[box[2], box[3]]]))[0]
+        for j in range(lo // nx, hi // nx + 1):
+            tiles.update(range(j * nx + lo % nx, j * nx + hi % nx + 1))
+    return sorted(tiles)
+
+
+def _local_client(workers, processes):
+    from dask.distributed import Client, LocalCluster
+
+    n = workers or os.cpu_count() or 1
+    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=processes,
+                           dashboard_address=":0")
+    return Client(cluster)
+
+
+def _dashboard(client):
+    """The dashboard's address, or None where none is served (it needs bokeh)."""
+    import importlib.util
+
+    if importlib.util.find_spec("bokeh") is None:
+        return None
+    try:
+        return client.dashboard_link
+    except Exception:
+        return None
+
+
+def _run_tiles(client, source, grid, tiles, halo, merge_z, staging, crs, progress):
+    from dask.distributed import as_completed
+
+    if source[0] == "array":
+        data = client.scatter(source[1], broadcast=True)
+        source = ("array", data)
+    crs_json = None if crs is None else crs.to_json()
+    futures = [client.submit(_tile_job, source, grid, t, halo, merge_z, staging, crs_json,
+                             key=f"geotri-tile-{uuid.uuid4().hex}-{t}", pure=False)
+               for t in tiles]
+    stats = []
+    try:
+        for done, future in enumerate(as_completed(futures), 1):
+            stats.append(future.result())
+            if progress is not None:
+                progress(done / len(futures), f"tile {done}/{len(futures)}")
+    except BaseException:
+        client.cancel(futures)
+        raise
+    return sorted(stats, key=lambda s: s["tile"])
+
+
+def _tile_job(source, grid, tile, halo, merge_z, staging, crs_json):
+    """One Dask task: the tile's final triangles, written as its part file."""
+    started = time.perf_counter()
+    if source[0] == "array":
+        reader = array_reader(source[1])
+    else:
+        _, files, classes, returns = source
+        reader = _files_reader(files, grid.bounds, classes, returns)
+    result = tile_triangles(reader, grid, tile, halo, merge_z=merge_z)
+    path = None
+    if len(result.triangles):
+        i, j = grid.tile_ij(tile)
+        path = os.path.join(staging, f"part-{i:05d}-{j:05d}.parquet")
+        _write_part(path, result, crs_json)
+    return {"tile": tile, "triangles": len(result.triangles), "retries": result.retries,
+            "windows": result.windows, "points_read": result.points_read, "path": path,
+            "seconds": time.perf_counter() - started, "peak_memory": _peak_memory()}
+
+
+def _peak_memory():
+    import resource
+    import sys
+
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    return peak if sys.platform == "darwin" else peak * 1024
+
+
+def _write_part(path, result, crs_json):
+    """One tile's triangles as a GeoParquet file (written whole, then renamed)."""
+    import pyarrow as pa
+
+    from .io.parquet import bbox_column, geo_metadata, write_batches
+    from .io.write import _WKB_POLYGON, _Wkb
+
+    crs = None
+    if crs_json is not None:
+        import pyproj
+
+        crs = pyproj.CRS.from_json(crs_json)
+    wkb = _Wkb(result.xyz, _WKB_POLYGON, close_ring=True)
+    xmin, ymin, xmax, ymax = wkb.bounds()
+    v = result.triangles
+    batch = pa.record_batch({"v0": pa.array(v[:, 0]), "v1": pa.array(v[:, 1]),
+                             "v2": pa.array(v[:, 2]),
+                             "tile": pa.array(np.full(len(v), result.tile, np.int64)),
+                             "geometry": wkb.to_arrow(pa),
+                             "bbox": bbox_column(pa, xmin, ymin, xmax, ymax)})
+    extent = (float(xmin.min()), float(ymin.min()), float(xmax.max()), float(ymax.max()))
+    tmp = f"{path}.{uuid.uuid4().hex}.tmp"
+    try:
+        write_batches(tmp, [batch], geo_metadata("Polygon Z", crs, extent))
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.remove(tmp)
+
+
+def _write_metadata(staging, stats):
+    """The dataset's ``_metadata``: every part's row groups, for readers that plan."""
+    import pyarrow.parquet as pq
+
+    parts = [s["path"] for s in stats if s["path"]]
+    if not parts:
+        raise DegenerateInputError("no TIN: fewer than 3 distinct points, or all collinear")
+    collected = []
+    for part in parts:
+        meta = pq.read_metadata(part)
+        meta.set_file_path(os.path.basename(part))
+        collected.append(meta)
+    schema = pq.read_schema(parts[0])
+    pq.write_metadata(schema, os.path.join(staging, "_metadata"),
+                      metadata_collector=collected)
+
+
+def _check_output(output, overwrite):
+    if os.path.lexists(output) and not overwrite:
+        raise InputError(f"{output}: already exists (use overwrite=True / --overwrite)")
+    parent = os.path.dirname(os.path.abspath(output))
+    if not os.path.isdir(parent):
+        raise InputError(f"{output}: its folder {parent} does not exist")
+
+
+def _staging_name(output):
+    head, tail = os.path.split(os.path.abspath(output))
+    return os.path.join(head, f".{tail}.{uuid.uuid4().hex[:12]}.partial")
+
+
+def _commit(staging, output, overwrite):
+    if os.path.lexists(output):
+        if not overwrite:
+            raise InputError(f"{output}: appeared while the job ran; the result is left "
+                             f"in {staging}")
+        old = _staging_name(output) + ".old"
+        os.rename(output, old)
+        os.rename(staging, output)
+        shutil.rmtree(old, ignore_errors=True)
+    else:
+        os.rename(staging, output)
+
+
+# --- reading the result back -------------------------------------------------
+
+def read_triangles(path):
+    """The source ids (m, 3) of every triangle of a tiled dataset.
+
+    Examples
+    --------
+    >>> read_triangles("tin_parts").shape                      # doctest: +SKIP
+    (1996, 3)
+    """
+    import pyarrow.dataset as ds
+
+    table = ds.dataset(os.fspath(path), format="parquet",
+                       exclude_invalid_files=False,
+                       ignore_prefixes=["_", "."]).to_table(columns=["v0", "v1", "v2"])
+    return np.column_stack([table.column(k).to_numpy() for k in ("v0", "v1", "v2")])
+
+
+def read_triangulation(path):
+    """The union of a tiled dataset's triangles as a :class:`geotri.Triangulation`.
+
+    Vertices are the distinct source ids (``source_index``), with the z of
+    the triangles' geometry; half-edges are matched across tiles, so
+    ``validate()`` checks the seams too.
+
+    Examples
+    --------
+    >>> read_triangulation("tin_parts").validate()             # doctest: +SKIP
+    """
+    import pyarrow.dataset as ds
+    import shapely
+
+    from .triangulation import Triangulation
+
+    table = ds.dataset(os.fspath(path), format="parquet",
+                       ignore_prefixes=["_", "."]).to_table(
+        columns=["v0", "v1", "v2", "geometry"])
+    ids = np.column_stack([table.column(k).to_numpy() for k in ("v0", "v1", "v2")])
+    rings = shapely.get_coordinates(
+        shapely.from_wkb(table.column("geometry").to_numpy(zero_copy_only=False)),
+        include_z=True).reshape(len(ids), 4, 3)[:, :3]
+    vertex_ids, first, local = np.unique(ids.reshape(-1), return_index=True,
+                                         return_inverse=True)
+    xyz = rings.reshape(-1, 3)[first]
+    tris = local.reshape(-1).astype(np.int64)
+    return Triangulation(np.ascontiguousarray(xyz[:, :2]), tris, _twins(tris),
+                         z=np.ascontiguousarray(xyz[:, 2]), source_index=vertex_ids)
+
+
+def _twins(tris):
+    """Half-edge twins (-1 on the boundary) of flat counter-clockwise triangles."""
+    e = np.arange(len(tris))
+    start = tris
+    end = tris[e - e % 3 + (e % 3 + 1) % 3]
+    n = int(tris.max()) + 1 if len(tris) else 1
+    key = start * n + end
+    twin_key = end * n + start
+    order = np.argsort(key)
+    pos = np.searchsorted(key[order], twin_key)
+    pos = np.minimum(pos, len(key) - 1)
+    found = key[order][pos] == twin_key
+    return np.where(found, order[pos], -1).astype(np.int64)
