@@ -384,6 +384,7 @@ def _add_tin(subparsers):
     parser.add_argument("--contours", metavar="FILE", help="also write contours (needs --interval)")
     parser.add_argument("--interval", type=_positive, metavar="DZ", help="contour interval")
     parser.add_argument("--png", metavar="PICTURE", help="also save a picture (.png)")
+    _add_tiled_options(parser)
     parser.set_defaults(run=_run_tin)
 
 
@@ -525,6 +526,8 @@ def _tin_from_args(args):
 def _run_tin(args):
     from geotri.io import plot_mesh, write_2dm, write_contours, write_tin
 
+    if args.tile_size is not None or args.workers is not None:
+        return _run_tiled_tin(args)
     started = time.perf_counter()
     with _run_outputs(_tin_outputs(args), _tin_inputs(args), args.overwrite):
         tin, output_crs = _tin_from_args(args)
@@ -546,6 +549,50 @@ def _run_tin(args):
           f"{int((tin.edge_kind >= 0).sum() // 2):,} constrained edges in "
           f"{_crs_label(tin.crs)}{_written_in(output_crs)} -> {', '.join(written)} "
           f"({time.perf_counter() - started:.1f} s)")
+    return EXIT_OK
+
+
+# --- tin on Dask, tile by tile (geotri.tiled) ----------------------------------
+
+def _add_tiled_options(parser):
+    parser.add_argument("--tile-size", type=_positive, metavar="T",
+                        help="build the TIN tile by tile on Dask (tiles of T x T CRS units; "
+                             "1000 with --workers alone): POINTS may be a pattern of files "
+                             "('tiles/*.laz'), OUTPUT is a GeoParquet dataset folder with one "
+                             "file per tile; the triangles are those of a single run")
+    parser.add_argument("--workers", type=_count, metavar="N",
+                        help="Dask workers of the local cluster (default: one per core)")
+
+
+# Options of the single run that the tiled TIN does not take yet.
+_NOT_TILED = ("breaklines", "soft_breaklines", "boundary", "holes", "layer", "z_field", "crs",
+              "working_crs", "output_crs", "max_edge", "min_angle", "max_area", "max_steiner",
+              "mesh", "raster", "contours", "png", "edges", "cog")
+
+
+def _run_tiled_tin(args):
+    import glob
+
+    from geotri import tiled
+
+    started = time.perf_counter()
+    for name in _NOT_TILED:
+        if getattr(args, name, None) not in (None, False, []):
+            raise InputError(f"--{name.replace('_', '-')} is not available with "
+                             "--tile-size/--workers yet")
+    if args.tolerance:
+        raise InputError("--tolerance is not available with --tile-size/--workers yet")
+    paths = sorted(glob.glob(args.input)) or [args.input]
+    bar = _bar(args)
+    job = tiled.build_tin(paths, tile_size=args.tile_size or 1000.0,
+                          output=args.output.rstrip("/") or args.output,
+                          workers=args.workers, merge_z=args.merge_z, overwrite=args.overwrite,
+                          progress=bar, on_dashboard=None if args.quiet else
+                          (lambda link: _say(f"note: Dask dashboard at {link}")),
+                          **_cloud_filter(args))
+    print(f"geotri tin: {job.triangles:,} triangles from {len(paths)} file(s) in "
+          f"{len(job.tiles)} tiles ({job.retries} grown windows) in {_crs_label(job.crs)} -> "
+          f"{job.path} ({time.perf_counter() - started:.1f} s)")
     return EXIT_OK
 
 

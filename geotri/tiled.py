@@ -52,6 +52,7 @@ import os
 import shutil
 import time
 import uuid
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -256,12 +257,16 @@ def _try_window(result, xy, z, ids, grid, tile, window, merge_z):
     """Fill ``result`` and return None if the stars of the tile's vertices are
     final in ``window``; else return the window that covers what is not."""
     from . import tin as tin_module
+    from .delaunay import DegenerateInputWarning
 
     everything = _covers(window, grid.bounds)
     order = np.argsort(ids, kind="stable")             # first rows by source id
     xy, z, ids = xy[order], z[order], ids[order]
     try:
-        local = tin_module.build_tin(np.column_stack([xy, z]), merge_z=merge_z)
+        with warnings.catch_warnings():
+            # A window of too few points is no news: it grows (or, at B, raises).
+            warnings.simplefilter("ignore", DegenerateInputWarning)
+            local = tin_module.build_tin(np.column_stack([xy, z]), merge_z=merge_z)
     except DegenerateInputError:
         if everything:
             raise
@@ -614,7 +619,7 @@ class TiledTin:
 
 def build_tin(points, *, tile_size, output, client=None, workers=None, halo=None,
               merge_z="mean", classes=None, returns=None, overwrite=False, progress=None,
-              processes=True):
+              processes=True, on_dashboard=None):
     """Build a TIN tile by tile on Dask; its triangles equal the single run's.
 
     Parameters
@@ -649,6 +654,9 @@ def build_tin(points, *, tile_size, output, client=None, workers=None, halo=None
     processes : bool
         For the LocalCluster started here: worker processes (default) or
         threads of this process.
+    on_dashboard : callable(str), optional
+        Called with the Dask dashboard's address when the job starts, if
+        one is served.
 
     Returns
     -------
@@ -688,12 +696,14 @@ def build_tin(points, *, tile_size, output, client=None, workers=None, halo=None
     if own_cluster:
         client = _local_client(workers, processes)
     try:
+        dashboard = _dashboard(client)
+        if dashboard and on_dashboard is not None:
+            on_dashboard(dashboard)
         os.makedirs(staging)
         try:
             stats = _run_tiles(client, source, grid, tiles, float(halo), merge_z, staging,
                                crs, progress)
             _write_metadata(staging, stats)
-            dashboard = _dashboard(client)
         except BaseException:
             shutil.rmtree(staging, ignore_errors=True)
             raise

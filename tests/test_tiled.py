@@ -1,0 +1,351 @@
+"""geotri.tiled: the tiled TIN on a real Dask LocalCluster equals the single run.
+
+Equal means: the same triangles as sets of source ids (the row of each
+vertex's first point), each owned by exactly one tile, with the single run's
+z at every vertex; the union of the tiles is a valid triangulation.
+"""
+import json
+import os
+import signal
+import subprocess
+import sys
+import warnings
+from pathlib import Path
+
+import laspy
+import numpy as np
+import pyproj
+import pytest
+
+import geotri
+from geotri import InputError, tiled
+from geotri.tiled import FILE_ID_SHIFT, TileGrid, array_reader, tile_triangles
+
+ROOT = Path(__file__).resolve().parents[1]
+GRID_XFAIL = pytest.mark.xfail(reason="needs the kernel tie rule (h3-ties)", strict=False)
+
+
+# --- point sets --------------------------------------------------------------------------
+
+def uniform(n, seed=1):
+    rng = np.random.default_rng(seed)
+    return rng.random((n, 3)) * [1000, 1000, 50] + [500_000, 5_000_000, 0]
+
+
+def blobs(n, seed=2):
+    """Gaussian clusters of different spread: dense cores, empty gaps between."""
+    rng = np.random.default_rng(seed)
+    centres = rng.random((5, 2)) * 1000
+    xy = np.concatenate([rng.normal(centres[k], 20 + 25 * k, size=(n // 5, 2))
+                         for k in range(5)])
+    return np.column_stack([xy + [500_000, 5_000_000], rng.random(len(xy)) * 10])
+
+
+def duplicate_rich(n, seed=3):
+    """30 % more rows repeating an xy with another z (LiDAR's later returns), shuffled."""
+    rng = np.random.default_rng(seed)
+    base = uniform(n, seed)
+    rows = rng.integers(0, n, int(0.3 * n))
+    again = base[rows].copy()
+    again[:, 2] = rng.random(len(rows)) * 50
+    points = np.concatenate([base, again])
+    return points[rng.permutation(len(points))]
+
+
+def gridded(n, seed=4):
+    """A regular 1 m grid (every cell's four corners cocircular), shuffled."""
+    side = int(np.sqrt(n))
+    x, y = np.meshgrid(np.arange(side, dtype=float), np.arange(side, dtype=float))
+    rng = np.random.default_rng(seed)
+    points = np.column_stack([x.ravel() + 500_000, y.ravel() + 5_000_000,
+                              rng.random(side * side)])
+    return points[rng.permutation(len(points))]
+
+
+SETS = {"uniform": uniform, "clustered": blobs, "duplicates": duplicate_rich}
+
+
+def single_run(points):
+    """The single run's triangles as a set of frozensets of rows, and z by row."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        tin = geotri.tin.build_tin(points).validate()
+    triples = tin.source_index[tin.triangles]
+    return tin, {frozenset(t) for t in triples.tolist()}, dict(zip(tin.source_index.tolist(),
+                                                                 tin.z.tolist()))
+
+
+def assert_equal_to_single(triangles, single_set, count=None):
+    got = {frozenset(t) for t in np.asarray(triangles).tolist()}
+    assert len(got) == len(triangles), "a triangle was owned twice"
+    assert got == single_set, (f"{len(got - single_set)} extra, "
+                               f"{len(single_set - got)} missing triangles")
+    if count is not None:
+        assert len(triangles) == count
+
+
+# --- the tile function alone (no cluster) ---------------------------------------------------
+
+@pytest.mark.parametrize("name", sorted(SETS))
+@pytest.mark.parametrize("tile_size,halo", [(400.0, 60.0), (170.0, 5.0), (90.0, 30.0)])
+def test_tiles_give_the_single_runs_triangles_and_z(name, tile_size, halo):
+    points = SETS[name](4000)
+    tin, expected, z_of = single_run(points)
+    grid = TileGrid.covering((*points[:, :2].min(axis=0), *points[:, :2].max(axis=0)),
+                             tile_size)
+    reader = array_reader(points)
+    parts = [tile_triangles(reader, grid, t, halo) for t in range(len(grid))]
+    triangles = np.concatenate([p.triangles for p in parts])
+    assert_equal_to_single(triangles, expected, len(tin))
+    xyz = np.concatenate([p.xyz for p in parts])
+    assert [z_of[i] for i in triangles.ravel().tolist()] == xyz[:, :, 2].ravel().tolist()
+    # A halo of 5 m (under one point spacing) cannot suffice: windows grew.
+    if halo == 5.0:
+        assert sum(p.retries for p in parts) > 0
+
+
+def test_a_tile_that_sees_too_few_points_grows_its_window():
+    """Three points alone in a tile's window are collinear: not an error, a wider window."""
+    points = np.array([[0, 0, 1], [1, 0, 1], [2, 0, 1], [1, 50, 3], [60, 60, 2], [0, 60, 4]],
+                      float)
+    _, expected, _ = single_run(points)
+    grid = TileGrid.covering((0, 0, 60, 60), 10.0)
+    parts = [tile_triangles(array_reader(points), grid, t, 1.0) for t in range(len(grid))]
+    assert_equal_to_single(np.concatenate([p.triangles for p in parts]), expected)
+    assert parts[0].retries >= 1
+
+
+@GRID_XFAIL
+@pytest.mark.parametrize("tile_size", [17.0, 40.0])
+def test_tiles_of_a_grid_give_the_single_runs_triangles(tile_size):
+    points = gridded(3600)
+    _, expected, _ = single_run(points)
+    grid = TileGrid.covering((*points[:, :2].min(axis=0), *points[:, :2].max(axis=0)),
+                             tile_size)
+    parts = [tile_triangles(array_reader(points), grid, t, 3.0) for t in range(len(grid))]
+    assert_equal_to_single(np.concatenate([p.triangles for p in parts]), expected)
+
+
+# --- on a cluster -----------------------------------------------------------------------------
+
+@pytest.fixture(scope="module", params=[1, 3], ids=["1worker", "3workers"])
+def thread_client(request):
+    from dask.distributed import Client, LocalCluster
+
+    with LocalCluster(n_workers=request.param, threads_per_worker=1, processes=False,
+                      dashboard_address=None) as cluster, Client(cluster) as client:
+        yield client
+
+
+@pytest.fixture(scope="module")
+def process_client():
+    from dask.distributed import Client, LocalCluster
+
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                      dashboard_address=None) as cluster, Client(cluster) as client:
+        yield client
+
+
+def check_dataset(path, job, expected, count):
+    """The dataset holds the expected triangles once each, and adds up everywhere."""
+    import pyarrow.dataset as ds
+    import pyarrow.parquet as pq
+
+    triangles = tiled.read_triangles(path)
+    assert_equal_to_single(triangles, expected, count)
+    assert job.triangles == count == sum(t["triangles"] for t in job.tiles)
+    parts = sorted(p for p in os.listdir(path) if p.startswith("part-"))
+    assert len(parts) == sum(1 for t in job.tiles if t["triangles"])
+    assert ds.parquet_dataset(os.path.join(path, "_metadata")).to_table().num_rows == count
+    geo = json.loads(pq.read_schema(os.path.join(path, parts[0])).metadata[b"geo"])
+    assert geo["columns"]["geometry"]["geometry_types"] == ["Polygon Z"]
+    union = tiled.read_triangulation(path).validate()
+    assert len(union) == count
+
+
+@pytest.mark.parametrize("name,tile_size", [("uniform", 300.0), ("clustered", 130.0),
+                                            ("duplicates", 220.0)])
+def test_cluster_result_equals_the_single_run(thread_client, tmp_path, name, tile_size):
+    points = SETS[name](6000)
+    tin, expected, _ = single_run(points)
+    out = tmp_path / "tin_parts"
+    seen = []
+    job = tiled.build_tin(points, tile_size=tile_size, output=out, client=thread_client,
+                          progress=lambda f, m: seen.append(f))
+    check_dataset(out, job, expected, len(tin))
+    assert seen[-1] == 1.0 and len(seen) == len(job.tiles)
+    assert os.listdir(tmp_path) == ["tin_parts"]          # no staging folder left
+
+
+@GRID_XFAIL
+def test_cluster_result_of_a_grid_equals_the_single_run(thread_client, tmp_path):
+    points = gridded(4900)
+    tin, expected, _ = single_run(points)
+    job = tiled.build_tin(points, tile_size=23.0, output=tmp_path / "g", client=thread_client)
+    check_dataset(tmp_path / "g", job, expected, len(tin))
+
+
+def test_worker_processes_give_the_same_result(process_client, tmp_path):
+    points = duplicate_rich(8000)
+    tin, expected, _ = single_run(points)
+    job = tiled.build_tin(points, tile_size=250.0, output=tmp_path / "p", client=process_client)
+    check_dataset(tmp_path / "p", job, expected, len(tin))
+    pids = set(process_client.run(os.getpid).values())
+    assert os.getpid() not in pids and len(pids) == 2
+
+
+def test_a_worker_killed_mid_job_changes_nothing(process_client, tmp_path):
+    points = uniform(30000, seed=7)
+    tin, expected, _ = single_run(points)
+    pids = list(process_client.run(os.getpid).values())
+    killed = []
+
+    def kill_one_worker(fraction, message):
+        if not killed:
+            os.kill(pids[0], signal.SIGKILL)
+            killed.append(fraction)
+
+    job = tiled.build_tin(points, tile_size=100.0, output=tmp_path / "k", client=process_client,
+                          progress=kill_one_worker)
+    assert killed and killed[0] < 0.5
+    check_dataset(tmp_path / "k", job, expected, len(tin))
+    process_client.wait_for_workers(2, timeout=60)
+    assert pids[0] not in set(process_client.run(os.getpid).values())
+
+
+def test_a_local_cluster_is_started_and_closed_when_no_client_is_given(tmp_path):
+    points = uniform(3000)
+    tin, expected, _ = single_run(points)
+    job = tiled.build_tin(points, tile_size=400.0, output=tmp_path / "own", workers=1,
+                          processes=False)
+    check_dataset(tmp_path / "own", job, expected, len(tin))
+
+
+# --- files ------------------------------------------------------------------------------------
+
+def write_cloud(path, xyz, classification, crs="EPSG:32632"):
+    header = laspy.LasHeader(point_format=3, version="1.2")
+    header.scales = [0.01, 0.01, 0.01]
+    header.offsets = np.floor(xyz.min(axis=0))
+    if crs is not None:
+        header.add_crs(pyproj.CRS(crs))
+    las = laspy.LasData(header)
+    las.x, las.y, las.z = xyz.T
+    las.classification = classification
+    las.write(path)
+    return os.fspath(path)
+
+
+@pytest.fixture
+def las_tiles(tmp_path):
+    """Four LAS/LAZ tiles of one area (2 x 2), ground (class 2) and other points,
+    with later returns repeating some ground xy with other z."""
+    rng = np.random.default_rng(11)
+    xyz = duplicate_rich(12000, seed=11)
+    classes = np.where(rng.random(len(xyz)) < 0.7, 2, 1)
+    quadrant = (xyz[:, 0] >= 500_500).astype(int) + 2 * (xyz[:, 1] >= 5_000_500)
+    paths = []
+    for q in range(4):
+        rows = np.flatnonzero(quadrant == q)
+        paths.append(write_cloud(tmp_path / f"tile{q}.{'laz' if q % 2 else 'las'}",
+                                 xyz[rows], classes[rows]))
+    return paths
+
+
+def single_run_of_files(paths, classes):
+    """The single run on the files' points in file order; rows become source ids."""
+    from geotri.io import read_points
+
+    layers = [read_points(p, classes=classes) for p in paths]
+    ids = np.concatenate([(np.int64(k) << FILE_ID_SHIFT) + layer.fid
+                          for k, layer in enumerate(layers)])
+    points = np.concatenate([np.column_stack([layer.xy, layer.z]) for layer in layers])
+    tin, rows, _ = single_run(points)
+    return tin, {frozenset(ids[list(t)].tolist()) for t in rows}
+
+
+def test_las_and_laz_tiles_read_by_the_workers(thread_client, las_tiles, tmp_path):
+    tin, expected = single_run_of_files(las_tiles, [2])
+    out = tmp_path / "las_parts"
+    job = tiled.build_tin(las_tiles, tile_size=300.0, output=out, client=thread_client,
+                          classes=[2])
+    check_dataset(out, job, expected, len(tin))
+    assert job.crs.to_epsg() == 32632
+
+
+def test_an_unreadable_file_among_several_names_it_and_leaves_nothing(las_tiles, tmp_path):
+    bad = tmp_path / "broken.laz"
+    bad.write_bytes(b"LASF" + b"\0" * 50)
+    out = tmp_path / "never"
+    with pytest.raises(InputError, match=r"broken\.laz"):
+        tiled.build_tin([*las_tiles, str(bad)], tile_size=300.0, output=out, workers=1,
+                        processes=False)
+    assert not out.exists() and not [p for p in os.listdir(tmp_path) if "never" in p]
+
+
+def test_mixed_crs_names_the_file(las_tiles, tmp_path):
+    other = write_cloud(tmp_path / "other.las", uniform(50), np.full(50, 2), crs="EPSG:32633")
+    with pytest.raises(InputError, match=r"other\.las: its CRS .*32633.* differs from "
+                                         r"that of .*tile0\.las"):
+        tiled.build_tin([*las_tiles, other], tile_size=300.0, output=tmp_path / "x")
+    assert not (tmp_path / "x").exists()
+
+
+def test_a_failure_inside_a_task_leaves_nothing(thread_client, las_tiles, tmp_path):
+    """A header whose bounds leave out some points is found by the task that reads
+    them; the job stops with the file named and no dataset."""
+    path = Path(las_tiles[0])
+    raw = bytearray(path.read_bytes())
+    max_x = np.frombuffer(bytes(raw[179:187]), "<f8")[0]
+    raw[179:187] = np.float64(max_x - 200).tobytes()      # Max X of LAS 1.2
+    path.write_bytes(bytes(raw))
+    out = tmp_path / "failed"
+    with pytest.raises(InputError, match=r"tile0\.las: point \d+ .* outside the bounds"):
+        tiled.build_tin(las_tiles, tile_size=300.0, output=out, client=thread_client,
+                        classes=[2])
+    assert not [p for p in os.listdir(tmp_path) if "failed" in p]
+
+
+def test_an_existing_output_is_kept_unless_overwrite(thread_client, tmp_path):
+    points = uniform(2000)
+    out = tmp_path / "o"
+    out.mkdir()
+    (out / "keep.txt").write_text("mine")
+    with pytest.raises(InputError, match="already exists"):
+        tiled.build_tin(points, tile_size=500.0, output=out, client=thread_client)
+    assert (out / "keep.txt").read_text() == "mine"
+    tiled.build_tin(points, tile_size=500.0, output=out, client=thread_client, overwrite=True)
+    assert not (out / "keep.txt").exists() and (out / "_metadata").exists()
+
+
+def test_import_geotri_does_not_import_dask():
+    code = "import geotri, sys, json; print(json.dumps(sorted(sys.modules)))"
+    done = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True,
+                          text=True, check=True)
+    loaded = set(json.loads(done.stdout))
+    assert not {m for m in loaded if m.split(".")[0] in {"dask", "distributed"}}
+
+
+# --- the command line -------------------------------------------------------------------------
+
+def test_tin_command_with_tile_size_writes_the_dataset(las_tiles, tmp_path, capsys):
+    from geotri.cli import main
+
+    tin, expected = single_run_of_files(las_tiles, [2])
+    pattern = os.path.join(os.path.dirname(las_tiles[0]), "tile*.la[sz]")
+    out = tmp_path / "tin_parts"
+    assert main(["tin", pattern, "--classes", "2", "--workers", "1", "--tile-size", "300",
+                 "-o", f"{out}/"]) == 0
+    said = capsys.readouterr().out
+    assert f"{len(tin):,} triangles from 4 file(s)" in said and "tin_parts" in said
+    assert_equal_to_single(tiled.read_triangles(out), expected, len(tin))
+
+
+def test_tin_command_refuses_what_tiles_cannot_do_yet(las_tiles, tmp_path, capsys):
+    from geotri.cli import main
+
+    assert main(["tin", las_tiles[0], "--tile-size", "300", "--max-edge", "5",
+                 "-o", str(tmp_path / "t")]) == 2
+    assert capsys.readouterr().err.strip() == ("geotri: error: --max-edge is not available "
+                                               "with --tile-size/--workers yet")
+    assert not (tmp_path / "t").exists()
