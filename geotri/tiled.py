@@ -47,6 +47,7 @@ that tests call without a cluster; :func:`build_tin` maps it over the tiles.
 """
 from __future__ import annotations
 
+import functools
 import math
 import os
 import shutil
@@ -169,19 +170,34 @@ def _union(a, b):
     return (min(a[0], b[0]), min(a[1], b[1]), max(a[2], b[2]), max(a[3], b[3]))
 
 
-def _unseen_pieces(window, bounds):
-    """Closed rectangles covering ``B`` minus the window (at most four)."""
-    bx0, by0, bx1, by1 = bounds
-    qx0, qy0, qx1, qy1 = window
-    pieces = []
-    if qx0 > bx0:
-        pieces.append((bx0, by0, qx0, by1))
-    if qx1 < bx1:
-        pieces.append((qx1, by0, bx1, by1))
-    if qy0 > by0:
-        pieces.append((qx0, by0, qx1, qy0))
-    if qy1 < by1:
-        pieces.append((qx0, qy1, qx1, by1))
+def _area(box):
+    return max(box[2] - box[0], 0.0) * max(box[3] - box[1], 0.0)
+
+
+def _subtract(rects, box):
+    """Closed rectangles covering ``rects`` minus the interior of ``box``."""
+    out = []
+    for r in rects:
+        if box[0] >= r[2] or box[2] <= r[0] or box[1] >= r[3] or box[3] <= r[1]:
+            out.append(r)
+            continue
+        if box[0] > r[0]:
+            out.append((r[0], r[1], box[0], r[3]))
+        if box[2] < r[2]:
+            out.append((box[2], r[1], r[2], r[3]))
+        x0, x1 = max(r[0], box[0]), min(r[2], box[2])
+        if box[1] > r[1]:
+            out.append((x0, r[1], x1, box[1]))
+        if box[3] < r[3]:
+            out.append((x0, box[3], x1, r[3]))
+    return out
+
+
+def _unseen_pieces(seen, bounds):
+    """Closed rectangles covering ``B`` minus the seen boxes."""
+    pieces = [tuple(bounds)]
+    for box in seen:
+        pieces = _subtract(pieces, box)
     return pieces
 
 
@@ -193,7 +209,8 @@ class TileResult:
 
     ``triangles`` are source ids (k, 3), counter-clockwise; ``xyz`` the
     vertices' coordinates (k, 3, 3) with the single run's z; ``windows``
-    every window read, the last one sufficed.
+    every box read (the first is the tile grown by the halo); ``attempts``
+    the triangulations it took.
     """
 
     tile: int
@@ -201,14 +218,20 @@ class TileResult:
     xyz: np.ndarray
     windows: list = field(default_factory=list)
     points_read: int = 0
+    attempts: int = 0
 
     @property
     def retries(self):
-        return max(len(self.windows) - 1, 0)
+        return max(self.attempts - 1, 0)
 
 
 def tile_triangles(read_window, grid, tile, halo, *, merge_z="mean"):
-    """The final triangles owned by ``tile``, growing its window until all are.
+    """The final triangles owned by ``tile``, reading more until all are.
+
+    The points seen are those of a few boxes: the tile grown by ``halo``,
+    then boxes covering what was not final (a compact need widens the first
+    box; a long thin one, such as the circle of a triangle on the convex
+    hull, is read as a box of its own).
 
     Parameters
     ----------
@@ -237,29 +260,43 @@ def tile_triangles(read_window, grid, tile, halo, *, merge_z="mean"):
     >>> sum(len(p.triangles) for p in parts) == len(geotri.tin.build_tin(pts))
     True
     """
-    window = grid.window(tile, halo)
+    seen = [grid.window(tile, halo)]
     result = TileResult(tile, np.zeros((0, 3), np.int64), np.zeros((0, 3, 3)))
+    result.windows.append(seen[0])
+    xy, z, ids = read_window(seen[0])
     while True:
-        result.windows.append(window)
-        xy, z, ids = read_window(window)
+        result.attempts += 1
         result.points_read = len(ids)
         if not grid.inside_owned(tile, xy).any():
             return result                              # no vertex of its own
-        bigger = _try_window(result, xy, z, ids, grid, tile, window, merge_z)
-        if bigger is None:
+        more = _try_window(result, xy, z, ids, grid, tile, seen, merge_z)
+        if more is None:
             return result
-        if _covers(window, bigger) or len(result.windows) >= _MAX_ATTEMPTS:
-            bigger = grid.bounds                       # no progress: take everything
-        window = bigger
+        more = [b for b in more if not any(_covers(s, b) for s in seen)]
+        if not more or result.attempts >= _MAX_ATTEMPTS:
+            more = [grid.bounds]                       # no progress: take everything
+        result.windows.extend(more)
+        parts = [(xy, z, ids)] + [read_window(box) for box in more]
+        seen = [b for b in seen if not any(_covers(m, b) for m in more)] + more
+        xy, z, ids = _distinct_points(parts)
 
 
-def _try_window(result, xy, z, ids, grid, tile, window, merge_z):
+def _distinct_points(parts):
+    """The points of several reads, each source id once."""
+    ids = np.concatenate([p[2] for p in parts])
+    ids, first = np.unique(ids, return_index=True)
+    xy = np.concatenate([p[0] for p in parts])[first]
+    z = np.concatenate([p[1] for p in parts])[first]
+    return xy, z, ids
+
+
+def _try_window(result, xy, z, ids, grid, tile, seen, merge_z):
     """Fill ``result`` and return None if the stars of the tile's vertices are
-    final in ``window``; else return the window that covers what is not."""
+    final given the ``seen`` boxes; else return boxes covering what is not."""
     from . import tin as tin_module
     from .delaunay import DegenerateInputWarning
 
-    everything = _covers(window, grid.bounds)
+    everything = any(_covers(box, grid.bounds) for box in seen)
     order = np.argsort(ids, kind="stable")             # first rows by source id
     xy, z, ids = xy[order], z[order], ids[order]
     try:
@@ -270,25 +307,62 @@ def _try_window(result, xy, z, ids, grid, tile, window, merge_z):
     except DegenerateInputError:
         if everything:
             raise
-        return _grown(grid, tile, window, 2.0)
+        return [_grown(grid, tile, seen[0], 2.0)]
     points, tris = local.points, local.triangles
     mine = grid.inside_owned(tile, points)
     star = mine[tris].any(axis=1)
-    pieces = [] if everything else _unseen_pieces(window, grid.bounds)
-    need = None
-    if pieces:
-        open_tris = np.flatnonzero(star)[~_disks_clear(points, tris[star], pieces)]
-        open_edges = _open_hull_edges(points, tris, local.halfedges, mine, pieces)
-        if len(open_tris) or len(open_edges):
-            need = _cover_disks(points, tris[open_tris], grid.bounds, window)
-            need = _cover_half_planes(points, open_edges, grid.bounds, need)
-    if need is not None:
-        return need
+    if not everything:
+        more = _open_needs(points, tris, local.halfedges, mine, star, grid.bounds, seen)
+        if more:
+            return more
     owned = np.flatnonzero(star & mine[_lexicographic_min(points, tris)])
     t = tris[owned]
     result.triangles = ids[local.source_index[t]]
     result.xyz = np.concatenate([points[t], local.z[t][:, :, None]], axis=2)
     return None
+
+
+def _open_needs(points, tris, halfedges, mine, star, bounds, seen):
+    """Boxes covering the circumdisks and outer half-planes (within ``B``) of
+    the star's triangles and hull edges that may hold an unseen point."""
+    star = np.flatnonzero(star)
+    centre, radius, error = _circumcircles(points, tris[star])
+    reach = radius + error
+    # Most triangles are clear of everything outside the first box alone.
+    rest = np.flatnonzero(~_disks_clear(centre, reach, _unseen_pieces(seen[:1], bounds)))
+    pieces = _unseen_pieces(seen, bounds)
+    open_tris = star[rest[~_disks_clear(centre[rest], reach[rest], pieces)]]
+    open_edges = _open_hull_edges(points, tris, halfedges, mine, pieces)
+    if len(open_tris) == 0 and len(open_edges) == 0:
+        return []
+    needs = _disk_boxes(points, tris[open_tris], bounds) + \
+        _half_plane_boxes(points, open_edges, bounds)
+    return _coalesced(seen[0], needs)
+
+
+def _coalesced(first, needs):
+    """The needed boxes as few boxes: each merged into the first box, or into
+    another, where the merged box is not much larger than the two."""
+    merged = first
+    others = []
+    for box in sorted(needs, key=_area, reverse=True):
+        joined = _union(merged, box)
+        if _area(joined) <= 1.5 * (_area(merged) + _area(box)):
+            merged = joined
+        else:
+            others.append(box)
+    boxes = []
+    for box in others:
+        for k, other in enumerate(boxes):
+            joined = _union(other, box)
+            if _area(joined) <= 1.5 * (_area(other) + _area(box)):
+                boxes[k] = joined
+                break
+        else:
+            boxes.append(box)
+        if len(boxes) > 32:                   # a ragged need: one box over all of it
+            boxes = [functools.reduce(_union, boxes)]
+    return ([merged] if merged != first else []) + boxes
 
 
 def _grown(grid, tile, window, factor):
@@ -325,24 +399,22 @@ def _circumcircles(points, tris):
     cross = b[:, 0] * c[:, 1] - b[:, 1] * c[:, 0]
     size = np.abs(b[:, 0] * c[:, 1]) + np.abs(b[:, 1] * c[:, 0])
     b2, c2 = (b * b).sum(axis=1), (c * c).sum(axis=1)
-    ux = (c[:, 1] * b2 - b[:, 1] * c2) / (2 * cross)
-    uy = (b[:, 0] * c2 - c[:, 0] * b2) / (2 * cross)
-    radius = np.hypot(ux, uy)
-    length = np.sqrt(np.maximum(np.maximum(b2, c2), ((b - c) ** 2).sum(axis=1)))
     with np.errstate(divide="ignore", invalid="ignore"):
+        ux = (c[:, 1] * b2 - b[:, 1] * c2) / (2 * cross)
+        uy = (b[:, 0] * c2 - c[:, 0] * b2) / (2 * cross)
+        radius = np.hypot(ux, uy)
+        length = np.sqrt(np.maximum(np.maximum(b2, c2), ((b - c) ** 2).sum(axis=1)))
         condition = size / np.abs(cross)
         spread = (np.abs(b).sum(axis=1) + np.abs(c).sum(axis=1)) * np.maximum(b2, c2) \
             / np.abs(2 * cross)
-    error = _ROUNDING_SAFETY * _EPS * (condition * (radius + length) + spread + length
-                                       + np.abs(a).max(axis=1) + radius)
+        error = _ROUNDING_SAFETY * _EPS * (condition * (radius + length) + spread + length
+                                           + np.abs(a).max(axis=1) + radius)
     error[~np.isfinite(error)] = np.inf
     return a + np.column_stack([ux, uy]), radius, error
 
 
-def _disks_clear(points, tris, pieces):
-    """Whether each triangle's closed circumdisk surely misses every piece."""
-    centre, radius, error = _circumcircles(points, tris)
-    reach = radius + error
+def _disks_clear(centre, reach, pieces):
+    """Whether each closed disk (centre, radius ``reach``) misses every piece."""
     clear = np.isfinite(reach)
     for x0, y0, x1, y1 in pieces:
         dx = np.maximum(np.maximum(x0 - centre[:, 0], centre[:, 0] - x1), 0.0)
@@ -351,16 +423,16 @@ def _disks_clear(points, tris, pieces):
     return clear
 
 
-def _cover_disks(points, tris, bounds, box):
-    """``box`` grown to hold each triangle's circumdisk (widened by its error
-    bound) within ``bounds``."""
+def _disk_boxes(points, tris, bounds):
+    """The box of each triangle's circumdisk (widened beyond its error bound)
+    within ``bounds``."""
     if len(tris) == 0:
-        return box
+        return []
     centre, radius, error = _circumcircles(points, tris)
     reach = radius + 4 * error + 4 * _EPS * (np.abs(centre).max(axis=1) + radius)
-    bx0, by0, bx1, by1 = bounds
     if not np.isfinite(reach).all():
-        return bounds
+        return [tuple(bounds)]
+    bx0, by0, bx1, by1 = bounds
     cx, cy = centre[:, 0], centre[:, 1]
     # The widest chord of a disk inside a horizontal band is at the row of
     # the band nearest its centre (and likewise for columns).
@@ -370,11 +442,9 @@ def _cover_disks(points, tris, bounds, box):
     half_w = np.sqrt(np.maximum(reach * reach - dy * dy, 0.0))[meets]
     half_h = np.sqrt(np.maximum(reach * reach - dx * dx, 0.0))[meets]
     cx, cy = cx[meets], cy[meets]
-    if len(cx) == 0:
-        return box
-    need = (max(bx0, float((cx - half_w).min())), max(by0, float((cy - half_h).min())),
-            min(bx1, float((cx + half_w).max())), min(by1, float((cy + half_h).max())))
-    return _union(box, need)
+    boxes = np.column_stack([np.maximum(bx0, cx - half_w), np.maximum(by0, cy - half_h),
+                             np.minimum(bx1, cx + half_w), np.minimum(by1, cy + half_h)])
+    return [tuple(b) for b in boxes.tolist()]
 
 
 def _hull_edges(tris, halfedges):
@@ -393,7 +463,7 @@ def _open_hull_edges(points, tris, halfedges, mine, pieces):
     start, end = _hull_edges(tris, halfedges)
     at_mine = mine[start] | mine[end]
     start, end = start[at_mine], end[at_mine]
-    if len(start) == 0:
+    if len(start) == 0 or not pieces:
         return np.zeros((0, 2), np.int64)
     a, b = points[start], points[end]
     clear = np.ones(len(start), bool)
@@ -403,18 +473,18 @@ def _open_hull_edges(points, tris, halfedges, mine, pieces):
     return np.column_stack([start, end])[~clear]
 
 
-def _cover_half_planes(points, edges, bounds, box):
-    """``box`` grown to hold ``bounds`` cut by each edge's closed outer half-plane."""
+def _half_plane_boxes(points, edges, bounds):
+    """The box of ``bounds`` cut by each edge's closed outer half-plane."""
     if len(edges) == 0:
-        return box
+        return []
     from .predicates import orient2d
 
     bx0, by0, bx1, by1 = bounds
     corners = np.array([(bx0, by0), (bx1, by0), (bx1, by1), (bx0, by1)], dtype=np.float64)
     slack = 16 * _EPS * max(abs(v) for v in bounds) + 1e-9 * max(bx1 - bx0, by1 - by0)
+    boxes = []
     for s, e in edges:
-        a, b = points[s], points[e]
-        side = orient2d(a, b, corners)
+        side = orient2d(points[s], points[e], corners)
         kept = [corners[k] for k in range(4) if side[k] <= 0]
         for k in range(4):
             p, q, sp, sq = corners[k], corners[(k + 1) % 4], side[k], side[(k + 1) % 4]
@@ -423,8 +493,8 @@ def _cover_half_planes(points, edges, bounds, box):
         if kept:
             kept = np.array(kept)
             lo, hi = kept.min(axis=0) - slack, kept.max(axis=0) + slack
-            box = _union(box, _clip((lo[0], lo[1], hi[0], hi[1]), bounds))
-    return box
+            boxes.append(_clip((lo[0], lo[1], hi[0], hi[1]), bounds))
+    return boxes
 
 
 # --- reading windows -----------------------------------------------------------
@@ -624,9 +694,13 @@ def build_tin(points, *, tile_size, output, client=None, workers=None, halo=None
 
     Parameters
     ----------
-    points : array (n, 3), or sequence of paths
+    points : array (n, 3), sequence of paths, or a window source
         Elevation points, or LAS/LAZ files (or vector point layers) that the
-        workers read themselves, window by window.
+        workers read themselves, window by window; or any picklable object
+        with ``bounds`` (a closed box holding every point), ``count``,
+        optionally ``crs``, and ``read_window(box) -> (xy, z, source ids)``
+        giving the points inside the closed ``box`` (generated points, a
+        database, ...).
     tile_size : float
         Side of the square tiles, in CRS units (tiles lie on the global grid
         of multiples of it).
@@ -672,14 +746,14 @@ def build_tin(points, *, tile_size, output, client=None, workers=None, halo=None
 
     Examples
     --------
-    >>> import numpy as np, tempfile, os, geotri
+    >>> import geotri
     >>> pts = np.random.default_rng(0).random((2000, 3))
-    >>> out = os.path.join(tempfile.mkdtemp(), "tin_parts")
-    >>> job = build_tin(pts, tile_size=0.25, output=out, workers=1,
-    ...                 processes=False)                       # doctest: +SKIP
-    >>> single = geotri.tin.build_tin(pts)                     # doctest: +SKIP
-    >>> len(read_triangles(out)) == len(single)                # doctest: +SKIP
+    >>> job = build_tin(pts, tile_size=0.25, output="out/tin_parts", workers=1,
+    ...                 processes=False)
+    >>> single = geotri.tin.build_tin(pts)
+    >>> job.triangles == len(single) == len(read_triangles("out/tin_parts"))
     True
+    >>> _ = read_triangulation("out/tin_parts").validate()
     """
     started = time.perf_counter()
     output = os.fspath(output)
@@ -719,7 +793,11 @@ def build_tin(points, *, tile_size, output, client=None, workers=None, halo=None
 
 
 def _source(points, classes, returns):
-    """``(source, crs, bounds, count)``: an array or the files' headers."""
+    """``(source, crs, bounds, count)``: an array, the files' headers, or a
+    window source of the caller's."""
+    if hasattr(points, "read_window") and hasattr(points, "bounds"):
+        return ("custom", points), getattr(points, "crs", None), tuple(points.bounds), \
+            int(getattr(points, "count", 0))
     if isinstance(points, (str, os.PathLike)):
         points = [points]
     if isinstance(points, (list, tuple)) and points and \
@@ -741,6 +819,8 @@ def _candidate_tiles(grid, source):
     """Tiles that may own a point: those with points (arrays), or under a file."""
     if source[0] == "array":
         return np.unique(grid.owner_of(source[1][:, :2])).tolist()
+    if source[0] == "custom":
+        return list(range(len(grid)))
     tiles = set()
     nx, _ = grid.shape
     for f in source[1]:
@@ -800,6 +880,8 @@ def _tile_job(source, grid, tile, halo, merge_z, staging, crs_json):
     started = time.perf_counter()
     if source[0] == "array":
         reader = array_reader(source[1])
+    elif source[0] == "custom":
+        reader = source[1].read_window
     else:
         _, files, classes, returns = source
         reader = _files_reader(files, grid.bounds, classes, returns)
