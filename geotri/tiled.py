@@ -9,7 +9,7 @@ grown by a halo (the closed *window* ``Q``), builds their TIN with
 triangles it *owns* once it has proved them *final*:
 
 * **Final.**  A local triangle whose closed circumdisk meets no part of
-  ``B`` outside ``Q`` has no unseen point in or on its circle (outside ``B``
+  ``B`` outside ``Q`` (the points seen) has no unseen point in or on its circle (outside ``B``
   there are no points), so it is a triangle of the global Delaunay
   triangulation.  A local hull edge is final when no part of ``B`` outside
   ``Q`` lies on its outer side or on its line (the closed outer half-plane):
@@ -25,9 +25,13 @@ triangles it *owns* once it has proved them *final*:
   lexicographically smallest vertex (by x, then y; exact, unlike a
   centroid).  So each triangle has exactly one owner, and the owner holds the
   global star of that vertex once the stars of all its vertices in ``R``
-  are final.  Until then the window grows to cover the circumdisks (and
-  outer half-planes) of what is not final, clipped to ``B``; at ``Q = B``
-  everything is final.  The grown windows are reported as retries.
+  are final.  Until then the tile reads more: boxes covering the
+  circumdisks (and outer half-planes) of what is not final, within ``B``.
+  A compact need widens the first window; a long thin one (the lens of a
+  hull triangle's huge circle, the wedge beyond a hull edge) is read as a
+  box of its own, so a corner tile does not read a whole strip of ``B``.
+  ``Q`` is then the union of the boxes read; once it holds ``B``
+  everything is final.  Each new triangulation is counted as a retry.
 
 Identity: a triangle is reported as three *source ids*: the row of each
 vertex's first point in the input (an array), or ``file * 2**40 + row`` for

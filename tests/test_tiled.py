@@ -115,6 +115,40 @@ def test_a_tile_that_sees_too_few_points_grows_its_window():
     assert parts[0].retries >= 1
 
 
+def test_corner_tiles_read_thin_boxes_along_the_hull_not_the_whole_box():
+    """The triangles on the convex hull of uniform points are long slivers whose
+    circles reach along the whole border: a tile reads their thin lenses (and the
+    wedges beyond its hull edges) as boxes of their own, not the strip of B
+    around them (which, at a corner, was all of B)."""
+    points = uniform(40000, seed=5)
+    _, expected, _ = single_run(points)
+    grid = TileGrid.covering((*points[:, :2].min(axis=0), *points[:, :2].max(axis=0)), 250.0)
+    parts = [tile_triangles(array_reader(points), grid, t, 50.0) for t in range(len(grid))]
+    assert_equal_to_single(np.concatenate([p.triangles for p in parts]), expected)
+    assert max(p.points_read for p in parts) < 0.2 * len(points)
+    assert any(len(p.windows) > 2 for p in parts)          # some did need more boxes
+
+
+class WindowSource:
+    """A source of the caller's: points made on demand (here: from an array)."""
+
+    def __init__(self, points):
+        self.points = points
+        self.bounds = (*points[:, :2].min(axis=0), *points[:, :2].max(axis=0))
+        self.count = len(points)
+
+    def read_window(self, box):
+        return array_reader(self.points)(box)
+
+
+def test_a_window_source_of_the_callers(thread_client, tmp_path):
+    points = blobs(5000)
+    tin, expected, _ = single_run(points)
+    job = tiled.build_tin(WindowSource(points), tile_size=200.0, output=tmp_path / "w",
+                          client=thread_client)
+    check_dataset(tmp_path / "w", job, expected, len(tin))
+
+
 @GRID_XFAIL
 @pytest.mark.parametrize("tile_size", [17.0, 40.0])
 def test_tiles_of_a_grid_give_the_single_runs_triangles(tile_size):
