@@ -291,7 +291,9 @@ def single_run_of_files(paths, classes):
     from geotri.io import read_points
 
     layers = [read_points(p, classes=classes) for p in paths]
-    ids = np.concatenate([(np.int64(k) << FILE_ID_SHIFT) + layer.fid
+    # A LAS point's row is its index in the file; a vector point's, its place in the layer.
+    ids = np.concatenate([(np.int64(k) << FILE_ID_SHIFT) + (
+        layer.fid if layer.kind == "las" else np.arange(len(layer)))
                           for k, layer in enumerate(layers)])
     points = np.concatenate([np.column_stack([layer.xy, layer.z]) for layer in layers])
     tin, rows, _ = single_run(points)
@@ -305,6 +307,23 @@ def test_las_and_laz_tiles_read_by_the_workers(thread_client, las_tiles, tmp_pat
                           classes=[2])
     check_dataset(out, job, expected, len(tin))
     assert job.crs.to_epsg() == 32632
+
+
+def test_vector_point_layers_read_by_the_workers(thread_client, tmp_path):
+    import fiona
+
+    points = duplicate_rich(3000, seed=12)
+    paths = []
+    for k, rows in enumerate(np.array_split(np.arange(len(points)), 2)):
+        path = str(tmp_path / f"spots{k}.gpkg")
+        schema = {"geometry": "3D Point", "properties": {}}
+        with fiona.open(path, "w", driver="GPKG", crs="EPSG:32632", schema=schema) as dst:
+            dst.writerecords({"geometry": {"type": "Point", "coordinates": tuple(p)},
+                              "properties": {}} for p in points[rows].tolist())
+        paths.append(path)
+    tin, expected = single_run_of_files(paths, None)
+    job = tiled.build_tin(paths, tile_size=300.0, output=tmp_path / "v", client=thread_client)
+    check_dataset(tmp_path / "v", job, expected, len(tin))
 
 
 def test_an_unreadable_file_among_several_names_it_and_leaves_nothing(las_tiles, tmp_path):
