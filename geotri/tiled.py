@@ -319,8 +319,8 @@ def _try_window(result, xy, z, ids, grid, tile, seen, merge_z):
         more = _open_needs(points, tris, local.halfedges, mine, star, grid.bounds, seen)
         if more:
             return more
-    owned = np.flatnonzero(star & mine[_lexicographic_min(points, tris)])
-    t = tris[owned]
+    star = np.flatnonzero(star)
+    t = tris[star[mine[_lexicographic_min(points, tris[star])]]]
     result.triangles = ids[local.source_index[t]]
     result.xyz = np.concatenate([points[t], local.z[t][:, :, None]], axis=2)
     return None
