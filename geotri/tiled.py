@@ -301,8 +301,9 @@ def _try_window(result, xy, z, ids, grid, tile, seen, merge_z):
     from .delaunay import DegenerateInputWarning
 
     everything = any(_covers(box, grid.bounds) for box in seen)
-    order = np.argsort(ids, kind="stable")             # first rows by source id
-    xy, z, ids = xy[order], z[order], ids[order]
+    if not (ids[1:] > ids[:-1]).all():                # first rows by source id
+        order = np.argsort(ids, kind="stable")
+        xy, z, ids = xy[order], z[order], ids[order]
     try:
         with warnings.catch_warnings():
             # A window of too few points is no news: it grows (or, at B, raises).

@@ -104,6 +104,32 @@ def test_tiles_give_the_single_runs_triangles_and_z(name, tile_size, halo):
         assert sum(p.retries for p in parts) > 0
 
 
+@pytest.mark.parametrize("merge_z", ["mean", "first", "last"])
+def test_a_reader_in_another_order_keeps_the_first_row_and_the_merged_z(merge_z):
+    """Copies of one xy are merged as the single run merges them: the vertex is
+    the first row by source id, its z the rule's over the rows in that order,
+    whatever order a window's points come in (files read in another order)."""
+    points = duplicate_rich(3000, seed=8)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        tin = geotri.tin.build_tin(points, merge_z=merge_z).validate()
+    expected = {frozenset(t) for t in tin.source_index[tin.triangles].tolist()}
+    z_of = dict(zip(tin.source_index.tolist(), tin.z.tolist()))
+    forward = array_reader(points)
+
+    def backward(box):
+        xy, z, ids = forward(box)
+        return xy[::-1], z[::-1], ids[::-1]
+
+    grid = TileGrid.covering((*points[:, :2].min(axis=0), *points[:, :2].max(axis=0)), 300.0)
+    parts = [tile_triangles(backward, grid, t, 150.0, merge_z=merge_z) for t in range(len(grid))]
+    assert any(p.attempts == 1 for p in parts)             # read once: in its order
+    triangles = np.concatenate([p.triangles for p in parts])
+    assert_equal_to_single(triangles, expected, len(tin))
+    xyz = np.concatenate([p.xyz for p in parts])
+    assert [z_of[i] for i in triangles.ravel().tolist()] == xyz[:, :, 2].ravel().tolist()
+
+
 def test_a_tile_that_sees_too_few_points_grows_its_window():
     """Three points alone in a tile's window are collinear: not an error, a wider window."""
     points = np.array([[0, 0, 1], [1, 0, 1], [2, 0, 1], [1, 50, 3], [60, 60, 2], [0, 60, 4]],
