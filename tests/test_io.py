@@ -570,6 +570,24 @@ def tiny_tin():
     return tin
 
 
+def test_an_interrupt_inside_mkdtemp_leaves_no_temporary(tmp_path, monkeypatch):
+    """Ctrl+C can land after mkdtemp made the staging folder but before it
+    returned (a loaded machine: the CLI test that interrupts as soon as the
+    folder appears hit it); the folder is still removed."""
+    import tempfile
+    real = tempfile.mkdtemp
+
+    def made_then_interrupted(*args, **kwargs):
+        real(*args, **kwargs)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(tempfile, "mkdtemp", made_then_interrupted)
+    (tmp_path / "a.2dm").write_text("old a")
+    with pytest.raises(KeyboardInterrupt):
+        write_2dm(tmp_path / "a.2dm", tiny_tin(), overwrite=True)
+    assert listing(tmp_path) == ["a.2dm"] and (tmp_path / "a.2dm").read_text() == "old a"
+
+
 def test_output_set_puts_back_what_it_replaced_when_a_later_file_fails(tmp_path):
     first, second = tmp_path / "a.2dm", tmp_path / "b.2dm"
     first.write_text("old a")

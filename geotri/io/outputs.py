@@ -120,13 +120,18 @@ class OutputSet:
         the writer leaves in the temporary folder moves (a writer whose
         format's companion files are not known here: QGIS's).
         """
-        folder = _make_temp_folder(path)
-        self.staged.append(_Staged(path, folder, overwrite, tuple(parts), every_file))
-        return os.path.join(folder, os.path.basename(path))
+        staged = _Staged(path, None, overwrite, tuple(parts), every_file)
+        # Listed first: an interrupt (Ctrl+C) that lands inside mkdtemp, after
+        # the folder exists, still has it removed by discard.
+        self.staged.append(staged)
+        staged.folder = _make_temp_folder(path)
+        return os.path.join(staged.folder, os.path.basename(path))
 
     def discard(self):
         for staged in self.staged:
-            shutil.rmtree(staged.folder, ignore_errors=True)
+            folders = [staged.folder] if staged.folder else _own_temp_folders(staged.path)
+            for folder in folders:
+                shutil.rmtree(folder, ignore_errors=True)
         self.staged = []
 
     def finish(self):
@@ -356,6 +361,17 @@ def _make_temp_folder(path):
                                 suffix=".tmp", dir=folder)
     except OSError as exc:
         raise write_failure(os.fspath(path), exc) from exc
+
+
+def _own_temp_folders(path):
+    """This process's temporary folders for `path` (by their names)."""
+    prefix = f".{os.path.basename(path)}.geotri-{_HOST}-{os.getpid()}-"
+    folder = os.path.dirname(path)
+    try:
+        names = os.listdir(folder)
+    except OSError:
+        return []
+    return [os.path.join(folder, n) for n in names if n.startswith(prefix) and n.endswith(".tmp")]
 
 
 def remove_dead_temporaries(folder):
