@@ -34,6 +34,10 @@ for any single magnitude regime from subnormals to 1e308;
 ``orient2d([0, 0], [1, 0], [0.5, 1e-300])`` is in range (1e-300 is a y,
 multiplied only by x differences of size 1).  The compiled scalar kernels (for use inside numba
 code, without this check) live in :mod:`geotri._kernels.predicates`.
+
+:func:`incircle_sos` is :func:`incircle` with exact ties (cocircular points)
+broken by a fixed rule of the coordinates; it is the test by which every
+Delaunay triangulation of geotri decides which edges are Delaunay.
 """
 import numpy as np
 
@@ -44,7 +48,7 @@ from .errors import InputError
 _k = deferred("predicates")
 _ranges = deferred("ranges")
 
-__all__ = ["orient2d", "incircle"]
+__all__ = ["orient2d", "incircle", "incircle_sos"]
 
 
 def _as_points(value, name):
@@ -240,4 +244,65 @@ def incircle(a, b, c, d):
     if n:
         _require_exact_range((pa, pb, pc, pd), n, "incircle")
         _k.incircle_many(pa, pb, pc, pd, out)
+    return float(out[0]) if all_1d else out
+
+
+def incircle_sos(a, b, c, d):
+    """In-circle test with ties broken by geotri's rule: never 0 on cocircular points.
+
+    geotri's Delaunay triangulations decide with this test, which makes them
+    unique: the same triangles whatever the order of the points and
+    whatever other points far away (any subset, a tile say, decides each
+    tie as the whole set does).
+
+    Parameters
+    ----------
+    a, b, c, d : array_like, shape (2,) or (n, 2)
+        Points (x, y).  Arguments broadcast against each other.
+
+    Returns
+    -------
+    float or ndarray of float64, shape (n,)
+        :func:`incircle`'s value wherever that is nonzero.  Where the four
+        points are exactly cocircular: the sign after raising each point's
+        lift ``x**2 + y**2`` by ``eps**(1 + rank)``, ``eps`` infinitesimal
+        and ``rank`` the point's place in the order of (x, then y)
+        (Edelsbrunner and Muecke's Simulation of Simplicity).  So the
+        lexicographically smallest of the four counts as outside the
+        circle through the other three; the value is then, up to sign,
+        the :func:`orient2d` of those three.  0 only if the four points
+        are collinear (or two coincide).
+
+    Raises
+    ------
+    geotri.errors.InputError
+        As :func:`incircle`.
+
+    Examples
+    --------
+    The corners of a unit square are cocircular.  The diagonal that avoids
+    the lower-left corner (0, 0), the smallest point, is the Delaunay one:
+    (0, 0) is outside the circle through (1, 0), (1, 1), (0, 1), and so is
+    (1, 1) outside the circle through (0, 0), (1, 0), (0, 1).
+
+    >>> from geotri.predicates import incircle, incircle_sos
+    >>> incircle([1, 0], [1, 1], [0, 1], [0, 0])
+    0.0
+    >>> incircle_sos([1, 0], [1, 1], [0, 1], [0, 0]) < 0
+    True
+    >>> incircle_sos([0, 0], [1, 0], [0, 1], [1, 1]) < 0
+    True
+    >>> import geotri
+    >>> square = geotri.delaunay([[0, 0], [1, 0], [1, 1], [0, 1]])
+    >>> sorted(sorted(t) for t in square.triangles.tolist())    # diagonal 1-3
+    [[0, 1, 3], [1, 2, 3]]
+    >>> incircle_sos([0, 0], [1, 0], [0, 1], [[0.5, 0.5], [2, 2]])
+    array([ 0.5, -4. ])
+    """
+    (pa, pb, pc, pd), n, all_1d = _prepare(
+        (("a", a), ("b", b), ("c", c), ("d", d)))
+    out = np.empty(n, dtype=np.float64)
+    if n:
+        _require_exact_range((pa, pb, pc, pd), n, "incircle")
+        _k.incircle_sos_many(pa, pb, pc, pd, out)
     return float(out[0]) if all_1d else out

@@ -234,10 +234,13 @@ class Triangulation:
         Checked: vertex indices in range; half-edge twins consistent (and
         constraint flags symmetric); every triangle strictly
         counter-clockwise by the exact ``orient2d``; every unconstrained
-        interior edge locally Delaunay by the exact ``incircle`` (if
-        ``delaunay``; except an edge whose flip would restore a segment
-        that a Steiner point splits: the point is off the segment only by
-        its rounding); every vertex used.  Then, for a triangulation of the
+        interior edge locally Delaunay by the exact ``incircle``, and where
+        its four points are cocircular, the diagonal that geotri's tie rule
+        chooses (:func:`geotri.predicates.incircle_sos`), so that only the
+        one triangulation geotri makes passes (if ``delaunay``; except an
+        edge whose flip would restore a segment that a Steiner point
+        splits: the point is off the segment only by its rounding); every
+        vertex used.  Then, for a triangulation of the
         convex hull (``convex_hull``; by default: unless ``clipped``): the
         boundary one closed convex cycle and the Euler count
         ``m == 2n - 2 - h`` for h boundary edges.  For a clipped one
@@ -473,6 +476,10 @@ def _raise(tri, code, index):
                                   f"strictly counter-clockwise",
         checks.NOT_DELAUNAY: lambda i: f"edge {i} of triangle {i // 3} is not locally "
                                        f"Delaunay (the opposite vertex is inside the circumcircle)",
+        checks.TIE_AGAINST_RULE: lambda i: f"edge {i} of triangle {i // 3} is the diagonal of "
+                                           f"a cocircular quadrilateral that geotri's tie rule "
+                                           f"does not choose (see "
+                                           f"geotri.predicates.incircle_sos)",
         checks.HULL_BRANCHES: lambda i: f"vertex {i} starts two boundary edges",
         checks.HULL_NOT_ONE_CYCLE: lambda i: f"the boundary edges do not form one closed "
                                              f"cycle (at vertex {i})",

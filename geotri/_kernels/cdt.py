@@ -30,7 +30,7 @@ from .halfedge import next_edge, prev_edge
 from .jit import kernel, noalloc
 from .mesh import (INSIDE, LINK_LATER, ON_EDGE, ON_VERTEX, OUTSIDE, insert_in_triangle,
                    insert_vertex, locate, place, restore_delaunay, split_edge)
-from .predicates import incircle, orient2d
+from .predicates import incircle_sos, orient2d
 
 # Results of the start search around a and of the walk.
 EDGE, ALONG, WEDGE, FAIL = 0, 1, 2, 3
@@ -627,7 +627,7 @@ def fill_side(x, y, tri, half, fixed, hull_tri, work, sub, used,
         vk = chain_vertex(work, row_v, s, t, nchain, reverse, k)
         for m in range(i + 2, j):
             vm = chain_vertex(work, row_v, s, t, nchain, reverse, m)
-            if incircle(x[vi], y[vi], x[vj], y[vj], x[vk], y[vk], x[vm], y[vm]) > 0:
+            if incircle_sos(x[vi], y[vi], x[vj], y[vj], x[vk], y[vk], x[vm], y[vm]) > 0:
                 k, vk = m, vm
         e = 3 * work[SLOTS, used]
         used += 1

@@ -6,7 +6,7 @@ import numpy as np
 from numba import njit
 
 from .halfedge import next_edge
-from .predicates import incircle, orient2d
+from .predicates import incircle, incircle_sos, orient2d
 
 OK = 0
 BAD_VERTEX_INDEX = 1
@@ -19,6 +19,7 @@ HULL_NOT_CONVEX = 7
 UNUSED_VERTEX = 8
 EULER = 9
 FIXED_MISMATCH = 10
+TIE_AGAINST_RULE = 11
 
 
 @njit(cache=True)
@@ -52,8 +53,11 @@ def check_orientation(x, y, tri):
 
 @njit(cache=True)
 def check_locally_delaunay(x, y, tri, half, fixed, segment):
-    """Every unconstrained interior edge passes the exact incircle test.
+    """Every unconstrained interior edge passes the kernels' incircle test.
 
+    That is ``incircle_sos``: an edge of a cocircular quadrilateral must be
+    the diagonal that geotri's tie rule chooses (``TIE_AGAINST_RULE``
+    otherwise), so only the unique triangulation of the kernels passes.
     Exempt: an edge from a vertex p where one input segment continues on
     both sides (``segment``: the input segment of each constrained
     half-edge).  Its flip would be the segment itself; p, a Steiner point
@@ -66,8 +70,10 @@ def check_locally_delaunay(x, y, tri, half, fixed, segment):
         t = e - e % 3
         a, b, c = tri[t], tri[t + 1], tri[t + 2]
         d = tri[next_edge(next_edge(h))]
-        if incircle(x[a], y[a], x[b], y[b], x[c], y[c], x[d], y[d]) > 0 \
+        if incircle_sos(x[a], y[a], x[b], y[b], x[c], y[c], x[d], y[d]) > 0 \
                 and not splits_one_segment(half, fixed, segment, e):
+            if incircle(x[a], y[a], x[b], y[b], x[c], y[c], x[d], y[d]) == 0:
+                return TIE_AGAINST_RULE, e
             return NOT_DELAUNAY, e
     return OK, -1
 

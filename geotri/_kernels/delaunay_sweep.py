@@ -25,7 +25,7 @@ import numpy as np
 from .halfedge import next_edge, prev_edge
 from .jit import kernel, noalloc
 from .mesh import insert_vertex, new_mesh, new_stack, new_triangle, place
-from .predicates import incircle, orient2d
+from .predicates import incircle_sos, orient2d
 
 @kernel
 def choose_seed(x, y):
@@ -676,7 +676,7 @@ def legalize_unconstrained(x, y, tri, half, hull_tri, stack, sp):
         ar = prev_edge(a)
         bl = prev_edge(b)
         p0, pr, pl, p1 = tri[ar], tri[a], tri[next_edge(a)], tri[bl]
-        if incircle(x[pr], y[pr], x[pl], y[pl], x[p0], y[p0], x[p1], y[p1]) <= 0:
+        if incircle_sos(x[pr], y[pr], x[pl], y[pl], x[p0], y[p0], x[p1], y[p1]) <= 0:
             continue
         h_bl = half[bl]
         h_ar = half[ar]

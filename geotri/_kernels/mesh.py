@@ -18,7 +18,7 @@ from numba import njit
 
 from .halfedge import next_edge, prev_edge
 from .jit import kernel, noalloc
-from .predicates import incircle, orient2d
+from .predicates import incircle_sos, orient2d
 
 LINK_LATER = -2  # twin placeholder for an edge whose twin is placed next
 
@@ -104,7 +104,7 @@ def edge_is_illegal(x, y, tri, half, fixed, a):
     pr = tri[a]
     pl = tri[next_edge(a)]
     p1 = tri[prev_edge(b)]
-    return incircle(x[pr], y[pr], x[pl], y[pl], x[p0], y[p0], x[p1], y[p1]) > 0
+    return incircle_sos(x[pr], y[pr], x[pl], y[pl], x[p0], y[p0], x[p1], y[p1]) > 0
 
 
 @noalloc

@@ -51,8 +51,14 @@ NaN or infinite inputs give meaningless results.  The public API
 sharper form of this range (per-axis least significant bits) before calling
 these kernels: outside it the fallback does give wrong signs.
 
-``orient2d_many`` / ``incircle_many`` evaluate the predicates row-wise over
-``(n, 2)`` float64 arrays, rows of length-1 arrays being broadcast.
+``incircle_sos`` is incircle with ties broken by a symbolic perturbation
+(see its docstring): every decision "is this edge locally Delaunay" in the
+kernels goes through it, so that the Delaunay (and constrained Delaunay)
+triangulation is unique, whatever the input order.
+
+``orient2d_many`` / ``incircle_many`` / ``incircle_sos_many`` evaluate the
+predicates row-wise over ``(n, 2)`` float64 arrays, rows of length-1 arrays
+being broadcast.
 """
 import math
 
@@ -413,6 +419,87 @@ def incircle(ax, ay, bx, by, cx, cy, dx, dy):
     return _incircle_exact(ax, ay, bx, by, cx, cy, dx, dy)
 
 
+# ------------------------------------------------- incircle, ties broken
+
+
+@njit("boolean(float64, float64, float64, float64)", cache=True, inline="always")
+def lex_less(px, py, qx, qy):
+    """Whether p comes before q in the order of (x, then y)."""
+    return px < qx or (px == qx and py < qy)
+
+
+@njit("float64(float64, float64, float64, float64, float64, float64, float64, float64)", cache=True)
+def incircle_tie(ax, ay, bx, by, cx, cy, dx, dy):
+    """The sign ``incircle_sos`` gives four points with ``incircle == 0``.
+
+    The perturbed determinant minus the exact one is the cofactor of the
+    lexicographically smallest point's lift, times its perturbation (see
+    ``incircle_sos``).  In the 4 x 4 form with rows ``(x, y, x**2 + y**2,
+    1)`` of a, b, c, d (whose value is incircle's determinant) the
+    cofactors of the lifts are ``+orient2d(b, c, d)``, ``-orient2d(a, c,
+    d)``, ``+orient2d(a, b, d)`` and ``-orient2d(a, b, c)``.
+
+    That cofactor is never 0 unless all four points are collinear: three
+    distinct collinear points lift to a parabola in the vertical plane over
+    their line, which they span, so a fourth point is cocircular with them
+    (its lift in that plane) only on the same line.  So no further term of
+    the perturbation is ever needed; four collinear points give 0.
+    """
+    smallest = 0
+    sx, sy = ax, ay
+    if lex_less(bx, by, sx, sy):
+        smallest, sx, sy = 1, bx, by
+    if lex_less(cx, cy, sx, sy):
+        smallest, sx, sy = 2, cx, cy
+    if lex_less(dx, dy, sx, sy):
+        smallest = 3
+    if smallest == 0:
+        return orient2d(bx, by, cx, cy, dx, dy)
+    if smallest == 1:
+        return -orient2d(ax, ay, cx, cy, dx, dy)
+    if smallest == 2:
+        return orient2d(ax, ay, bx, by, dx, dy)
+    return -orient2d(ax, ay, bx, by, cx, cy)
+
+
+@njit("float64(float64, float64, float64, float64, float64, float64, float64, float64)", cache=True)
+def _incircle_exact_sos(ax, ay, bx, by, cx, cy, dx, dy):
+    """The exact fallback of ``incircle_sos``.  Not inlined."""
+    det = _incircle_exact(ax, ay, bx, by, cx, cy, dx, dy)
+    if det != 0.0:
+        return det
+    return incircle_tie(ax, ay, bx, by, cx, cy, dx, dy)
+
+
+@njit("float64(float64, float64, float64, float64, float64, float64, float64, float64)", cache=True, inline="always")
+def incircle_sos(ax, ay, bx, by, cx, cy, dx, dy):
+    """incircle with every tie broken by a rule of the coordinates alone.
+
+    Equal to ``incircle`` (the same value) where that is nonzero.  Where
+    the four points are exactly cocircular, the sign is that of the
+    determinant with each point's lift ``x**2 + y**2`` raised by
+    ``eps**(1 + rank)``, for an infinitesimal ``eps > 0`` and ``rank`` the
+    point's place in the lexicographic order of (x, y) (Edelsbrunner and
+    Muecke's Simulation of Simplicity, as Devillers and Teillaud use it for
+    Delaunay triangulations): the lexicographically smallest of the four
+    points is raised most, so it counts as *outside* the circle through
+    the other three.  (On a unit square of a grid, the diagonal that
+    avoids the square's lower-left corner wins.)
+
+    Never 0 for four distinct points that are not all collinear, and only
+    the signs of the points' lexicographic comparisons count: any subset of
+    a point set, in any order, with any row numbers, breaks each tie as the
+    whole set does, so the triangulation with every edge locally Delaunay
+    by this test is unique.  It is a determinant of (perturbed) points, so
+    it changes sign under odd permutations of a, b, c, d as incircle does.
+    Only the exact-zero branch costs more than incircle.
+    """
+    det, certain = _incircle_filter(ax, ay, bx, by, cx, cy, dx, dy)
+    if certain:
+        return det
+    return _incircle_exact_sos(ax, ay, bx, by, cx, cy, dx, dy)
+
+
 # ---------------------------------------------------------- vectorised loops
 
 
@@ -459,3 +546,19 @@ def incircle_many(a, b, c, d, out):
                     w = np.empty(INCIRCLE_WORK)
                 det = _incircle_exact_work(ax, ay, bx, by, cx, cy, dx, dy, w)
         out[i] = det
+
+
+@njit(cache=True)
+def incircle_sos_many(a, b, c, d, out):
+    """``out[i] = incircle_sos(a[i], b[i], c[i], d[i])``; length-1 arrays broadcast."""
+    na = a.shape[0]
+    nb = b.shape[0]
+    nc = c.shape[0]
+    nd = d.shape[0]
+    for i in range(out.shape[0]):
+        ia = i if na != 1 else 0
+        ib = i if nb != 1 else 0
+        ic = i if nc != 1 else 0
+        id_ = i if nd != 1 else 0
+        out[i] = incircle_sos(a[ia, 0], a[ia, 1], b[ib, 0], b[ib, 1],
+                              c[ic, 0], c[ic, 1], d[id_, 0], d[id_, 1])

@@ -48,7 +48,7 @@ from .halfedge import next_edge, prev_edge
 from .jit import kernel, noalloc
 from .mesh import INSIDE, ON_EDGE, ON_VERTEX, insert_in_cavity, \
     split_edge, split_edge_in_cavity
-from .predicates import incircle, orient2d
+from .predicates import incircle_sos, orient2d
 
 # The steps of the driver with many array arguments are inlined into it (in
 # numba's IR): a call that is not inlined passes every field of every array
@@ -110,7 +110,7 @@ def needs_split(x, y, tri, half, root, e, n_input, conforming, enc_cos):
     if apex_encroaches(x, y, root, n_input, a, b, d, enc_cos):
         return True
     if conforming:
-        return incircle(x[a], y[a], x[b], y[b], x[c], y[c], x[d], y[d]) > 0
+        return incircle_sos(x[a], y[a], x[b], y[b], x[c], y[c], x[d], y[d]) > 0
     return False
 
 
@@ -710,7 +710,7 @@ def rim_encroached(x, y, tri, half, fixed, root, kind, index, px, py, mark, stam
             if mark[u] == stamp:
                 continue
             ua, ub, uc = tri[3 * u], tri[3 * u + 1], tri[3 * u + 2]
-            if incircle(x[ua], y[ua], x[ub], y[ub], x[uc], y[uc], px, py) > 0:
+            if incircle_sos(x[ua], y[ua], x[ub], y[ub], x[uc], y[uc], px, py) > 0:
                 mark[u] = stamp
                 cavity[top] = u
                 top += 1
