@@ -56,6 +56,7 @@ def _run_steps(progress):
 def _predicates(geotri):
     geotri.predicates.orient2d([0, 0], [1, 0], [0, 1])
     geotri.predicates.incircle([0, 0], [1, 0], [0, 1], [0.3, 0.3])
+    geotri.predicates.incircle_sos([0, 0], [1, 0], [0, 1], [1, 1])
 
 
 def _delaunay(geotri):

@@ -48,8 +48,15 @@ def delaunay(points, *, progress=None):
         Exact duplicate points become one vertex (``source_index`` gives the
         first input row of each vertex, ``vertex_of_input`` the vertex of
         every row); its z is the first row's.  Where points are cocircular
-        (a regular grid, say) one of the valid Delaunay triangulations is
-        returned.
+        (a regular grid, say) the Delaunay triangulation is not unique; the
+        one returned is fixed by a rule of the coordinates alone, so it is
+        the same in any input order: of four cocircular points, the
+        lexicographically smallest (by x, then y) counts as outside the
+        circle through the other three (see
+        :func:`geotri.predicates.incircle_sos`).  So a triangle whose
+        closed circumcircle holds only points of a subset (a tile with its
+        margin) is in the triangulation of the subset exactly when it is in
+        that of all the points.
 
     Raises
     ------

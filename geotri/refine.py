@@ -79,8 +79,9 @@ def refine(tri, *, min_angle=None, max_area=None, max_steiner=None, conforming=F
         :class:`InputError` gives the estimated vertex count and memory
         before anything is allocated.
     conforming : bool
-        Also split every constraint subsegment that is not a Delaunay edge,
-        so the result is a conforming Delaunay triangulation (alone, it adds
+        Also split every constraint subsegment that is not a Delaunay edge
+        (cocircular points: by the tie rule of :func:`geotri.delaunay`), so
+        the result is a conforming Delaunay triangulation (alone, it adds
         Steiner points only on segments).
     progress : callable(fraction, message), optional
         Called between bounded steps; the fraction is that of the budget used.

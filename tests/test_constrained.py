@@ -561,8 +561,10 @@ def test_bad_hole_seeds():
 
 
 def test_validate_catches_a_missing_segment():
+    # The diagonal 1-3 is the one the tie rule chooses: unflagged, it is
+    # still a Delaunay edge, and only the segment is missing.
     xy = [[0, 0], [2, 0], [2, 2], [0, 2]]
-    tri = geotri.triangulate(xy, [[0, 2]])
+    tri = geotri.triangulate(xy, [[1, 3]])
     tri._fixed[:] = False
     with pytest.raises(geotri.ValidationError, match="segment 0"):
         tri.validate()

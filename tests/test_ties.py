@@ -124,8 +124,10 @@ def rotated_grid(n, x0=1000.5, y0=-250.25):
 
 
 def hex_lattice(n, m):
-    """A hexagonal lattice (rows offset by half a spacing): sqrt(3) is rounded,
-    but every rectangle and symmetric trapezoid of it is exactly cocircular."""
+    """A hexagonal lattice (rows offset by half a spacing).  Its rectangles
+    and symmetric trapezoids are exactly cocircular (sqrt(3) rounded or
+    not), but their circles hold other points: no tie decides an edge here,
+    near-ties (the rounded sqrt(3)) do."""
     h = math.sqrt(3.0) / 2.0
     return np.array([(i + 0.5 * (j % 2), j * h) for j in range(m) for i in range(n)])
 
@@ -450,7 +452,9 @@ def brute_force_delaunay(points):
 
 SMALL_SETS = {
     "5 x 5 grid": square_grid(5),
-    "circle of radius 5 and its centre": np.array(circle_points(5) + [(0.0, 0.0)]),
+    "12 points of one circle": np.array(circle_points(5)),
+    "circle of radius 65, moved, and its centre": np.array(
+        circle_points(65, 0.5, 0.25)[::3] + [(0.5, 0.25)]),
     "circle of radius 25, moved": np.array(circle_points(25, 0.5, 0.25))[::2],
     "rotated grid with holes": without_some(rotated_grid(5), 0.2, seed=3),
     "hexagonal patch": hex_lattice(5, 5),

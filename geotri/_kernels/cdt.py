@@ -5,8 +5,9 @@ triangles it crosses, removing them, and filling the two pseudo-polygons on
 either side of a-b with Anglada's algorithm ("An improved incremental
 algorithm for constructing restricted Delaunay triangulations", Computers &
 Graphics 21, 1997): the chain vertex whose circle through the base edge
-holds no other chain vertex is the apex, recursively.  The new triangles are
-constrained Delaunay as made, so no flips follow.
+holds no other chain vertex is the apex, recursively (by ``incircle_sos``,
+so cocircular chain vertices are decided by the tie rule of the sweep).  The
+new triangles are constrained Delaunay as made, so no flips follow.
 
 Messy input is resolved as it is met, never dropped:
 

@@ -90,8 +90,9 @@ def triangulate_rows(xy, seg, seg_part, part_feature, seeds, keep_exterior, remo
     seed_rows, cx, cy, status = sweep_centre(x, y)
     if status != 0:
         return _failed(DEGENERATE)
-    # A stable order, as geotri._cdt's for these sizes: ties at equal
-    # distance (cocircular input) then go the same way in both drivers.
+    # A stable order, as geotri._cdt's for these sizes: points at equal
+    # distance (cocircular input) then go in the same order in both drivers,
+    # which then number the triangles alike (the triangles are the same anyway).
     distance = (x - cx) ** 2 + (y - cy) ** 2
     order = np.argsort(distance, kind="mergesort")
     leader, m = copies_in_order(x, y, distance, order)

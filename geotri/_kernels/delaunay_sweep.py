@@ -12,13 +12,20 @@ the sort the copies of a point lie in one run of equal distance; they are
 found there, once, and only distinct points are swept.
 
 Robustness: orient2d and incircle are exact, so every visibility and flip
-decision is correct.  Rounding in the distance order (or an unlucky seed)
+decision is correct.  Flips go by ``incircle_sos``, which breaks the ties
+of cocircular points by a rule of their coordinates alone (a symbolic
+perturbation, see ``predicates.incircle_sos``).  Rounding in the distance order (or an unlucky seed)
 can put a point inside or on the hull; such a point is located by a walk
 and inserted into its triangle or edge.  No point is ever skipped.
 
 Guarantees: for distinct input points, not all collinear, the result is a
 Delaunay triangulation of all of them whose boundary is their convex hull
-(collinear hull points included); cocircular points get some valid choice.
+(collinear hull points included).  It is the unique one whose every edge is
+locally Delaunay by ``incircle_sos``: on cocircular points (grids) the same
+triangles whatever the order of the points (and so whatever the sweep's
+centre), and a triangle whose closed circumcircle holds only points of a
+subset is in the subset's triangulation exactly when it is in the whole
+set's.
 """
 import numpy as np
 
@@ -169,9 +176,10 @@ def sorted_distinct(x, y):
     seeds, cx, cy, status = sweep_centre(x, y)
     # Any centre serves to find the duplicates: equal points, equal distances.
     distance = (x - cx) ** 2 + (y - cy) ** 2
-    # Up to STABLE_ORDER_ROWS points, ties go by row, as in the one-call
-    # driver for small inputs (cdt_whole): the two then agree on cocircular
-    # input.  Above, numpy's quicksort (a fifth faster at 10**7 points).
+    # Up to STABLE_ORDER_ROWS points, equal distances go by row, as in the
+    # one-call driver for small inputs (cdt_whole): the two then number the
+    # triangles alike (the triangles themselves are the same in any order).
+    # Above, numpy's quicksort (a fifth faster at 10**7 points).
     order = np.argsort(distance, kind="stable" if x.size <= STABLE_ORDER_ROWS else None)
     swept = distinct_points(x, y, distance, order, seeds)
     return seeds, cx, cy, status, dict(zip(("rows", "vertex_at", "vertex_of_row", "first_row",

@@ -11,7 +11,9 @@ The mesh is a handful of arrays, passed to every operation in this order:
 
 Every operation keeps twins, constraint flags and ``hull_tri`` consistent,
 so the mesh is valid between any two calls.  The predicates are exact
-(``predicates.py``), so every decision taken here is the correct one.
+(``predicates.py``), so every decision taken here is the correct one; an
+edge is Delaunay by ``incircle_sos`` (cocircular points: the tie rule), so
+flipping ends at one triangulation, whatever the order of the flips.
 """
 import numpy as np
 from numba import njit
