@@ -395,23 +395,62 @@ def test_tin_is_the_same_in_every_order():
         assert segment_set(got) == segment_set(ref), how
 
 
-def test_a_constrained_tile_keeps_the_whole_sets_triangles_inside_it():
-    """With breaklines inside the tile's points, the constrained triangles
-    whose circumcircle lies inside the window are the same in the whole
-    set and the tile."""
-    points, segments, _ = grid_with_breaklines(16)
-    window, margin = (1.0, 1.0, 9.5, 9.5), 1.5
-    whole = final_triangles(geotri.triangulate(points, segments).validate(), window)
+def constrained_tile(points, segments, lines, window, margin, how):
+    """The triangles inside ``window`` of the constrained triangulation
+    (``how``: triangulate or build_tin) of the points within ``window``
+    plus ``margin`` (with every breakline), shuffled."""
     keep = inside_box(points, (window[0] - margin, window[1] - margin,
                                window[2] + margin, window[3] + margin))
-    assert keep[segments].all() and not keep.all()
+    assert keep[segments].all()
     rows = np.cumsum(keep) - 1
     seen, seg = points[keep], rows[segments]
     order = np.random.default_rng(6).permutation(len(seen))
     new = np.empty_like(order)
     new[order] = np.arange(len(order))
-    tile = final_triangles(geotri.triangulate(seen[order], new[seg]).validate(), window)
+    if how == "build_tin":
+        tri = tin_of(seen[order], lines, lambda p: p[:, 0] - 0.25 * p[:, 1])
+    else:
+        tri = geotri.triangulate(seen[order], new[seg])
+    return final_triangles(tri.validate(), window)
+
+
+@pytest.mark.parametrize("how", ["triangulate", "build_tin"])
+def test_a_constrained_tile_keeps_the_whole_sets_triangles_inside_it(how):
+    """With breaklines inside the tile's points, the constrained triangles
+    whose circumcircle lies inside the window are the same in the whole
+    set and the tile."""
+    points, segments, lines = grid_with_breaklines(16)
+    window, margin = (1.0, 1.0, 9.5, 9.5), 1.5
+    x0, y0, x1, y1 = window
+    assert not inside_box(points, (x0 - margin, y0 - margin, x1 + margin, y1 + margin)).all()
+    tile = constrained_tile(points, segments, lines, window, margin, how)
+    whole = constrained_tile(points, segments, lines, window, 100.0, how)
     assert tile == whole and len(whole) > 40
+
+
+# ------------------------------------------------------------------ refinement
+
+
+def test_refined_grid_is_the_delaunay_triangulation_of_its_vertices():
+    """Ruppert's cavities and flips decide ties by the rule too: refining a
+    grid (its Steiner points at circumcentres and midpoints, cocircular
+    with grid points everywhere) gives what geotri.delaunay gives on the
+    refined vertices."""
+    mesh = geotri.refine(geotri.delaunay(square_grid(8)), max_area=0.2).validate()
+    assert mesh.steiner_count > 10
+    assert triangle_set(mesh) == triangle_set(geotri.delaunay(mesh.points).validate())
+
+
+def test_conforming_splits_a_constraint_against_the_rule():
+    """A constraint along the diagonal the rule does not choose is not a
+    Delaunay edge: conforming refinement splits it, and the result is
+    geotri.delaunay's triangulation of its vertices."""
+    points = square_grid(4)
+    index = {tuple(p): i for i, p in enumerate(points.tolist())}
+    tri = geotri.triangulate(points, np.array([[index[(1.0, 1.0)], index[(2.0, 2.0)]]]))
+    mesh = geotri.refine(tri, conforming=True).validate()
+    assert mesh.steiner_count == 1
+    assert triangle_set(mesh) == triangle_set(geotri.delaunay(mesh.points).validate())
 
 
 # ------------------------------------------------------------------ brute force
