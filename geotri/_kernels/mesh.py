@@ -173,7 +173,9 @@ def legalize_cavity(tri, half, fixed, hull_tri, stack, sp, mark, stamp):
     u across it, and the incircle test of ``edge_is_illegal`` (is u's apex
     inside the circle through the edge and p?) is the same determinant, up
     to an even permutation, as "is p inside u's circumcircle?", which the
-    cavity search has already answered, exactly.  So the flips are the same,
+    cavity search has already answered, exactly (by ``incircle_sos`` too,
+    which, a determinant of perturbed points, keeps its sign under even
+    permutations).  So the flips are the same,
     without a second incircle test each.
     """
     while sp > 0:
