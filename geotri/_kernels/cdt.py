@@ -5,8 +5,9 @@ triangles it crosses, removing them, and filling the two pseudo-polygons on
 either side of a-b with Anglada's algorithm ("An improved incremental
 algorithm for constructing restricted Delaunay triangulations", Computers &
 Graphics 21, 1997): the chain vertex whose circle through the base edge
-holds no other chain vertex is the apex, recursively.  The new triangles are
-constrained Delaunay as made, so no flips follow.
+holds no other chain vertex is the apex, recursively (by ``incircle_sos``,
+so cocircular chain vertices are decided by the tie rule of the sweep).  The
+new triangles are constrained Delaunay as made, so no flips follow.
 
 Messy input is resolved as it is met, never dropped:
 
@@ -30,7 +31,7 @@ from .halfedge import next_edge, prev_edge
 from .jit import kernel, noalloc
 from .mesh import (INSIDE, LINK_LATER, ON_EDGE, ON_VERTEX, OUTSIDE, insert_in_triangle,
                    insert_vertex, locate, place, restore_delaunay, split_edge)
-from .predicates import incircle, orient2d
+from .predicates import incircle_sos, orient2d
 
 # Results of the start search around a and of the walk.
 EDGE, ALONG, WEDGE, FAIL = 0, 1, 2, 3
@@ -627,7 +628,7 @@ def fill_side(x, y, tri, half, fixed, hull_tri, work, sub, used,
         vk = chain_vertex(work, row_v, s, t, nchain, reverse, k)
         for m in range(i + 2, j):
             vm = chain_vertex(work, row_v, s, t, nchain, reverse, m)
-            if incircle(x[vi], y[vi], x[vj], y[vj], x[vk], y[vk], x[vm], y[vm]) > 0:
+            if incircle_sos(x[vi], y[vi], x[vj], y[vj], x[vk], y[vk], x[vm], y[vm]) > 0:
                 k, vk = m, vm
         e = 3 * work[SLOTS, used]
         used += 1

@@ -11,14 +11,16 @@ The mesh is a handful of arrays, passed to every operation in this order:
 
 Every operation keeps twins, constraint flags and ``hull_tri`` consistent,
 so the mesh is valid between any two calls.  The predicates are exact
-(``predicates.py``), so every decision taken here is the correct one.
+(``predicates.py``), so every decision taken here is the correct one; an
+edge is Delaunay by ``incircle_sos`` (cocircular points: the tie rule), so
+flipping ends at one triangulation, whatever the order of the flips.
 """
 import numpy as np
 from numba import njit
 
 from .halfedge import next_edge, prev_edge
 from .jit import kernel, noalloc
-from .predicates import incircle, orient2d
+from .predicates import incircle_sos, orient2d
 
 LINK_LATER = -2  # twin placeholder for an edge whose twin is placed next
 
@@ -104,7 +106,7 @@ def edge_is_illegal(x, y, tri, half, fixed, a):
     pr = tri[a]
     pl = tri[next_edge(a)]
     p1 = tri[prev_edge(b)]
-    return incircle(x[pr], y[pr], x[pl], y[pl], x[p0], y[p0], x[p1], y[p1]) > 0
+    return incircle_sos(x[pr], y[pr], x[pl], y[pl], x[p0], y[p0], x[p1], y[p1]) > 0
 
 
 @noalloc
@@ -171,7 +173,9 @@ def legalize_cavity(tri, half, fixed, hull_tri, stack, sp, mark, stamp):
     u across it, and the incircle test of ``edge_is_illegal`` (is u's apex
     inside the circle through the edge and p?) is the same determinant, up
     to an even permutation, as "is p inside u's circumcircle?", which the
-    cavity search has already answered, exactly.  So the flips are the same,
+    cavity search has already answered, exactly (by ``incircle_sos`` too,
+    which, a determinant of perturbed points, keeps its sign under even
+    permutations).  So the flips are the same,
     without a second incircle test each.
     """
     while sp > 0:
