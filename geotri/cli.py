@@ -505,11 +505,8 @@ def _report_conflicts(tin):
     for rule, items in (("crossing_z", tin.crossings), ("merge_z", tin.merges)):
         if not items:
             continue
-        counts = {}
-        for c in items:
-            counts[c.kind] = counts.get(c.kind, 0) + 1
         what = ", ".join(f"{n} {_CONFLICT_WORDS[rule].get(kind, kind)}"
-                         for kind, n in counts.items())
+                         for kind, n in items.kind_counts().items())
         _say(f"note: {what} with different z (z chosen by {rule.replace('_', '-')}); first: "
              + "; ".join(f"({c.x:.2f}, {c.y:.2f}) z {list(c.z_values)} -> {c.z:g}"
                          for c in items[:3]))

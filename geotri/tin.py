@@ -46,6 +46,7 @@ from __future__ import annotations
 import math
 import threading
 import warnings
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -623,12 +624,11 @@ def _resolve_z(claims, n_sites, crossing_z, merge_z, z_tolerance):
     """z per site from its claims, and the sites whose claims disagree.
 
     Returns ``(z, groups)``: z is NaN for a site without claims; groups
-    are ``(site, claim indices in input order, decided by crossing_z)``
-    for every site whose values spread more than ``z_tolerance``.
+    (``_Groups``) the sites whose values spread more than ``z_tolerance``.
     """
     out = np.full(n_sites, np.nan)
     if len(claims.site) == 0:
-        return out, []
+        return out, _Groups.none()
     # A site with one claim takes its value; only the others are sorted (a
     # TIN of points has one claim a vertex but where rows repeat a point).
     # Every site takes one of its values first (shared ones are overwritten
@@ -638,7 +638,7 @@ def _resolve_z(claims, n_sites, crossing_z, merge_z, z_tolerance):
     shared = np.flatnonzero(is_shared[claims.site])
     del is_shared
     if len(shared) == 0:
-        return out, []
+        return out, _Groups.none()
     order = shared[np.lexsort((claims.row[shared], claims.site[shared]))]
     site, values = claims.site[order], claims.value[order]
     starts = np.flatnonzero(np.r_[True, site[1:] != site[:-1]])
@@ -648,38 +648,103 @@ def _resolve_z(claims, n_sites, crossing_z, merge_z, z_tolerance):
     chosen = np.where(by_line, _pick(values, starts, crossing_z), _pick(values, starts, merge_z))
     # Equal claims keep their value exactly (a mean of equal floats need not).
     out[site[starts]] = np.where(hi == lo, lo, np.clip(chosen, lo, hi))
-    groups = [(int(site[starts[k]]), order[starts[k]:ends[k]], bool(by_line[k]))
-              for k in np.flatnonzero(hi - lo > z_tolerance)]
-    return out, groups
+    disagree = np.flatnonzero(hi - lo > z_tolerance)
+    return out, _Groups(site[starts[disagree]], starts[disagree], ends[disagree],
+                        by_line[disagree].astype(bool), order)
+
+
+class _Groups(NamedTuple):
+    """Sites whose claims disagree: group k is site ``site[k]``, its claims
+    ``order[start[k]:end[k]]`` (input order), decided by crossing_z if
+    ``by_line[k]`` else by merge_z."""
+
+    site: np.ndarray
+    start: np.ndarray
+    end: np.ndarray
+    by_line: np.ndarray
+    order: np.ndarray
+
+    @classmethod
+    def none(cls):
+        empty = np.zeros(0, np.int64)
+        return cls(empty, empty, empty, np.zeros(0, bool), empty)
+
+
+_KINDS = ("crossing", "on breakline", "merged", "duplicate")
 
 
 def _conflict_reports(groups, claims, site_z, tri, points, g):
     """``(crossings, merges)``: a Crossing or MergeConflict per disagreeing site
-    (a cluster, or ``n_clusters + v`` for a vertex v that geotri made)."""
-    crossings, merges = [], []
-    for site, members, by_line in groups:
-        if site < g.n_clusters:
-            # (vertex_of_input None: the identity, not made as an array here)
-            vertex = site if tri._vertex_of_input is None else int(tri.vertex_of_input[site])
-            x, y = g.xy[g.first_row[site]]
-        else:
-            vertex = site - g.n_clusters
-            x, y = points[vertex]
-        rows, sources = claims.row[members], claims.source[members]
-        own_xy = g.xy[rows[sources != _FROM_LINE]]
-        if site >= g.n_clusters:
-            kind = "crossing"
-        elif (sources == _FROM_LINE).any():
-            kind = "on breakline"
-        else:
-            kind = "merged" if (own_xy != own_xy[0]).any() else "duplicate"
-        report = (Crossing if by_line else MergeConflict)(
-            vertex, float(x), float(y),
-            float(site_z[site]), tuple(claims.value[members].tolist()),
-            tuple(g.names[i] for i in g.layer[rows]), tuple(g.fid[rows].tolist()), kind,
-            tuple(SOURCE_NAMES[s] for s in sources))
-        (crossings if by_line else merges).append(report)
+    (a cluster, or ``n_clusters + v`` for a vertex v that geotri made), as
+    lazy sequences over arrays: 3 M duplicates with other z (30 % of a
+    10**7-point cloud) would otherwise be 3 M Python objects."""
+    site, made = groups.site, groups.site >= g.n_clusters
+    cluster = np.where(made, 0, site)
+    vertex = np.where(made, site - g.n_clusters,
+                      cluster if tri._vertex_of_input is None else tri.vertex_of_input[cluster])
+    xy = np.where(made[:, None], points[np.where(made, vertex, 0)], g.xy[g.first_row[cluster]])
+    sizes = groups.end - groups.start
+    offsets = np.r_[0, np.cumsum(sizes)]
+    within = np.arange(offsets[-1]) - np.repeat(offsets[:-1], sizes)
+    members = groups.order[np.repeat(groups.start, sizes) + within]
+    rows, sources = claims.row[members], claims.source[members]
+    kind = np.zeros(len(site), np.int8)
+    if len(site):
+        from_line = np.maximum.reduceat(sources == _FROM_LINE, offsets[:-1])
+        # Own rows (not from a line) at another xy than the group's first own row.
+        own = sources != _FROM_LINE
+        first_own = rows[offsets[:-1]]        # without a line claim, the first is own
+        moved = own & (g.xy[rows] != g.xy[np.repeat(first_own, sizes)]).any(axis=1)
+        kind = np.where(made, 0, np.where(from_line, 1, np.where(
+            np.maximum.reduceat(moved, offsets[:-1]), 2, 3))).astype(np.int8)
+    columns = {"vertex": vertex, "x": xy[:, 0], "y": xy[:, 1], "z": site_z[site],
+               "kind": kind, "offsets": offsets, "value": claims.value[members],
+               "layer": g.layer[rows], "fid": g.fid[rows], "source": sources}
+    crossings = _Reports(Crossing, columns, np.flatnonzero(groups.by_line), g.names)
+    merges = _Reports(MergeConflict, columns, np.flatnonzero(~groups.by_line), g.names)
     return crossings, merges
+
+
+class _Reports(Sequence):
+    """Crossing or MergeConflict reports made from arrays when read: a
+    sequence (``len``, indexing, slicing, iteration, ``== []``), and
+    ``kind_counts()`` without making them."""
+
+    def __init__(self, report, columns, groups, names):
+        self._report, self._columns, self._groups, self._names = report, columns, groups, names
+
+    @classmethod
+    def none(cls, report):
+        return cls(report, None, np.zeros(0, np.int64), [])
+
+    def __len__(self):
+        return len(self._groups)
+
+    def __getitem__(self, k):
+        if isinstance(k, slice):
+            return [self[i] for i in range(*k.indices(len(self)))]
+        c, group = self._columns, int(self._groups[k])
+        a, b = c["offsets"][group], c["offsets"][group + 1]
+        return self._report(
+            int(c["vertex"][group]), float(c["x"][group]), float(c["y"][group]),
+            float(c["z"][group]), tuple(c["value"][a:b].tolist()),
+            tuple(self._names[i] for i in c["layer"][a:b]), tuple(c["fid"][a:b].tolist()),
+            _KINDS[c["kind"][group]], tuple(SOURCE_NAMES[s] for s in c["source"][a:b]))
+
+    def __eq__(self, other):
+        return isinstance(other, Sequence) and list(self) == list(other)
+
+    def __repr__(self):
+        return f"[{len(self)} {self._report.__name__} reports]"
+
+    def kind_counts(self):
+        """``{kind: count}``, in the order the kinds first appear."""
+        if not len(self):
+            return {}
+        kinds = self._columns["kind"][self._groups]
+        values, first = np.unique(kinds, return_index=True)
+        counts = np.bincount(kinds, minlength=len(_KINDS))
+        return {_KINDS[k]: int(counts[k]) for k in values[np.argsort(first)]}
 
 
 def _raise_for_error_rules(crossings, merges, crossing_z, merge_z):
@@ -965,7 +1030,8 @@ class Tin(Triangulation):
 
     def _adopt(self, tri):
         self.__dict__.update(tri.__dict__)
-        self.crossings, self.merges, self.crs = [], [], None
+        self.crossings, self.merges = _Reports.none(Crossing), _Reports.none(MergeConflict)
+        self.crs = None
         self._locator = None
         self._measures = None
 

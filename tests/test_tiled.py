@@ -22,7 +22,6 @@ from geotri import InputError, tiled
 from geotri.tiled import FILE_ID_SHIFT, TileGrid, array_reader, tile_triangles
 
 ROOT = Path(__file__).resolve().parents[1]
-GRID_XFAIL = pytest.mark.xfail(reason="needs the kernel tie rule (h3-ties)", strict=False)
 
 
 # --- point sets --------------------------------------------------------------------------
@@ -175,7 +174,6 @@ def test_a_window_source_of_the_callers(thread_client, tmp_path):
     check_dataset(tmp_path / "w", job, expected, len(tin))
 
 
-@GRID_XFAIL
 @pytest.mark.parametrize("tile_size", [17.0, 40.0])
 def test_tiles_of_a_grid_give_the_single_runs_triangles(tile_size):
     points = gridded(3600)
@@ -237,7 +235,6 @@ def test_cluster_result_equals_the_single_run(thread_client, tmp_path, name, til
     assert os.listdir(tmp_path) == ["tin_parts"]          # no staging folder left
 
 
-@GRID_XFAIL
 def test_cluster_result_of_a_grid_equals_the_single_run(thread_client, tmp_path):
     points = gridded(4900)
     tin, expected, _ = single_run(points)

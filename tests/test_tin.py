@@ -579,6 +579,30 @@ def test_contours_by_interval_stay_within_the_z_range():
         build_tin(pts).contours()
 
 
+def test_many_duplicates_report_every_merge_from_arrays():
+    """30 % of the points repeated at their xy with another z (multiple
+    returns): one MergeConflict per repeated place, made when read (a
+    sequence over arrays, not 10**6 objects kept), each with the z of its
+    rows in input order; kind_counts agrees with counting the reports."""
+    from collections import Counter
+    rng = np.random.default_rng(9)
+    base = random_points(2000, seed=21)
+    again = base[rng.choice(2000, 600, replace=False)].copy()
+    again[:, 2] -= rng.uniform(1, 5, 600)
+    pts = np.concatenate([base, again])[rng.permutation(2600)]
+    tin = build_tin(pts, merge_z="mean").validate()
+    merges = tin.merges
+    assert len(merges) == 600 and not isinstance(merges, list)
+    assert merges[-1] == list(merges)[-1] and merges[:2] == list(merges)[:2]
+    assert merges.kind_counts() == dict(Counter(c.kind for c in merges)) == {"duplicate": 600}
+    for c in merges:
+        rows = np.flatnonzero((pts[:, 0] == c.x) & (pts[:, 1] == c.y))
+        assert c.z_values == tuple(pts[rows, 2]) and len(rows) == 2
+        assert tin.z[c.vertex] == c.z == pytest.approx(pts[rows, 2].mean())
+        assert tuple(tin.points[c.vertex]) == (c.x, c.y) and c.sources == ("point", "point")
+    assert tin.crossings == [] and len(tin.crossings) == 0
+
+
 def test_raster_agrees_with_interpolate():
     pts = random_points(300, seed=15)
     tin = build_tin(pts).validate()
