@@ -42,8 +42,9 @@ points are handed to ``build_tin`` in source-id order, so the first row and
 the ``merge_z`` value (summed in that order) are the single run's.
 
 Cocircular points (grids) have several Delaunay triangulations; tiles agree
-with each other and with the single run only if the kernel breaks such
-ties by a rule that does not depend on the input order or subset.
+with each other and with the single run because the kernels break such
+ties by one rule that depends on the coordinates alone, not on the input
+order or subset (:func:`geotri.predicates.incircle_sos`).
 
 Dask stays at the edge: :func:`tile_triangles` is a plain function on arrays
 that tests call without a cluster; :func:`build_tin` maps it over the tiles.

@@ -1008,14 +1008,15 @@ class Tin(Triangulation):
         along it (-1: an ordinary edge).
     edge_kind : (3m,) int8
         Per half-edge: -1 ordinary, else ``HARD``, ``SOFT`` or ``BOUNDARY``.
-    crossings : list of Crossing
+    crossings : sequence of Crossing
         Every vertex where a hard breakline meets a z differing by more than
         ``z_tolerance`` (``kind``: crossing, on breakline, duplicate,
         merged), with the z ``crossing_z`` chose.
-    merges : list of MergeConflict
+    merges : sequence of MergeConflict
         Every vertex where points alone (duplicates, or merged by
         ``tolerance``) have z differing by more than ``z_tolerance``, with
-        the z ``merge_z`` chose.
+        the z ``merge_z`` chose.  Both are sequences whose reports are made
+        when read (``kind_counts()`` counts them by kind without that).
     crs : pyproj.CRS or None
         Set by :mod:`geotri.io` when the TIN comes from files.
     """
