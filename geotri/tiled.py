@@ -53,6 +53,7 @@ that tests call without a cluster; :func:`build_tin` maps it over the tiles.
 from __future__ import annotations
 
 import functools
+import glob
 import math
 import os
 import shutil
@@ -784,6 +785,7 @@ def build_tin(points, *, tile_size, output, client=None, workers=None, halo=None
             stats = _run_tiles(client, source, grid, tiles, float(halo), merge_z, staging,
                                crs, progress)
             _write_metadata(staging, stats)
+            _remove_strays(staging, stats)
         except BaseException:
             shutil.rmtree(staging, ignore_errors=True)
             raise
@@ -957,6 +959,15 @@ def _write_metadata(staging, stats):
                       metadata_collector=collected)
 
 
+def _remove_strays(staging, stats):
+    """Remove what is not the dataset: the half-written temporary of a part
+    whose worker was killed (its task ran again elsewhere)."""
+    keep = {os.path.basename(s["path"]) for s in stats if s["path"]} | {"_metadata"}
+    for name in os.listdir(staging):
+        if name not in keep:
+            os.remove(os.path.join(staging, name))
+
+
 def _check_output(output, overwrite):
     if os.path.lexists(output) and not overwrite:
         raise InputError(f"{output}: already exists (use overwrite=True / --overwrite)")
@@ -995,9 +1006,8 @@ def read_triangles(path):
     """
     import pyarrow.dataset as ds
 
-    table = ds.dataset(os.fspath(path), format="parquet",
-                       exclude_invalid_files=False,
-                       ignore_prefixes=["_", "."]).to_table(columns=["v0", "v1", "v2"])
+    parts = sorted(glob.glob(os.path.join(glob.escape(os.fspath(path)), "part-*.parquet")))
+    table = ds.dataset(parts, format="parquet").to_table(columns=["v0", "v1", "v2"])
     return np.column_stack([table.column(k).to_numpy() for k in ("v0", "v1", "v2")])
 
 

@@ -209,11 +209,13 @@ def check_dataset(path, job, expected, count):
     import pyarrow.dataset as ds
     import pyarrow.parquet as pq
 
+    # Only the parts and _metadata (a killed worker's half-written part is gone).
+    parts = sorted(p for p in os.listdir(path) if p != "_metadata")
+    assert all(p.startswith("part-") and p.endswith(".parquet") for p in parts), parts
+    assert len(parts) == sum(1 for t in job.tiles if t["triangles"])
     triangles = tiled.read_triangles(path)
     assert_equal_to_single(triangles, expected, count)
     assert job.triangles == count == sum(t["triangles"] for t in job.tiles)
-    parts = sorted(p for p in os.listdir(path) if p.startswith("part-"))
-    assert len(parts) == sum(1 for t in job.tiles if t["triangles"])
     assert ds.parquet_dataset(os.path.join(path, "_metadata")).to_table().num_rows == count
     geo = json.loads(pq.read_schema(os.path.join(path, parts[0])).metadata[b"geo"])
     assert geo["columns"]["geometry"]["geometry_types"] == ["Polygon Z"]
@@ -252,6 +254,8 @@ def test_worker_processes_give_the_same_result(process_client, tmp_path):
 
 
 def test_a_worker_killed_mid_job_changes_nothing(process_client, tmp_path):
+    """A worker killed (SIGKILL) while writing its part leaves that part's
+    temporary behind; the job reruns the task elsewhere and removes it."""
     points = uniform(30000, seed=7)
     tin, expected, _ = single_run(points)
     pids = list(process_client.run(os.getpid).values())
