@@ -117,12 +117,15 @@ def _without_huge_page_advice():
     """
     if "NUMPY_MADVISE_HUGEPAGE" in os.environ:
         return
-    import numpy as np
-
-    core = getattr(np, "_core", None) or np.core
-    toggle = getattr(core.multiarray, "_set_madvise_hugepage", None)
-    if toggle is not None:
-        toggle(False)
+    for name in ("numpy._core.multiarray", "numpy.core.multiarray"):   # numpy 2, then 1
+        try:
+            multiarray = importlib.import_module(name)
+        except ImportError:
+            continue
+        toggle = getattr(multiarray, "_set_madvise_hugepage", None)
+        if toggle is not None:
+            toggle(False)
+        return
 
 
 class _Parser(argparse.ArgumentParser):

@@ -562,3 +562,23 @@ def test_triangulate_a_layer_of_zero_length_lines(tmp_path, capsys, ends, code):
             assert len(out) == 1
     else:
         assert err.count("geotri: error:") == 1
+
+
+def test_a_command_turns_off_numpys_huge_page_advice(monkeypatch):
+    """Under Linux's default defrag=madvise, numpy's huge-page advice made the
+    page faults of a 10**7-point TIN compact memory (4-5 s of system time);
+    a command turns it off, on numpy 1 and 2, unless the variable decides."""
+    import importlib
+    name = "numpy._core.multiarray" if np.__version__ >= "2" else "numpy.core.multiarray"
+    multiarray = importlib.import_module(name)
+    before = multiarray._set_madvise_hugepage(True)
+    try:
+        monkeypatch.setenv("NUMPY_MADVISE_HUGEPAGE", "1")
+        assert main(["info", str(RHINE_POINTS)]) == 0
+        assert multiarray._set_madvise_hugepage(True) is True       # the variable decided
+        monkeypatch.delenv("NUMPY_MADVISE_HUGEPAGE")
+        assert main(["info", str(RHINE_POINTS)]) == 0
+        assert multiarray._set_madvise_hugepage(True) is False      # it was off
+    finally:
+        multiarray._set_madvise_hugepage(before)
+
