@@ -100,3 +100,29 @@ def stop_at():
     """:class:`StopAt`: ``stop_at(k)`` is a progress callback raising
     ``stop_at.Canceled`` on its k-th call."""
     return StopAt
+
+
+@pytest.fixture
+def write_cloud():
+    """``write_cloud(path, xyz, classification=None, crs="EPSG:32632")``: a LAS
+    1.2 (or, by the suffix, LAZ) cloud of point format 3 with centimetre
+    coordinates; returns the path as a string."""
+    import laspy
+    import numpy as np
+    import pyproj
+
+    def write(path, xyz, classification=None, crs="EPSG:32632"):
+        header = laspy.LasHeader(point_format=3, version="1.2")
+        header.scales = [0.01, 0.01, 0.01]
+        header.offsets = np.floor(xyz.min(axis=0))
+        if crs is not None:
+            header.add_crs(pyproj.CRS(crs))
+        las = laspy.LasData(header)
+        las.x, las.y, las.z = xyz.T
+        if classification is not None:
+            las.classification = classification
+        las.write(path)
+        return os.fspath(path)
+
+    return write
+

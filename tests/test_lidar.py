@@ -285,22 +285,8 @@ def test_missing_file_and_folder(tmp_path):
 
 # --- duplicates with different z (multiple returns) ------------------------------------------
 
-def write_cloud(path, xyz, classification=None, crs="EPSG:32632"):
-    header = laspy.LasHeader(point_format=3, version="1.2")
-    header.scales = [0.01, 0.01, 0.01]
-    header.offsets = np.floor(xyz.min(axis=0))
-    if crs is not None:
-        header.add_crs(pyproj.CRS(crs))
-    las = laspy.LasData(header)
-    las.x, las.y, las.z = xyz.T
-    if classification is not None:
-        las.classification = classification
-    las.write(path)
-    return path
-
-
 @pytest.fixture
-def returns_cloud(tmp_path):
+def returns_cloud(tmp_path, write_cloud):
     """60 ground points, 5 of them twice more with other z (later returns)."""
     rng = np.random.default_rng(3)
     xyz = np.column_stack([400_000 + np.round(rng.random((60, 2)) * 100, 2),

@@ -12,9 +12,7 @@ import sys
 import warnings
 from pathlib import Path
 
-import laspy
 import numpy as np
-import pyproj
 import pytest
 
 import geotri
@@ -284,21 +282,8 @@ def test_a_local_cluster_is_started_and_closed_when_no_client_is_given(tmp_path)
 
 # --- files ------------------------------------------------------------------------------------
 
-def write_cloud(path, xyz, classification, crs="EPSG:32632"):
-    header = laspy.LasHeader(point_format=3, version="1.2")
-    header.scales = [0.01, 0.01, 0.01]
-    header.offsets = np.floor(xyz.min(axis=0))
-    if crs is not None:
-        header.add_crs(pyproj.CRS(crs))
-    las = laspy.LasData(header)
-    las.x, las.y, las.z = xyz.T
-    las.classification = classification
-    las.write(path)
-    return os.fspath(path)
-
-
 @pytest.fixture
-def las_tiles(tmp_path):
+def las_tiles(tmp_path, write_cloud):
     """Four LAS/LAZ tiles of one area (2 x 2), ground (class 2) and other points,
     with later returns repeating some ground xy with other z."""
     rng = np.random.default_rng(11)
@@ -363,7 +348,7 @@ def test_an_unreadable_file_among_several_names_it_and_leaves_nothing(las_tiles,
     assert not out.exists() and not [p for p in os.listdir(tmp_path) if "never" in p]
 
 
-def test_mixed_crs_names_the_file(las_tiles, tmp_path):
+def test_mixed_crs_names_the_file(las_tiles, tmp_path, write_cloud):
     other = write_cloud(tmp_path / "other.las", uniform(50), np.full(50, 2), crs="EPSG:32633")
     with pytest.raises(InputError, match=r"other\.las: its CRS .*32633.* differs from "
                                          r"that of .*tile0\.las"):
