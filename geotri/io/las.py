@@ -101,8 +101,9 @@ def read_las(path, *, classes=None, returns=None, bounds=None, chunk_size=_CHUNK
         for callers that read it with :func:`crs_text`, as the QGIS plugin
         does.
     attributes : bool
-        False reads xyz only, leaving ``attributes`` empty (a fifth faster:
-        a TIN does not keep them).
+        False reads xyz only, leaving ``attributes`` empty: the attributes
+        are not copied, nor, from a LAS 1.4 layered LAZ, decompressed (a
+        TIN does not keep them).
 
     Returns
     -------

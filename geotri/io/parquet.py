@@ -91,8 +91,8 @@ def write_batches(path, batches, metadata):
                                             if path != "geometry"]) as writer:
         for batch in itertools.chain([first], batches):
             writer.write_batch(batch.replace_schema_metadata(schema.metadata))
-    # Arrow's allocator keeps what the batches freed (200 MB for 12 M
-    # triangles); the rest of a run needs it more.
+    # Arrow's allocator keeps what the batches freed, for reuse; the rest of
+    # a run (a 2DM, a raster) allocates through numpy instead.
     pa.default_memory_pool().release_unused()
 
 
