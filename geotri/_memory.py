@@ -5,12 +5,16 @@ cell size), so a small number can ask for more memory than the machine
 has; numpy then fails late, after minutes of work, or the system kills the
 process.  Both check an estimate against :func:`available_bytes` first.
 """
+import functools
+import importlib
 import os
 import resource
+import threading
 
 from .errors import InputError
 
-__all__ = ["available_bytes", "format_bytes", "require_memory"]
+__all__ = ["available_bytes", "format_bytes", "require_memory", "without_huge_page_advice",
+           "lean_pages"]
 
 # The share of the available memory one result may take: the rest is for
 # the caller's own data, copies made while writing, and other processes.
@@ -101,3 +105,72 @@ def require_memory(needed, what):
         raise InputError(f"{what} would need about {format_bytes(needed)} of memory; "
                          f"{format_bytes(available_bytes())} is available (at most "
                          f"{FRACTION:.0%} of it for one result)")
+
+
+def _huge_page_toggle():
+    """numpy's ``_set_madvise_hugepage`` (None where there is none)."""
+    for name in ("numpy._core.multiarray", "numpy.core.multiarray"):   # numpy 2, then 1
+        try:
+            return getattr(importlib.import_module(name), "_set_madvise_hugepage", None)
+        except ImportError:
+            continue
+    return None
+
+
+def without_huge_page_advice():
+    """Stop numpy asking Linux for transparent huge pages (madvise) on large
+    arrays, for the rest of the process (the command line does this).
+
+    Where the kernel then compacts memory inside the page fault (Debian's
+    default, ``defrag=madvise``), a TIN of 10**7 LiDAR points spent 4-5 s
+    more in the system here, for no gain in user time.  The environment
+    variable ``NUMPY_MADVISE_HUGEPAGE``, if set, decides instead.
+    """
+    toggle = _huge_page_toggle()
+    if toggle is not None and "NUMPY_MADVISE_HUGEPAGE" not in os.environ:
+        toggle(False)
+
+
+_lean_lock = threading.Lock()
+_lean_depth = 0
+_lean_before = None
+
+
+def lean_pages(function):
+    """Run `function` without numpy's huge-page advice (see
+    :func:`without_huge_page_advice`), then put the caller's setting back.
+
+    For the library's big builds: the arrays they fill are written once,
+    and faulting them in as compacted huge pages cost more system time
+    (1.1 s a 2 x 10**6-point TIN here) than the pages ever saved.  Nested
+    and concurrent calls share one switch: the first in turns it off, the
+    last out restores it.
+    """
+    @functools.wraps(function)
+    def wrapper(*args, **kwargs):
+        _enter_lean()
+        try:
+            return function(*args, **kwargs)
+        finally:
+            _leave_lean()
+
+    return wrapper
+
+
+def _enter_lean():
+    global _lean_depth, _lean_before
+    with _lean_lock:
+        if _lean_depth == 0:
+            toggle = _huge_page_toggle()
+            if toggle is not None and "NUMPY_MADVISE_HUGEPAGE" not in os.environ:
+                _lean_before = toggle(False)
+        _lean_depth += 1
+
+
+def _leave_lean():
+    global _lean_depth, _lean_before
+    with _lean_lock:
+        _lean_depth -= 1
+        if _lean_depth == 0 and _lean_before is not None:
+            _huge_page_toggle()(_lean_before)
+            _lean_before = None

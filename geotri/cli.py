@@ -29,6 +29,7 @@ import traceback
 import warnings
 
 import geotri
+from geotri._memory import without_huge_page_advice
 from geotri._options import CROSSING_RULES
 from geotri.errors import DegenerateInputError, GeotriError, GeotriWarning, InputError
 
@@ -103,29 +104,8 @@ def main(argv=None):
             parser.error("name a command: " + ", ".join(_command_names(parser)))
     except SystemExit as exc:  # argparse has printed help, or our short error
         return exc.code if isinstance(exc.code, int) else EXIT_BAD_INPUT
-    _without_huge_page_advice()
+    without_huge_page_advice()
     return _run_reporting_errors(args)
-
-
-def _without_huge_page_advice():
-    """Stop numpy asking Linux for transparent huge pages (madvise) on large arrays.
-
-    Where the kernel then compacts memory inside the page fault (Debian's
-    default, ``defrag=madvise``), a TIN of 10**7 LiDAR points spent 4-5 s
-    more in the system here, for no gain in user time.  The environment
-    variable ``NUMPY_MADVISE_HUGEPAGE``, if set, decides instead.
-    """
-    if "NUMPY_MADVISE_HUGEPAGE" in os.environ:
-        return
-    for name in ("numpy._core.multiarray", "numpy.core.multiarray"):   # numpy 2, then 1
-        try:
-            multiarray = importlib.import_module(name)
-        except ImportError:
-            continue
-        toggle = getattr(multiarray, "_set_madvise_hugepage", None)
-        if toggle is not None:
-            toggle(False)
-        return
 
 
 class _Parser(argparse.ArgumentParser):

@@ -22,6 +22,7 @@ import shapely
 from . import _pslg
 from ._cdt import constrained_mesh, distinct_delaunay
 from ._kernels import deferred
+from ._memory import lean_pages
 from ._progress import scaled as _scaled
 from ._validate import COORD_MAX, COORD_MIN
 from .delaunay import DegenerateInputWarning
@@ -41,6 +42,7 @@ NO_SEEDS = np.zeros((0, 2))
 ONE_RING = np.zeros(1, np.int64)   # the part of each ring of a polygon without holes
 
 
+@lean_pages
 def triangulate(source, segments=None, *, holes=None, exterior="auto", tolerance=0.0,
                 min_angle=None, max_area=None, max_steiner=None, conforming=False,
                 progress=None):

@@ -4,6 +4,7 @@ import warnings
 import numpy as np
 
 from ._kernels import deferred
+from ._memory import lean_pages
 from ._validate import as_points
 from .errors import GeotriError, GeotriWarning
 from .triangulation import Triangulation
@@ -31,6 +32,7 @@ class ZConflictWarning(GeotriWarning):
 _SHOWN = 5
 
 
+@lean_pages
 def delaunay(points, *, progress=None):
     """Delaunay triangulation of a point set, with exact predicates.
 

@@ -47,6 +47,7 @@ def _reasons():
             ruppert.TOO_SMALL: "resolution"}
 
 
+@_memory.lean_pages
 def refine(tri, *, min_angle=None, max_area=None, max_steiner=None, conforming=False,
            progress=None):
     """Refine a triangulation into a quality mesh (Ruppert, with off-centres).

@@ -484,6 +484,7 @@ class _Graph(NamedTuple):
     seg: np.ndarray             # (k, 2) segments in clusters
     seg_kind: np.ndarray        # (k,) HARD, SOFT, BOUNDARY
     seg_rows: np.ndarray        # (k, 2) the rows each segment joins
+    tolerance: float            # rows this close were merged (0: exact duplicates only)
 
     @property
     def n_clusters(self):
@@ -646,28 +647,34 @@ def _resolve_z(claims, n_sites, crossing_z, merge_z, z_tolerance):
     lo, hi = np.minimum.reduceat(values, starts), np.maximum.reduceat(values, starts)
     by_line = np.maximum.reduceat(claims.source[order] != _FROM_POINT, starts)
     chosen = np.where(by_line, _pick(values, starts, crossing_z), _pick(values, starts, merge_z))
+    del values
+    site = site[starts]
     # Equal claims keep their value exactly (a mean of equal floats need not).
-    out[site[starts]] = np.where(hi == lo, lo, np.clip(chosen, lo, hi))
-    disagree = np.flatnonzero(hi - lo > z_tolerance)
-    return out, _Groups(site[starts[disagree]], starts[disagree], ends[disagree],
-                        by_line[disagree].astype(bool), order)
+    out[site] = np.where(hi == lo, lo, np.clip(chosen, lo, hi))
+    disagree = hi - lo > z_tolerance
+    sizes = ends - starts
+    # Duplicates with other z (multiple returns) usually all disagree: then
+    # the members are `order` itself, not a copy.
+    members = order if disagree.all() else order[np.repeat(disagree, sizes)]
+    sizes = sizes[disagree]
+    return out, _Groups(site[disagree], np.r_[0, np.cumsum(sizes)],
+                        by_line[disagree].astype(bool), members)
 
 
 class _Groups(NamedTuple):
     """Sites whose claims disagree: group k is site ``site[k]``, its claims
-    ``order[start[k]:end[k]]`` (input order), decided by crossing_z if
-    ``by_line[k]`` else by merge_z."""
+    ``members[offsets[k]:offsets[k + 1]]`` (input order), decided by
+    crossing_z if ``by_line[k]`` else by merge_z."""
 
     site: np.ndarray
-    start: np.ndarray
-    end: np.ndarray
+    offsets: np.ndarray
     by_line: np.ndarray
-    order: np.ndarray
+    members: np.ndarray
 
     @classmethod
     def none(cls):
         empty = np.zeros(0, np.int64)
-        return cls(empty, empty, empty, np.zeros(0, bool), empty)
+        return cls(empty, np.zeros(1, np.int64), np.zeros(0, bool), empty)
 
 
 _KINDS = ("crossing", "on breakline", "merged", "duplicate")
@@ -682,27 +689,35 @@ def _conflict_reports(groups, claims, site_z, tri, points, g):
     cluster = np.where(made, 0, site)
     vertex = np.where(made, site - g.n_clusters,
                       cluster if tri._vertex_of_input is None else tri.vertex_of_input[cluster])
-    xy = np.where(made[:, None], points[np.where(made, vertex, 0)], g.xy[g.first_row[cluster]])
-    sizes = groups.end - groups.start
-    offsets = np.r_[0, np.cumsum(sizes)]
-    within = np.arange(offsets[-1]) - np.repeat(offsets[:-1], sizes)
-    members = groups.order[np.repeat(groups.start, sizes) + within]
+    del cluster
+    offsets, members = groups.offsets, groups.members
+    sizes = np.diff(offsets)
     rows, sources = claims.row[members], claims.source[members]
     kind = np.zeros(len(site), np.int8)
     if len(site):
         from_line = np.maximum.reduceat(sources == _FROM_LINE, offsets[:-1])
-        # Own rows (not from a line) at another xy than the group's first own row.
-        own = sources != _FROM_LINE
-        first_own = rows[offsets[:-1]]        # without a line claim, the first is own
-        moved = own & (g.xy[rows] != g.xy[np.repeat(first_own, sizes)]).any(axis=1)
         kind = np.where(made, 0, np.where(from_line, 1, np.where(
-            np.maximum.reduceat(moved, offsets[:-1]), 2, 3))).astype(np.int8)
-    columns = {"vertex": vertex, "x": xy[:, 0], "y": xy[:, 1], "z": site_z[site],
-               "kind": kind, "offsets": offsets, "value": claims.value[members],
-               "layer": g.layer[rows], "fid": g.fid[rows], "source": sources}
+            _moved_groups(g, rows, sources, sizes, offsets), 2, 3))).astype(np.int8)
+    columns = {"vertex": vertex, "x": points[vertex, 0], "y": points[vertex, 1],
+               "z": site_z[site], "kind": kind, "offsets": offsets,
+               "value": claims.value[members], "layer": g.layer[rows], "fid": g.fid[rows],
+               "source": sources}
     crossings = _Reports(Crossing, columns, np.flatnonzero(groups.by_line), g.names)
     merges = _Reports(MergeConflict, columns, np.flatnonzero(~groups.by_line), g.names)
     return crossings, merges
+
+
+def _moved_groups(g, rows, sources, sizes, offsets):
+    """Per group: does an own row (not from a line) lie at another xy than the
+    group's first own row?  Only rows merged by ``tolerance`` can: a cluster
+    of exact duplicates shares its xy (and this saves two coordinate arrays
+    per claim at build_tin's peak)."""
+    if g.tolerance == 0:
+        return np.zeros(len(sizes), bool)
+    own = sources != _FROM_LINE
+    first_own = rows[offsets[:-1]]        # without a line claim, the first is own
+    moved = own & (g.xy[rows] != g.xy[np.repeat(first_own, sizes)]).any(axis=1)
+    return np.maximum.reduceat(moved, offsets[:-1])
 
 
 class _Reports(Sequence):
@@ -1434,6 +1449,7 @@ def _drop_repeats(coords):
 
 # --- build_tin ----------------------------------------------------------------
 
+@_memory.lean_pages
 def build_tin(points, *, z=None, breaklines=(), soft_breaklines=(), boundary=None, holes=(),
               crossing_z="min", merge_z="mean", z_tolerance=0.0, max_edge=None,
               min_angle=None, max_area=None, max_steiner=None, tolerance=0.0, progress=None):
@@ -1600,7 +1616,7 @@ def _build(rows, domain, boundary_layers, hole_layers, crossing_z, merge_z, z_to
         seeds = _hole_seeds(domain, cxy) if domain is not None else None
         tri = _triangulate(cxy, cseg, seeds, domain is not None, progress)
     g = _Graph(xy, z, kind, layer, fid, rows.names, cluster_of_row, first_row, cseg, seg_kind,
-               seg_rows)
+               seg_rows, tolerance)
     if len(tri) == 0:
         raise DegenerateInputError("no TIN: fewer than 3 distinct points, or all collinear")
     tin = Tin.__new__(Tin)

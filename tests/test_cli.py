@@ -582,3 +582,35 @@ def test_a_command_turns_off_numpys_huge_page_advice(monkeypatch):
     finally:
         multiarray._set_madvise_hugepage(before)
 
+
+def test_library_builds_drop_the_huge_page_advice_only_while_they_run(monkeypatch):
+    """build_tin (and the delaunay inside it) turn the advice off while they
+    run and give the caller's setting back, also after an error; the
+    variable, if set, decides."""
+    import importlib
+    from geotri.tin import build_tin
+    name = "numpy._core.multiarray" if np.__version__ >= "2" else "numpy.core.multiarray"
+    toggle = importlib.import_module(name)._set_madvise_hugepage
+
+    def advice_now():
+        state = toggle(False)
+        toggle(state)
+        return state
+
+    seen = []
+    points = np.random.default_rng(3).random((2000, 3))
+    before = toggle(True)
+    try:
+        build_tin(points, progress=lambda *_: seen.append(advice_now())).validate()
+        assert seen and not any(seen)
+        assert advice_now() is True
+        with pytest.raises(geotri.GeotriError):
+            build_tin(points[:2])
+        assert advice_now() is True
+        monkeypatch.setenv("NUMPY_MADVISE_HUGEPAGE", "1")
+        seen.clear()
+        build_tin(points, progress=lambda *_: seen.append(advice_now()))
+        assert seen and all(seen)
+    finally:
+        toggle(before)
+
