@@ -571,3 +571,23 @@ def test_build_tin_takes_read_points_arrays_as_it_takes_their_shapely_points(ret
     assert [(m.x, m.y, m.z) for m in from_arrays.merges] == \
         [(m.x, m.y, m.z) for m in from_points.merges] and from_arrays.merges
     assert not np.array_equal(layer.fid, np.arange(len(layer.fid)))   # ids are not row numbers
+
+
+def test_copc_reads_as_the_laz_it_is_and_triangulates(tmp_path, capsys):
+    """A COPC file (laspy's test file: LAS 1.4, point format 7, octree order)
+    is read by the LAZ path: every point and attribute as laspy reads it,
+    the filters, and a TIN of its ground."""
+    path = DATA / "simple.copc.laz"
+    las = oracle(path)
+    layer = read_points(path)
+    assert_same_points(layer, las, np.arange(1065))
+    assert np.array_equal(layer.attributes["gps_time"], np.asarray(las.gps_time))
+    assert pyproj.CRS(layer.crs).to_epsg() is None and "Oregon" in pyproj.CRS(layer.crs).name
+    ground = np.flatnonzero(np.asarray(las.classification) == 2)
+    assert_same_points(read_points(path, classes=[2]), las, ground)
+    assert run("tin", path, "--classes", "2", "-o", tmp_path / "tin.gpkg") == 0
+    with fiona.open(tmp_path / "tin.gpkg", layer="nodes") as nodes:
+        fids = sorted(f.properties["src_fid"] for f in nodes)
+    assert fids == ground.tolist()             # the file index of each point
+    tin = build_tin_from_files(str(path), classes=[2]).validate()
+    assert len(tin.points) == len(ground)
