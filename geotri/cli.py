@@ -523,6 +523,7 @@ def _tin_from_args(args):
 
 
 def _run_tin(args):
+    from geotri._parallel import together
     from geotri.io import plot_mesh, write_2dm, write_contours, write_tin
 
     if args.tile_size is not None or args.workers is not None:
@@ -530,11 +531,14 @@ def _run_tin(args):
     started = time.perf_counter()
     with _run_outputs(_tin_outputs(args), _tin_inputs(args), args.overwrite):
         tin, output_crs = _tin_from_args(args)
-        written = write_tin(args.output, tin, overwrite=args.overwrite,
-                            layers=_tin_layers(args), output_crs=output_crs)
+        mesh = (lambda: write_2dm(args.mesh, tin, overwrite=args.overwrite,
+                                  output_crs=output_crs)) if args.mesh else list
+        # The layers and the mesh are written at the same time, one core each.
+        written, mesh_path = together([
+            lambda: write_tin(args.output, tin, overwrite=args.overwrite,
+                              layers=_tin_layers(args), output_crs=output_crs), mesh])
         if args.mesh:
-            written.append(write_2dm(args.mesh, tin, overwrite=args.overwrite,
-                                     output_crs=output_crs))
+            written.append(mesh_path)
         if args.raster:
             _write_raster_of(tin, args.raster, args, output_crs)
             written.append(args.raster)

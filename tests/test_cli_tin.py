@@ -605,3 +605,86 @@ def test_wkb_columns_are_byte_identical_to_geos_iso_wkb(dim):
         assert ours.to_numpy().tolist() == expected.tolist()
         pa = pytest.importorskip("pyarrow")
         assert ours.to_arrow(pa).to_pylist() == expected.tolist()
+
+
+# --- the layers and the mesh, written at the same time ---------------------------------
+
+def slow_mesh_lines(monkeypatch, calls):
+    """Format the 2DM 64 lines at a time, 20 ms a block: a mesh write that
+    is still under way when the layers fail."""
+    import time
+
+    import geotri.io.write as write
+
+    real = write._node_lines
+
+    def node_lines(*args):
+        calls.append(1)
+        time.sleep(0.02)
+        return real(*args)
+
+    monkeypatch.setattr(write, "_TEXT_ROWS", 64)
+    monkeypatch.setattr(write, "_node_lines", node_lines)
+
+
+def test_a_failing_layer_stops_the_mesh_written_beside_it_and_leaves_nothing(
+        tmp_path, monkeypatch, capsys):
+    import threading
+    import time
+
+    import pyarrow.parquet as pq
+
+    out = tmp_path / "out"
+    out.mkdir()
+    write_points(tmp_path / "pts.gpkg", *site(n=20_000))
+    calls = []
+    slow_mesh_lines(monkeypatch, calls)
+    real = pq.ParquetWriter.write_batch
+
+    def fail_once_the_mesh_is_under_way(self, batch, *args, **kwargs):
+        if "area" in batch.schema.names:
+            deadline = time.monotonic() + 60
+            while len(calls) < 3 and time.monotonic() < deadline:
+                time.sleep(0.01)
+            raise OSError(28, "No space left on device")
+        return real(self, batch, *args, **kwargs)
+
+    monkeypatch.setattr(pq.ParquetWriter, "write_batch", fail_once_the_mesh_is_under_way)
+    threads = threading.active_count()
+    assert run("tin", tmp_path / "pts.gpkg", "-o", out / "t.parquet", "--mesh",
+               out / "t.2dm") == 2
+    err = capsys.readouterr().err
+    assert "t_triangles.parquet: the disk is full" in err
+    assert os.listdir(out) == []                       # no output, no temporary
+    assert 3 <= len(calls) < 20_000 // 64              # the mesh stopped part way
+    assert threading.active_count() == threads
+
+
+def test_a_failing_mesh_leaves_no_layer(tmp_path, monkeypatch, capsys):
+    import geotri.io.write as write
+
+    out = tmp_path / "out"
+    out.mkdir()
+    write_points(tmp_path / "pts.gpkg", *site(n=2_000))
+
+    def fail(*args):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(write, "_cell_lines", fail)
+    assert run("tin", tmp_path / "pts.gpkg", "-o", out / "t.parquet", "--mesh",
+               out / "t.2dm") == 2
+    assert "t.2dm: the disk is full" in capsys.readouterr().err
+    assert os.listdir(out) == []
+
+
+def test_layers_and_mesh_written_together_equal_those_written_alone(tmp_path):
+    write_points(tmp_path / "pts.gpkg", *site(n=5_000))
+    assert run("tin", tmp_path / "pts.gpkg", "-o", tmp_path / "t.parquet", "--mesh",
+               tmp_path / "t.2dm") == 0
+    tin = build_tin_from_files(str(tmp_path / "pts.gpkg")).validate()
+    alone = tmp_path / "alone"
+    alone.mkdir()
+    write_tin(alone / "t.parquet", tin, layers=("triangles", "nodes"))
+    write_2dm(alone / "t.2dm", tin)
+    for name in ("t_triangles.parquet", "t_nodes.parquet", "t.2dm"):
+        assert (tmp_path / name).read_bytes() == (alone / name).read_bytes(), name

@@ -264,18 +264,19 @@ def test_a_failure_part_way_leaves_nothing_and_keeps_the_old_file(tin, tmp_path,
     real = pq.ParquetWriter.write_batch
     calls = []
 
-    def fail_on_the_fifth(self, batch, *args, **kwargs):
-        calls.append(batch.num_rows)
-        if len(calls) == 5:
-            raise OSError(28, "No space left on device")
+    def fail_on_the_third_triangles(self, batch, *args, **kwargs):
+        if "area" in batch.schema.names:          # the triangles (the nodes go beside)
+            calls.append(batch.num_rows)
+            if len(calls) == 3:
+                raise OSError(28, "No space left on device")
         return real(self, batch, *args, **kwargs)
 
-    monkeypatch.setattr(pq.ParquetWriter, "write_batch", fail_on_the_fifth)
+    monkeypatch.setattr(pq.ParquetWriter, "write_batch", fail_on_the_third_triangles)
     with pytest.raises(GeotriError, match=r"cannot write .*tin_triangles\.parquet: the disk "
                                           r"is full"):
         write_tin(tmp_path / "tin.parquet", tin, layers=("triangles", "nodes"),
                   overwrite=True)
-    assert len(calls) == 5
+    assert len(calls) == 3
     assert {name: (tmp_path / name).read_bytes() for name in os.listdir(tmp_path)} == before
     assert sorted(map(os.path.basename, paths)) == sorted(before)
 

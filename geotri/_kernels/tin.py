@@ -400,8 +400,14 @@ def triangle_measures(x, y, z, tri, t0, t1, area, slope, aspect, min_angle):
         else:
             aspect[t] = math.degrees(math.atan2(-gx, -gy)) % 360.0
         wx, wy = x[c] - x[b], y[c] - y[b]
-        smallest = min(_angle(ux, uy, vx, vy), _angle(wx, wy, -ux, -uy),
-                       _angle(-vx, -vy, -wx, -wy))
+        # The smallest angle faces the shortest side: one atan2, not three.
+        uu, vv, ww = ux * ux + uy * uy, vx * vx + vy * vy, wx * wx + wy * wy
+        if ww <= uu and ww <= vv:
+            smallest = _angle(ux, uy, vx, vy)           # at a, facing bc
+        elif vv <= uu:
+            smallest = _angle(wx, wy, -ux, -uy)         # at b, facing ca
+        else:
+            smallest = _angle(-vx, -vy, -wx, -wy)       # at c, facing ab
         min_angle[t] = math.degrees(smallest)
 
 

@@ -20,7 +20,7 @@ import fiona
 import numpy as np
 
 from geotri._kernels import deferred
-from geotri._parallel import in_order
+from geotri._parallel import check_stop, in_order, together
 from geotri._validate import column_bounds
 from geotri.errors import GeotriError, GeotriWarning, InputError
 from geotri.io.outputs import (SHAPEFILE_PARTS, atomic_path, check_target,
@@ -702,9 +702,13 @@ def _write_geoparquet(tmp, layer, crs):
     from geotri.io.parquet import geo_metadata, write_batches
 
     pa = _parquet_arrow()
-    batches = (pa.record_batch(_arrow_columns(pa, geometries, fields, bbox=True))
-               for geometries, fields in layer.chunks())
-    write_batches(tmp, batches, geo_metadata(layer.geometry_type, as_crs(crs), layer.bounds))
+
+    def batches():
+        for geometries, fields in layer.chunks():
+            check_stop()
+            yield pa.record_batch(_arrow_columns(pa, geometries, fields, bbox=True))
+
+    write_batches(tmp, batches(), geo_metadata(layer.geometry_type, as_crs(crs), layer.bounds))
 
 
 def _parquet_arrow():
@@ -781,14 +785,21 @@ def _write_arrays(files, crs, driver, overwrite):
         temporary = [stack.enter_context(atomic_path(path, overwrite, parts))
                      for path, _ in files]
         try:
-            if driver == PARQUET:
-                for tmp, (current, specs) in zip(temporary, files):
-                    for _, maker in specs:
-                        _write_geoparquet(tmp, maker(), crs)
+            if driver == PARQUET:       # one layer a file, all files at once
+                together([functools.partial(_write_named_geoparquet, tmp, path, maker(), crs)
+                          for tmp, (path, specs) in zip(temporary, files)
+                          for _, maker in specs])
             else:
                 _write_gdal_layers(stack, temporary, files, crs, driver)
         except write_errors() as exc:
             raise write_failure(current, exc) from exc
+
+
+def _write_named_geoparquet(tmp, path, layer, crs):
+    try:
+        _write_geoparquet(tmp, layer, crs)
+    except write_errors() as exc:
+        raise write_failure(path, exc) from exc
 
 
 def _write_gdal_layers(stack, temporary, files, crs, driver):
@@ -925,9 +936,11 @@ def write_2dm(path, tin, overwrite=False, output_crs=None):
                 # TIN's vertices bit for bit.
                 for text in in_order(lambda start: _node_lines(points, z, start),
                                      range(0, len(points), _TEXT_ROWS)):
+                    check_stop()
                     out.write(text)
                 for text in in_order(lambda start: _cell_lines(triangles, material, start),
                                      range(0, len(triangles), _TEXT_ROWS)):
+                    check_stop()
                     out.write(text)
         except OSError as exc:
             raise write_failure(path, exc) from exc
