@@ -377,38 +377,50 @@ def peel_long_edges(x, y, tri, half, fixed, max_edge):
 @kernel
 def triangle_measures(x, y, z, tri, t0, t1, area, slope, aspect, min_angle):
     """Per triangle t0 <= t < t1, into the four arrays: area, slope, aspect
-    and smallest angle (all angles in degrees).
+    and smallest angle (all angles in degrees), as :func:`_measures_of`."""
+    for t in range(t0, t1):
+        a, b, c = tri[3 * t], tri[3 * t + 1], tri[3 * t + 2]
+        area[t], slope[t], aspect[t], min_angle[t] = _measures_of(
+            x[a], y[a], z[a], x[b], y[b], z[b], x[c], y[c], z[c])
+
+
+@kernel
+def corner_measures(corners, area, slope, aspect, min_angle):
+    """:func:`triangle_measures` of triangles given by their corners, (k, 3, 3)."""
+    for t in range(corners.shape[0]):
+        p = corners[t]
+        area[t], slope[t], aspect[t], min_angle[t] = _measures_of(
+            p[0, 0], p[0, 1], p[0, 2], p[1, 0], p[1, 1], p[1, 2], p[2, 0], p[2, 1], p[2, 2])
+
+
+@kernel
+def _measures_of(ax, ay, az, bx, by, bz, cx, cy, cz):
+    """``(area, slope, aspect, smallest angle)`` of triangle abc.
 
     Slope is the angle of the triangle's plane from horizontal; aspect the
     down-slope direction clockwise from +y (grid north), NaN when flat.
-    The smallest angle is atan2(|cross|, dot) at each corner, which stays
+    The smallest angle is atan2(|cross|, dot) at its corner, which stays
     accurate for needles where an arccos of a cosine near 1 would not.
     """
-    for t in range(t0, t1):
-        a, b, c = tri[3 * t], tri[3 * t + 1], tri[3 * t + 2]
-        ux, uy, uz = x[b] - x[a], y[b] - y[a], z[b] - z[a]
-        vx, vy, vz = x[c] - x[a], y[c] - y[a], z[c] - z[a]
-        det = _cross(ux, uy, vx, vy)
-        area[t] = 0.5 * det
-        if det == 0.0:             # no plane through a degenerate triangle
-            gx = gy = np.nan
-        else:
-            gx, gy = _cross(uz, uy, vz, vy) / det, _cross(ux, uz, vx, vz) / det
-        slope[t] = math.degrees(math.atan(math.hypot(gx, gy)))
-        if gx == 0.0 and gy == 0.0:
-            aspect[t] = np.nan
-        else:
-            aspect[t] = math.degrees(math.atan2(-gx, -gy)) % 360.0
-        wx, wy = x[c] - x[b], y[c] - y[b]
-        # The smallest angle faces the shortest side: one atan2, not three.
-        uu, vv, ww = ux * ux + uy * uy, vx * vx + vy * vy, wx * wx + wy * wy
-        if ww <= uu and ww <= vv:
-            smallest = _angle(ux, uy, vx, vy)           # at a, facing bc
-        elif vv <= uu:
-            smallest = _angle(wx, wy, -ux, -uy)         # at b, facing ca
-        else:
-            smallest = _angle(-vx, -vy, -wx, -wy)       # at c, facing ab
-        min_angle[t] = math.degrees(smallest)
+    ux, uy, uz = bx - ax, by - ay, bz - az
+    vx, vy, vz = cx - ax, cy - ay, cz - az
+    det = _cross(ux, uy, vx, vy)
+    if det == 0.0:             # no plane through a degenerate triangle
+        gx = gy = np.nan
+    else:
+        gx, gy = _cross(uz, uy, vz, vy) / det, _cross(ux, uz, vx, vz) / det
+    slope = math.degrees(math.atan(math.hypot(gx, gy)))
+    aspect = np.nan if gx == 0.0 and gy == 0.0 else math.degrees(math.atan2(-gx, -gy)) % 360.0
+    wx, wy = cx - bx, cy - by
+    # The smallest angle faces the shortest side: one atan2, not three.
+    uu, vv, ww = ux * ux + uy * uy, vx * vx + vy * vy, wx * wx + wy * wy
+    if ww <= uu and ww <= vv:
+        smallest = _angle(ux, uy, vx, vy)           # at a, facing bc
+    elif vv <= uu:
+        smallest = _angle(wx, wy, -ux, -uy)         # at b, facing ca
+    else:
+        smallest = _angle(-vx, -vy, -wx, -wy)       # at c, facing ab
+    return 0.5 * det, slope, aspect, math.degrees(smallest)
 
 
 @kernel

@@ -517,19 +517,32 @@ def _used(triangles, n):
 def _tin_triangle_layer(tin, vertices, drawn):
     """The triangles layer: rings from `drawn` (the output CRS), measures from `vertices`."""
     triangles = np.asarray(tin.triangles, dtype=np.int64)
-    measures = tin.measures()
     region = np.asarray(tin.region, np.int64)
 
     def chunk(start, stop):
         corners = np.take(drawn, triangles[start:stop], axis=0)   # take: faster than []
-        fields = {"id": np.arange(start, stop, dtype=np.int64),
-                  "area": measures.area[start:stop], "slope": measures.slope[start:stop],
-                  "aspect": measures.aspect[start:stop],
-                  "min_angle": measures.min_angle[start:stop], "region": region[start:stop]}
+        measures = _chunk_measures(tin, vertices, drawn, corners, triangles, start, stop)
+        fields = {"id": np.arange(start, stop, dtype=np.int64), **measures._asdict(),
+                  "region": region[start:stop]}
         return _Wkb(corners, _WKB_POLYGON, close_ring=True), fields
 
     return _Layer(_geometry_type("Polygon", vertices), len(triangles),
                   _extent(drawn, _used(triangles, len(drawn))), chunk)
+
+
+def _chunk_measures(tin, vertices, drawn, corners, triangles, start, stop):
+    """The measures of triangles start..stop: the TIN's own if it has them,
+    else made here, a chunk at a time (a TIN of 10**7 points would hold
+    another 380 MB of them)."""
+    from geotri.tin import TriangleMeasures
+
+    if tin._measures is not None:
+        return TriangleMeasures(*(values[start:stop] for values in tin._measures))
+    if drawn is not vertices:                   # another output CRS: measure in the TIN's
+        corners = np.take(vertices, triangles[start:stop], axis=0)
+    measures = TriangleMeasures(*(np.empty(stop - start) for _ in TriangleMeasures._fields))
+    tin_kernels.corner_measures(np.ascontiguousarray(corners, np.float64), *measures)
+    return measures
 
 
 _EDGE_KIND_NAMES = ("", "breakline", "soft breakline", "boundary")
@@ -584,15 +597,15 @@ def _tin_edge_layer(tin, vertices, drawn):
 
 
 def _tin_node_layer(tin, vertices, drawn):
-    fields = {"id": np.arange(len(drawn), dtype=np.int64),
-              "kind": _Strings(np.asarray(tin.vertex_kind, np.int64), _VERTEX_KIND_NAMES),
-              "layer": _Strings(tin.vertex_layer, tin.layers),
-              "src_fid": np.asarray(tin.vertex_fid, np.int64),
-              "src_row": np.asarray(tin.source_index, np.int64)}
-
-    def chunk(start, stop):
-        return (_Wkb(drawn[start:stop, None, :], _WKB_POINT),
-                {name: values[start:stop] for name, values in fields.items()})
+    def chunk(start, stop):             # fields made a chunk at a time, as the points
+        rows = slice(start, stop)
+        fields = {"id": np.arange(start, stop, dtype=np.int64),
+                  "kind": _Strings(np.asarray(tin.vertex_kind[rows], np.int64),
+                                   _VERTEX_KIND_NAMES),
+                  "layer": _Strings(tin.vertex_layer[rows], tin.layers),
+                  "src_fid": np.asarray(tin.vertex_fid[rows], np.int64),
+                  "src_row": np.asarray(tin.source_index[rows], np.int64)}
+        return _Wkb(drawn[rows, None, :], _WKB_POINT), fields
 
     return _Layer(_geometry_type("Point", drawn), len(drawn), _extent(drawn), chunk)
 
@@ -949,6 +962,7 @@ def write_2dm(path, tin, overwrite=False, output_crs=None):
 
 _TEXT_ROWS = 1 << 18        # lines of a mesh file formatted at a time
 text_kernels = deferred("text")
+tin_kernels = deferred("tin")
 
 
 def _node_lines(points, z, start):
