@@ -924,7 +924,7 @@ def _write_part(path, result, crs_json):
         import pyproj
 
         crs = pyproj.CRS.from_json(crs_json)
-    wkb = _Wkb(result.xyz, _WKB_POLYGON, close_ring=True)
+    wkb = _Wkb.of_coordinates(result.xyz, _WKB_POLYGON, close_ring=True)
     xmin, ymin, xmax, ymax = wkb.bounds()
     v = result.triangles
     batch = pa.record_batch({"v0": pa.array(v[:, 0]), "v1": pa.array(v[:, 1]),

@@ -600,7 +600,7 @@ def test_wkb_columns_are_byte_identical_to_geos_iso_wkb(dim):
               shapely.linestrings(pts[:48].reshape(24, 2, dim))),
              (rings, _WKB_POLYGON, shapely.polygons(rings))]
     for coords, kind, geoms in cases:
-        ours = _Wkb(coords, kind)
+        ours = _Wkb.of_coordinates(coords, kind)
         expected = shapely.to_wkb(geoms, flavor="iso", output_dimension=dim, byte_order=1)
         assert ours.to_numpy().tolist() == expected.tolist()
         pa = pytest.importorskip("pyarrow")

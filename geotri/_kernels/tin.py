@@ -385,12 +385,14 @@ def triangle_measures(x, y, z, tri, t0, t1, area, slope, aspect, min_angle):
 
 
 @kernel
-def corner_measures(corners, area, slope, aspect, min_angle):
-    """:func:`triangle_measures` of triangles given by their corners, (k, 3, 3)."""
-    for t in range(corners.shape[0]):
-        p = corners[t]
+def corner_measures(points, rows, area, slope, aspect, min_angle):
+    """:func:`triangle_measures` of the triangles with corners ``points[rows[t]]``:
+    `points` (n, 3) xyz, `rows` (k, 3)."""
+    for t in range(rows.shape[0]):
+        a, b, c = rows[t, 0], rows[t, 1], rows[t, 2]
         area[t], slope[t], aspect[t], min_angle[t] = _measures_of(
-            p[0, 0], p[0, 1], p[0, 2], p[1, 0], p[1, 1], p[1, 2], p[2, 0], p[2, 1], p[2, 2])
+            points[a, 0], points[a, 1], points[a, 2], points[b, 0], points[b, 1],
+            points[b, 2], points[c, 0], points[c, 1], points[c, 2])
 
 
 @kernel

@@ -316,7 +316,7 @@ def _triangle_layer(vertices, drawn, triangles, source_index):
                   "area": _triangle_areas(vertices, tris),
                   "min_angle": _min_angles_degrees(vertices, tris), "v0": v0, "v1": v1,
                   "v2": v2}
-        return _Wkb(np.take(drawn, tris, axis=0), _WKB_POLYGON, close_ring=True), fields
+        return _Wkb(drawn, tris, _WKB_POLYGON, close_ring=True), fields
 
     return _Layer(_geometry_type("Polygon", vertices), len(triangles),
                   _extent(drawn, _used(triangles, len(drawn))), chunk)
@@ -328,7 +328,7 @@ def _point_layer(vertices, source, source_fid):
         fields = {"id": np.arange(start, stop, dtype=np.int64), "src_row": source[start:stop]}
         if source_fid is not None:
             fields["src_fid"] = source_fid[start:stop]
-        return _Wkb(vertices[start:stop, None, :], _WKB_POINT), fields
+        return _Wkb(vertices, _rows(start, stop), _WKB_POINT), fields
 
     return _Layer(_geometry_type("Point", vertices), len(vertices), _extent(vertices), chunk)
 
@@ -520,29 +520,32 @@ def _tin_triangle_layer(tin, vertices, drawn):
     region = np.asarray(tin.region, np.int64)
 
     def chunk(start, stop):
-        corners = np.take(drawn, triangles[start:stop], axis=0)   # take: faster than []
-        measures = _chunk_measures(tin, vertices, drawn, corners, triangles, start, stop)
-        fields = {"id": np.arange(start, stop, dtype=np.int64), **measures._asdict(),
+        rows = triangles[start:stop]
+        fields = {"id": np.arange(start, stop, dtype=np.int64),
+                  **_chunk_measures(tin, vertices, rows, start, stop)._asdict(),
                   "region": region[start:stop]}
-        return _Wkb(corners, _WKB_POLYGON, close_ring=True), fields
+        return _Wkb(drawn, rows, _WKB_POLYGON, close_ring=True), fields
 
     return _Layer(_geometry_type("Polygon", vertices), len(triangles),
                   _extent(drawn, _used(triangles, len(drawn))), chunk)
 
 
-def _chunk_measures(tin, vertices, drawn, corners, triangles, start, stop):
-    """The measures of triangles start..stop: the TIN's own if it has them,
-    else made here, a chunk at a time (a TIN of 10**7 points would hold
-    another 380 MB of them)."""
+def _chunk_measures(tin, vertices, rows, start, stop):
+    """The measures of triangles start..stop (corners `rows`): the TIN's own
+    if it has them, else made here, a chunk at a time (a TIN of 10**7
+    points would hold another 380 MB of them)."""
     from geotri.tin import TriangleMeasures
 
     if tin._measures is not None:
         return TriangleMeasures(*(values[start:stop] for values in tin._measures))
-    if drawn is not vertices:                   # another output CRS: measure in the TIN's
-        corners = np.take(vertices, triangles[start:stop], axis=0)
     measures = TriangleMeasures(*(np.empty(stop - start) for _ in TriangleMeasures._fields))
-    tin_kernels.corner_measures(np.ascontiguousarray(corners, np.float64), *measures)
+    tin_kernels.corner_measures(vertices, rows, *measures)
     return measures
+
+
+def _rows(start, stop):
+    """The index of point geometries start..stop: one vertex each."""
+    return np.arange(start, stop, dtype=np.int64)[:, None]
 
 
 _EDGE_KIND_NAMES = ("", "breakline", "soft breakline", "boundary")
@@ -589,7 +592,7 @@ def _tin_edge_layer(tin, vertices, drawn):
               "src_fid": np.asarray(tin.edge_fid, np.int64)[once]}
 
     def chunk(start, stop):
-        return (_Wkb(np.take(drawn, ends[start:stop], axis=0), _WKB_LINESTRING),
+        return (_Wkb(drawn, ends[start:stop], _WKB_LINESTRING),
                 {name: values[start:stop] for name, values in fields.items()})
 
     return _Layer(_geometry_type("LineString", drawn), len(ends),
@@ -605,7 +608,7 @@ def _tin_node_layer(tin, vertices, drawn):
                   "layer": _Strings(tin.vertex_layer[rows], tin.layers),
                   "src_fid": np.asarray(tin.vertex_fid[rows], np.int64),
                   "src_row": np.asarray(tin.source_index[rows], np.int64)}
-        return _Wkb(drawn[rows, None, :], _WKB_POINT), fields
+        return _Wkb(drawn, _rows(start, stop), _WKB_POINT), fields
 
     return _Layer(_geometry_type("Point", drawn), len(drawn), _extent(drawn), chunk)
 
@@ -619,25 +622,28 @@ _WKB_POINT, _WKB_LINESTRING, _WKB_POLYGON = 1, 2, 3
 
 
 class _Wkb:
-    """Little-endian ISO WKB of n simple geometries, built in one numpy pass.
+    """Little-endian ISO WKB of m simple geometries, built in one pass.
 
-    `coords` is (n, k, d): one point (k = 1), a k-point line string, or a
-    polygon with one ring of k points, closed (first point repeated) unless
-    `close_ring` asks for that to be done here; d is 2 or 3.  Every geometry
-    has the same byte size, so the whole column is one packed record array
-    (header fields and coordinates) whose bytes are the concatenated WKB.
+    Geometry g has the vertices ``points[index[g]]``: one point (index is
+    (m, 1)), a k-point line string, or a polygon with one ring of k points,
+    closed (first point repeated) unless `close_ring` asks for that to be
+    done here; `points` is (n, d), d 2 or 3.  Every geometry has the same
+    byte size, so the whole column is one packed record array (header
+    fields and coordinates) whose bytes are the concatenated WKB; a kernel
+    fills its coordinates and each geometry's extent.
     """
 
-    def __init__(self, coords, kind, close_ring=False):
-        coords = np.asarray(coords, dtype=np.float64)
-        n, k, d = coords.shape
-        points = k + 1 if close_ring else k
+    def __init__(self, points, index, kind, close_ring=False):
+        points = np.asarray(points, dtype=np.float64)
+        index = np.asarray(index, dtype=np.int64)
+        (n, k), d = index.shape, points.shape[1]
+        size = k + 1 if close_ring else k
         header = [("order", "u1"), ("type", "<u4")]
         if kind == _WKB_POLYGON:
             header.append(("rings", "<u4"))
         if kind != _WKB_POINT:
             header.append(("count", "<u4"))
-        shape = (d,) if kind == _WKB_POINT else (points, d)
+        shape = (d,) if kind == _WKB_POINT else (size, d)
         dtype = np.dtype(header + [("xyz", "<f8", shape)])     # packed, no padding
         records = np.empty(n, dtype)
         records["order"] = 1
@@ -645,24 +651,24 @@ class _Wkb:
         if kind == _WKB_POLYGON:
             records["rings"] = 1
         if kind != _WKB_POINT:
-            records["count"] = points
-        xyz = records["xyz"].reshape(n, points, d)
-        xyz[:, :k] = coords
-        if close_ring:
-            xyz[:, k] = coords[:, 0]
+            records["count"] = size
+        self._bounds = tuple(np.empty(n) for _ in range(4))
+        wkb_kernels.gather_coordinates(points, index, close_ring,
+                                       records["xyz"].reshape(n, size, d), *self._bounds)
         self.size = dtype.itemsize
         self.count = n
         self.data = records.view(np.uint8)
-        self._coords = coords
+
+    @classmethod
+    def of_coordinates(cls, coords, kind, close_ring=False):
+        """The WKB of geometries given by their coordinates, (m, k, d)."""
+        coords = np.asarray(coords, dtype=np.float64)
+        m, k, d = coords.shape
+        return cls(coords.reshape(m * k, d), np.arange(m * k).reshape(m, k), kind, close_ring)
 
     def bounds(self):
         """``(xmin, ymin, xmax, ymax)``: arrays of each geometry's extent."""
-        # Elementwise over the k points: far faster than a reduction along
-        # a short axis.
-        x = [self._coords[:, j, 0] for j in range(self._coords.shape[1])]
-        y = [self._coords[:, j, 1] for j in range(self._coords.shape[1])]
-        return (functools.reduce(np.minimum, x), functools.reduce(np.minimum, y),
-                functools.reduce(np.maximum, x), functools.reduce(np.maximum, y))
+        return self._bounds
 
     def to_numpy(self):
         """Object array of one ``bytes`` per geometry (pyogrio.raw.write)."""
@@ -963,6 +969,7 @@ def write_2dm(path, tin, overwrite=False, output_crs=None):
 _TEXT_ROWS = 1 << 18        # lines of a mesh file formatted at a time
 text_kernels = deferred("text")
 tin_kernels = deferred("tin")
+wkb_kernels = deferred("wkb")
 
 
 def _node_lines(points, z, start):
