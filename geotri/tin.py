@@ -805,21 +805,24 @@ class _Locator:
 def _surface_z(hard_xy, hard_z, hard_seg, query_xy):
     """z of the surface of the hard data at ``query_xy``; nearest outside it.
 
-    Returns ``(z, outside)``: ``outside`` marks the queries beyond the
-    surface (its convex hull, or all of them when the hard data has no
-    triangles), which take the z of the nearest hard vertex.
+    Returns ``(z, outside, (surface, triangle))``: ``outside`` marks the
+    queries beyond the surface (its convex hull, or all of them when the
+    hard data has no triangles), which take the z of the nearest hard
+    vertex; ``surface`` is the triangulation (None without one) and
+    ``triangle`` the one each query's z came from (-1 outside).
     """
     out = np.full(len(query_xy), np.nan)
+    surface, where = None, np.full(len(query_xy), -1, np.int64)
     if len(query_xy) == 0:
-        return out, np.zeros(0, bool)
+        return out, np.zeros(0, bool), (surface, where)
     # Degenerate hard data has no surface (every query takes the nearest z);
     # it is not triangulated at all, rather than triangulated with its
     # warning silenced: warning filters are process-wide, and QGIS runs
     # algorithms on several threads at once.
     if _spans_an_area(hard_xy):
         surface = _triangulate(np.column_stack([hard_xy, hard_z]), hard_seg, None, False, None)
-        values, _ = _Locator(surface.points, surface.triangles, surface.halfedges, surface.z)(
-            query_xy[:, 0], query_xy[:, 1])
+        values, where = _Locator(surface.points, surface.triangles, surface.halfedges,
+                                 surface.z)(query_xy[:, 0], query_xy[:, 1])
         out[:] = values
     outside = np.isnan(out)
     missing = np.flatnonzero(outside)
@@ -828,7 +831,7 @@ def _surface_z(hard_xy, hard_z, hard_seg, query_xy):
         pairs = tree.query_nearest(shapely.points(query_xy[missing]))
         _, first = np.unique(pairs[0], return_index=True)
         out[missing[pairs[0][first]]] = hard_z[pairs[1][first]]
-    return out, outside
+    return out, outside, (surface, where)
 
 
 def _spans_an_area(xy):
@@ -1019,6 +1022,11 @@ class Tin(Triangulation):
         when read (``kind_counts()`` counts them by kind without that).
     crs : pyproj.CRS or None
         Set by :mod:`geotri.io` when the TIN comes from files.
+    crossing_index : (n,) int64
+        For a vertex made where breaklines cross, its number among the
+        crossings of the lines alone (``prepare_lines``: they are found
+        before the points join, so they do not depend on them); -1 for the
+        others.  With ``source_index``, a name for every vertex.
     """
 
     # Made on first use (also for a Tin made straight from arrays).
@@ -1028,6 +1036,7 @@ class Tin(Triangulation):
     edge_kind = MadeOnFirstUse(lambda t: np.full(t._edge_count, -1, np.int8))
     edge_layer = MadeOnFirstUse(lambda t: np.full(t._edge_count, -1, np.int64))
     edge_fid = MadeOnFirstUse(lambda t: np.full(t._edge_count, -1, np.int64))
+    crossing_index = MadeOnFirstUse(lambda t: np.full(len(t.points), -1, np.int64))
 
     def _adopt(self, tri):
         self.__dict__.update(tri.__dict__)
@@ -1546,6 +1555,17 @@ def build_tin(points, *, z=None, breaklines=(), soft_breaklines=(), boundary=Non
     domain = _domain(boundary_layers, hole_layers, data_xy)
     extent = float(np.ptp(data_xy, axis=0).max()) if domain is not None else None
     del data_xy, line_xy
+    all_ends = _add_lines(rows, line_sets, domain)
+    if domain is not None:
+        domain = _ring_through(domain, all_ends, extent)
+        _add_rings(rows, domain, boundary_layers, hole_layers)
+    return _build(rows, domain, boundary_layers, hole_layers, crossing_z, merge_z, z_tolerance,
+                  max_edge, tolerance, progress, refine, n_points=len(pxy))
+
+
+def _add_lines(rows, line_sets, domain):
+    """The line parts of each layer as rows and segments, clipped to the
+    domain; returns the ends of the clipped pieces."""
     all_ends = []
     for layer, (parts, geoms) in line_sets:
         index = rows.add_layer(layer.name)
@@ -1554,11 +1574,7 @@ def build_tin(points, *, z=None, breaklines=(), soft_breaklines=(), boundary=Non
         for xy, zz, fid in clipped:
             kind = np.where(np.isfinite(zz), HARD, SOFT).astype(np.int8)
             rows.add_chain(xy, zz, kind, index, fid, HARD if (kind == HARD).all() else SOFT)
-    if domain is not None:
-        domain = _ring_through(domain, all_ends, extent)
-        _add_rings(rows, domain, boundary_layers, hole_layers)
-    return _build(rows, domain, boundary_layers, hole_layers, crossing_z, merge_z, z_tolerance,
-                  max_edge, tolerance, progress, refine)
+    return all_ends
 
 
 def _non_negative(value, what):
@@ -1587,12 +1603,29 @@ def _add_rings(rows, domain, boundary_layers, hole_layers):
 
 
 def _build(rows, domain, boundary_layers, hole_layers, crossing_z, merge_z, z_tolerance,
-           max_edge, tolerance, progress, refine):
+           max_edge, tolerance, progress, refine, n_points, prepared=None, keep_surface=False):
+    """The TIN of the rows (``n_points`` points first, then lines and rings).
+
+    ``prepared``: the lines' :func:`prepare_lines`, if already made (it is
+    a function of the rows after the points alone).  ``keep_surface``: keep
+    the surface that gave the soft vertices their z (``tin._soft_surface``).
+    """
     xy, z, kind, layer, fid, seg, seg_kind = rows.arrays()
     tolerance = _non_negative(tolerance, "tolerance")
     if tolerance == 0 and len(seg) == 0 and domain is None:
         tri, cluster_of_row, first_row = _points_delaunay(xy, progress)
         cseg, seg_kind, seg_rows = _cluster_segments(cluster_of_row, seg, seg_kind)
+    elif tolerance == 0:
+        # Crossings are found among the lines alone, so that they do not
+        # depend on the points (a tile of geotri.tiled sees only some).
+        cluster_of_row, first_row = _pslg.merge_vertices(xy, 0.0)
+        kept = _cluster_segments(cluster_of_row, seg, seg_kind)
+        cseg, seg_kind, seg_rows = kept
+        if prepared is None:
+            prepared = prepare_lines(xy[n_points:], seg - n_points)
+        seeds = _hole_seeds(domain, xy[first_row]) if domain is not None else None
+        tri = _prepared_triangulation(xy, cluster_of_row, first_row, n_points, seg, prepared,
+                                      seeds, domain is not None, progress)
     else:
         cluster_of_row, first_row = _pslg.merge_vertices(xy, tolerance)
         cseg, seg_kind, seg_rows = _cluster_segments(cluster_of_row, seg, seg_kind)
@@ -1607,7 +1640,7 @@ def _build(rows, domain, boundary_layers, hole_layers, crossing_z, merge_z, z_to
     tin._adopt(tri)
     _set_identity(tin, tri, first_row, cluster_of_row, kind, layer, fid, rows.names)
     _mark_crossings(tin, tri)
-    far = _set_z(tin, tri, g, crossing_z, merge_z, z_tolerance)
+    far = _set_z(tin, tri, g, crossing_z, merge_z, z_tolerance, keep_surface)
     _check_far_vertices(tin, tri, g, far, boundary_layers, hole_layers)
     _set_edges(tin, seg_kind, seg_rows[:, 0], layer, fid)
     if boundary_layers:
@@ -1619,7 +1652,7 @@ def _build(rows, domain, boundary_layers, hole_layers, crossing_z, merge_z, z_to
     return tin
 
 
-def _set_z(tin, tri, g, crossing_z, merge_z, z_tolerance):
+def _set_z(tin, tri, g, crossing_z, merge_z, z_tolerance, keep_surface=False):
     """Every vertex's z: the rules over its claims, else the hard-data surface.
 
     Sets ``tin.z``, ``tin.crossings`` and ``tin.merges``; raises for an
@@ -1643,12 +1676,39 @@ def _set_z(tin, tri, g, crossing_z, merge_z, z_tolerance):
     tin.z = z
     if len(soft) == 0:                  # points alone, say: every vertex has its z
         return soft
-    hard = np.flatnonzero(np.isfinite(site_z[:g.n_clusters]))
-    hard_seg = _segments_within(g.seg[g.seg_kind == HARD], np.isfinite(site_z[:g.n_clusters]),
-                                hard)
-    z[soft], outside = _surface_z(g.xy[g.first_row[hard]], site_z[hard], hard_seg,
-                                  tin.points[soft])
+    hard_xy, hard_z, hard_seg = _hard_data(tin, tri, g, z, site_z)
+    z[soft], outside, surface = _surface_z(hard_xy, hard_z, hard_seg, tin.points[soft])
+    if keep_surface:
+        tin._soft_surface = (soft, *surface)
     return soft[outside]
+
+
+def _hard_data(tin, tri, g, z, site_z):
+    """The vertices and segments of the surface of the hard data.
+
+    Its vertices are those with z: the TIN's (points, hard breakline
+    vertices, and every vertex on a hard breakline: its crossings), and the
+    clusters with z cut away with the exterior; its segments the TIN's hard
+    breakline edges, which cross nothing.  So the surface is the same
+    wherever a part of the data holds all of it around a place (the tiles
+    of geotri.tiled).
+    """
+    with_z = np.flatnonzero(np.isfinite(z))
+    cut = np.zeros(0, np.int64)
+    if tri._vertex_of_input is not None:
+        cut = np.flatnonzero((tri.vertex_of_input[:g.n_clusters] < 0)
+                             & np.isfinite(site_z[:g.n_clusters]))
+    hard_xy = np.concatenate([tin.points[with_z], g.xy[g.first_row[cut]]])
+    hard_z = np.concatenate([z[with_z], site_z[cut]])
+    if tri._edge_segment is None or not (g.seg_kind == HARD).any():
+        return hard_xy, hard_z, np.zeros((0, 2), np.int64)
+    es = edge_segments(tri)
+    e = np.flatnonzero(es >= 0)
+    e = e[(g.seg_kind[es[e]] == HARD) & ((tri.halfedges[e] < 0) | (e < tri.halfedges[e]))]
+    ends = np.stack([tri._tri[e], tri._tri[e - e % 3 + (e % 3 + 1) % 3]], axis=1)
+    member = np.zeros(len(tin.points), bool)
+    member[with_z] = True
+    return hard_xy, hard_z, _segments_within(ends, member, with_z)
 
 
 def _check_far_vertices(tin, tri, g, far, boundary_layers, hole_layers):
@@ -1733,6 +1793,7 @@ def _refined(tin, options, seg_kind, seg_row, layer, fid, progress):
     out.vertex_fid = np.concatenate([tin.vertex_fid, np.full(added, -1, np.int64)])
     out.vertex_kind = np.concatenate([tin.vertex_kind,
                                       np.full(added, STEINER, np.int8)]).astype(np.int8)
+    out.crossing_index = np.concatenate([tin.crossing_index, np.full(added, -1, np.int64)])
     out.crossings, out.merges, out.crs = tin.crossings, tin.merges, tin.crs
     _set_edges(out, seg_kind, seg_row, layer, fid)
     return out
@@ -1751,6 +1812,167 @@ def _triangulate(xyz, seg, seeds, clip, progress):
         return delaunay(xyz, progress=progress)
     return triangulate(xyz, seg, holes=seeds, exterior="remove" if clip else "keep",
                        progress=progress)
+
+
+# --- breaklines cut where they cross, from the lines alone --------------------------
+
+class PreparedLines(NamedTuple):
+    """Line segments (breaklines, rings) cut where they cross, found from
+    the lines alone (no points), by the CDT kernel on the line vertices.
+
+    ``crossing_xy`` are the vertices made where segments cross, in the
+    order the kernel made them (``Tin.crossing_index`` numbers them so);
+    each of ``pieces`` joins two line rows (indices below ``n_rows``) or a
+    line row and the crossing ``c`` (index ``n_rows + c``), and lies on the
+    segment ``piece_segment`` (a row of the segments given).  The pieces
+    cross nothing, so a triangulation of points and pieces makes no vertex:
+    where breaklines cross does not depend on the points, nor on which of
+    them a tile of :mod:`geotri.tiled` sees.
+    """
+
+    n_rows: int
+    crossing_xy: np.ndarray
+    pieces: np.ndarray
+    piece_segment: np.ndarray
+
+
+def prepare_lines(xy, seg):
+    """The :class:`PreparedLines` of line rows ``xy`` (r, 2) and their
+    segments ``seg`` (k, 2) (row pairs).
+
+    Examples
+    --------
+    >>> lines = prepare_lines(np.array([[0., 0], [2, 2], [0, 2], [2, 0]]),
+    ...                       np.array([[0, 1], [2, 3]]))
+    >>> lines.crossing_xy.tolist(), len(lines.pieces)
+    ([[1.0, 1.0]], 4)
+    """
+    from ._cdt import constrained_mesh, distinct_delaunay
+
+    xy = np.ascontiguousarray(xy, dtype=np.float64).reshape(-1, 2)
+    seg = np.asarray(seg, np.int64).reshape(-1, 2)
+    vertex_of_row, first_row = _pslg.merge_vertices(xy, 0.0)
+    vseg = vertex_of_row[seg]
+    keep = np.flatnonzero(vseg[:, 0] != vseg[:, 1])
+    none = np.zeros((0, 2))
+    if len(keep) == 0:
+        return PreparedLines(len(xy), none, np.zeros((0, 2), np.int64), np.zeros(0, np.int64))
+    lxy = xy[first_row]
+    _, _, dt = distinct_delaunay(lxy, 0.0, len(keep))
+    if dt is None:                  # all on one line: nothing crosses
+        return PreparedLines(len(xy), none, seg[keep], keep)
+    mesh = constrained_mesh(lxy, vseg[keep], keep, dt)
+    e = np.flatnonzero(mesh.edge_constraint >= 0)
+    twin = mesh.halfedges[e]
+    e = e[(twin < 0) | (e < twin)]
+    ends = np.stack([mesh.triangles[e], mesh.triangles[e - e % 3 + (e % 3 + 1) % 3]], axis=1)
+    n = len(lxy)
+    rows = np.where(ends < n, first_row[np.minimum(ends, n - 1)], len(xy) + ends - n)
+    return PreparedLines(len(xy), mesh.points[n:].copy(), rows.astype(np.int64),
+                         mesh.edge_constraint[e].astype(np.int64))
+
+
+def _prepared_triangulation(xy, cluster_of_row, first_row, n_points, seg, prepared, seeds,
+                            clip, progress):
+    """``_triangulate`` of the clusters and the prepared pieces of ``seg``,
+    as ``_triangulate`` of the clusters and segments would return it (a
+    crossing is a made vertex, source index -1; edges name the segments of
+    ``_cluster_segments``), with ``crossing_index`` per vertex."""
+    nc = len(first_row)
+    vxy = np.concatenate([xy[first_row], prepared.crossing_xy])
+    # A crossing exactly at a point (or another line's vertex) is that vertex.
+    vertex_of, first = _pslg.merge_vertices(vxy, 0.0)
+    ends = prepared.pieces
+    is_row = ends < prepared.n_rows
+    row_end = cluster_of_row[n_points + np.where(is_row, ends, 0)]
+    crossing_end = vertex_of[nc + np.where(is_row, 0, ends - prepared.n_rows)] \
+        if len(prepared.crossing_xy) else row_end
+    pieces = np.where(is_row, row_end, crossing_end)
+    cseg_of_seg = np.full(len(seg), -1, np.int64)
+    vseg = cluster_of_row[seg] if len(seg) else np.zeros((0, 2), np.int64)
+    nonzero = vseg[:, 0] != vseg[:, 1]
+    cseg_of_seg[nonzero] = np.arange(int(nonzero.sum()))
+    piece_seg = cseg_of_seg[prepared.piece_segment]
+    keep = pieces[:, 0] != pieces[:, 1]
+    tri = _triangulate(np.ascontiguousarray(vxy[first]), np.ascontiguousarray(pieces[keep]),
+                       seeds, clip, progress)
+    source = tri.source_index
+    made = source >= nc
+    tri._crossing_index = np.where(made, first[np.where(made, source, 0)] - nc,
+                                   -1).astype(np.int64)
+    tri._source_index = np.where(made, -1, source).astype(np.int64)
+    tri._vertex_of_input = np.ascontiguousarray(tri.vertex_of_input[:nc])
+    es = tri.edge_segment
+    tri._edge_segment = np.where(es >= 0, piece_seg[keep][np.maximum(es, 0)],
+                                 -1).astype(np.int64)
+    return tri
+
+
+class LineRows(NamedTuple):
+    """Breaklines as the rows :func:`build_tin` makes of them (after its
+    points: ``layer`` counts the points' layer as 0), and their
+    :class:`PreparedLines`; what :mod:`geotri.tiled` hands every tile."""
+
+    names: list
+    xy: np.ndarray
+    z: np.ndarray
+    kind: np.ndarray
+    layer: np.ndarray
+    fid: np.ndarray
+    seg: np.ndarray           # (k, 2) row pairs
+    seg_kind: np.ndarray
+    prepared: PreparedLines
+
+    @property
+    def vertex_xy(self):
+        """Every vertex the lines bring: their rows, then their crossings."""
+        return np.concatenate([self.xy, self.prepared.crossing_xy])
+
+
+def line_rows(breaklines=(), soft_breaklines=()):
+    """The :class:`LineRows` of hard and soft breaklines (as :func:`build_tin`
+    takes them), or None without any line.
+
+    Examples
+    --------
+    >>> import shapely
+    >>> lines = line_rows([shapely.LineString([(0, 0, 1), (2, 2, 1)])],
+    ...                   [shapely.LineString([(0, 2), (2, 0)])])
+    >>> lines.prepared.crossing_xy.tolist(), lines.names
+    ([[1.0, 1.0]], ['breaklines', 'soft_breaklines'])
+    """
+    hard_layers = _as_layers(breaklines, "breaklines")
+    soft_layers = _as_layers(soft_breaklines, "soft_breaklines")
+    line_sets = [(layer, _line_parts(layer, soft=False)) for layer in hard_layers] + \
+                [(layer, _line_parts(layer, soft=True)) for layer in soft_layers]
+    rows = _Rows()
+    rows.add_layer("points")
+    _add_lines(rows, line_sets, None)
+    if rows.count == 0:
+        return None
+    xy, z, kind, layer, fid, seg, seg_kind = rows.arrays()
+    return LineRows(rows.names[1:], xy, z, kind, np.array(layer), fid, seg, seg_kind,
+                    prepare_lines(xy, seg))
+
+
+def _tile_tin(points, lines, *, crossing_z, merge_z, z_tolerance):
+    """:func:`build_tin` of points (n, 3) and ``lines`` (:class:`LineRows`),
+    keeping the soft vertices' surface: a tile of :mod:`geotri.tiled`."""
+    rows = _Rows()
+    rows.add(points[:, :2], points[:, 2], POINT, rows.add_layer("points"),
+             np.arange(len(points), dtype=np.int64))
+    first = rows.count
+    rows.names.extend(lines.names)
+    rows.xy.append(lines.xy)
+    rows.z.append(lines.z)
+    rows.kind.append(lines.kind)
+    rows.layer.append(lines.layer)
+    rows.fid.append(lines.fid)
+    rows.count += len(lines.xy)
+    rows.seg.append(lines.seg + first)
+    rows.seg_kind.append(lines.seg_kind)
+    return _build(rows, None, [], [], crossing_z, merge_z, z_tolerance, None, 0.0, None, {},
+                  n_points=first, prepared=lines.prepared, keep_surface=True)
 
 
 def _points_delaunay(xy, progress):
