@@ -67,10 +67,15 @@ import numpy as np
 from .errors import DegenerateInputError, GeotriError, InputError
 
 __all__ = ["TileGrid", "TileResult", "TiledTin", "build_tin", "tile_triangles",
-           "read_triangles", "read_triangulation", "array_reader", "FILE_ID_SHIFT"]
+           "read_triangles", "read_triangulation", "array_reader", "source_ids",
+           "FILE_ID_SHIFT", "LINE_ID_BASE", "CROSSING_ID_BASE"]
 
 #: Source ids of file inputs: ``file * 2**FILE_ID_SHIFT + row``.
 FILE_ID_SHIFT = 40
+#: Source id of breakline row ``r`` (see :func:`source_ids`): ``LINE_ID_BASE + r``.
+LINE_ID_BASE = 1 << 62
+#: Source id of the crossing ``c`` of the breaklines: ``CROSSING_ID_BASE + c``.
+CROSSING_ID_BASE = 3 << 61
 _EPS = np.finfo(np.float64).eps
 # Safety factor on the rounding bound of a circumcircle (its derivation is
 # loose by design: a too large margin only costs a wider window).
@@ -231,7 +236,8 @@ class TileResult:
         return max(self.attempts - 1, 0)
 
 
-def tile_triangles(read_window, grid, tile, halo, *, merge_z="mean"):
+def tile_triangles(read_window, grid, tile, halo, *, merge_z="mean", lines=None,
+                   crossing_z="min", z_tolerance=0.0):
     """The final triangles owned by ``tile``, reading more until all are.
 
     The points seen are those of a few boxes: the tile grown by ``halo``,
@@ -249,6 +255,11 @@ def tile_triangles(read_window, grid, tile, halo, *, merge_z="mean"):
     halo : float
         The first window's margin around the tile.
     merge_z : str
+        As :func:`geotri.tin.build_tin`.
+    lines : geotri.tin.LineRows, optional
+        The breaklines, prepared once for all tiles
+        (:func:`geotri.tin.line_rows`); every tile triangulates all of them.
+    crossing_z, z_tolerance
         As :func:`geotri.tin.build_tin`.
 
     Returns
@@ -270,12 +281,14 @@ def tile_triangles(read_window, grid, tile, halo, *, merge_z="mean"):
     result = TileResult(tile, np.zeros((0, 3), np.int64), np.zeros((0, 3, 3)))
     result.windows.append(seen[0])
     xy, z, ids = read_window(seen[0])
+    rules = {"merge_z": merge_z, "crossing_z": crossing_z, "z_tolerance": z_tolerance}
+    owns_line_vertex = lines is not None and grid.inside_owned(tile, lines.vertex_xy).any()
     while True:
         result.attempts += 1
         result.points_read = len(ids)
-        if not grid.inside_owned(tile, xy).any():
+        if not (owns_line_vertex or grid.inside_owned(tile, xy).any()):
             return result                              # no vertex of its own
-        more = _try_window(result, xy, z, ids, grid, tile, seen, merge_z)
+        more = _try_window(result, xy, z, ids, grid, tile, seen, rules, lines)
         if more is None:
             return result
         more = [b for b in more if not any(_covers(s, b) for s in seen)]
@@ -296,11 +309,11 @@ def _distinct_points(parts):
     return xy, z, ids
 
 
-def _try_window(result, xy, z, ids, grid, tile, seen, merge_z):
+def _try_window(result, xy, z, ids, grid, tile, seen, rules, lines):
     """Fill ``result`` and return None if the stars of the tile's vertices are
     final given the ``seen`` boxes; else return boxes covering what is not."""
-    from . import tin as tin_module
     from .delaunay import DegenerateInputWarning
+    from .tin import ExtrapolatedZWarning
 
     everything = any(_covers(box, grid.bounds) for box in seen)
     if not (ids[1:] > ids[:-1]).all():                # first rows by source id
@@ -310,7 +323,9 @@ def _try_window(result, xy, z, ids, grid, tile, seen, merge_z):
         with warnings.catch_warnings():
             # A window of too few points is no news: it grows (or, at B, raises).
             warnings.simplefilter("ignore", DegenerateInputWarning)
-            local = tin_module.build_tin(np.column_stack([xy, z]), merge_z=merge_z)
+            # Nor are soft vertices beyond the window's points: it grows.
+            warnings.simplefilter("ignore", ExtrapolatedZWarning)
+            local = _local_tin(np.column_stack([xy, z]), lines, rules)
     except DegenerateInputError:
         if everything:
             raise
@@ -320,13 +335,58 @@ def _try_window(result, xy, z, ids, grid, tile, seen, merge_z):
     star = mine[tris].any(axis=1)
     if not everything:
         more = _open_needs(points, tris, local.halfedges, mine, star, grid.bounds, seen)
+        if lines is not None and not more:
+            more = _soft_needs(local, np.unique(tris[star]), grid.bounds, seen)
         if more:
             return more
     star = np.flatnonzero(star)
     t = tris[star[mine[_lexicographic_min(points, tris[star])]]]
-    result.triangles = ids[local.source_index[t]]
+    result.triangles = _vertex_ids(local, ids)[t]
     result.xyz = np.concatenate([points[t], local.z[t][:, :, None]], axis=2)
     return None
+
+
+def _local_tin(points, lines, rules):
+    """The TIN of a window's points (n, 3) and, if any, all the breaklines."""
+    from . import tin as tin_module
+
+    if lines is None:
+        return tin_module.build_tin(points, merge_z=rules["merge_z"])
+    return tin_module._tile_tin(points, lines, **rules)
+
+
+def _vertex_ids(local, ids):
+    """The source id of each vertex of a window's TIN: its point's (``ids``
+    of the window's rows), or the breakline row's or crossing's."""
+    source = local.source_index
+    n = len(ids)
+    point = ids[np.clip(source, 0, max(n - 1, 0))] if n else np.zeros(len(source), np.int64)
+    return np.where(source < 0, CROSSING_ID_BASE + local.crossing_index,
+                    np.where(source < n, point, LINE_ID_BASE + source - n)).astype(np.int64)
+
+
+def _soft_needs(local, vertices, bounds, seen):
+    """Boxes covering what may change the z of the soft vertices among
+    ``vertices``: the circumdisks of the triangles of the hard data's
+    surface around each (the one it lies in and its neighbours) that may
+    hold an unseen point; all of ``B`` where one lies beyond that surface."""
+    soft, surface, where = getattr(local, "_soft_surface", ((), None, None))
+    if len(soft) == 0:
+        return []
+    asked = np.isin(soft, vertices)
+    where = where[asked]
+    if (where < 0).any():
+        return [tuple(bounds)]                 # beyond the window's hard data
+    if len(where) == 0:
+        return []
+    around = np.unique(np.concatenate([where, surface.neighbors[where].ravel()]))
+    around = around[around >= 0]
+    tris = surface.triangles[around]
+    centre, radius, error = _circumcircles(surface.points, tris)
+    open_tris = ~_disks_clear(centre, radius + error, _unseen_pieces(seen, bounds))
+    if not open_tris.any():
+        return []
+    return _coalesced(seen[0], _disk_boxes(surface.points, tris[open_tris], bounds))
 
 
 def _open_needs(points, tris, halfedges, mine, star, bounds, seen):
@@ -696,7 +756,8 @@ class TiledTin:
 
 def build_tin(points, *, tile_size, output, client=None, workers=None, halo=None,
               merge_z="mean", classes=None, returns=None, overwrite=False, progress=None,
-              processes=True, on_dashboard=None):
+              processes=True, on_dashboard=None, breaklines=(), soft_breaklines=(),
+              crossing_z="min", z_tolerance=0.0):
     """Build a TIN tile by tile on Dask; its triangles equal the single run's.
 
     Parameters
@@ -738,6 +799,13 @@ def build_tin(points, *, tile_size, output, client=None, workers=None, halo=None
     on_dashboard : callable(str), optional
         Called with the Dask dashboard's address when the job starts, if
         one is served.
+    breaklines, soft_breaklines, crossing_z, z_tolerance
+        As :func:`geotri.tin.build_tin`.  The lines are read here and
+        prepared once (:func:`geotri.tin.line_rows`: their crossings found
+        from the lines alone, as the single run finds them); every tile
+        triangulates its points with all of them, so both sides of a seam
+        have the same crossing vertices, and the triangles are the single
+        run's (see :func:`source_ids` for their names).
 
     Returns
     -------
@@ -766,12 +834,19 @@ def build_tin(points, *, tile_size, output, client=None, workers=None, halo=None
     output = os.fspath(output)
     _check_output(output, overwrite)
     source, crs, bounds, count = _source(points, classes, returns)
+    lines = _prepared_lines(breaklines, soft_breaklines, crossing_z, merge_z, z_tolerance)
+    if lines is not None:
+        # B holds every vertex: the lines' too.
+        bounds = _union(bounds, (*lines.vertex_xy.min(axis=0), *lines.vertex_xy.max(axis=0)))
     grid = TileGrid.covering(bounds, tile_size)
     if halo is None:
         area = max((bounds[2] - bounds[0]) * (bounds[3] - bounds[1]), 0.0)
         spacing = math.sqrt(area / max(count, 1)) if area > 0 else grid.size / 8
         halo = min(8 * spacing, grid.size)
     tiles = _candidate_tiles(grid, source)
+    if lines is not None:
+        tiles = sorted(set(tiles) | set(np.unique(grid.owner_of(lines.vertex_xy)).tolist()))
+    rules = {"merge_z": merge_z, "crossing_z": crossing_z, "z_tolerance": float(z_tolerance)}
     staging = _staging_name(output)
     own_cluster = client is None
     if own_cluster:
@@ -782,8 +857,8 @@ def build_tin(points, *, tile_size, output, client=None, workers=None, halo=None
             on_dashboard(dashboard)
         os.makedirs(staging)
         try:
-            stats = _run_tiles(client, source, grid, tiles, float(halo), merge_z, staging,
-                               crs, progress)
+            stats = _run_tiles(client, source, grid, tiles, float(halo), rules, staging,
+                               crs, progress, lines)
             _write_metadata(staging, stats)
             _remove_strays(staging, stats)
         except BaseException:
@@ -798,6 +873,47 @@ def build_tin(points, *, tile_size, output, client=None, workers=None, halo=None
     return TiledTin(output, sum(s["triangles"] for s in stats), stats,
                     sum(s["retries"] for s in stats), time.perf_counter() - started, crs,
                     dashboard)
+
+
+def _prepared_lines(breaklines, soft_breaklines, crossing_z, merge_z, z_tolerance):
+    """The breaklines' rows and crossings, made once here for every tile."""
+    from . import tin as tin_module
+
+    tin_module._check_rule(crossing_z, "crossing_z")
+    tin_module._check_rule(merge_z, "merge_z")
+    tin_module._non_negative(z_tolerance, "z_tolerance")
+    return tin_module.line_rows(breaklines, soft_breaklines)
+
+
+def source_ids(tin, n_points, point_ids=None):
+    """The source ids the tiled run gives the vertices of a single run's TIN.
+
+    A point's is its row (or ``point_ids[row]``, e.g. the file ids of
+    :data:`FILE_ID_SHIFT`); breakline row ``r`` (rows as
+    :func:`geotri.tin.build_tin` makes them after the ``n_points`` points:
+    the hard layers, then the soft ones, every vertex of every line part in
+    order) is ``LINE_ID_BASE + r``; the crossing ``c`` of the breaklines
+    (``Tin.crossing_index``) is ``CROSSING_ID_BASE + c``.  Where a line
+    vertex or a crossing lies exactly at a point, the vertex is the point.
+
+    Examples
+    --------
+    >>> import shapely, geotri
+    >>> pts = np.random.default_rng(0).random((50, 3))
+    >>> cross = [shapely.LineString([(0, 0, 1), (1, 1, 1)]),
+    ...          shapely.LineString([(0, 1, 1), (1, 0, 1)])]
+    >>> single = geotri.tin.build_tin(pts, breaklines=cross)
+    >>> ids = source_ids(single, len(pts))
+    >>> int((ids >= CROSSING_ID_BASE).sum()), int((ids >= LINE_ID_BASE).sum())
+    (1, 5)
+    """
+    source = np.asarray(tin.source_index, np.int64)
+    point = np.clip(source, 0, max(n_points - 1, 0))
+    if point_ids is not None:
+        point = np.asarray(point_ids, np.int64)[point]
+    return np.where(source < 0, CROSSING_ID_BASE + tin.crossing_index,
+                    np.where(source < n_points, point,
+                             LINE_ID_BASE + source - n_points)).astype(np.int64)
 
 
 def _source(points, classes, returns):
@@ -861,14 +977,16 @@ def _dashboard(client):
         return None
 
 
-def _run_tiles(client, source, grid, tiles, halo, merge_z, staging, crs, progress):
+def _run_tiles(client, source, grid, tiles, halo, rules, staging, crs, progress, lines=None):
     from dask.distributed import as_completed
 
     if source[0] == "array":
         data = client.scatter(source[1], broadcast=True)
         source = ("array", data)
+    if lines is not None:
+        lines = client.scatter(lines, broadcast=True)
     crs_json = None if crs is None else crs.to_json()
-    futures = [client.submit(_tile_job, source, grid, t, halo, merge_z, staging, crs_json,
+    futures = [client.submit(_tile_job, source, grid, t, halo, rules, staging, crs_json, lines,
                              key=f"geotri-tile-{uuid.uuid4().hex}-{t}", pure=False)
                for t in tiles]
     stats = []
@@ -883,7 +1001,7 @@ def _run_tiles(client, source, grid, tiles, halo, merge_z, staging, crs, progres
     return sorted(stats, key=lambda s: s["tile"])
 
 
-def _tile_job(source, grid, tile, halo, merge_z, staging, crs_json):
+def _tile_job(source, grid, tile, halo, rules, staging, crs_json, lines=None):
     """One Dask task: the tile's final triangles, written as its part file."""
     started = time.perf_counter()
     if source[0] == "array":
@@ -893,7 +1011,7 @@ def _tile_job(source, grid, tile, halo, merge_z, staging, crs_json):
     else:
         _, files, classes, returns = source
         reader = _files_reader(files, grid.bounds, classes, returns)
-    result = tile_triangles(reader, grid, tile, halo, merge_z=merge_z)
+    result = tile_triangles(reader, grid, tile, halo, lines=lines, **rules)
     path = None
     if len(result.triangles):
         i, j = grid.tile_ij(tile)
