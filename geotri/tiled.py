@@ -230,6 +230,7 @@ class TileResult:
     windows: list = field(default_factory=list)
     points_read: int = 0
     attempts: int = 0
+    edge_kind: np.ndarray = None      # (k, 3) with breaklines: see _write_part
 
     @property
     def retries(self):
@@ -340,9 +341,12 @@ def _try_window(result, xy, z, ids, grid, tile, seen, rules, lines):
         if more:
             return more
     star = np.flatnonzero(star)
-    t = tris[star[mine[_lexicographic_min(points, tris[star])]]]
+    owned = star[mine[_lexicographic_min(points, tris[star])]]
+    t = tris[owned]
     result.triangles = _vertex_ids(local, ids)[t]
     result.xyz = np.concatenate([points[t], local.z[t][:, :, None]], axis=2)
+    if lines is not None:
+        result.edge_kind = np.asarray(local.edge_kind).reshape(-1, 3)[owned]
     return None
 
 
@@ -1050,6 +1054,8 @@ def _write_part(path, result, crs_json):
                              "tile": pa.array(np.full(len(v), result.tile, np.int64)),
                              "geometry": wkb.to_arrow(pa),
                              "bbox": bbox_column(pa, xmin, ymin, xmax, ymax)})
+    if result.edge_kind is not None:
+        batch = _with_edge_kinds(pa, batch, result.edge_kind)
     extent = (float(xmin.min()), float(ymin.min()), float(xmax.max()), float(ymax.max()))
     tmp = f"{path}.{uuid.uuid4().hex}.tmp"
     try:
@@ -1058,6 +1064,16 @@ def _write_part(path, result, crs_json):
     finally:
         if os.path.exists(tmp):
             os.remove(tmp)
+
+
+def _with_edge_kinds(pa, batch, edge_kind):
+    """The batch with ``k0, k1, k2``: the breakline along each edge of the
+    triangle (``v0-v1``, ``v1-v2``, ``v2-v0``), as ``Tin.edge_kind``: -1
+    none, 1 hard, 2 soft breakline."""
+    columns = dict(zip(batch.schema.names, batch.columns))
+    for k in range(3):
+        columns[f"k{k}"] = pa.array(edge_kind[:, k].astype(np.int8))
+    return pa.record_batch(columns)
 
 
 def _write_metadata(staging, stats):
@@ -1134,7 +1150,8 @@ def read_triangulation(path):
 
     Vertices are the distinct source ids (``source_index``), with the z of
     the triangles' geometry; half-edges are matched across tiles, so
-    ``validate()`` checks the seams too.
+    ``validate()`` checks the seams too.  Breakline edges (columns ``k0,
+    k1, k2``) are its constrained edges.
 
     Examples
     --------
@@ -1145,10 +1162,13 @@ def read_triangulation(path):
 
     from .triangulation import Triangulation
 
-    table = ds.dataset(os.fspath(path), format="parquet",
-                       ignore_prefixes=["_", "."]).to_table(
-        columns=["v0", "v1", "v2", "geometry"])
+    dataset = ds.dataset(os.fspath(path), format="parquet", ignore_prefixes=["_", "."])
+    kinds = ["k0", "k1", "k2"] if "k0" in dataset.schema.names else []
+    table = dataset.to_table(columns=["v0", "v1", "v2", "geometry"] + kinds)
     ids = np.column_stack([table.column(k).to_numpy() for k in ("v0", "v1", "v2")])
+    fixed = None
+    if kinds:           # breakline edges: validate() checks the constrained triangulation
+        fixed = np.column_stack([table.column(k).to_numpy() for k in kinds]).ravel() >= 0
     rings = shapely.get_coordinates(
         shapely.from_wkb(table.column("geometry").to_numpy(zero_copy_only=False)),
         include_z=True).reshape(len(ids), 4, 3)[:, :3]
@@ -1157,7 +1177,8 @@ def read_triangulation(path):
     xyz = rings.reshape(-1, 3)[first]
     tris = local.reshape(-1).astype(np.int64)
     return Triangulation(np.ascontiguousarray(xyz[:, :2]), tris, _twins(tris),
-                         z=np.ascontiguousarray(xyz[:, 2]), source_index=vertex_ids)
+                         z=np.ascontiguousarray(xyz[:, 2]), source_index=vertex_ids,
+                         fixed=fixed)
 
 
 def _twins(tris):
