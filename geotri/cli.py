@@ -578,13 +578,14 @@ def _add_tiled_options(parser):
                         help="build the TIN tile by tile on Dask (tiles of T x T CRS units; "
                              "1000 with --workers alone): POINTS may be a pattern of files "
                              "('tiles/*.laz'), OUTPUT is a GeoParquet dataset folder with one "
-                             "file per tile; the triangles are those of a single run")
+                             "file per tile; the triangles are those of a single run "
+                             "(--breaklines and --soft-breaklines too)")
     parser.add_argument("--workers", type=_count, metavar="N",
                         help="Dask workers of the local cluster (default: one per core)")
 
 
 # Options of the single run that the tiled TIN does not take yet.
-_NOT_TILED = ("breaklines", "soft_breaklines", "boundary", "holes", "layer", "z_field", "crs",
+_NOT_TILED = ("boundary", "holes", "layer", "z_field", "crs",
               "working_crs", "output_crs", "max_edge", "min_angle", "max_area", "max_steiner",
               "mesh", "raster", "contours", "png", "edges", "cog")
 
@@ -602,17 +603,33 @@ def _run_tiled_tin(args):
     if args.tolerance:
         raise InputError("--tolerance is not available with --tile-size/--workers yet")
     paths = sorted(glob.glob(args.input)) or [args.input]
+    hard, soft = _tiled_breaklines(args, paths)
     bar = _bar(args)
     job = tiled.build_tin(paths, tile_size=args.tile_size or 1000.0,
                           output=args.output.rstrip("/") or args.output,
                           workers=args.workers, merge_z=args.merge_z, overwrite=args.overwrite,
                           progress=bar, on_dashboard=None if args.quiet else
                           (lambda link: _say(f"note: Dask dashboard at {link}")),
-                          **_cloud_filter(args))
+                          breaklines=hard, soft_breaklines=soft, crossing_z=args.crossing_z,
+                          z_tolerance=args.z_tolerance, **_cloud_filter(args))
     print(f"geotri tin: {job.triangles:,} triangles from {len(paths)} file(s) in "
           f"{len(job.tiles)} tiles ({job.retries} grown windows) in {_crs_label(job.crs)} -> "
           f"{job.path} ({time.perf_counter() - started:.1f} s)")
     return EXIT_OK
+
+
+def _tiled_breaklines(args, paths):
+    """The breakline layers, read here (they are small) in the points' CRS."""
+    if not (args.breaklines or args.soft_breaklines):
+        return [], []
+    from geotri import tiled
+    from geotri.io.tin import read_breaklines
+
+    _, crs, _, _ = tiled._scan_files(paths, args.classes, args.returns)
+    if crs is None:
+        raise InputError(f"{paths[0]}: the points have no CRS; --breaklines with "
+                         "--tile-size/--workers need one to read the lines in")
+    return read_breaklines(args.breaklines, args.soft_breaklines, crs)
 
 
 def _tin_layers(args):

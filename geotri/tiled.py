@@ -41,6 +41,19 @@ single run: all copies of an xy fall in the same windows, and each window's
 points are handed to ``build_tin`` in source-id order, so the first row and
 the ``merge_z`` value (summed in that order) are the single run's.
 
+Breaklines: the client prepares them once (:func:`geotri.tin.line_rows`:
+rows as the single run makes them, crossings found from the lines alone as
+the single run finds them) and every tile triangulates its points with all
+of them: the lines' vertices and their pieces, which cross nothing, so no
+tile makes a vertex of its own.  Finality holds for the constrained
+triangulation too: a local triangle whose closed circumdisk lies in the
+seen area has no unseen vertex in its circle, and every segment that could
+hide a vertex inside the disk from it meets the disk and so is local.  A
+soft vertex takes z from the surface of the hard data; a tile keeps it only
+once that surface's triangle around the vertex (and its neighbours) is
+final as well.  Breakline row ``r`` has the source id ``LINE_ID_BASE + r``,
+crossing ``c`` ``CROSSING_ID_BASE + c`` (see :func:`source_ids`).
+
 Cocircular points (grids) have several Delaunay triangulations; tiles agree
 with each other and with the single run because the kernels break such
 ties by one rule that depends on the coordinates alone, not on the input

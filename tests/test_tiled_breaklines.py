@@ -256,3 +256,50 @@ def test_bad_breaklines_are_refused_before_the_job(tmp_path):
         tiled.build_tin(uniform(200), tile_size=300.0, output=tmp_path / "x", workers=1,
                         processes=False, breaklines=bad)
     assert not os.listdir(tmp_path)
+
+
+# --- the command line -------------------------------------------------------------------------
+
+from test_tiled import las_tiles  # noqa: E402,F401  (the fixture: four LAS/LAZ tiles)
+
+
+def write_lines(path, lines):
+    import fiona
+
+    schema = {"geometry": "3D LineString" if lines[0].has_z else "LineString",
+              "properties": {}}
+    with fiona.open(path, "w", driver="GPKG", crs="EPSG:32632", schema=schema) as dst:
+        dst.writerecords({"geometry": shapely.geometry.mapping(g), "properties": {}}
+                         for g in lines)
+    return str(path)
+
+
+def test_tin_command_with_tile_size_and_breaklines(las_tiles, tmp_path, capsys):
+    from geotri.cli import main
+    from geotri.io import read_points
+    from geotri.io.tin import read_breaklines
+
+    hard, soft = lines_over_1000_m()
+    hard_path = write_lines(tmp_path / "hard.gpkg", hard)
+    soft_path = write_lines(tmp_path / "soft.gpkg", soft)
+    layers = [read_points(p, classes=[2]) for p in las_tiles]
+    point_ids = np.concatenate([(np.int64(k) << tiled.FILE_ID_SHIFT) + layer.fid
+                                for k, layer in enumerate(layers)])
+    points = np.concatenate([np.column_stack([layer.xy, layer.z]) for layer in layers])
+    read_hard, read_soft = read_breaklines([hard_path], [soft_path], "EPSG:32632")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        tin = geotri.tin.build_tin(points, breaklines=read_hard,
+                                   soft_breaklines=read_soft).validate()
+    ids = tiled.source_ids(tin, len(points), point_ids)
+    expected = {frozenset(t) for t in ids[tin.triangles].tolist()}
+    pattern = os.path.join(os.path.dirname(las_tiles[0]), "tile*.la[sz]")
+    out = tmp_path / "tin_parts"
+    assert main(["tin", pattern, "--classes", "2", "--workers", "1", "--tile-size", "300",
+                 "-o", f"{out}/", "--breaklines", hard_path,
+                 "--soft-breaklines", soft_path]) == 0
+    assert f"{len(tin):,} triangles from 4 file(s)" in capsys.readouterr().out
+    triangles = tiled.read_triangles(out)
+    assert {frozenset(t) for t in triangles.tolist()} == expected and \
+        len(triangles) == len(expected)
+    tiled.read_triangulation(out).validate()

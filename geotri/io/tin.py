@@ -100,20 +100,32 @@ def read_tin_inputs(points, *, z_field=None, breaklines=(), soft_breaklines=(), 
                               assume_crs=assumed)
     crs = projected.crs
 
-    def lines(specs):
-        for spec in _specs(specs):
-            layer = read_features(spec.path, spec.layer, spec.z_field, LINES, "breaklines")
-            yield project_features(layer, crs, assumed)
-
-    hard, soft = [], []
-    for layer in lines(breaklines):
-        (hard if layer.has_z else soft).append(layer.to_tin_layer())
-    soft.extend(layer.to_tin_layer() for layer in lines(soft_breaklines))
+    hard, soft = read_breaklines(breaklines, soft_breaklines, crs, assumed)
     areas = {}
     for role, value in (("boundary", boundary), ("holes", holes)):
         areas[role] = [project_features(read_features(s.path, s.layer, None, POLYGONS, role),
                                         crs, assumed).to_tin_layer() for s in _specs(value)]
     return TinInputs(projected, hard, soft, areas["boundary"], areas["holes"], crs)
+
+
+def read_breaklines(breaklines, soft_breaklines, crs, assume_crs=None):
+    """``(hard, soft)``: the breakline layers read and moved into ``crs``, as
+    :class:`geotri.tin.Layer` lists (a breakline layer without z is soft).
+
+    Examples
+    --------
+    >>> hard, soft = read_breaklines(["rivers.gpkg"], [], "EPSG:32632")  # doctest: +SKIP
+    """
+    def lines(specs):
+        for spec in _specs(specs):
+            layer = read_features(spec.path, spec.layer, spec.z_field, LINES, "breaklines")
+            yield project_features(layer, crs, assume_crs)
+
+    hard, soft = [], []
+    for layer in lines(breaklines):
+        (hard if layer.has_z else soft).append(layer.to_tin_layer())
+    soft.extend(layer.to_tin_layer() for layer in lines(soft_breaklines))
+    return hard, soft
 
 
 def build_tin_from_files(points, *, z_field=None, breaklines=(), soft_breaklines=(),
