@@ -14,7 +14,10 @@ layer and feature it came from.  The steps:
 3. *Triangulation.*  ``geotri.triangulate`` in its vertex + segment form:
    crossings get a new vertex, a segment through a vertex is split there;
    the exterior of the boundary and the holes are cut away (hole seeds for
-   the pieces of the convex hull outside the domain).
+   the pieces of the convex hull outside the domain).  Without a
+   ``tolerance`` the crossings are found first, from the lines and rings
+   alone (:func:`prepare_lines`), so that they do not depend on the points;
+   the triangulation then gets the pieces, which cross nothing.
 4. *z where values meet.*  Each point and hard breakline vertex offers its
    own z to its vertex; each hard breakline offers its own z (linear along
    the segment) to every vertex lying inside one of its segments: where
@@ -1026,7 +1029,9 @@ class Tin(Triangulation):
         For a vertex made where breaklines cross, its number among the
         crossings of the lines alone (``prepare_lines``: they are found
         before the points join, so they do not depend on them); -1 for the
-        others.  With ``source_index``, a name for every vertex.
+        others, and for all with a ``tolerance`` (then the crossings are
+        made with the points).  With ``source_index``, a name for every
+        vertex.
     """
 
     # Made on first use (also for a Tin made straight from arrays).

@@ -149,11 +149,18 @@ def test_the_z_rules_are_the_single_runs(crossing_z, merge_z):
     """Points on the lines and duplicates meet the lines' own z: the rules pick the
     same value in every tile (claims in the single run's order)."""
     hard, soft = lines_over_1000_m()
-    points = np.concatenate([duplicate_rich(2000, seed=9), on_the_lines(hard, 60, 8)])
+    lines = geotri.tin.line_rows(hard, soft)
+    # Two points exactly at crossings: the vertex is the point's, with the lines' z too.
+    at = np.column_stack([lines.prepared.crossing_xy[:2], [7.0, 8.0]])
+    points = np.concatenate([duplicate_rich(2000, seed=9), on_the_lines(hard, 60, 8), at])
     rules = {"crossing_z": crossing_z, "merge_z": merge_z}
     tin, expected, z_of = single_run(points, hard, soft, **rules)
     assert len(tin.crossings) > 0
-    lines = geotri.tin.line_rows(hard, soft)
+    ids = tiled.source_ids(tin, len(points))
+    assert {len(points) - 2, len(points) - 1} <= set(ids.tolist())
+    at_points = {tuple(p) for p in points[:, :2].tolist()}
+    assert len(ids[ids >= CROSSING_ID_BASE]) == sum(
+        tuple(c) not in at_points for c in lines.prepared.crossing_xy.tolist())
     grid = grid_of(points, lines, 200.0)
     parts = [tile_triangles(array_reader(points), grid, t, 30.0, lines=lines, **rules)
              for t in range(len(grid))]
