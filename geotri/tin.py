@@ -1884,14 +1884,18 @@ def _prepared_triangulation(xy, cluster_of_row, first_row, n_points, seg, prepar
     crossing is a made vertex, source index -1; edges name the segments of
     ``_cluster_segments``), with ``crossing_index`` per vertex."""
     nc = len(first_row)
-    vxy = np.concatenate([xy[first_row], prepared.crossing_xy])
     # A crossing exactly at a point (or another line's vertex) is that vertex.
-    vertex_of, first = _pslg.merge_vertices(vxy, 0.0)
+    vertex_of_crossing = _clusters_at(xy, first_row, prepared.crossing_xy)
+    new = np.flatnonzero(vertex_of_crossing < 0)
+    vertex_of_crossing[new] = nc + np.arange(len(new))
+    vxy = np.empty((nc + len(new), 2))
+    np.take(xy, first_row, axis=0, out=vxy[:nc])
+    vxy[nc:] = prepared.crossing_xy[new]
     ends = prepared.pieces
     is_row = ends < prepared.n_rows
     row_end = cluster_of_row[n_points + np.where(is_row, ends, 0)]
-    crossing_end = vertex_of[nc + np.where(is_row, 0, ends - prepared.n_rows)] \
-        if len(prepared.crossing_xy) else row_end
+    crossing_end = vertex_of_crossing[np.where(is_row, 0, ends - prepared.n_rows)] \
+        if len(vertex_of_crossing) else row_end
     pieces = np.where(is_row, row_end, crossing_end)
     cseg_of_seg = np.full(len(seg), -1, np.int64)
     vseg = cluster_of_row[seg] if len(seg) else np.zeros((0, 2), np.int64)
@@ -1899,11 +1903,10 @@ def _prepared_triangulation(xy, cluster_of_row, first_row, n_points, seg, prepar
     cseg_of_seg[nonzero] = np.arange(int(nonzero.sum()))
     piece_seg = cseg_of_seg[prepared.piece_segment]
     keep = pieces[:, 0] != pieces[:, 1]
-    tri = _triangulate(np.ascontiguousarray(vxy[first]), np.ascontiguousarray(pieces[keep]),
-                       seeds, clip, progress)
+    tri = _triangulate(vxy, np.ascontiguousarray(pieces[keep]), seeds, clip, progress)
     source = tri.source_index
     made = source >= nc
-    tri._crossing_index = np.where(made, first[np.where(made, source, 0)] - nc,
+    tri._crossing_index = np.where(made, new[np.where(made, source - nc, 0)] if len(new) else -1,
                                    -1).astype(np.int64)
     tri._source_index = np.where(made, -1, source).astype(np.int64)
     tri._vertex_of_input = np.ascontiguousarray(tri.vertex_of_input[:nc])
@@ -1911,6 +1914,23 @@ def _prepared_triangulation(xy, cluster_of_row, first_row, n_points, seg, prepar
     tri._edge_segment = np.where(es >= 0, piece_seg[keep][np.maximum(es, 0)],
                                  -1).astype(np.int64)
     return tri
+
+
+def _clusters_at(xy, first_row, query):
+    """The cluster (``xy[first_row]`` row) exactly at each query point, or -1;
+    without sorting the clusters (a TIN's points may be 10**7)."""
+    out = np.full(len(query), -1, np.int64)
+    if len(query) == 0:
+        return out
+    xs = np.sort(query[:, 0])
+    cx = xy[first_row, 0]
+    candidates = np.flatnonzero(xs[np.minimum(np.searchsorted(xs, cx), len(xs) - 1)] == cx)
+    where = {p: k for k, p in enumerate(map(tuple, query.tolist()))}   # -0.0 == 0.0
+    for c in candidates.tolist():
+        k = where.get(tuple(xy[first_row[c]].tolist()))
+        if k is not None:
+            out[k] = c
+    return out
 
 
 class LineRows(NamedTuple):
