@@ -43,9 +43,9 @@ the ``merge_z`` value (summed in that order) are the single run's.
 
 Breaklines: the client prepares them once (:func:`geotri.tin.line_rows`:
 rows as the single run makes them, crossings found from the lines alone as
-the single run finds them) and every tile triangulates its points with all
-of them: the lines' vertices and their pieces, which cross nothing, so no
-tile makes a vertex of its own.  Finality holds for the constrained
+the single run finds them) and each window triangulates its points with the
+lines whose segments' boxes meet it, whole: their vertices and pieces,
+which cross nothing, so no tile makes a vertex of its own.  Finality holds for the constrained
 triangulation too: a local triangle whose closed circumdisk lies in the
 seen area has no unseen vertex in its circle, and every segment that could
 hide a vertex inside the disk from it meets the disk and so is local.  A
@@ -272,7 +272,8 @@ def tile_triangles(read_window, grid, tile, halo, *, merge_z="mean", lines=None,
         As :func:`geotri.tin.build_tin`.
     lines : geotri.tin.LineRows, optional
         The breaklines, prepared once for all tiles
-        (:func:`geotri.tin.line_rows`); every tile triangulates all of them.
+        (:func:`geotri.tin.line_rows`); a window triangulates those whose
+        segments' boxes meet it, whole.
     crossing_z, z_tolerance
         As :func:`geotri.tin.build_tin`.
 
@@ -327,19 +328,24 @@ def _try_window(result, xy, z, ids, grid, tile, seen, rules, lines):
     """Fill ``result`` and return None if the stars of the tile's vertices are
     final given the ``seen`` boxes; else return boxes covering what is not."""
     from .delaunay import DegenerateInputWarning
-    from .tin import ExtrapolatedZWarning
+    from .tin import HARD, ExtrapolatedZWarning
 
     everything = any(_covers(box, grid.bounds) for box in seen)
     if not (ids[1:] > ids[:-1]).all():                # first rows by source id
         order = np.argsort(ids, kind="stable")
         xy, z, ids = xy[order], z[order], ids[order]
+    near = None if lines is None else _lines_near(lines, seen)
+    if near is not None and len(ids) == 0 and not everything and \
+            not (near[0].kind == HARD).any():
+        return [_grown(grid, tile, seen[0], 2.0)]     # soft lines alone: no z to give them
     try:
         with warnings.catch_warnings():
             # A window of too few points is no news: it grows (or, at B, raises).
             warnings.simplefilter("ignore", DegenerateInputWarning)
             # Nor are soft vertices beyond the window's points: it grows.
             warnings.simplefilter("ignore", ExtrapolatedZWarning)
-            local = _local_tin(np.column_stack([xy, z]), lines, rules)
+            local = _local_tin(np.column_stack([xy, z]), None if near is None else near[0],
+                               rules)
     except DegenerateInputError:
         if everything:
             raise
@@ -356,7 +362,7 @@ def _try_window(result, xy, z, ids, grid, tile, seen, rules, lines):
     star = np.flatnonzero(star)
     owned = star[mine[_lexicographic_min(points, tris[star])]]
     t = tris[owned]
-    result.triangles = _vertex_ids(local, ids)[t]
+    result.triangles = _vertex_ids(local, ids, near)[t]
     result.xyz = np.concatenate([points[t], local.z[t][:, :, None]], axis=2)
     if lines is not None:
         result.edge_kind = np.asarray(local.edge_kind).reshape(-1, 3)[owned]
@@ -372,14 +378,61 @@ def _local_tin(points, lines, rules):
     return tin_module._tile_tin(points, lines, **rules)
 
 
-def _vertex_ids(local, ids):
+def _vertex_ids(local, ids, near=None):
     """The source id of each vertex of a window's TIN: its point's (``ids``
-    of the window's rows), or the breakline row's or crossing's."""
+    of the window's rows), or the breakline row's or crossing's (``near``:
+    the lines' part in the window and the global numbers of its rows and
+    crossings, from :func:`_lines_near`)."""
     source = local.source_index
     n = len(ids)
     point = ids[np.clip(source, 0, max(n - 1, 0))] if n else np.zeros(len(source), np.int64)
-    return np.where(source < 0, CROSSING_ID_BASE + local.crossing_index,
-                    np.where(source < n, point, LINE_ID_BASE + source - n)).astype(np.int64)
+    if near is None:
+        return point.astype(np.int64)
+    _, rows, crossings = near
+    row = rows[np.clip(source - n, 0, max(len(rows) - 1, 0))] if len(rows) else point
+    crossing = crossings[np.maximum(local.crossing_index, 0)] if len(crossings) else point
+    return np.where(source < 0, CROSSING_ID_BASE + crossing,
+                    np.where(source < n, point, LINE_ID_BASE + row)).astype(np.int64)
+
+
+def _lines_near(lines, seen):
+    """The part of the breaklines a window needs: every segment whose box
+    meets a seen box, whole (its rows, its prepared pieces and their ends),
+    and the rows inside a seen box; with the global numbers of its rows and
+    crossings.  Every segment that meets the seen area, every line vertex
+    and crossing in it is there, which is all the finality argument asks."""
+    from .tin import LineRows, PreparedLines
+
+    xy, seg, prepared = lines.xy, lines.seg, lines.prepared
+    a, b = xy[seg[:, 0]], xy[seg[:, 1]]
+    lo, hi = np.minimum(a, b), np.maximum(a, b)
+    hit = np.zeros(len(seg), bool)
+    needed = np.zeros(len(xy), bool)
+    for x0, y0, x1, y1 in seen:
+        hit |= (lo[:, 0] <= x1) & (hi[:, 0] >= x0) & (lo[:, 1] <= y1) & (hi[:, 1] >= y0)
+        needed |= (xy[:, 0] >= x0) & (xy[:, 0] <= x1) & (xy[:, 1] >= y0) & (xy[:, 1] <= y1)
+    n_rows = prepared.n_rows
+    piece_hit = hit[prepared.piece_segment]
+    pieces = prepared.pieces[piece_hit]
+    needed[seg[hit].ravel()] = True
+    needed[pieces[pieces < n_rows]] = True
+    crossings = np.unique(pieces[pieces >= n_rows] - n_rows)
+    rows = np.flatnonzero(needed)
+    row_at = np.full(len(xy), -1, np.int64)
+    row_at[rows] = np.arange(len(rows))
+    crossing_at = np.full(len(prepared.crossing_xy), -1, np.int64)
+    crossing_at[crossings] = np.arange(len(crossings))
+    local_pieces = row_at[np.minimum(pieces, n_rows - 1)]
+    if len(crossing_at):
+        local_pieces = np.where(pieces < n_rows, local_pieces,
+                                len(rows) + crossing_at[np.maximum(pieces - n_rows, 0)])
+    seg_at = np.full(len(seg), -1, np.int64)
+    seg_at[hit] = np.arange(int(hit.sum()))
+    part = PreparedLines(len(rows), prepared.crossing_xy[crossings], local_pieces,
+                         seg_at[prepared.piece_segment[piece_hit]])
+    near = LineRows(lines.names, xy[rows], lines.z[rows], lines.kind[rows], lines.layer[rows],
+                    lines.fid[rows], row_at[seg[hit]].reshape(-1, 2), lines.seg_kind[hit], part)
+    return near, rows, crossings
 
 
 def _soft_needs(local, vertices, bounds, seen):

@@ -138,6 +138,9 @@ def test_tiles_with_breaklines_give_the_single_runs_triangles_and_z(name, tile_s
     assert (tin.vertex_kind == geotri.tin.CROSSING).sum() >= 6
     lines = geotri.tin.line_rows(hard, soft)
     grid = grid_of(points, lines, tile_size)
+    # A window takes the lines near it, not all of them.
+    near, rows, _ = tiled._lines_near(lines, [grid.window(0, halo)])
+    assert len(near.xy) == len(rows) < len(lines.xy)
     parts = [tile_triangles(array_reader(points), grid, t, halo, lines=lines)
              for t in range(len(grid))]
     assert_same(np.concatenate([p.triangles for p in parts]),
