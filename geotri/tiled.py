@@ -453,10 +453,37 @@ def _soft_needs(local, vertices, bounds, seen):
     around = around[around >= 0]
     tris = surface.triangles[around]
     centre, radius, error = _circumcircles(surface.points, tris)
-    open_tris = ~_disks_clear(centre, radius + error, _unseen_pieces(seen, bounds))
-    if not open_tris.any():
+    pieces = _unseen_pieces(seen, bounds)
+    open_tris = ~_disks_clear(centre, radius + error, pieces)
+    edges = _open_hull_edges_under(surface, where, local.points[soft[asked]], pieces)
+    if not open_tris.any() and len(edges) == 0:
         return []
-    return _coalesced(seen[0], _disk_boxes(surface.points, tris[open_tris], bounds))
+    return _coalesced(seen[0], _disk_boxes(surface.points, tris[open_tris], bounds)
+                      + _half_plane_boxes(surface.points, edges, bounds))
+
+
+def _open_hull_edges_under(surface, where, query, pieces):
+    """The surface's hull edges (interior on the left) that a query lies on,
+    of its triangle ``where``, whose closed outer half-plane may hold unseen
+    points: there the surface may go on, and the edge's owner change."""
+    from .predicates import orient2d
+
+    tris = surface.triangles[where]
+    edges = []
+    for j in range(3):
+        a, b = tris[:, (j + 1) % 3], tris[:, (j + 2) % 3]
+        on = (surface.neighbors[where, j] < 0) & \
+            (orient2d(surface.points[a], surface.points[b], query) == 0)
+        edges.append(np.column_stack([a[on], b[on]]))
+    edges = np.unique(np.concatenate(edges), axis=0)
+    if len(edges) == 0 or not pieces:
+        return np.zeros((0, 2), np.int64)
+    clear = np.ones(len(edges), bool)
+    p, q = surface.points[edges[:, 0]], surface.points[edges[:, 1]]
+    for x0, y0, x1, y1 in pieces:
+        for corner in ((x0, y0), (x1, y0), (x1, y1), (x0, y1)):
+            clear &= orient2d(p, q, np.array(corner, dtype=np.float64)) > 0
+    return edges[~clear]
 
 
 def _open_needs(points, tris, halfedges, mine, star, bounds, seen):

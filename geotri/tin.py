@@ -1624,8 +1624,7 @@ def _build(rows, domain, boundary_layers, hole_layers, crossing_z, merge_z, z_to
         # Crossings are found among the lines alone, so that they do not
         # depend on the points (a tile of geotri.tiled sees only some).
         cluster_of_row, first_row = _pslg.merge_vertices(xy, 0.0)
-        kept = _cluster_segments(cluster_of_row, seg, seg_kind)
-        cseg, seg_kind, seg_rows = kept
+        cseg, seg_kind, seg_rows = _cluster_segments(cluster_of_row, seg, seg_kind)
         if prepared is None:
             prepared = prepare_lines(xy[n_points:], seg - n_points)
         seeds = _hole_seeds(domain, xy[first_row]) if domain is not None else None
