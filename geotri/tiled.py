@@ -41,6 +41,19 @@ single run: all copies of an xy fall in the same windows, and each window's
 points are handed to ``build_tin`` in source-id order, so the first row and
 the ``merge_z`` value (summed in that order) are the single run's.
 
+Breaklines: the client prepares them once (:func:`geotri.tin.line_rows`:
+rows as the single run makes them, crossings found from the lines alone as
+the single run finds them) and each window triangulates its points with the
+lines whose segments' boxes meet it, whole: their vertices and pieces,
+which cross nothing, so no tile makes a vertex of its own.  Finality holds for the constrained
+triangulation too: a local triangle whose closed circumdisk lies in the
+seen area has no unseen vertex in its circle, and every segment that could
+hide a vertex inside the disk from it meets the disk and so is local.  A
+soft vertex takes z from the surface of the hard data; a tile keeps it only
+once that surface's triangle around the vertex (and its neighbours) is
+final as well.  Breakline row ``r`` has the source id ``LINE_ID_BASE + r``,
+crossing ``c`` ``CROSSING_ID_BASE + c`` (see :func:`source_ids`).
+
 Cocircular points (grids) have several Delaunay triangulations; tiles agree
 with each other and with the single run because the kernels break such
 ties by one rule that depends on the coordinates alone, not on the input
@@ -67,10 +80,15 @@ import numpy as np
 from .errors import DegenerateInputError, GeotriError, InputError
 
 __all__ = ["TileGrid", "TileResult", "TiledTin", "build_tin", "tile_triangles",
-           "read_triangles", "read_triangulation", "array_reader", "FILE_ID_SHIFT"]
+           "read_triangles", "read_triangulation", "array_reader", "source_ids",
+           "FILE_ID_SHIFT", "LINE_ID_BASE", "CROSSING_ID_BASE"]
 
 #: Source ids of file inputs: ``file * 2**FILE_ID_SHIFT + row``.
 FILE_ID_SHIFT = 40
+#: Source id of breakline row ``r`` (see :func:`source_ids`): ``LINE_ID_BASE + r``.
+LINE_ID_BASE = 1 << 62
+#: Source id of the crossing ``c`` of the breaklines: ``CROSSING_ID_BASE + c``.
+CROSSING_ID_BASE = 3 << 61
 _EPS = np.finfo(np.float64).eps
 # Safety factor on the rounding bound of a circumcircle (its derivation is
 # loose by design: a too large margin only costs a wider window).
@@ -225,13 +243,15 @@ class TileResult:
     windows: list = field(default_factory=list)
     points_read: int = 0
     attempts: int = 0
+    edge_kind: np.ndarray = None      # (k, 3) with breaklines: see _write_part
 
     @property
     def retries(self):
         return max(self.attempts - 1, 0)
 
 
-def tile_triangles(read_window, grid, tile, halo, *, merge_z="mean"):
+def tile_triangles(read_window, grid, tile, halo, *, merge_z="mean", lines=None,
+                   crossing_z="min", z_tolerance=0.0):
     """The final triangles owned by ``tile``, reading more until all are.
 
     The points seen are those of a few boxes: the tile grown by ``halo``,
@@ -249,6 +269,12 @@ def tile_triangles(read_window, grid, tile, halo, *, merge_z="mean"):
     halo : float
         The first window's margin around the tile.
     merge_z : str
+        As :func:`geotri.tin.build_tin`.
+    lines : geotri.tin.LineRows, optional
+        The breaklines, prepared once for all tiles
+        (:func:`geotri.tin.line_rows`); a window triangulates those whose
+        segments' boxes meet it, whole.
+    crossing_z, z_tolerance
         As :func:`geotri.tin.build_tin`.
 
     Returns
@@ -270,12 +296,14 @@ def tile_triangles(read_window, grid, tile, halo, *, merge_z="mean"):
     result = TileResult(tile, np.zeros((0, 3), np.int64), np.zeros((0, 3, 3)))
     result.windows.append(seen[0])
     xy, z, ids = read_window(seen[0])
+    rules = {"merge_z": merge_z, "crossing_z": crossing_z, "z_tolerance": z_tolerance}
+    owns_line_vertex = lines is not None and grid.inside_owned(tile, lines.vertex_xy).any()
     while True:
         result.attempts += 1
         result.points_read = len(ids)
-        if not grid.inside_owned(tile, xy).any():
+        if not (owns_line_vertex or grid.inside_owned(tile, xy).any()):
             return result                              # no vertex of its own
-        more = _try_window(result, xy, z, ids, grid, tile, seen, merge_z)
+        more = _try_window(result, xy, z, ids, grid, tile, seen, rules, lines)
         if more is None:
             return result
         more = [b for b in more if not any(_covers(s, b) for s in seen)]
@@ -296,21 +324,28 @@ def _distinct_points(parts):
     return xy, z, ids
 
 
-def _try_window(result, xy, z, ids, grid, tile, seen, merge_z):
+def _try_window(result, xy, z, ids, grid, tile, seen, rules, lines):
     """Fill ``result`` and return None if the stars of the tile's vertices are
     final given the ``seen`` boxes; else return boxes covering what is not."""
-    from . import tin as tin_module
     from .delaunay import DegenerateInputWarning
+    from .tin import HARD, ExtrapolatedZWarning
 
     everything = any(_covers(box, grid.bounds) for box in seen)
     if not (ids[1:] > ids[:-1]).all():                # first rows by source id
         order = np.argsort(ids, kind="stable")
         xy, z, ids = xy[order], z[order], ids[order]
+    near = None if lines is None else _lines_near(lines, seen)
+    if near is not None and len(ids) == 0 and not everything and \
+            not (near[0].kind == HARD).any():
+        return [_grown(grid, tile, seen[0], 2.0)]     # soft lines alone: no z to give them
     try:
         with warnings.catch_warnings():
             # A window of too few points is no news: it grows (or, at B, raises).
             warnings.simplefilter("ignore", DegenerateInputWarning)
-            local = tin_module.build_tin(np.column_stack([xy, z]), merge_z=merge_z)
+            # Nor are soft vertices beyond the window's points: it grows.
+            warnings.simplefilter("ignore", ExtrapolatedZWarning)
+            local = _local_tin(np.column_stack([xy, z]), None if near is None else near[0],
+                               rules)
     except DegenerateInputError:
         if everything:
             raise
@@ -320,13 +355,135 @@ def _try_window(result, xy, z, ids, grid, tile, seen, merge_z):
     star = mine[tris].any(axis=1)
     if not everything:
         more = _open_needs(points, tris, local.halfedges, mine, star, grid.bounds, seen)
+        if lines is not None and not more:
+            more = _soft_needs(local, np.unique(tris[star]), grid.bounds, seen)
         if more:
             return more
     star = np.flatnonzero(star)
-    t = tris[star[mine[_lexicographic_min(points, tris[star])]]]
-    result.triangles = ids[local.source_index[t]]
+    owned = star[mine[_lexicographic_min(points, tris[star])]]
+    t = tris[owned]
+    result.triangles = _vertex_ids(local, ids, near)[t]
     result.xyz = np.concatenate([points[t], local.z[t][:, :, None]], axis=2)
+    if lines is not None:
+        result.edge_kind = np.asarray(local.edge_kind).reshape(-1, 3)[owned]
     return None
+
+
+def _local_tin(points, lines, rules):
+    """The TIN of a window's points (n, 3) and, if any, all the breaklines."""
+    from . import tin as tin_module
+
+    if lines is None:
+        return tin_module.build_tin(points, merge_z=rules["merge_z"])
+    return tin_module._tile_tin(points, lines, **rules)
+
+
+def _vertex_ids(local, ids, near=None):
+    """The source id of each vertex of a window's TIN: its point's (``ids``
+    of the window's rows), or the breakline row's or crossing's (``near``:
+    the lines' part in the window and the global numbers of its rows and
+    crossings, from :func:`_lines_near`)."""
+    source = local.source_index
+    n = len(ids)
+    point = ids[np.clip(source, 0, max(n - 1, 0))] if n else np.zeros(len(source), np.int64)
+    if near is None:
+        return point.astype(np.int64)
+    _, rows, crossings = near
+    row = rows[np.clip(source - n, 0, max(len(rows) - 1, 0))] if len(rows) else point
+    crossing = crossings[np.maximum(local.crossing_index, 0)] if len(crossings) else point
+    return np.where(source < 0, CROSSING_ID_BASE + crossing,
+                    np.where(source < n, point, LINE_ID_BASE + row)).astype(np.int64)
+
+
+def _lines_near(lines, seen):
+    """The part of the breaklines a window needs: every segment whose box
+    meets a seen box, whole (its rows, its prepared pieces and their ends),
+    and the rows inside a seen box; with the global numbers of its rows and
+    crossings.  Every segment that meets the seen area, every line vertex
+    and crossing in it is there, which is all the finality argument asks."""
+    from .tin import LineRows, PreparedLines
+
+    xy, seg, prepared = lines.xy, lines.seg, lines.prepared
+    a, b = xy[seg[:, 0]], xy[seg[:, 1]]
+    lo, hi = np.minimum(a, b), np.maximum(a, b)
+    hit = np.zeros(len(seg), bool)
+    needed = np.zeros(len(xy), bool)
+    for x0, y0, x1, y1 in seen:
+        hit |= (lo[:, 0] <= x1) & (hi[:, 0] >= x0) & (lo[:, 1] <= y1) & (hi[:, 1] >= y0)
+        needed |= (xy[:, 0] >= x0) & (xy[:, 0] <= x1) & (xy[:, 1] >= y0) & (xy[:, 1] <= y1)
+    n_rows = prepared.n_rows
+    piece_hit = hit[prepared.piece_segment]
+    pieces = prepared.pieces[piece_hit]
+    needed[seg[hit].ravel()] = True
+    needed[pieces[pieces < n_rows]] = True
+    crossings = np.unique(pieces[pieces >= n_rows] - n_rows)
+    rows = np.flatnonzero(needed)
+    row_at = np.full(len(xy), -1, np.int64)
+    row_at[rows] = np.arange(len(rows))
+    crossing_at = np.full(len(prepared.crossing_xy), -1, np.int64)
+    crossing_at[crossings] = np.arange(len(crossings))
+    local_pieces = row_at[np.minimum(pieces, n_rows - 1)]
+    if len(crossing_at):
+        local_pieces = np.where(pieces < n_rows, local_pieces,
+                                len(rows) + crossing_at[np.maximum(pieces - n_rows, 0)])
+    seg_at = np.full(len(seg), -1, np.int64)
+    seg_at[hit] = np.arange(int(hit.sum()))
+    part = PreparedLines(len(rows), prepared.crossing_xy[crossings], local_pieces,
+                         seg_at[prepared.piece_segment[piece_hit]])
+    near = LineRows(lines.names, xy[rows], lines.z[rows], lines.kind[rows], lines.layer[rows],
+                    lines.fid[rows], row_at[seg[hit]].reshape(-1, 2), lines.seg_kind[hit], part)
+    return near, rows, crossings
+
+
+def _soft_needs(local, vertices, bounds, seen):
+    """Boxes covering what may change the z of the soft vertices among
+    ``vertices``: the circumdisks of the triangles of the hard data's
+    surface around each (the one it lies in and its neighbours) that may
+    hold an unseen point; all of ``B`` where one lies beyond that surface."""
+    soft, surface, where = getattr(local, "_soft_surface", ((), None, None))
+    if len(soft) == 0:
+        return []
+    asked = np.isin(soft, vertices)
+    where = where[asked]
+    if (where < 0).any():
+        return [tuple(bounds)]                 # beyond the window's hard data
+    if len(where) == 0:
+        return []
+    around = np.unique(np.concatenate([where, surface.neighbors[where].ravel()]))
+    around = around[around >= 0]
+    tris = surface.triangles[around]
+    centre, radius, error = _circumcircles(surface.points, tris)
+    pieces = _unseen_pieces(seen, bounds)
+    open_tris = ~_disks_clear(centre, radius + error, pieces)
+    edges = _open_hull_edges_under(surface, where, local.points[soft[asked]], pieces)
+    if not open_tris.any() and len(edges) == 0:
+        return []
+    return _coalesced(seen[0], _disk_boxes(surface.points, tris[open_tris], bounds)
+                      + _half_plane_boxes(surface.points, edges, bounds))
+
+
+def _open_hull_edges_under(surface, where, query, pieces):
+    """The surface's hull edges (interior on the left) that a query lies on,
+    of its triangle ``where``, whose closed outer half-plane may hold unseen
+    points: there the surface may go on, and the edge's owner change."""
+    from .predicates import orient2d
+
+    tris = surface.triangles[where]
+    edges = []
+    for j in range(3):
+        a, b = tris[:, (j + 1) % 3], tris[:, (j + 2) % 3]
+        on = (surface.neighbors[where, j] < 0) & \
+            (orient2d(surface.points[a], surface.points[b], query) == 0)
+        edges.append(np.column_stack([a[on], b[on]]))
+    edges = np.unique(np.concatenate(edges), axis=0)
+    if len(edges) == 0 or not pieces:
+        return np.zeros((0, 2), np.int64)
+    clear = np.ones(len(edges), bool)
+    p, q = surface.points[edges[:, 0]], surface.points[edges[:, 1]]
+    for x0, y0, x1, y1 in pieces:
+        for corner in ((x0, y0), (x1, y0), (x1, y1), (x0, y1)):
+            clear &= orient2d(p, q, np.array(corner, dtype=np.float64)) > 0
+    return edges[~clear]
 
 
 def _open_needs(points, tris, halfedges, mine, star, bounds, seen):
@@ -696,7 +853,8 @@ class TiledTin:
 
 def build_tin(points, *, tile_size, output, client=None, workers=None, halo=None,
               merge_z="mean", classes=None, returns=None, overwrite=False, progress=None,
-              processes=True, on_dashboard=None):
+              processes=True, on_dashboard=None, breaklines=(), soft_breaklines=(),
+              crossing_z="min", z_tolerance=0.0):
     """Build a TIN tile by tile on Dask; its triangles equal the single run's.
 
     Parameters
@@ -738,6 +896,13 @@ def build_tin(points, *, tile_size, output, client=None, workers=None, halo=None
     on_dashboard : callable(str), optional
         Called with the Dask dashboard's address when the job starts, if
         one is served.
+    breaklines, soft_breaklines, crossing_z, z_tolerance
+        As :func:`geotri.tin.build_tin`.  The lines are read here and
+        prepared once (:func:`geotri.tin.line_rows`: their crossings found
+        from the lines alone, as the single run finds them); every tile
+        triangulates its points with all of them, so both sides of a seam
+        have the same crossing vertices, and the triangles are the single
+        run's (see :func:`source_ids` for their names).
 
     Returns
     -------
@@ -766,12 +931,19 @@ def build_tin(points, *, tile_size, output, client=None, workers=None, halo=None
     output = os.fspath(output)
     _check_output(output, overwrite)
     source, crs, bounds, count = _source(points, classes, returns)
+    lines = _prepared_lines(breaklines, soft_breaklines, crossing_z, merge_z, z_tolerance)
+    if lines is not None:
+        # B holds every vertex: the lines' too.
+        bounds = _union(bounds, (*lines.vertex_xy.min(axis=0), *lines.vertex_xy.max(axis=0)))
     grid = TileGrid.covering(bounds, tile_size)
     if halo is None:
         area = max((bounds[2] - bounds[0]) * (bounds[3] - bounds[1]), 0.0)
         spacing = math.sqrt(area / max(count, 1)) if area > 0 else grid.size / 8
         halo = min(8 * spacing, grid.size)
     tiles = _candidate_tiles(grid, source)
+    if lines is not None:
+        tiles = sorted(set(tiles) | set(np.unique(grid.owner_of(lines.vertex_xy)).tolist()))
+    rules = {"merge_z": merge_z, "crossing_z": crossing_z, "z_tolerance": float(z_tolerance)}
     staging = _staging_name(output)
     own_cluster = client is None
     if own_cluster:
@@ -782,8 +954,8 @@ def build_tin(points, *, tile_size, output, client=None, workers=None, halo=None
             on_dashboard(dashboard)
         os.makedirs(staging)
         try:
-            stats = _run_tiles(client, source, grid, tiles, float(halo), merge_z, staging,
-                               crs, progress)
+            stats = _run_tiles(client, source, grid, tiles, float(halo), rules, staging,
+                               crs, progress, lines)
             _write_metadata(staging, stats)
             _remove_strays(staging, stats)
         except BaseException:
@@ -798,6 +970,47 @@ def build_tin(points, *, tile_size, output, client=None, workers=None, halo=None
     return TiledTin(output, sum(s["triangles"] for s in stats), stats,
                     sum(s["retries"] for s in stats), time.perf_counter() - started, crs,
                     dashboard)
+
+
+def _prepared_lines(breaklines, soft_breaklines, crossing_z, merge_z, z_tolerance):
+    """The breaklines' rows and crossings, made once here for every tile."""
+    from . import tin as tin_module
+
+    tin_module._check_rule(crossing_z, "crossing_z")
+    tin_module._check_rule(merge_z, "merge_z")
+    tin_module._non_negative(z_tolerance, "z_tolerance")
+    return tin_module.line_rows(breaklines, soft_breaklines)
+
+
+def source_ids(tin, n_points, point_ids=None):
+    """The source ids the tiled run gives the vertices of a single run's TIN.
+
+    A point's is its row (or ``point_ids[row]``, e.g. the file ids of
+    :data:`FILE_ID_SHIFT`); breakline row ``r`` (rows as
+    :func:`geotri.tin.build_tin` makes them after the ``n_points`` points:
+    the hard layers, then the soft ones, every vertex of every line part in
+    order) is ``LINE_ID_BASE + r``; the crossing ``c`` of the breaklines
+    (``Tin.crossing_index``) is ``CROSSING_ID_BASE + c``.  Where a line
+    vertex or a crossing lies exactly at a point, the vertex is the point.
+
+    Examples
+    --------
+    >>> import shapely, geotri
+    >>> pts = np.random.default_rng(0).random((50, 3))
+    >>> cross = [shapely.LineString([(0, 0, 1), (1, 1, 1)]),
+    ...          shapely.LineString([(0, 1, 1), (1, 0, 1)])]
+    >>> single = geotri.tin.build_tin(pts, breaklines=cross)
+    >>> ids = source_ids(single, len(pts))
+    >>> int((ids >= CROSSING_ID_BASE).sum()), int((ids >= LINE_ID_BASE).sum())
+    (1, 5)
+    """
+    source = np.asarray(tin.source_index, np.int64)
+    point = np.clip(source, 0, max(n_points - 1, 0))
+    if point_ids is not None:
+        point = np.asarray(point_ids, np.int64)[point]
+    return np.where(source < 0, CROSSING_ID_BASE + tin.crossing_index,
+                    np.where(source < n_points, point,
+                             LINE_ID_BASE + source - n_points)).astype(np.int64)
 
 
 def _source(points, classes, returns):
@@ -861,14 +1074,16 @@ def _dashboard(client):
         return None
 
 
-def _run_tiles(client, source, grid, tiles, halo, merge_z, staging, crs, progress):
+def _run_tiles(client, source, grid, tiles, halo, rules, staging, crs, progress, lines=None):
     from dask.distributed import as_completed
 
     if source[0] == "array":
         data = client.scatter(source[1], broadcast=True)
         source = ("array", data)
+    if lines is not None:
+        lines = client.scatter(lines, broadcast=True)
     crs_json = None if crs is None else crs.to_json()
-    futures = [client.submit(_tile_job, source, grid, t, halo, merge_z, staging, crs_json,
+    futures = [client.submit(_tile_job, source, grid, t, halo, rules, staging, crs_json, lines,
                              key=f"geotri-tile-{uuid.uuid4().hex}-{t}", pure=False)
                for t in tiles]
     stats = []
@@ -883,7 +1098,7 @@ def _run_tiles(client, source, grid, tiles, halo, merge_z, staging, crs, progres
     return sorted(stats, key=lambda s: s["tile"])
 
 
-def _tile_job(source, grid, tile, halo, merge_z, staging, crs_json):
+def _tile_job(source, grid, tile, halo, rules, staging, crs_json, lines=None):
     """One Dask task: the tile's final triangles, written as its part file."""
     started = time.perf_counter()
     if source[0] == "array":
@@ -893,7 +1108,7 @@ def _tile_job(source, grid, tile, halo, merge_z, staging, crs_json):
     else:
         _, files, classes, returns = source
         reader = _files_reader(files, grid.bounds, classes, returns)
-    result = tile_triangles(reader, grid, tile, halo, merge_z=merge_z)
+    result = tile_triangles(reader, grid, tile, halo, lines=lines, **rules)
     path = None
     if len(result.triangles):
         i, j = grid.tile_ij(tile)
@@ -932,6 +1147,8 @@ def _write_part(path, result, crs_json):
                              "tile": pa.array(np.full(len(v), result.tile, np.int64)),
                              "geometry": wkb.to_arrow(pa),
                              "bbox": bbox_column(pa, xmin, ymin, xmax, ymax)})
+    if result.edge_kind is not None:
+        batch = _with_edge_kinds(pa, batch, result.edge_kind)
     extent = (float(xmin.min()), float(ymin.min()), float(xmax.max()), float(ymax.max()))
     tmp = f"{path}.{uuid.uuid4().hex}.tmp"
     try:
@@ -940,6 +1157,16 @@ def _write_part(path, result, crs_json):
     finally:
         if os.path.exists(tmp):
             os.remove(tmp)
+
+
+def _with_edge_kinds(pa, batch, edge_kind):
+    """The batch with ``k0, k1, k2``: the breakline along each edge of the
+    triangle (``v0-v1``, ``v1-v2``, ``v2-v0``), as ``Tin.edge_kind``: -1
+    none, 1 hard, 2 soft breakline."""
+    columns = dict(zip(batch.schema.names, batch.columns))
+    for k in range(3):
+        columns[f"k{k}"] = pa.array(edge_kind[:, k].astype(np.int8))
+    return pa.record_batch(columns)
 
 
 def _write_metadata(staging, stats):
@@ -1016,7 +1243,8 @@ def read_triangulation(path):
 
     Vertices are the distinct source ids (``source_index``), with the z of
     the triangles' geometry; half-edges are matched across tiles, so
-    ``validate()`` checks the seams too.
+    ``validate()`` checks the seams too.  Breakline edges (columns ``k0,
+    k1, k2``) are its constrained edges.
 
     Examples
     --------
@@ -1027,10 +1255,13 @@ def read_triangulation(path):
 
     from .triangulation import Triangulation
 
-    table = ds.dataset(os.fspath(path), format="parquet",
-                       ignore_prefixes=["_", "."]).to_table(
-        columns=["v0", "v1", "v2", "geometry"])
+    dataset = ds.dataset(os.fspath(path), format="parquet", ignore_prefixes=["_", "."])
+    kinds = ["k0", "k1", "k2"] if "k0" in dataset.schema.names else []
+    table = dataset.to_table(columns=["v0", "v1", "v2", "geometry"] + kinds)
     ids = np.column_stack([table.column(k).to_numpy() for k in ("v0", "v1", "v2")])
+    fixed = None
+    if kinds:           # breakline edges: validate() checks the constrained triangulation
+        fixed = np.column_stack([table.column(k).to_numpy() for k in kinds]).ravel() >= 0
     rings = shapely.get_coordinates(
         shapely.from_wkb(table.column("geometry").to_numpy(zero_copy_only=False)),
         include_z=True).reshape(len(ids), 4, 3)[:, :3]
@@ -1039,7 +1270,8 @@ def read_triangulation(path):
     xyz = rings.reshape(-1, 3)[first]
     tris = local.reshape(-1).astype(np.int64)
     return Triangulation(np.ascontiguousarray(xyz[:, :2]), tris, _twins(tris),
-                         z=np.ascontiguousarray(xyz[:, 2]), source_index=vertex_ids)
+                         z=np.ascontiguousarray(xyz[:, 2]), source_index=vertex_ids,
+                         fixed=fixed)
 
 
 def _twins(tris):
