@@ -523,6 +523,7 @@ def _tin_from_args(args):
 
 
 def _run_tin(args):
+    from geotri import _progress
     from geotri._parallel import together
     from geotri.io import plot_mesh, write_2dm, write_contours, write_tin
 
@@ -531,12 +532,16 @@ def _run_tin(args):
     started = time.perf_counter()
     with _run_outputs(_tin_outputs(args), _tin_inputs(args), args.overwrite):
         tin, output_crs = _tin_from_args(args)
-        mesh = (lambda: write_2dm(args.mesh, tin, overwrite=args.overwrite,
-                                  output_crs=output_crs)) if args.mesh else list
         # The layers and the mesh are written at the same time, one core each.
+        layers_bar, mesh_bar = _progress.together(_bar(args), [1, 1 if args.mesh else 0],
+                                                  "writing")
+        mesh = (lambda: write_2dm(args.mesh, tin, overwrite=args.overwrite,
+                                  output_crs=output_crs, progress=mesh_bar)) \
+            if args.mesh else list
         written, mesh_path = together([
             lambda: write_tin(args.output, tin, overwrite=args.overwrite,
-                              layers=_tin_layers(args), output_crs=output_crs), mesh])
+                              layers=_tin_layers(args), output_crs=output_crs,
+                              progress=layers_bar), mesh])
         if args.mesh:
             written.append(mesh_path)
         if args.raster:

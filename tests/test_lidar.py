@@ -537,15 +537,18 @@ def drawn_bars(drawn):
             for bar, step in re.findall(r"\[([#.]+)\] ([^\r\n]*?) *(?=[\r\n]|$)", drawn)]
 
 
-@pytest.mark.parametrize("command", ["raster", "delaunay"])
-def test_a_terminal_shows_each_step_reading_triangulating_writing(tmp_path, command):
-    output = ["-o", "dem.tif", "--cell-size", "10"] if command == "raster" else ["-o", "t.gpkg"]
+@pytest.mark.parametrize("command, output, last", [
+    ("raster", ["-o", "dem.tif", "--cell-size", "10"], ["raster"]),
+    ("delaunay", ["-o", "t.gpkg"], []),
+    ("tin", ["-o", "t.parquet", "--mesh", "t.2dm"], ["writing"]),
+])
+def test_a_terminal_shows_each_step_reading_triangulating_writing(tmp_path, command, output,
+                                                                  last):
     code, drawn = terminal_output([command, AUTZEN, "--classes", "2", *output], tmp_path)
     assert code == 0, drawn
     bars = drawn_bars(drawn)
     steps = list(dict.fromkeys(step for step, _ in bars))
-    expected = ["reading points", "Delaunay sweep"] + (["raster"] if command == "raster" else [])
-    assert steps == expected, drawn
+    assert steps == ["reading points", "Delaunay sweep"] + last, drawn
     assert all(fraction == 1.0 for fraction in dict(bars).values()), drawn   # each step ends full
     quiet = terminal_output([command, AUTZEN, "--classes", "2", *output, "--overwrite",
                              "--quiet"], tmp_path)

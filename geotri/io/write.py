@@ -20,6 +20,7 @@ import fiona
 import numpy as np
 
 from geotri._kernels import deferred
+from geotri import _progress
 from geotri._parallel import check_stop, in_order, together
 from geotri._validate import column_bounds
 from geotri.errors import GeotriError, GeotriWarning, InputError
@@ -381,7 +382,7 @@ def _lookup(values, index):
 # --- TINs ---------------------------------------------------------------------
 
 def write_tin(path, tin, crs=None, driver=None, overwrite=False,
-              layers=("triangles", "edges", "nodes"), output_crs=None):
+              layers=("triangles", "edges", "nodes"), output_crs=None, progress=None):
     """Write a TIN's triangles, edges and nodes as three layers.
 
     * ``triangles``: PolygonZ with ``id``, ``area``, ``slope`` (degrees),
@@ -424,6 +425,8 @@ def write_tin(path, tin, crs=None, driver=None, overwrite=False,
         ``area``, ``slope``, ``aspect`` and ``min_angle`` stay measured in
         the TIN's projected CRS: area in its units squared, aspect from its
         grid north.
+    progress : callable(fraction, message), optional
+        Called as the features are made (from the writing threads).
 
     Returns
     -------
@@ -455,10 +458,41 @@ def write_tin(path, tin, crs=None, driver=None, overwrite=False,
     target_crs = _target_crs(crs, output_crs)
     vertices = _vertex_coordinates(tin)
     drawn = _moved(vertices, crs, target_crs, path)
-    _write_arrays([(target, [(name, functools.partial(makers[name], tin, vertices, drawn))
+    advance = _progress.rows(progress, sum(_tin_layer_size(tin, name) for name in layers),
+                             "writing")
+    _write_arrays([(target, [(name, _counted(functools.partial(makers[name], tin, vertices,
+                                                               drawn), advance))
                              for name in names]) for target, names in groups],
                   target_crs, driver, overwrite)
     return targets
+
+
+def _tin_layer_size(tin, name):
+    """The number of features of a TIN layer."""
+    if name == "triangles":
+        return len(tin.triangles)
+    if name == "nodes":
+        return len(tin.points)
+    half = np.asarray(tin.halfedges)
+    return (half.size + int((half < 0).sum())) // 2      # interior edges twice, hull once
+
+
+def _counted(maker, advance):
+    """`maker`, whose layer reports the rows of each chunk made to `advance`."""
+    if advance is None:
+        return maker
+
+    def counted():
+        layer = maker()
+
+        def chunk(start, stop):
+            made = layer.chunk(start, stop)
+            advance(stop - start)
+            return made
+
+        return layer._replace(chunk=chunk)
+
+    return counted
 
 
 def tin_layer_paths(path, layers=("triangles", "edges", "nodes"), driver=None):
@@ -922,14 +956,15 @@ def _contour_layer(lines, levels):
     return _Layer("LineString Z", len(lines), bounds, chunk)
 
 
-def write_2dm(path, tin, overwrite=False, output_crs=None):
+def write_2dm(path, tin, overwrite=False, output_crs=None, progress=None):
     """Write a TIN as a 2DM mesh file (``MESH2D``; QGIS opens it as a mesh layer).
 
     Nodes are ``ND id x y z`` (1-based), triangles ``E3T id n1 n2 n3 region``
     with counter-clockwise nodes; ``region`` is the material id (region + 1,
     0 for none).  2DM stores no CRS: QGIS asks for one, or write the TIN
     layers next to it.  With `output_crs` the node coordinates are in that
-    CRS (transformed from ``tin.crs``; z unchanged).
+    CRS (transformed from ``tin.crs``; z unchanged).  `progress`
+    (``callable(fraction, message)``) is called as the lines are written.
 
     Examples
     --------
@@ -947,23 +982,31 @@ def write_2dm(path, tin, overwrite=False, output_crs=None):
     z = np.zeros(len(points)) if tin.z is None else np.asarray(tin.z, dtype=np.float64)
     triangles = np.asarray(tin.triangles, dtype=np.int64)
     material = np.maximum(np.asarray(tin.region, dtype=np.int64) + 1, 0)
+    advance = _progress.rows(progress, len(points) + len(triangles), "writing")
     with atomic_path(path, overwrite) as tmp:
         try:
             with open(tmp, "wb") as out:
                 out.write(b"MESH2D\n")
                 # Coordinates that read back exactly: a mesh read back has the
                 # TIN's vertices bit for bit.
-                for text in in_order(lambda start: _node_lines(points, z, start),
-                                     range(0, len(points), _TEXT_ROWS)):
-                    check_stop()
-                    out.write(text)
-                for text in in_order(lambda start: _cell_lines(triangles, material, start),
-                                     range(0, len(triangles), _TEXT_ROWS)):
-                    check_stop()
-                    out.write(text)
+                _write_blocks(out, lambda start: _node_lines(points, z, start), len(points),
+                              advance)
+                _write_blocks(out, lambda start: _cell_lines(triangles, material, start),
+                              len(triangles), advance)
         except OSError as exc:
             raise write_failure(path, exc) from exc
     return path
+
+
+def _write_blocks(out, lines, count, advance):
+    """Write the lines of rows 0..count, a block of ``_TEXT_ROWS`` at a time,
+    formatted ahead on threads (unless the caller gives up on this file)."""
+    starts = range(0, count, _TEXT_ROWS)
+    for start, text in zip(starts, in_order(lines, starts)):
+        check_stop()
+        out.write(text)
+        if advance is not None:
+            advance(min(_TEXT_ROWS, count - start))
 
 
 _TEXT_ROWS = 1 << 18        # lines of a mesh file formatted at a time
