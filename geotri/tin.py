@@ -69,7 +69,7 @@ kernels = deferred("tin")
 __all__ = ["Layer", "Tin", "Crossing", "MergeConflict", "Contours", "Raster", "RasterPlan",
            "Volume", "ExtrapolatedZWarning", "build_tin", "raster_grid", "raster_shape",
            "raster_layout", "sample_raster",
-           "interval_levels", "CROSSING_RULES", "SOURCE_NAMES"]
+           "interval_levels", "CROSSING_RULES", "SOURCE_NAMES", "cut_fill"]
 
 # Kinds of vertices (``Tin.vertex_kind``) and of segments.
 POINT, HARD, SOFT, BOUNDARY, CROSSING, STEINER = 0, 1, 2, 3, 4, 5
@@ -1270,6 +1270,48 @@ class Tin(Triangulation):
         fill = _positive_volume(-h, area)
         return Volume(float(math.fsum(cut.tolist())), float(math.fsum(fill.tolist())))
 
+    # --- surface information (geotri.surface) ------------------------------------
+
+    def drape(self, geometries):
+        """3-D geometries following the surface exactly: see :func:`geotri.surface.drape`.
+
+        Examples
+        --------
+        >>> tin = build_tin([[0, 0, 0], [2, 0, 2], [0, 2, 0], [2, 2, 2]])   # z = x
+        >>> tin.drape([shapely.Point(1.5, 1)])[0].wkt
+        'POINT Z (1.5 1 1.5)'
+        """
+        from . import surface
+
+        return surface.drape(self, geometries)
+
+    def profile(self, line, step=None):
+        """Distance and z along a line: see :func:`geotri.surface.profile`.
+
+        Examples
+        --------
+        >>> tin = build_tin([[0, 0, 0], [2, 0, 2], [0, 2, 0], [2, 2, 2]])   # z = x
+        >>> tin.profile(shapely.LineString([(0, 1), (2, 1)])).z.tolist()
+        [0.0, 1.0, 2.0]
+        """
+        from . import surface
+
+        return surface.profile(self, line, step)
+
+    def surface_info(self, geometries, reference_z=0.0):
+        """z, z range, 3-D lengths, slopes, 3-D areas and volumes of features:
+        see :func:`geotri.surface.surface_info`.
+
+        Examples
+        --------
+        >>> tin = build_tin([[0, 0, 0], [2, 0, 2], [0, 2, 0], [2, 2, 2]])   # z = x
+        >>> tin.surface_info([shapely.Point(1.5, 1)]).z.tolist()
+        [1.5]
+        """
+        from . import surface
+
+        return surface.surface_info(self, geometries, reference_z)
+
 
 def raster_grid(bounds, cell_size, snap=False, crs=None):
     """A :class:`Raster` laid over ``bounds`` (values not yet filled in).
@@ -1908,3 +1950,7 @@ def _peel(tin, max_edge):
     tin.clipped = True
     tin._domain = None          # the area is no longer the input's domain
     tin._locator = tin._measures = None
+
+
+# Cut and fill between two TINs lives with the other surface products.
+from .surface import cut_fill  # noqa: E402  (surface uses this module's names)
