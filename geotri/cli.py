@@ -743,8 +743,14 @@ def _add_qgis_install(subparsers):
     parser.set_defaults(run=qgis_install.run)
 
 
+def _surface_subcommands():
+    from . import cli_surface      # drape, profile, surface-info, cut-fill
+
+    return cli_surface.SUBCOMMANDS
+
+
 SUBCOMMANDS = [_add_tin, _add_triangulate, _add_delaunay, _add_contours, _add_raster,
-               _add_info, _add_qgis_install]
+               *_surface_subcommands(), _add_info, _add_qgis_install]
 
 
 # --- shared options and helpers ---------------------------------------------
@@ -788,8 +794,8 @@ def _add_crs_options(parser):
 def _run_outputs(outputs, inputs, overwrite):
     """Check every output before the work; commit all files written in the block together.
 
-    `outputs` is ``[(kind, path)]`` with kind "vector", "mesh", "raster" or
-    "png"; `inputs` are the layer specs read (an output may not be one of
+    `outputs` is ``[(kind, path)]`` with kind "vector", "mesh", "raster",
+    "png" or "csv"; `inputs` are the layer specs read (an output may not be one of
     them).  Folders made for the outputs are removed again if the run
     fails, like everything else it would have written.
     """
@@ -809,7 +815,8 @@ def _run_outputs(outputs, inputs, overwrite):
         raise
 
 
-_SUFFIXES = {"mesh": (".2dm",), "raster": (".tif", ".tiff"), "png": (".png",)}
+_SUFFIXES = {"mesh": (".2dm",), "raster": (".tif", ".tiff"), "png": (".png",),
+             "csv": (".csv",)}
 
 
 def _check_output_names(outputs, inputs):

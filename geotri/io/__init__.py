@@ -34,6 +34,7 @@ _HOMES = {
     "write": ("atomic_path", "check_file_output", "check_output", "driver_for", "output_set",
               "tin_layer_paths", "write_2dm", "write_contours", "write_points", "write_raster",
               "write_tin", "write_triangles"),
+    "surface": ("write_features", "write_profile", "plot_profile", "write_cut_fill_polygons"),
     "tin": ("LayerSpec", "build_tin_from_files", "build_tin_from_inputs", "check_raster_size",
             "parse_layer_spec", "raster_in_crs", "raster_plan_in_crs", "read_tin_inputs"),
 }
@@ -48,6 +49,7 @@ __all__ = [
     "write_tin", "write_2dm", "write_raster", "write_contours", "tin_layer_paths",
     "LayerSpec", "parse_layer_spec", "read_tin_inputs", "build_tin_from_files",
     "build_tin_from_inputs", "raster_in_crs", "raster_plan_in_crs", "check_raster_size",
+    "write_features", "write_profile", "plot_profile", "write_cut_fill_polygons",
 ]
 
 
