@@ -53,9 +53,12 @@ linear difference integrated on each piece; no grid).  Only ground on both
 TINs (and inside --polygon) counts.  The polygons layer has one feature per
 kind (cut, fill, unchanged) with its area and volume.
 
-example:
+examples:
   geotri cut-fill before.gpkg after.gpkg --polygon site.gpkg -o out/cutfill.gpkg \\
       --raster out/difference.tif --cell-size 1
+  geotri cut-fill sample_data/autzen/autzen_trim.laz sample_data/autzen/autzen_trim.laz \\
+      --before-classes 2 --after-returns first -o out/above_ground.gpkg
+      (ground against the first returns: the volume of trees and buildings is the fill)
 """
 
 
@@ -129,10 +132,12 @@ def add_cut_fill(subparsers):
     parser.add_argument("--max-edge", type=cli._positive, metavar="L",
                         help="peel hull triangles with a boundary edge longer than this "
                              "(both TINs)")
-    parser.add_argument("--classes", type=cli._class_list, metavar="C,C",
-                        help="LAS/LAZ inputs: keep only these classes, e.g. 2")
-    parser.add_argument("--returns", type=cli._return_choice, metavar="R",
-                        help="LAS/LAZ inputs: keep only these returns")
+    for which in ("before", "after"):
+        parser.add_argument(f"--{which}-classes", type=cli._class_list, metavar="C,C",
+                            help=f"LAS/LAZ {which.upper()}: keep only these classes, e.g. 2")
+        parser.add_argument(f"--{which}-returns", type=cli._return_choice, metavar="R",
+                            help=f"LAS/LAZ {which.upper()}: keep only these returns "
+                                 "(first, last, single, or numbers)")
     cli._add_crs_options(parser)
     parser.add_argument("-o", "--output", required=True, metavar="OUTPUT",
                         help="cut/fill polygons (one feature per kind)")
@@ -261,6 +266,12 @@ def run_profile(args):
     return cli.EXIT_OK
 
 
+def _cloud_filter(args, which):
+    """The point-cloud filter keywords of one of the two surfaces."""
+    return {key: value for key in ("classes", "returns")
+            if (value := getattr(args, f"{which}_{key}")) is not None}
+
+
 def run_cut_fill(args):
     from geotri.io import (POLYGONS, as_crs, build_tin_from_files, parse_layer_spec,
                            project_features, read_features, write_raster)
@@ -275,14 +286,12 @@ def run_cut_fill(args):
         ([args.polygon] if args.polygon else [])
     with cli._run_outputs(outputs, inputs, args.overwrite):
         output_crs = as_crs(args.output_crs, "--output-crs")
-        options = {key: value for key, value in (("classes", args.classes),
-                                                 ("returns", args.returns)) if value}
         before = build_tin_from_files(args.before, breaklines=args.before_breaklines,
                                       assume_crs=args.crs, working_crs=args.working_crs,
-                                      max_edge=args.max_edge, **options)
+                                      max_edge=args.max_edge, **_cloud_filter(args, "before"))
         after = build_tin_from_files(args.after, breaklines=args.after_breaklines,
                                      assume_crs=args.crs, working_crs=before.crs,
-                                     max_edge=args.max_edge, **options)
+                                     max_edge=args.max_edge, **_cloud_filter(args, "after"))
         polygon = None
         if args.polygon:
             spec = parse_layer_spec(args.polygon)

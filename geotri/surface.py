@@ -527,9 +527,7 @@ class CutFill:
         out = []
         for kind in self.KINDS:
             xy, _, start, area, integral = self._pieces[kind]
-            solid = area > 0
-            rings = [xy[a:b] for a, b, s in zip(start[:-1], start[1:], solid) if s]
-            geometry = _union([shapely.Polygon(r) for r in rings])
+            geometry = _union(_polygons(xy, start, area > 0))
             volume = math.fsum(integral.tolist())
             out.append((kind, geometry, math.fsum(area.tolist()),
                         -volume if kind == "cut" else volume))
@@ -571,10 +569,20 @@ class CutFill:
                 f"fill_area={self.fill_area:g}, unchanged_area={self.unchanged_area:g})")
 
 
+def _polygons(xy, start, keep):
+    """shapely polygons of the CSR rings ``xy[start[i]:start[i + 1]]`` that ``keep`` marks."""
+    ring = np.repeat(np.arange(len(start) - 1), np.diff(start))
+    mask = keep[ring]
+    if not mask.any():
+        return np.zeros(0, dtype=object)
+    _, index = np.unique(ring[mask], return_inverse=True)
+    return shapely.polygons(shapely.linearrings(xy[mask], indices=index))
+
+
 def _union(pieces):
     """One geometry of polygons that tile an area: their coverage union (fast),
     or the general union where rounding left them not exactly noded."""
-    if not pieces:
+    if len(pieces) == 0:
         return shapely.MultiPolygon()
     try:
         return shapely.coverage_union_all(pieces)

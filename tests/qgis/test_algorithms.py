@@ -93,7 +93,8 @@ def test_provider_lists_every_algorithm_with_help():
     assert provider is not None and provider.name() == "geotri"
     assert not provider.icon().isNull()
     ids = sorted(a.id() for a in provider.algorithms())
-    assert ids == ["geotri:buildtin", "geotri:constraineddelaunay", "geotri:delaunay",
+    assert ids == ["geotri:buildtin", "geotri:constraineddelaunay", "geotri:cutfill",
+                   "geotri:delaunay", "geotri:drape", "geotri:surfaceinformation",
                    "geotri:tininterpolation", "geotri:triangulatepolygons"]
     for alg in provider.algorithms():
         help_text = alg.shortHelpString()
