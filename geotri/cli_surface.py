@@ -10,8 +10,20 @@ from __future__ import annotations
 import argparse
 import time
 
-from geotri import cli
 from geotri.errors import InputError
+
+
+class _Cli:
+    """geotri.cli, imported when first used: it imports this module to list
+    the commands (also when it runs as ``python -m geotri.cli``)."""
+
+    def __getattr__(self, name):
+        from geotri import cli as module
+
+        return getattr(module, name)
+
+
+cli = _Cli()
 
 _DRAPE_EPILOG = """\
 Lines get a vertex wherever they cross a TIN edge, so they follow the surface

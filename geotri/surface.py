@@ -630,5 +630,8 @@ def cut_fill(before, after, polygon=None, *, z_tolerance=0.0):
     if polygon is not None and not isinstance(polygon, shapely.Geometry):
         raise InputError(f"cut_fill: polygon must be a shapely polygon, got {type(polygon)}")
     overlay = _overlay([before, after], polygon)
+    if len(overlay.corners) == 0:
+        raise InputError("cut_fill: the two TINs do not overlap"
+                         + (" inside the polygon" if polygon is not None else ""))
     d = overlay.values[1] - overlay.values[0]
     return CutFill(before, after, polygon, tol, overlay, d)

@@ -357,6 +357,11 @@ def test_cut_fill_refuses_bad_input():
     with pytest.raises(InputError, match="different CRSs"):
         cut_fill(a, b)
     b.crs = a.crs
+    with pytest.raises(InputError, match="do not overlap inside the polygon"):
+        cut_fill(a, b, shapely.box(200, 200, 300, 300))
+    far = build_tin([[1000, 0, 1], [1010, 0, 1], [1000, 10, 1]]).validate()
+    with pytest.raises(InputError, match="the two TINs do not overlap$"):
+        cut_fill(a, far)
     with pytest.raises(InputError, match="must be polygons, got a LineString"):
         cut_fill(a, b, shapely.MultiLineString([[(5, 5), (6, 6)]]).union(
             shapely.box(0, 0, 1, 1)))
