@@ -38,7 +38,9 @@ layer and feature it came from.  The steps:
    ``geotri._kernels.tin``); no vertex is lost.
 
 Products: :meth:`Tin.interpolate`, :attr:`Tin.slope`, :attr:`Tin.aspect`,
-:meth:`Tin.contours`, :meth:`Tin.to_raster`, :meth:`Tin.volume`.  Writing
+:meth:`Tin.contours`, :meth:`Tin.to_raster`, :meth:`Tin.volume`, and from
+:mod:`geotri.surface` :meth:`Tin.drape`, :meth:`Tin.profile`,
+:meth:`Tin.surface_info` and :func:`cut_fill` (between two TINs).  Writing
 them to files is :mod:`geotri.io`'s job.
 """
 from __future__ import annotations

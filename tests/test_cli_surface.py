@@ -1,7 +1,6 @@
 """`geotri drape / surface-info / profile / cut-fill` on real files (written
 with fiona, read back), against the library and analytic volumes."""
 import csv
-import math
 import os
 
 import fiona
@@ -12,7 +11,6 @@ import shapely
 
 from geotri.cli import main
 from geotri.io import build_tin_from_files
-from geotri.tin import build_tin
 
 UTM = "EPSG:32632"
 ORIGIN = np.array([400_000.0, 5_600_000.0])
