@@ -387,7 +387,10 @@ def _overlay(tins, polygon=None, near=None):
         if near is not None:
             triangles = triangles[_boxes_meet(tin.points[triangles], near)]
         edges = np.sort(triangles[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
-        edges = np.unique(edges, axis=0)
+        # Each edge once, by one integer key (a 1-D unique: far faster than by rows).
+        n = np.int64(len(tin.points))
+        key = np.unique(edges[:, 0] * n + edges[:, 1])
+        edges = np.column_stack([key // n, key % n])
         used, local = np.unique(edges, return_inverse=True)
         xy_parts.append(tin.points[used])
         segment_parts.append(local.reshape(-1, 2) + offset)
