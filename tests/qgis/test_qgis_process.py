@@ -68,7 +68,7 @@ def test_list_shows_every_algorithm(env):
     out = qgis_process(env, "list")
     assert out.returncode == 0
     for alg in ("delaunay", "constraineddelaunay", "buildtin", "tininterpolation",
-                "triangulatepolygons"):
+                "triangulatepolygons", "drape", "surfaceinformation", "cutfill"):
         assert f"geotri:{alg}" in out.stdout, out.stderr
 
 
@@ -129,6 +129,28 @@ def test_buildtin_and_tininterpolation_runs(env, tmp_path):
     inside = values != -9999
     assert inside.sum() > 0.5 * values.size
     assert ((values[inside] >= 170) & (values[inside] <= 170.1)).all()   # z = 100 + 10 lon
+
+
+def test_drape_and_cutfill_run(env, tmp_path):
+    src, line = tin_sources(tmp_path)
+    res = run_json(env, "drape", INPUT=src, Z_FIELD="h", FEATURES=line,
+                   OUTPUT=tmp_path / "draped.gpkg")
+    draped, crs = read_layer(res["results"]["OUTPUT"])
+    assert crs == "EPSG:32632" and len(draped) == 1 and draped[0].has_z
+    # Two planes 5 m apart over the same points: fill 5 per unit of area, no cut.
+    rng = np.random.default_rng(4)
+    xy = 0.01 * rng.random((100, 2)) + [7.0, 50.0]
+    before = feature_collection(tmp_path / "before.geojson",
+                                shapely.points(np.column_stack([xy, np.full(100, 10.0)])))
+    after = feature_collection(tmp_path / "after.geojson",
+                               shapely.points(np.column_stack([xy, np.full(100, 15.0)])))
+    res = run_json(env, "cutfill", BEFORE=before, AFTER=after, OUTPUT=tmp_path / "cf.gpkg")
+    r = res["results"]
+    assert r["CUT"] == 0 and r["CUT_AREA"] == 0
+    assert r["FILL"] == pytest.approx(5 * r["FILL_AREA"], rel=1e-12)
+    polygons, crs = read_layer(r["OUTPUT"])
+    assert crs == "EPSG:32632" and len(polygons) == 1
+    assert polygons[0].area == pytest.approx(r["FILL_AREA"], rel=1e-9)
 
 
 def test_triangulatepolygons_run(env, tmp_path):
