@@ -286,7 +286,8 @@ def _run_las_info(args):
     info = las_info(args.input)
     kind = "LAZ" if info.compressed else "LAS"
     print(f"{args.input} ({kind} {info.version}, point format {info.point_format})")
-    print(f"  points  {info.count:,}")
+    print(f"  points  {info.count:,}" + (f" ({info.withheld:,} withheld: left out when read)"
+                                         if info.withheld else ""))
     if info.bounds is not None:
         xmin, ymin, zmin, xmax, ymax, zmax = info.bounds
         print(f"  bounds  x {xmin:.3f} .. {xmax:.3f}, y {ymin:.3f} .. {ymax:.3f}, "

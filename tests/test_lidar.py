@@ -594,3 +594,36 @@ def test_copc_reads_as_the_laz_it_is_and_triangulates(tmp_path, capsys):
     assert fids == ground.tolist()             # the file index of each point
     tin = build_tin_from_files(str(path), classes=[2]).validate()
     assert len(tin.points) == len(ground)
+
+
+@pytest.mark.parametrize("point_format, version, suffix", [(3, "1.2", ".las"),
+                                                           (6, "1.4", ".laz")])
+def test_withheld_points_are_left_out_unless_asked_for(tmp_path, capsys, point_format, version,
+                                                       suffix):
+    """Points flagged withheld ("to be considered deleted") are left out by
+    every read, the xyz-only one of a layered LAZ included; withheld=True
+    keeps them, and info counts them."""
+    rng = np.random.default_rng(5)
+    xyz = np.column_stack([rng.random((3000, 2)) * 100 + 500_000, rng.random(3000)]).round(2)
+    header = laspy.LasHeader(point_format=point_format, version=version)
+    header.scales, header.offsets = [0.01] * 3, [500_000.0, 0.0, 0.0]
+    header.add_crs(pyproj.CRS("EPSG:32632"))
+    las = laspy.LasData(header)
+    las.x, las.y, las.z = xyz.T
+    las.classification = np.where(np.arange(3000) % 2 == 0, 2, 1)
+    withheld = rng.random(3000) < 0.1
+    las.withheld = withheld
+    path = tmp_path / f"cloud{suffix}"
+    las.write(path)
+    kept = np.flatnonzero(~withheld)
+    assert np.array_equal(read_points(path).fid, kept)
+    assert np.array_equal(read_points(path, withheld=True).fid, np.arange(3000))
+    ground = kept[kept % 2 == 0]
+    assert np.array_equal(read_points(path, classes=[2], attributes=False).fid, ground)
+    tin = build_tin_from_files(str(path), classes=[2]).validate()
+    assert len(tin.points) == len(ground)
+    assert las_info(path).withheld == int(withheld.sum())
+    assert run("info", path) == 0
+    assert f"({int(withheld.sum()):,} withheld: left out when read)" in capsys.readouterr().out
+    with pytest.raises(InputError, match="withheld points left out"):
+        read_points(path, bounds=tuple(xyz[np.flatnonzero(withheld)[0], :2]) * 2)

@@ -65,6 +65,7 @@ class LasInfo:
     bounds: tuple | None        # (xmin, ymin, zmin, xmax, ymax, zmax) of the points
     crs: object                 # pyproj.CRS or None
     classes: dict               # class code -> number of points
+    withheld: int = 0           # points flagged withheld (readers leave them out)
 
 
 def is_las_path(path):
@@ -79,7 +80,7 @@ def is_las_path(path):
 
 
 def read_las(path, *, classes=None, returns=None, bounds=None, chunk_size=_CHUNK_POINTS,
-             progress=None, with_crs=True, attributes=True):
+             progress=None, with_crs=True, attributes=True, withheld=False):
     """Read the points of a LAS/LAZ/COPC file, filtered chunk by chunk.
 
     Parameters
@@ -104,6 +105,10 @@ def read_las(path, *, classes=None, returns=None, bounds=None, chunk_size=_CHUNK
         False reads xyz only, leaving ``attributes`` empty: the attributes
         are not copied, nor, from a LAS 1.4 layered LAZ, decompressed (a
         TIN does not keep them).
+    withheld : bool
+        Keep the points flagged *withheld* (the LAS flag for points that
+        "should be considered deleted"); by default they are left out, as
+        every other filter leaves points out.
 
     Returns
     -------
@@ -132,13 +137,14 @@ def read_las(path, *, classes=None, returns=None, bounds=None, chunk_size=_CHUNK
     xy, z, fid, attributes, crs = read_las_arrays(path, classes=classes, returns=returns,
                                                   bounds=bounds, chunk_size=chunk_size,
                                                   progress=progress, with_crs=with_crs,
-                                                  attributes=attributes)
+                                                  attributes=attributes, withheld=withheld)
     return PointLayer(xy, z, crs, fid, os.path.basename(path), path, attributes=attributes,
                       kind="las")
 
 
 def read_las_arrays(path, *, classes=None, returns=None, bounds=None,
-                    chunk_size=_CHUNK_POINTS, progress=None, with_crs=True, attributes=True):
+                    chunk_size=_CHUNK_POINTS, progress=None, with_crs=True, attributes=True,
+                    withheld=False):
     """:func:`read_las` as plain arrays: ``(xy (n, 2), z (n,), fid (n,), attributes, crs)``.
 
     It needs neither fiona nor (with ``with_crs=False``) pyproj: the QGIS
@@ -152,7 +158,7 @@ def read_las_arrays(path, *, classes=None, returns=None, bounds=None,
     ((90221, 2), None)
     """
     path = os.fspath(path)
-    keep = _PointFilter(path, classes, returns, bounds)
+    keep = _PointFilter(path, classes, returns, bounds, withheld)
     header = _check_header(path)
     if chunk_size < 1:
         raise InputError(f"chunk_size must be 1 or more, got {chunk_size}")
@@ -220,6 +226,7 @@ def las_info(path, *, chunk_size=_CHUNK_POINTS):
     header = _check_header(path)
     counts = np.zeros(256, dtype=np.int64)
     lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
+    withheld = 0
     with _open(path, header) as reader:
         crs = _crs(reader.header, path)
         for chunk in _chunks(reader, path, chunk_size):
@@ -229,24 +236,26 @@ def las_info(path, *, chunk_size=_CHUNK_POINTS):
             part_lo, part_hi = column_bounds(xyz)
             lo, hi = np.minimum(lo, part_lo), np.maximum(hi, part_hi)
             counts += np.bincount(np.asarray(chunk.classification), minlength=256)
+            withheld += int(_withheld(chunk).sum())
     count = int(counts.sum())
     bounds = (*lo.tolist(), *hi.tolist()) if count else None
     classes = {int(c): int(counts[c]) for c in np.flatnonzero(counts)}
     return LasInfo(path, header.version, header.point_format, header.compressed, count,
-                   bounds, crs, classes)
+                   bounds, crs, classes, withheld)
 
 
 class _PointFilter:
     """The classes/returns/bounds filter, checked once and applied per chunk."""
 
-    def __init__(self, path, classes, returns, bounds):
+    def __init__(self, path, classes, returns, bounds, withheld=False):
         self.path = path
+        self.withheld = bool(withheld)
         self.classes = None if classes is None else _class_codes(classes)
         self.returns = None if returns is None else _return_filter(returns)
         self.bounds = None if bounds is None else _bounds(bounds)
 
     def mask(self, chunk, x, y):
-        keep = np.ones(len(x), dtype=bool)
+        keep = np.ones(len(x), dtype=bool) if self.withheld else ~_withheld(chunk)
         if self.classes is not None:
             keep &= np.isin(np.asarray(chunk.classification), self.classes)
         if self.returns is not None:
@@ -275,8 +284,18 @@ class _PointFilter:
             asked.append(f"returns {self.returns if named else _listed(self.returns)}")
         if self.bounds is not None:
             asked.append(f"bounds {self.bounds}")
+        if not self.withheld:
+            asked.append("withheld points left out")
         return (f"{self.path}: none of its {total:,} points is left by the filter "
                 f"({'; '.join(asked)}); 'geotri info' lists its classes")
+
+
+def _withheld(chunk):
+    """The withheld flag of each point of a chunk (False where the format has none)."""
+    try:
+        return np.asarray(chunk.withheld, dtype=bool)
+    except (AttributeError, ValueError):
+        return np.zeros(len(chunk), dtype=bool)
 
 
 def _listed(numbers):
@@ -457,7 +476,7 @@ def _open(path, header, xyz_only=False):
     """laspy's reader of a checked file (LAZ through lazrs, its chunks of points
     decompressed on every core).  ``xyz_only``: of a LAS 1.4 layered LAZ
     (point formats 6-10), only xyz and what the filters read (return numbers,
-    classes) are decompressed; the other fields read as zeros."""
+    classes, the withheld flag) are decompressed; the other fields read as zeros."""
     import laspy
 
     backend, options = None, {}
@@ -467,7 +486,8 @@ def _open(path, header, xyz_only=False):
             backend = laspy.LazBackend.Lazrs
         if xyz_only:
             d = laspy.DecompressionSelection
-            options["decompression_selection"] = d.XY_RETURNS_CHANNEL | d.Z | d.CLASSIFICATION
+            options["decompression_selection"] = (d.XY_RETURNS_CHANNEL | d.Z | d.CLASSIFICATION
+                                                  | d.FLAGS)
     with _laspy_errors(path):
         return laspy.open(path, laz_backend=backend, **options)
 

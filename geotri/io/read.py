@@ -145,7 +145,7 @@ class LayerInfo:
 
 
 def read_points(path, layer=None, z_field=None, *, classes=None, returns=None, bounds=None,
-                progress=None, attributes=True):
+                progress=None, attributes=True, withheld=False):
     """Read the points of one layer of a vector file, or of a LAS/LAZ point cloud.
 
     Parameters
@@ -175,6 +175,9 @@ def read_points(path, layer=None, z_field=None, *, classes=None, returns=None, b
     attributes : bool
         Point clouds only: False reads xyz only (faster; ``attributes``
         is then empty).
+    withheld : bool
+        Point clouds only: keep the points flagged withheld (left out by
+        default).
 
     Returns
     -------
@@ -210,8 +213,9 @@ def read_points(path, layer=None, z_field=None, *, classes=None, returns=None, b
                 raise InputError(f"{path}: a LAS/LAZ file holds one point cloud with its own "
                                  f"z; {option}= does not apply to it")
         return read_las(path, classes=classes, returns=returns, bounds=bounds,
-                        progress=progress, attributes=attributes)
-    for option, value in (("classes", classes), ("returns", returns)):
+                        progress=progress, attributes=attributes, withheld=withheld)
+    for option, value in (("classes", classes), ("returns", returns),
+                          ("withheld", withheld or None)):
         if value is not None:
             raise InputError(f"{path}: {option}= applies to LAS/LAZ point clouds only, "
                              "not to a vector layer")
