@@ -64,6 +64,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ._kernels import deferred
 from .errors import DegenerateInputError, GeotriError, InputError
 
 __all__ = ["TileGrid", "TileResult", "TiledTin", "build_tin", "tile_triangles",
@@ -225,6 +226,9 @@ class TileResult:
     windows: list = field(default_factory=list)
     points_read: int = 0
     attempts: int = 0
+    # The last local TIN, the rows of the owned triangles in it, the boxes
+    # seen and whether they hold B: what the DEM of the tile is made from.
+    local: tuple = field(default=None, repr=False)
 
     @property
     def retries(self):
@@ -323,9 +327,11 @@ def _try_window(result, xy, z, ids, grid, tile, seen, merge_z):
         if more:
             return more
     star = np.flatnonzero(star)
-    t = tris[star[mine[_lexicographic_min(points, tris[star])]]]
+    owned = star[mine[_lexicographic_min(points, tris[star])]]
+    t = tris[owned]
     result.triangles = ids[local.source_index[t]]
     result.xyz = np.concatenate([points[t], local.z[t][:, :, None]], axis=2)
+    result.local = (local, owned, tuple(seen), everything)
     return None
 
 
@@ -669,6 +675,270 @@ def _same_crs(seen, text, path):
                      f"({name(first_text)}); a tiled TIN needs one CRS for all files")
 
 
+# --- the DEM: each tile rasterises the triangles it owns ---------------------
+#
+# A cell takes the z of the one global triangle that owns its centre (its
+# inside, its hull edges, and its top and left edges: ``rasterize_window``),
+# computed from the triangle's corners alone.  So the tile owning that
+# triangle can compute the cell exactly as the single run does, and only
+# that tile writes it: every cell comes once, whichever tile's rectangle
+# holds its centre.  What a tile needs beyond its triangles is which of
+# their edges lie on the global hull; the global grid must be the single
+# run's, the centres computed from the same west and north edges.
+
+@dataclass(frozen=True)
+class _DemPlan:
+    """The global grid of cells the tiles rasterise on, and the folder of their GeoTIFFs.
+
+    ``x0, y0``: west and north edges; the grid is the one
+    :meth:`geotri.tin.Tin.to_raster` lays over the points' bounds (edges on
+    multiples of ``cell``).
+    """
+
+    x0: float
+    y0: float
+    cell: float
+    rows: int
+    cols: int
+    folder: str
+
+    @classmethod
+    def over(cls, bounds, cell, folder):
+        from .tin import raster_layout
+
+        x0, y0, rows, cols = raster_layout(bounds, cell, snap=True)
+        return cls(x0, y0, float(cell), rows, cols, folder)
+
+    def offset_of(self, other):
+        """``(rows, cols)`` from this grid's corner to ``other``'s (same cell size)."""
+        return round((self.y0 - other.y0) / self.cell), round((other.x0 - self.x0) / self.cell)
+
+    def same_centres(self, other):
+        """Whether every cell centre of ``other`` is, to the bit, the centre of a
+        cell of this grid (the kernels compute ``x0 + (c + 0.5) * cell``)."""
+        dr, dc = self.offset_of(other)
+        if dr < 0 or dc < 0 or dr + other.rows > self.rows or dc + other.cols > self.cols:
+            return False
+        c, r = np.arange(other.cols) + 0.5, np.arange(other.rows) + 0.5
+        return (np.array_equal(other.x0 + c * other.cell, self.x0 + (c + dc) * self.cell)
+                and np.array_equal(other.y0 - r * other.cell, self.y0 - (r + dr) * self.cell))
+
+
+_raster_kernels = deferred("tin")
+# Cells per side of a GeoTIFF tile, and of the kernels' blocks of cells: the same,
+# so a block of the grid without cells of the tile is a tile never written.
+_DEM_BLOCK = 512
+
+
+def _tile_surface(result, read_window, grid):
+    """``(xy, z, tri, half)`` of the tile's owned triangles for the raster
+    kernels: their vertices, the triangles (flat, counter-clockwise) and per
+    half-edge -1 where it lies on the global hull, else 0 (its twin may be in
+    another tile: the kernels only ask whether it has one)."""
+    local, owned, seen, everything = result.local
+    tris = local.triangles[owned]
+    hull = np.asarray(local.halfedges).reshape(-1, 3)[owned] < 0
+    if hull.any() and not everything:
+        rows, k = np.nonzero(hull)
+        start, end = tris[rows, k], tris[rows, (k + 1) % 3]
+        hull[rows, k] = _on_global_hull(local.points[start], local.points[end], read_window,
+                                        seen, grid.bounds)
+    used, tri = np.unique(tris, return_inverse=True)
+    return (np.ascontiguousarray(local.points[used], dtype=np.float64),
+            np.ascontiguousarray(local.z[used], dtype=np.float64),
+            np.ascontiguousarray(tri.reshape(-1), dtype=np.int64),
+            np.where(hull.reshape(-1), -1, 0).astype(np.int64))
+
+
+def _on_global_hull(a, b, read_window, seen, bounds):
+    """Whether each local hull edge ``a -> b`` (its triangle on the left) is an
+    edge of the global hull: no input point lies strictly on its right.
+
+    No seen point does (it is a local hull edge).  Edges at the tile's own
+    vertices were proven final, and most others are clear of the unseen rest
+    of ``B`` by its pieces' corners; where a piece reaches beyond an edge, the
+    points there are read and tested (exact ``orient2d`` throughout).
+    """
+    from .predicates import orient2d
+
+    pieces = _unseen_pieces(seen, bounds)
+    beyond = np.zeros((len(a), len(pieces)), bool)
+    for p, (x0, y0, x1, y1) in enumerate(pieces):
+        for corner in ((x0, y0), (x1, y0), (x1, y1), (x0, y1)):
+            beyond[:, p] |= orient2d(a, b, np.array(corner, dtype=np.float64)) < 0
+    hull = np.ones(len(a), bool)
+    for k in np.flatnonzero(beyond.any(axis=1)):
+        cut = _half_plane_boxes(np.array([a[k], b[k]]), [(0, 1)], bounds)
+        for p in np.flatnonzero(beyond[k]):
+            box = _clip(pieces[p], cut[0]) if cut else pieces[p]
+            if box[0] > box[2] or box[1] > box[3]:
+                continue
+            xy = read_window(box)[0]
+            if len(xy) and (orient2d(a[k], b[k], xy) < 0).any():
+                hull[k] = False
+                break
+    return hull
+
+
+def _write_tile_dem(surface, plan, tile, grid, crs_json):
+    """The tile's cells as a GeoTIFF in ``plan.folder``: those of the blocks of
+    the grid its triangles reach, laid out on the grid's blocks (512 x 512,
+    DEFLATE, floating-point predictor, nodata NaN); blocks without a cell of the
+    tile are not stored.  Returns what the VRT needs, or None: no cell."""
+    import rasterio
+    from rasterio.windows import Window
+
+    from .io.write import _geotiff_profile, _raster_dtype
+
+    xy, z, tri, half = surface
+    grid_args = (plan.x0, plan.y0, plan.cell, plan.rows, plan.cols, _DEM_BLOCK)
+    start, items = _raster_kernels.triangle_blocks(xy, tri, *grid_args)
+    across = -(-plan.cols // _DEM_BLOCK)
+    blocks = np.flatnonzero(np.diff(start))
+    if len(blocks) == 0:
+        return None
+    rows, cols = blocks // across * _DEM_BLOCK, blocks % across * _DEM_BLOCK
+    r0, c0 = int(rows.min()), int(cols.min())
+    r1 = min(int(rows.max()) + _DEM_BLOCK, plan.rows)
+    c1 = min(int(cols.max()) + _DEM_BLOCK, plan.cols)
+    i, j = grid.tile_ij(tile)
+    name = f"dem-{i:05d}-{j:05d}.tif"
+    path = os.path.join(plan.folder, name)
+    dtype = _raster_dtype("float32", float(np.abs(z).max(initial=0.0)), path)
+    crs = None
+    if crs_json is not None:
+        import pyproj
+
+        crs = pyproj.CRS.from_json(crs_json)
+    corner = _DemPlan(plan.x0 + c0 * plan.cell, plan.y0 - r0 * plan.cell, plan.cell,
+                      r1 - r0, c1 - c0, plan.folder)
+    profile = _geotiff_profile(_CornerOf(corner), (r1 - r0, c1 - c0), dtype, crs)
+    profile.update(SPARSE_OK=True, NUM_THREADS=1)
+    tmp = f"{path}.{uuid.uuid4().hex}.tmp"
+    dst = None
+    try:
+        with rasterio.Env(GDAL_CACHEMAX=32):
+            for br, bc in zip(rows.tolist(), cols.tolist()):
+                window = (br, min(br + _DEM_BLOCK, plan.rows), bc, min(bc + _DEM_BLOCK, plan.cols))
+                values = _raster_kernels.rasterize_window(xy, z, tri, half, start, items,
+                                                          *grid_args, *window)
+                if np.isnan(values).all():
+                    continue
+                if dst is None:
+                    dst = rasterio.open(tmp, "w", **profile)
+                dst.write(values.astype(dtype), 1, window=Window(
+                    bc - c0, br - r0, window[3] - window[2], window[1] - window[0]))
+            if dst is None:
+                return None
+            dst.close()
+        os.replace(tmp, path)
+    finally:
+        if dst is not None and not dst.closed:
+            dst.close()
+        if os.path.exists(tmp):
+            os.remove(tmp)
+    return {"file": name, "row": r0, "col": c0, "rows": r1 - r0, "cols": c1 - c0,
+            "dtype": dtype.name}
+
+
+class _CornerOf:
+    """A plan's corner and cell size under the names the GeoTIFF profile reads."""
+
+    def __init__(self, plan):
+        self.x0, self.y0, self.cell_size = plan.x0, plan.y0, plan.cell
+
+
+def _owned_bounds(result, grid, tile):
+    """(xmin, ymin, xmax, ymax) of the tile's own points (None: it has none)."""
+    if result.local is None:
+        return None
+    points = result.local[0].points
+    mine = points[grid.inside_owned(tile, points)]
+    if len(mine) == 0:
+        return None
+    return (*(float(v) for v in mine.min(axis=0)), *(float(v) for v in mine.max(axis=0)))
+
+
+def _points_extent(stats):
+    """The bounds of all points: the union of the tiles' own points' bounds."""
+    boxes = [s["bounds"] for s in stats if s["bounds"] is not None]
+    if not boxes:
+        raise DegenerateInputError("no TIN: fewer than 3 distinct points, or all collinear")
+    return functools.reduce(_union, boxes)
+
+
+def _dem_output(raster, cell_size, overwrite):
+    """``(vrt, folder)``: the VRT to write and the folder of its tiles next to it."""
+    if raster is None:
+        if cell_size is not None:
+            raise InputError("cell_size: only with raster (the VRT of the DEM)")
+        return None
+    raster = os.fspath(raster)
+    if not raster.lower().endswith(".vrt"):
+        raise InputError(f"{raster}: the tiled DEM is a VRT mosaic of GeoTIFF tiles (.vrt)")
+    if cell_size is None:
+        raise InputError(f"{raster}: a DEM needs cell_size (--cell-size)")
+    folder = raster[:-4] + "_tiles"
+    _check_output(raster, overwrite)
+    _check_output(folder, overwrite)
+    return raster, folder
+
+
+def _write_vrt(path, plan, exact, stats, folder_name, crs):
+    """The VRT mosaic of the tile GeoTIFFs on the ``exact`` grid, written next to
+    ``path`` under a temporary name (returned).  The tiles' cells do not
+    overlap, but their files' extents may: each source's NaN cells are left
+    transparent (``NODATA``), so the order of the sources does not matter."""
+    from xml.sax.saxutils import escape, quoteattr
+
+    from .io.write import _crs_text
+
+    dr, dc = plan.offset_of(exact)
+    tiles = [s["dem"] for s in stats if s["dem"] is not None]
+    wide = any(t["dtype"] == "float64" for t in tiles)
+    lines = [f'<VRTDataset rasterXSize="{exact.cols}" rasterYSize="{exact.rows}">']
+    if crs is not None:
+        lines.append(f'  <SRS dataAxisToSRSAxisMapping="1,2">{escape(_crs_text(crs))}</SRS>')
+    lines.append(f"  <GeoTransform>{exact.x0!r}, {exact.cell!r}, 0.0, {exact.y0!r}, 0.0, "
+                 f"{-exact.cell!r}</GeoTransform>")
+    lines.append(f'  <VRTRasterBand dataType="{"Float64" if wide else "Float32"}" band="1">')
+    lines.append("    <NoDataValue>nan</NoDataValue>")
+    for t in tiles:
+        # The tile's window on the exact grid, cut to it.
+        row, col = t["row"] - dr, t["col"] - dc
+        top, left = max(-row, 0), max(-col, 0)
+        height = min(t["rows"], exact.rows - row) - top
+        width = min(t["cols"], exact.cols - col) - left
+        if height <= 0 or width <= 0:
+            continue
+        source = quoteattr(f"{folder_name}/{t['file']}")[1:-1]
+        lines += ["    <ComplexSource>",
+                  f'      <SourceFilename relativeToVRT="1">{source}</SourceFilename>',
+                  "      <SourceBand>1</SourceBand>",
+                  f'      <SourceProperties RasterXSize="{t["cols"]}" RasterYSize="{t["rows"]}" '
+                  f'DataType="{t["dtype"].capitalize()}" BlockXSize="{_DEM_BLOCK}" '
+                  f'BlockYSize="{_DEM_BLOCK}"/>',
+                  f'      <SrcRect xOff="{left}" yOff="{top}" xSize="{width}" ySize="{height}"/>',
+                  f'      <DstRect xOff="{col + left}" yOff="{row + top}" xSize="{width}" '
+                  f'ySize="{height}"/>',
+                  "      <NODATA>nan</NODATA>",
+                  "    </ComplexSource>"]
+    lines += ["  </VRTRasterBand>", "</VRTDataset>", ""]
+    head, tail = os.path.split(os.path.abspath(path))
+    tmp = os.path.join(head, f".{tail}.{uuid.uuid4().hex[:12]}.partial")
+    with open(tmp, "w", encoding="utf-8") as f:
+        f.write("\n".join(lines))
+    return tmp
+
+
+def _remove_dem_strays(folder, stats):
+    """Remove the half-written GeoTIFF of a tile whose worker was killed."""
+    keep = {s["dem"]["file"] for s in stats if s["dem"] is not None}
+    for name in os.listdir(folder):
+        if name not in keep:
+            os.remove(os.path.join(folder, name))
+
+
 # --- the Dask job ------------------------------------------------------------
 
 @dataclass
@@ -677,7 +947,8 @@ class TiledTin:
 
     ``path`` is the GeoParquet dataset (a folder of ``part-*.parquet`` and
     ``_metadata``); ``tiles`` one dict per tile (triangles, retries,
-    windows, points read, seconds, worker peak memory).
+    windows, points read, seconds, worker peak memory, its DEM file);
+    ``raster`` the DEM's VRT, if one was asked for.
     """
 
     path: str
@@ -687,6 +958,7 @@ class TiledTin:
     seconds: float
     crs: object = None
     dashboard: str | None = None
+    raster: str | None = None
 
     @property
     def peak_memory(self):
@@ -696,7 +968,7 @@ class TiledTin:
 
 def build_tin(points, *, tile_size, output, client=None, workers=None, halo=None,
               merge_z="mean", classes=None, returns=None, overwrite=False, progress=None,
-              processes=True, on_dashboard=None):
+              processes=True, on_dashboard=None, raster=None, cell_size=None):
     """Build a TIN tile by tile on Dask; its triangles equal the single run's.
 
     Parameters
@@ -738,6 +1010,18 @@ def build_tin(points, *, tile_size, output, client=None, workers=None, halo=None
     on_dashboard : callable(str), optional
         Called with the Dask dashboard's address when the job starts, if
         one is served.
+    raster : str or os.PathLike, optional
+        Also write the DEM: a VRT mosaic (``dem.vrt``) of one GeoTIFF per
+        tile in the folder next to it (``dem_tiles/dem-I-J.tif``), on the grid
+        and with the cells of the single run's
+        :meth:`geotri.tin.Tin.to_raster` (``cell_size``) written as GeoTIFF:
+        float32, NaN outside the TIN.  Each tile writes the cells whose centres
+        its own triangles hold, in 512 x 512 DEFLATE tiles (floating-point
+        predictor) laid on the grid's blocks; the files of neighbouring tiles
+        may overlap in extent, never in cells, and have no overviews.  Both
+        are written under temporary names and renamed when complete.
+    cell_size : float, optional
+        The DEM's cell size, in CRS units (with ``raster``).
 
     Returns
     -------
@@ -761,10 +1045,17 @@ def build_tin(points, *, tile_size, output, client=None, workers=None, halo=None
     >>> job.triangles == len(single) == len(read_triangles("out/tin_parts"))
     True
     >>> _ = read_triangulation("out/tin_parts").validate()
+    >>> job = build_tin(pts, tile_size=0.25, output="out/tin_parts", workers=1,
+    ...                 processes=False, raster="out/dem.vrt", cell_size=0.01, overwrite=True)
+    >>> import rasterio
+    >>> with rasterio.open("out/dem.vrt") as dem:
+    ...     bool((dem.read(1) == single.to_raster(0.01).values.astype("float32")).all())
+    True
     """
     started = time.perf_counter()
     output = os.fspath(output)
     _check_output(output, overwrite)
+    dem = _dem_output(raster, cell_size, overwrite)
     source, crs, bounds, count = _source(points, classes, returns)
     grid = TileGrid.covering(bounds, tile_size)
     if halo is None:
@@ -781,15 +1072,32 @@ def build_tin(points, *, tile_size, output, client=None, workers=None, halo=None
         if dashboard and on_dashboard is not None:
             on_dashboard(dashboard)
         os.makedirs(staging)
+        dem_staging = vrt = None
         try:
+            plan = None
+            if dem is not None:
+                dem_staging = _staging_name(dem[1])
+                os.makedirs(dem_staging)
+                plan = _DemPlan.over(grid.bounds, cell_size, dem_staging)
             stats = _run_tiles(client, source, grid, tiles, float(halo), merge_z, staging,
-                               crs, progress)
+                               crs, progress, plan)
             _write_metadata(staging, stats)
             _remove_strays(staging, stats)
+            if plan is not None:
+                stats, plan, vrt = _settle_dem(client, source, grid, tiles, float(halo),
+                                               merge_z, staging, crs, progress, plan, stats,
+                                               dem)
         except BaseException:
             shutil.rmtree(staging, ignore_errors=True)
+            if dem_staging is not None:
+                shutil.rmtree(dem_staging, ignore_errors=True)
+            if vrt is not None and os.path.exists(vrt):
+                os.remove(vrt)
             raise
         _commit(staging, output, overwrite)
+        if dem is not None:
+            _commit(dem_staging, dem[1], overwrite)
+            os.replace(vrt, dem[0])
     finally:
         if own_cluster:
             cluster = client.cluster
@@ -797,7 +1105,31 @@ def build_tin(points, *, tile_size, output, client=None, workers=None, halo=None
             cluster.close()
     return TiledTin(output, sum(s["triangles"] for s in stats), stats,
                     sum(s["retries"] for s in stats), time.perf_counter() - started, crs,
-                    dashboard)
+                    dashboard, None if dem is None else dem[0])
+
+
+def _settle_dem(client, source, grid, tiles, halo, merge_z, staging, crs, progress, plan,
+                stats, dem):
+    """The DEM's VRT on the single run's grid, made from the tiles' GeoTIFFs;
+    returns ``(stats, plan, temporary VRT)``.
+
+    The tiles rasterised on a grid over ``B`` (for files, the headers'
+    bounds); the single run's grid lies over the points themselves, known
+    only now.  Its cells are a part of the first grid's (both on multiples of
+    the cell size), and where the centres come out the same bits, the tiles'
+    cells are the single run's; where not, the tiles run again on it.
+    """
+    exact = _DemPlan.over(_points_extent(stats), plan.cell, plan.folder)
+    if not plan.same_centres(exact):
+        for name in os.listdir(plan.folder):
+            os.remove(os.path.join(plan.folder, name))
+        plan = exact
+        stats = _run_tiles(client, source, grid, tiles, halo, merge_z, staging, crs, progress,
+                           plan)
+        _remove_strays(staging, stats)
+    _remove_dem_strays(plan.folder, stats)
+    vrt = _write_vrt(dem[0], plan, exact, stats, os.path.basename(dem[1]), crs)
+    return stats, plan, vrt
 
 
 def _source(points, classes, returns):
@@ -861,14 +1193,14 @@ def _dashboard(client):
         return None
 
 
-def _run_tiles(client, source, grid, tiles, halo, merge_z, staging, crs, progress):
+def _run_tiles(client, source, grid, tiles, halo, merge_z, staging, crs, progress, dem=None):
     from dask.distributed import as_completed
 
     if source[0] == "array":
         data = client.scatter(source[1], broadcast=True)
         source = ("array", data)
     crs_json = None if crs is None else crs.to_json()
-    futures = [client.submit(_tile_job, source, grid, t, halo, merge_z, staging, crs_json,
+    futures = [client.submit(_tile_job, source, grid, t, halo, merge_z, staging, crs_json, dem,
                              key=f"geotri-tile-{uuid.uuid4().hex}-{t}", pure=False)
                for t in tiles]
     stats = []
@@ -883,8 +1215,9 @@ def _run_tiles(client, source, grid, tiles, halo, merge_z, staging, crs, progres
     return sorted(stats, key=lambda s: s["tile"])
 
 
-def _tile_job(source, grid, tile, halo, merge_z, staging, crs_json):
-    """One Dask task: the tile's final triangles, written as its part file."""
+def _tile_job(source, grid, tile, halo, merge_z, staging, crs_json, dem=None):
+    """One Dask task: the tile's final triangles, written as its part file
+    (and, given a :class:`_DemPlan`, their cells as its GeoTIFF)."""
     started = time.perf_counter()
     if source[0] == "array":
         reader = array_reader(source[1])
@@ -899,7 +1232,13 @@ def _tile_job(source, grid, tile, halo, merge_z, staging, crs_json):
         i, j = grid.tile_ij(tile)
         path = os.path.join(staging, f"part-{i:05d}-{j:05d}.parquet")
         _write_part(path, result, crs_json)
+    cells = None
+    if dem is not None and len(result.triangles):
+        cells = _write_tile_dem(_tile_surface(result, reader, grid), dem, tile, grid, crs_json)
+    bounds = _owned_bounds(result, grid, tile)
+    result.local = None
     return {"tile": tile, "triangles": len(result.triangles), "retries": result.retries,
+            "dem": cells, "bounds": bounds,
             "windows": result.windows, "points_read": result.points_read, "path": path,
             "seconds": time.perf_counter() - started, "peak_memory": _peak_memory()}
 
