@@ -352,6 +352,8 @@ examples:
       --contours contours.gpkg --interval 5 --png tin.png --overwrite
   geotri tin sample_data/autzen/autzen_trim.laz --classes 2 -o tin.gpkg \\
       --raster dem.tif --cell-size 3
+  geotri tin 'tiles/*.laz' --classes 2 --workers 2 --tile-size 1000 -o tin_parts/ \\
+      --raster dem.vrt --cell-size 1
 """
 
 
@@ -400,7 +402,8 @@ def _add_tin(subparsers):
                         help="also write the edges layer (every edge once, with its "
                              "breakline flag; about 3 per vertex, so the largest layer)")
     parser.add_argument("--mesh", metavar="MESH", help="also write a .2dm mesh")
-    parser.add_argument("--raster", metavar="TIF", help="also write a GeoTIFF (needs --cell-size)")
+    parser.add_argument("--raster", metavar="TIF", help="also write a GeoTIFF (needs --cell-size; with "
+                        "--tile-size: a .vrt of GeoTIFF tiles)")
     parser.add_argument("--cell-size", type=_positive, metavar="C", help="raster cell size")
     _add_cog_option(parser)
     parser.add_argument("--contours", metavar="FILE", help="also write contours (needs --interval)")
@@ -578,7 +581,9 @@ def _add_tiled_options(parser):
                         help="build the TIN tile by tile on Dask (tiles of T x T CRS units; "
                              "1000 with --workers alone): POINTS may be a pattern of files "
                              "('tiles/*.laz'), OUTPUT is a GeoParquet dataset folder with one "
-                             "file per tile; the triangles are those of a single run")
+                             "file per tile; the triangles are those of a single run; --raster "
+                             "is then a VRT (dem.vrt) of one GeoTIFF per tile (in dem_tiles/), "
+                             "the single run's DEM cell for cell")
     parser.add_argument("--workers", type=_count, metavar="N",
                         help="Dask workers of the local cluster (default: one per core)")
 
@@ -586,7 +591,7 @@ def _add_tiled_options(parser):
 # Options of the single run that the tiled TIN does not take yet.
 _NOT_TILED = ("breaklines", "soft_breaklines", "boundary", "holes", "layer", "z_field", "crs",
               "working_crs", "output_crs", "max_edge", "min_angle", "max_area", "max_steiner",
-              "mesh", "raster", "contours", "png", "edges", "cog")
+              "mesh", "contours", "png", "edges", "cog")
 
 
 def _run_tiled_tin(args):
@@ -601,6 +606,8 @@ def _run_tiled_tin(args):
                              "--tile-size/--workers yet")
     if args.tolerance:
         raise InputError("--tolerance is not available with --tile-size/--workers yet")
+    if args.raster and args.cell_size is None:
+        raise InputError("--raster needs --cell-size")
     paths = sorted(glob.glob(args.input)) or [args.input]
     bar = _bar(args)
     job = tiled.build_tin(paths, tile_size=args.tile_size or 1000.0,
@@ -608,10 +615,12 @@ def _run_tiled_tin(args):
                           workers=args.workers, merge_z=args.merge_z, overwrite=args.overwrite,
                           progress=bar, on_dashboard=None if args.quiet else
                           (lambda link: _say(f"note: Dask dashboard at {link}")),
+                          raster=args.raster, cell_size=args.cell_size if args.raster else None,
                           **_cloud_filter(args))
+    written = job.path + (f", {job.raster}" if job.raster else "")
     print(f"geotri tin: {job.triangles:,} triangles from {len(paths)} file(s) in "
           f"{len(job.tiles)} tiles ({job.retries} grown windows) in {_crs_label(job.crs)} -> "
-          f"{job.path} ({time.perf_counter() - started:.1f} s)")
+          f"{written} ({time.perf_counter() - started:.1f} s)")
     return EXIT_OK
 
 
