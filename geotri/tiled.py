@@ -730,11 +730,12 @@ _raster_kernels = deferred("tin")
 _DEM_BLOCK = 512
 
 
-def _tile_surface(result, read_window, grid):
-    """``(xy, z, tri, half)`` of the tile's owned triangles for the raster
-    kernels: their vertices, the triangles (flat, counter-clockwise) and per
-    half-edge -1 where it lies on the global hull, else 0 (its twin may be in
-    another tile: the kernels only ask whether it has one)."""
+def _tile_surface(result, read_window, grid, tile):
+    """``(xy, z, tri, half, own)`` of the tile's owned triangles for the raster
+    kernels: their vertices and the tile's own ones, the triangles (flat,
+    counter-clockwise), per half-edge -1 where it lies on the global hull,
+    else 0 (its twin may be in another tile: the kernels only ask whether it
+    has one), and whether each vertex is the tile's own (in its rectangle)."""
     local, owned, seen, everything = result.local
     tris = local.triangles[owned]
     hull = np.asarray(local.halfedges).reshape(-1, 3)[owned] < 0
@@ -743,11 +744,13 @@ def _tile_surface(result, read_window, grid):
         start, end = tris[rows, k], tris[rows, (k + 1) % 3]
         hull[rows, k] = _on_global_hull(local.points[start], local.points[end], read_window,
                                         seen, grid.bounds)
-    used, tri = np.unique(tris, return_inverse=True)
+    mine = grid.inside_owned(tile, local.points)
+    used, tri = np.unique(np.concatenate([tris.reshape(-1), np.flatnonzero(mine)]),
+                          return_inverse=True)
     return (np.ascontiguousarray(local.points[used], dtype=np.float64),
             np.ascontiguousarray(local.z[used], dtype=np.float64),
-            np.ascontiguousarray(tri.reshape(-1), dtype=np.int64),
-            np.where(hull.reshape(-1), -1, 0).astype(np.int64))
+            np.ascontiguousarray(tri[:tris.size], dtype=np.int64),
+            np.where(hull.reshape(-1), -1, 0).astype(np.int64), mine[used])
 
 
 def _on_global_hull(a, b, read_window, seen, bounds):
@@ -782,19 +785,27 @@ def _on_global_hull(a, b, read_window, seen, bounds):
 
 def _write_tile_dem(surface, plan, tile, grid, crs_json):
     """The tile's cells as a GeoTIFF in ``plan.folder``: those of the blocks of
-    the grid its triangles reach, laid out on the grid's blocks (512 x 512,
-    DEFLATE, floating-point predictor, nodata NaN); blocks without a cell of the
-    tile are not stored.  Returns what the VRT needs, or None: no cell."""
+    the grid its cells fall in, laid out on the grid's blocks (512 x 512,
+    DEFLATE, floating-point predictor, nodata NaN); blocks without a cell of
+    the tile are not stored.  Returns what the VRT needs, or None: no cell.
+
+    A tile's cells are those whose centres its triangles own, except at a
+    vertex: there the cell is the vertex's z whichever triangle gives it, and
+    more than one may (on the hull's east side two do), so the cell is the
+    tile's whose rectangle holds the vertex.
+    """
     import rasterio
     from rasterio.windows import Window
 
     from .io.write import _geotiff_profile, _raster_dtype
 
-    xy, z, tri, half = surface
+    xy, z, tri, half, own = surface
     grid_args = (plan.x0, plan.y0, plan.cell, plan.rows, plan.cols, _DEM_BLOCK)
     start, items = _raster_kernels.triangle_blocks(xy, tri, *grid_args)
     across = -(-plan.cols // _DEM_BLOCK)
-    blocks = np.flatnonzero(np.diff(start))
+    at, at_row, at_col = _cells_at_vertices(xy, plan)
+    blocks = np.union1d(np.flatnonzero(np.diff(start)),
+                        (at_row // _DEM_BLOCK * across + at_col // _DEM_BLOCK)[own[at]])
     if len(blocks) == 0:
         return None
     rows, cols = blocks // across * _DEM_BLOCK, blocks % across * _DEM_BLOCK
@@ -822,6 +833,10 @@ def _write_tile_dem(surface, plan, tile, grid, crs_json):
                 window = (br, min(br + _DEM_BLOCK, plan.rows), bc, min(bc + _DEM_BLOCK, plan.cols))
                 values = _raster_kernels.rasterize_window(xy, z, tri, half, start, items,
                                                           *grid_args, *window)
+                inside = (at_row >= window[0]) & (at_row < window[1]) & \
+                    (at_col >= window[2]) & (at_col < window[3])
+                values[at_row[inside] - br, at_col[inside] - bc] = \
+                    np.where(own[at[inside]], z[at[inside]], np.nan)
                 if np.isnan(values).all():
                     continue
                 if dst is None:
@@ -839,6 +854,23 @@ def _write_tile_dem(surface, plan, tile, grid, crs_json):
             os.remove(tmp)
     return {"file": name, "row": r0, "col": c0, "rows": r1 - r0, "cols": c1 - c0,
             "dtype": dtype.name}
+
+
+def _cells_at_vertices(xy, plan):
+    """``(vertex, row, col)`` of the cells whose centre is exactly a vertex
+    (centres computed as the kernels compute them)."""
+    found = []
+    guess_col = np.floor((xy[:, 0] - plan.x0) / plan.cell)
+    guess_row = np.floor((plan.y0 - xy[:, 1]) / plan.cell)
+    for dr in (-1, 0, 1):
+        for dc in (-1, 0, 1):
+            col, row = guess_col + dc, guess_row + dr
+            hit = (col >= 0) & (col < plan.cols) & (row >= 0) & (row < plan.rows) & \
+                (plan.x0 + (col + 0.5) * plan.cell == xy[:, 0]) & \
+                (plan.y0 - (row + 0.5) * plan.cell == xy[:, 1])
+            found.append(np.column_stack([np.flatnonzero(hit), row[hit], col[hit]]))
+    at = np.concatenate(found).astype(np.int64)
+    return at[:, 0], at[:, 1], at[:, 2]
 
 
 class _CornerOf:
@@ -1233,8 +1265,9 @@ def _tile_job(source, grid, tile, halo, merge_z, staging, crs_json, dem=None):
         path = os.path.join(staging, f"part-{i:05d}-{j:05d}.parquet")
         _write_part(path, result, crs_json)
     cells = None
-    if dem is not None and len(result.triangles):
-        cells = _write_tile_dem(_tile_surface(result, reader, grid), dem, tile, grid, crs_json)
+    if dem is not None and result.local is not None:
+        cells = _write_tile_dem(_tile_surface(result, reader, grid, tile), dem, tile, grid,
+                                crs_json)
     bounds = _owned_bounds(result, grid, tile)
     result.local = None
     return {"tile": tile, "triangles": len(result.triangles), "retries": result.retries,

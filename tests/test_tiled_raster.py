@@ -184,7 +184,7 @@ def test_a_tiles_hull_edges_are_those_of_the_global_hull(name):
         if not len(part.triangles):
             continue
         local, owned, _, _ = part.local
-        _, _, _, half = tiled._tile_surface(part, reader, grid)
+        half = tiled._tile_surface(part, reader, grid, t)[3]
         flags = half.reshape(-1, 3) < 0
         local_flags = np.asarray(local.halfedges).reshape(-1, 3)[owned] < 0
         for k in range(3):
