@@ -46,6 +46,10 @@ with each other and with the single run because the kernels break such
 ties by one rule that depends on the coordinates alone, not on the input
 order or subset (:func:`geotri.predicates.incircle_sos`).
 
+The DEM (``raster=``): each tile rasterises the triangles it owns on one
+global grid, the single run's, into a GeoTIFF; a VRT mosaics them.  Every
+cell comes from exactly one tile (see "the DEM" below).
+
 Dask stays at the edge: :func:`tile_triangles` is a plain function on arrays
 that tests call without a cluster; :func:`build_tin` maps it over the tiles.
 ``import geotri`` does not import dask.
@@ -1081,7 +1085,8 @@ def build_tin(points, *, tile_size, output, client=None, workers=None, halo=None
     ...                 processes=False, raster="out/dem.vrt", cell_size=0.01, overwrite=True)
     >>> import rasterio
     >>> with rasterio.open("out/dem.vrt") as dem:
-    ...     bool((dem.read(1) == single.to_raster(0.01).values.astype("float32")).all())
+    ...     np.array_equal(dem.read(1), single.to_raster(0.01).values.astype("float32"),
+    ...                    equal_nan=True)
     True
     """
     started = time.perf_counter()
