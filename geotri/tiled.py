@@ -749,11 +749,12 @@ def _tile_surface(result, read_window, grid, tile):
         hull[rows, k] = _on_global_hull(local.points[start], local.points[end], read_window,
                                         seen, grid.bounds)
     mine = grid.inside_owned(tile, local.points)
-    used, tri = np.unique(np.concatenate([tris.reshape(-1), np.flatnonzero(mine)]),
-                          return_inverse=True)
+    used = mine.copy()
+    used[tris] = True
+    renumbered = np.cumsum(used) - 1               # a vertex's row among the used ones
     return (np.ascontiguousarray(local.points[used], dtype=np.float64),
             np.ascontiguousarray(local.z[used], dtype=np.float64),
-            np.ascontiguousarray(tri[:tris.size], dtype=np.int64),
+            np.ascontiguousarray(renumbered[tris].reshape(-1), dtype=np.int64),
             np.where(hull.reshape(-1), -1, 0).astype(np.int64), mine[used])
 
 
@@ -925,7 +926,7 @@ def _write_vrt(path, plan, exact, stats, folder_name, crs):
     ``path`` under a temporary name (returned).  The tiles' cells do not
     overlap, but their files' extents may: each source's NaN cells are left
     transparent (``NODATA``), so the order of the sources does not matter."""
-    from xml.sax.saxutils import escape, quoteattr
+    from xml.sax.saxutils import escape
 
     from .io.write import _crs_text
 
@@ -947,7 +948,7 @@ def _write_vrt(path, plan, exact, stats, folder_name, crs):
         width = min(t["cols"], exact.cols - col) - left
         if height <= 0 or width <= 0:
             continue
-        source = quoteattr(f"{folder_name}/{t['file']}")[1:-1]
+        source = escape(f"{folder_name}/{t['file']}")
         lines += ["    <ComplexSource>",
                   f'      <SourceFilename relativeToVRT="1">{source}</SourceFilename>',
                   "      <SourceBand>1</SourceBand>",
