@@ -686,7 +686,9 @@ def _same_crs(seen, text, path):
 # computed from the triangle's corners alone.  So the tile owning that
 # triangle can compute the cell exactly as the single run does, and only
 # that tile writes it: every cell comes once, whichever tile's rectangle
-# holds its centre.  What a tile needs beyond its triangles is which of
+# holds its centre.  The exception is a centre exactly at a vertex, which
+# two triangles may own (with the same z, the vertex's): the tile holding
+# the vertex writes it.  What a tile needs beyond its triangles is which of
 # their edges lie on the global hull; the global grid must be the single
 # run's, the centres computed from the same west and north edges.
 
