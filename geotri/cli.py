@@ -353,7 +353,7 @@ examples:
   geotri tin sample_data/autzen/autzen_trim.laz --classes 2 -o tin.gpkg \\
       --raster dem.tif --cell-size 3
   geotri tin 'tiles/*.laz' --classes 2 --workers 2 --tile-size 1000 -o tin_parts/ \\
-      --raster dem.vrt --cell-size 1
+      --raster dem.vrt --cell-size 1 --contours contours.gpkg --interval 1
 """
 
 
@@ -583,7 +583,8 @@ def _add_tiled_options(parser):
                              "('tiles/*.laz'), OUTPUT is a GeoParquet dataset folder with one "
                              "file per tile; the triangles are those of a single run; --raster "
                              "is then a VRT (dem.vrt) of one GeoTIFF per tile (in dem_tiles/), "
-                             "the single run's DEM cell for cell")
+                             "the single run's DEM cell for cell; --contours are joined across "
+                             "the tiles into the single run's lines")
     parser.add_argument("--workers", type=_count, metavar="N",
                         help="Dask workers of the local cluster (default: one per core)")
 
@@ -591,7 +592,7 @@ def _add_tiled_options(parser):
 # Options of the single run that the tiled TIN does not take yet.
 _NOT_TILED = ("breaklines", "soft_breaklines", "boundary", "holes", "layer", "z_field", "crs",
               "working_crs", "output_crs", "max_edge", "min_angle", "max_area", "max_steiner",
-              "mesh", "contours", "png", "edges", "cog")
+              "mesh", "png", "edges", "cog")
 
 
 def _run_tiled_tin(args):
@@ -608,6 +609,8 @@ def _run_tiled_tin(args):
         raise InputError("--tolerance is not available with --tile-size/--workers yet")
     if args.raster and args.cell_size is None:
         raise InputError("--raster needs --cell-size")
+    if args.contours and args.interval is None:
+        raise InputError("--contours needs --interval")
     paths = sorted(glob.glob(args.input)) or [args.input]
     bar = _bar(args)
     job = tiled.build_tin(paths, tile_size=args.tile_size or 1000.0,
@@ -616,8 +619,10 @@ def _run_tiled_tin(args):
                           progress=bar, on_dashboard=None if args.quiet else
                           (lambda link: _say(f"note: Dask dashboard at {link}")),
                           raster=args.raster, cell_size=args.cell_size if args.raster else None,
+                          contours=args.contours,
+                          interval=args.interval if args.contours else None,
                           **_cloud_filter(args))
-    written = job.path + (f", {job.raster}" if job.raster else "")
+    written = ", ".join(p for p in (job.path, job.raster, job.contours) if p)
     print(f"geotri tin: {job.triangles:,} triangles from {len(paths)} file(s) in "
           f"{len(job.tiles)} tiles ({job.retries} grown windows) in {_crs_label(job.crs)} -> "
           f"{written} ({time.perf_counter() - started:.1f} s)")

@@ -923,6 +923,22 @@ def _dem_output(raster, cell_size, overwrite):
     return raster, folder
 
 
+def _contour_output(contours, interval, overwrite):
+    """``(path, interval)`` of the contours to write, checked; None: none."""
+    if contours is None:
+        if interval is not None:
+            raise InputError("interval: only with contours")
+        return None
+    contours = os.fspath(contours)
+    if interval is None:
+        raise InputError(f"{contours}: contours need an interval (--interval)")
+    interval = float(interval)
+    if not (math.isfinite(interval) and interval > 0):
+        raise InputError(f"contours: interval must be > 0, got {interval!r}")
+    _check_output(contours, overwrite)
+    return contours, interval
+
+
 def _write_vrt(path, plan, exact, stats, folder_name, crs):
     """The VRT mosaic of the tile GeoTIFFs on the ``exact`` grid, written next to
     ``path`` under a temporary name (returned).  The tiles' cells do not
@@ -978,6 +994,92 @@ def _remove_dem_strays(folder, stats):
             os.remove(os.path.join(folder, name))
 
 
+# --- contours: each tile's pieces, joined across the seams -------------------
+#
+# A tile traces the levels through the triangles it owns (the single run's
+# kernel, with the twins of its own triangles only).  A piece that leaves
+# through an edge whose other triangle belongs to another tile continues
+# there, in the piece that enters through that edge: the pieces are joined
+# by the edge's two source ids.  The crossing point of an edge is computed
+# from its lexicographically lower vertex, so both pieces have it to the bit.
+
+
+def _tile_contours(surface, ids, interval, base):
+    """The tile's contour pieces: ``(level, entry, exit, coordinates)``, with
+    ``entry``/``exit`` the source ids of the edge where the piece enters and
+    leaves the tile's triangles (None: on the global hull; ``"ring"``: a ring
+    within the tile)."""
+    from .tin import interval_levels
+
+    xy, z, tri, hull, _ = surface
+    if len(tri) == 0:
+        return []
+    twins = _twins(tri)
+    flat_ids = ids.reshape(-1)
+    zs = z[tri]
+    x, y = np.ascontiguousarray(xy[:, 0]), np.ascontiguousarray(xy[:, 1])
+    pieces = []
+    for level in interval_levels(float(zs.min()), float(zs.max()), interval, base,
+                                 max_levels=2**62):
+        px, py, start, edges = _raster_kernels.contour_level(x, y, z, tri, twins, float(level))
+        for k in range(len(start) - 1):
+            coords = np.column_stack([px[start[k]:start[k + 1]], py[start[k]:start[k + 1]]])
+            first, last = edges[k]
+            if twins[first] >= 0:
+                pieces.append((float(level), "ring", "ring", coords))
+                continue
+            pieces.append((float(level), _edge_key(first, flat_ids, hull),
+                           _edge_key(last, flat_ids, hull), coords))
+    return pieces
+
+
+def _edge_key(e, flat_ids, hull):
+    """The source ids of half-edge ``e``'s ends (sorted), or None on the global hull."""
+    if hull[e] < 0:
+        return None
+    a, b = int(flat_ids[e]), int(flat_ids[e - e % 3 + (e % 3 + 1) % 3])
+    return (min(a, b), max(a, b))
+
+
+def _joined_contours(pieces):
+    """The tiles' pieces joined into the single run's lines (as
+    :meth:`geotri.tin.Tin.contours` makes them: maximal, rings closed)."""
+    import shapely
+
+    from .tin import Contours, _drop_repeats
+
+    lines, levels = [], []
+    entering = {}
+    for k, (level, entry, _, _) in enumerate(pieces):
+        if entry not in (None, "ring"):
+            entering[(level, entry)] = k
+    used = np.zeros(len(pieces), bool)
+
+    def follow(k):
+        parts, level = [], pieces[k][0]
+        while k is not None and not used[k]:
+            used[k] = True
+            parts.append(pieces[k][3])
+            leaving = pieces[k][2]
+            k = None if leaving in (None, "ring") else entering[(level, leaving)]
+        return np.concatenate(parts)
+
+    # Open lines from the hull first, then the rings (within a tile or across).
+    order = [k for k, p in enumerate(pieces) if p[1] is None] + \
+        [k for k, p in enumerate(pieces) if p[1] is not None]
+    for k in order:
+        if used[k]:
+            continue
+        level = pieces[k][0]
+        coords = _drop_repeats(follow(k))
+        if len(coords) >= 2:
+            lines.append(np.column_stack([coords, np.full(len(coords), level)]))
+            levels.append(level)
+    geoms = np.empty(len(lines), dtype=object)
+    geoms[:] = [shapely.LineString(c) for c in lines]
+    return Contours(geoms, np.array(levels, dtype=np.float64))
+
+
 # --- the Dask job ------------------------------------------------------------
 
 @dataclass
@@ -987,7 +1089,7 @@ class TiledTin:
     ``path`` is the GeoParquet dataset (a folder of ``part-*.parquet`` and
     ``_metadata``); ``tiles`` one dict per tile (triangles, retries,
     windows, points read, seconds, worker peak memory, its DEM file);
-    ``raster`` the DEM's VRT, if one was asked for.
+    ``raster`` the DEM's VRT and ``contours`` the contour file, if asked for.
     """
 
     path: str
@@ -998,6 +1100,7 @@ class TiledTin:
     crs: object = None
     dashboard: str | None = None
     raster: str | None = None
+    contours: str | None = None
 
     @property
     def peak_memory(self):
@@ -1007,7 +1110,8 @@ class TiledTin:
 
 def build_tin(points, *, tile_size, output, client=None, workers=None, halo=None,
               merge_z="mean", classes=None, returns=None, overwrite=False, progress=None,
-              processes=True, on_dashboard=None, raster=None, cell_size=None):
+              processes=True, on_dashboard=None, raster=None, cell_size=None, contours=None,
+              interval=None):
     """Build a TIN tile by tile on Dask; its triangles equal the single run's.
 
     Parameters
@@ -1061,6 +1165,14 @@ def build_tin(points, *, tile_size, output, client=None, workers=None, halo=None
         are written under temporary names and renamed when complete.
     cell_size : float, optional
         The DEM's cell size, in CRS units (with ``raster``).
+    contours : str or os.PathLike, optional
+        Also write contour lines every ``interval`` (a vector file, as
+        :func:`geotri.io.write_contours`): the lines of the single run's
+        :meth:`geotri.tin.Tin.contours`, traced by each tile through its
+        triangles and joined across the seams (on the client, which holds
+        them all).
+    interval : float, optional
+        The contour interval (with ``contours``).
 
     Returns
     -------
@@ -1096,6 +1208,8 @@ def build_tin(points, *, tile_size, output, client=None, workers=None, halo=None
     output = os.fspath(output)
     _check_output(output, overwrite)
     dem = _dem_output(raster, cell_size, overwrite)
+    lines = _contour_output(contours, interval, overwrite)
+    tracing = None if lines is None else (lines[1], 0.0)      # (interval, base)
     source, crs, bounds, count = _source(points, classes, returns)
     grid = TileGrid.covering(bounds, tile_size)
     if halo is None:
@@ -1120,13 +1234,18 @@ def build_tin(points, *, tile_size, output, client=None, workers=None, halo=None
                 os.makedirs(dem_staging)
                 plan = _DemPlan.over(grid.bounds, cell_size, dem_staging)
             stats = _run_tiles(client, source, grid, tiles, float(halo), merge_z, staging,
-                               crs, progress, plan)
+                               crs, progress, plan, tracing)
             _write_metadata(staging, stats)
             _remove_strays(staging, stats)
             if plan is not None:
                 stats, plan, vrt = _settle_dem(client, source, grid, tiles, float(halo),
                                                merge_z, staging, crs, progress, plan, stats,
-                                               dem)
+                                               dem, tracing)
+            if lines is not None:
+                from .io import write_contours
+
+                write_contours(lines[0], _joined_contours(
+                    [p for s in stats for p in s["contours"]]), crs, overwrite=overwrite)
         except BaseException:
             shutil.rmtree(staging, ignore_errors=True)
             if dem_staging is not None:
@@ -1145,11 +1264,12 @@ def build_tin(points, *, tile_size, output, client=None, workers=None, halo=None
             cluster.close()
     return TiledTin(output, sum(s["triangles"] for s in stats), stats,
                     sum(s["retries"] for s in stats), time.perf_counter() - started, crs,
-                    dashboard, None if dem is None else dem[0])
+                    dashboard, None if dem is None else dem[0],
+                    None if lines is None else lines[0])
 
 
 def _settle_dem(client, source, grid, tiles, halo, merge_z, staging, crs, progress, plan,
-                stats, dem):
+                stats, dem, contours):
     """The DEM's VRT on the single run's grid, made from the tiles' GeoTIFFs;
     returns ``(stats, plan, temporary VRT)``.
 
@@ -1165,7 +1285,7 @@ def _settle_dem(client, source, grid, tiles, halo, merge_z, staging, crs, progre
             os.remove(os.path.join(plan.folder, name))
         plan = exact
         stats = _run_tiles(client, source, grid, tiles, halo, merge_z, staging, crs, progress,
-                           plan)
+                           plan, contours)
         _remove_strays(staging, stats)
     _remove_dem_strays(plan.folder, stats)
     vrt = _write_vrt(dem[0], plan, exact, stats, os.path.basename(dem[1]), crs)
@@ -1233,7 +1353,8 @@ def _dashboard(client):
         return None
 
 
-def _run_tiles(client, source, grid, tiles, halo, merge_z, staging, crs, progress, dem=None):
+def _run_tiles(client, source, grid, tiles, halo, merge_z, staging, crs, progress, dem=None,
+               contours=None):
     from dask.distributed import as_completed
 
     if source[0] == "array":
@@ -1241,7 +1362,7 @@ def _run_tiles(client, source, grid, tiles, halo, merge_z, staging, crs, progres
         source = ("array", data)
     crs_json = None if crs is None else crs.to_json()
     futures = [client.submit(_tile_job, source, grid, t, halo, merge_z, staging, crs_json, dem,
-                             key=f"geotri-tile-{uuid.uuid4().hex}-{t}", pure=False)
+                             contours, key=f"geotri-tile-{uuid.uuid4().hex}-{t}", pure=False)
                for t in tiles]
     stats = []
     try:
@@ -1255,9 +1376,10 @@ def _run_tiles(client, source, grid, tiles, halo, merge_z, staging, crs, progres
     return sorted(stats, key=lambda s: s["tile"])
 
 
-def _tile_job(source, grid, tile, halo, merge_z, staging, crs_json, dem=None):
+def _tile_job(source, grid, tile, halo, merge_z, staging, crs_json, dem=None, contours=None):
     """One Dask task: the tile's final triangles, written as its part file
-    (and, given a :class:`_DemPlan`, their cells as its GeoTIFF)."""
+    (and, given a :class:`_DemPlan`, their cells as its GeoTIFF; given
+    ``(interval, base)``, their contour pieces)."""
     started = time.perf_counter()
     if source[0] == "array":
         reader = array_reader(source[1])
@@ -1272,14 +1394,17 @@ def _tile_job(source, grid, tile, halo, merge_z, staging, crs_json, dem=None):
         i, j = grid.tile_ij(tile)
         path = os.path.join(staging, f"part-{i:05d}-{j:05d}.parquet")
         _write_part(path, result, crs_json)
-    cells = None
-    if dem is not None and result.local is not None:
-        cells = _write_tile_dem(_tile_surface(result, reader, grid, tile), dem, tile, grid,
-                                crs_json)
+    cells, pieces = None, []
+    if (dem is not None or contours is not None) and result.local is not None:
+        surface = _tile_surface(result, reader, grid, tile)
+        if dem is not None:
+            cells = _write_tile_dem(surface, dem, tile, grid, crs_json)
+        if contours is not None:
+            pieces = _tile_contours(surface, result.triangles, *contours)
     bounds = _owned_bounds(result, grid, tile)
     result.local = None
     return {"tile": tile, "triangles": len(result.triangles), "retries": result.retries,
-            "dem": cells, "bounds": bounds,
+            "dem": cells, "bounds": bounds, "contours": pieces,
             "windows": result.windows, "points_read": result.points_read, "path": path,
             "seconds": time.perf_counter() - started, "peak_memory": _peak_memory()}
 

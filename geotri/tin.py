@@ -1163,8 +1163,8 @@ class Tin(Triangulation):
         for k, level in enumerate(levels):
             if progress is not None:
                 progress(k / len(levels), "contours")
-            px, py, start = kernels.contour_level(x, y, z, self._tri, self.halfedges,
-                                                  float(level))
+            px, py, start, _ = kernels.contour_level(x, y, z, self._tri, self.halfedges,
+                                                     float(level))
             for a, b in zip(start[:-1], start[1:]):
                 coords = _drop_repeats(np.column_stack([px[a:b], py[a:b]]))
                 if len(coords) >= 2:

@@ -263,3 +263,97 @@ def test_a_failed_job_leaves_no_dem(thread_client, las_tiles, tmp_path):  # noqa
 def test_cell_size_without_raster_is_an_error(tmp_path):
     with pytest.raises(InputError, match="cell_size: only with raster"):
         tiled.build_tin(uniform(100), tile_size=500.0, output=tmp_path / "o", cell_size=1.0)
+
+
+# --- contours ---------------------------------------------------------------------------------
+
+def line_set(contours):
+    """Contour lines as a set of (level, points); a ring from its smallest point on."""
+    out = set()
+    for line, level in zip(contours.lines, contours.levels.tolist()):
+        coords = [tuple(p) for p in np.asarray(line.coords).tolist()]
+        assert all(p[2] == level for p in coords)
+        if len(coords) > 2 and coords[0] == coords[-1]:
+            ring = coords[:-1]
+            k = ring.index(min(ring))
+            coords = ring[k:] + ring[:k] + ["ring"]
+        out.add((level, tuple(coords)))
+    assert len(out) == len(contours.lines)
+    return out
+
+
+@pytest.mark.parametrize("name,n,tile_size,halo,interval", [
+    ("uniform", 3000, 170.0, 30.0, 5.0), ("clustered", 3000, 130.0, 5.0, 1.0),
+    ("gridded", 2500, 13.0, 3.0, 0.1), ("duplicates", 3000, 90.0, 30.0, 5.0)])
+def test_tiles_contour_pieces_join_into_the_single_runs_lines(name, n, tile_size, halo,
+                                                              interval):
+    """Lines crossing seams are joined at the very points the single run has
+    (an edge's crossing is computed from its lexicographically lower vertex,
+    in every triangulation that holds the edge)."""
+    points = SETS[name](n)
+    tin, _ = single_dem(points, 10.0)
+    grid = TileGrid.covering((*points[:, :2].min(axis=0), *points[:, :2].max(axis=0)),
+                             tile_size)
+    reader = array_reader(points)
+    pieces = []
+    for t in range(len(grid)):
+        part = tile_triangles(reader, grid, t, halo)
+        if part.local is not None:
+            surface = tiled._tile_surface(part, reader, grid, t)
+            pieces += tiled._tile_contours(surface, part.triangles, interval, 0.0)
+    single = line_set(tin.contours(interval=interval))
+    assert line_set(tiled._joined_contours(pieces)) == single
+    assert sum(p[1] not in (None, "ring") for p in pieces) > 100     # many seams crossed
+
+
+def test_contours_of_a_storage_order_are_the_same_bits():
+    """The same TIN with its vertices stored in another order traces the
+    same points: crossings do not depend on vertex numbers."""
+    points = uniform(2000, seed=13)
+    tin = geotri.tin.build_tin(points).validate()
+    order = np.random.default_rng(0).permutation(len(tin.points))
+    back = np.argsort(order)
+    other = geotri.tin.Tin(tin.points[order], back[tin.triangles].reshape(-1),
+                           tin.halfedges, z=tin.z[order])
+    other.validate()
+    assert line_set(other.contours(interval=2.0)) == line_set(tin.contours(interval=2.0))
+
+
+def test_tin_command_writes_the_contours_of_las_tiles(las_tiles, tmp_path):  # noqa: F811
+    import fiona
+
+    from geotri.cli import main
+
+    tin, _ = single_run_of_files(las_tiles, [2])
+    tin.validate()
+    pattern = os.path.join(os.path.dirname(las_tiles[0]), "tile*.la[sz]")
+    out = tmp_path / "contours.gpkg"
+    assert main(["tin", pattern, "--classes", "2", "--workers", "2", "--tile-size", "300",
+                 "-o", f"{tmp_path / 'tin_parts'}/", "--contours", str(out),
+                 "--interval", "5", "--quiet"]) == 0
+    tiled.read_triangulation(tmp_path / "tin_parts").validate()
+    with fiona.open(out) as src:
+        assert src.crs.to_epsg() == 32632
+        lines = [(f["geometry"]["coordinates"], f["properties"]["level"]) for f in src]
+    import shapely
+
+    got = geotri.tin.Contours(np.array([shapely.LineString(c) for c, _ in lines], dtype=object),
+                              np.array([lv for _, lv in lines]))
+    assert line_set(got) == line_set(tin.contours(interval=5.0))
+
+
+def test_tiled_contours_on_a_cluster_equal_the_single_run(thread_client, tmp_path):
+    import fiona
+    import shapely
+
+    points = blobs(4000, seed=5)
+    tin, _ = single_dem(points, 10.0)
+    job = tiled.build_tin(points, tile_size=150.0, output=tmp_path / "parts",
+                          client=thread_client, contours=tmp_path / "c.gpkg", interval=0.5)
+    assert job.contours == str(tmp_path / "c.gpkg")
+    with fiona.open(job.contours) as src:
+        lines = [(f["geometry"]["coordinates"], f["properties"]["level"]) for f in src]
+    got = geotri.tin.Contours(np.array([shapely.LineString(c) for c, _ in lines], dtype=object),
+                              np.array([lv for _, lv in lines]))
+    assert line_set(got) == line_set(tin.contours(interval=0.5))
+    tiled.read_triangulation(tmp_path / "parts").validate()

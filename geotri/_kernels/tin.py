@@ -20,7 +20,9 @@
   at the twin of that edge, so pieces chain along half-edge twins into
   continuous lines without any search; open lines start on the boundary,
   the rest are rings.  The crossing point of an edge is computed from its
-  lower-numbered vertex, so both triangles at the edge get the same bits.
+  lexicographically lower vertex (by x, then y), so both triangles at the
+  edge get the same bits, in any triangulation that holds the edge (the
+  tiles of ``geotri.tiled`` join their pieces by these points).
 * ``triangle_measures``: area, slope, aspect and smallest angle of every
   triangle in one pass over the vertices (the attributes of a TIN's
   triangles layer; millions of triangles would otherwise take a dozen
@@ -277,10 +279,11 @@ def _cross(ux, uy, vx, vy):
 def contour_level(x, y, z, tri, half, level):
     """Contour lines of one level, chained along half-edge twins.
 
-    Returns ``(px, py, line_start)``: line ``i`` is points
+    Returns ``(px, py, line_start, line_edges)``: line ``i`` is points
     ``line_start[i] .. line_start[i + 1] - 1``; a ring repeats its first
-    point at its end.  Zero-length pieces (through vertices exactly at the
-    level) are kept; the caller removes repeated points.
+    point at its end.  ``line_edges[i]``: the half-edges of its first and
+    last points.  Zero-length pieces (through vertices exactly at the level)
+    are kept; the caller removes repeated points.
     """
     m = tri.size // 3
     entry = np.full(m, -1, np.int64)       # half-edge above -> below, per triangle
@@ -301,6 +304,7 @@ def contour_level(x, y, z, tri, half, level):
     px = np.empty(2 * pieces + 1, np.float64)
     py = np.empty(2 * pieces + 1, np.float64)
     line_start = np.zeros(pieces + 1, np.int64)
+    line_edges = np.empty((pieces, 2), np.int64)
     done = np.zeros(m, np.bool_)
     n_pts, n_lines = 0, 0
     # Open lines first: those whose first piece enters from the boundary.
@@ -311,23 +315,25 @@ def contour_level(x, y, z, tri, half, level):
             if phase == 0 and half[entry[t0]] >= 0:
                 continue
             line_start[n_lines] = n_pts
-            n_lines += 1
+            line_edges[n_lines, 0] = entry[t0]
             n_pts = _add_point(x, y, z, tri, entry[t0], level, px, py, n_pts)
             t = t0
             while t >= 0 and not done[t]:
                 done[t] = True
                 n_pts = _add_point(x, y, z, tri, leave[t], level, px, py, n_pts)
+                line_edges[n_lines, 1] = leave[t]
                 twin = half[leave[t]]
                 t = twin // 3 if twin >= 0 else -1
+            n_lines += 1
     line_start[n_lines] = n_pts
-    return px[:n_pts], py[:n_pts], line_start[:n_lines + 1]
+    return px[:n_pts], py[:n_pts], line_start[:n_lines + 1], line_edges[:n_lines]
 
 
 @kernel
 def _add_point(x, y, z, tri, e, level, px, py, n):
     """Append the crossing of ``level`` with the edge of half-edge ``e``."""
     a, b = tri[e], tri[next_edge(e)]
-    if a > b:            # the same bits from both triangles at this edge
+    if x[b] < x[a] or (x[b] == x[a] and y[b] < y[a]):    # the same bits from both sides
         a, b = b, a
     f = (level - z[a]) / (z[b] - z[a])
     px[n] = x[a] + f * (x[b] - x[a])
