@@ -48,7 +48,8 @@ order or subset (:func:`geotri.predicates.incircle_sos`).
 
 The DEM (``raster=``): each tile rasterises the triangles it owns on one
 global grid, the single run's, into a GeoTIFF; a VRT mosaics them.  Every
-cell comes from exactly one tile (see "the DEM" below).
+cell comes from exactly one tile (see "the DEM" below).  Contours
+(``contours=``): each tile's pieces, joined across the seams by the client.
 
 Dask stays at the edge: :func:`tile_triangles` is a plain function on arrays
 that tests call without a cluster; :func:`build_tin` maps it over the tiles.
@@ -1019,8 +1020,9 @@ def _tile_contours(surface, ids, interval, base):
     zs = z[tri]
     x, y = np.ascontiguousarray(xy[:, 0]), np.ascontiguousarray(xy[:, 1])
     pieces = []
-    for level in interval_levels(float(zs.min()), float(zs.max()), interval, base,
-                                 max_levels=2**62):
+    # More levels than the single run allows over its tile's z range alone
+    # fail the job, as they fail the single run (an interval in the wrong unit).
+    for level in interval_levels(float(zs.min()), float(zs.max()), interval, base):
         px, py, start, edges = _raster_kernels.contour_level(x, y, z, tri, twins, float(level))
         for k in range(len(start) - 1):
             coords = np.column_stack([px[start[k]:start[k + 1]], py[start[k]:start[k + 1]]])
