@@ -402,8 +402,9 @@ def _add_tin(subparsers):
                         help="also write the edges layer (every edge once, with its "
                              "breakline flag; about 3 per vertex, so the largest layer)")
     parser.add_argument("--mesh", metavar="MESH", help="also write a .2dm mesh")
-    parser.add_argument("--raster", metavar="TIF", help="also write a GeoTIFF (needs --cell-size; with "
-                        "--tile-size: a .vrt of GeoTIFF tiles)")
+    parser.add_argument("--raster", metavar="TIF",
+                        help="also write a GeoTIFF (needs --cell-size; with --tile-size: a .vrt "
+                             "of GeoTIFF tiles)")
     parser.add_argument("--cell-size", type=_positive, metavar="C", help="raster cell size")
     _add_cog_option(parser)
     parser.add_argument("--contours", metavar="FILE", help="also write contours (needs --interval)")
