@@ -5,7 +5,7 @@ cell size), so a small number can ask for more memory than the machine
 has; numpy then fails late, after minutes of work, or the system kills the
 process.  Both check an estimate against :func:`available_bytes` first.
 """
-import functools
+import contextlib
 import importlib
 import os
 import resource
@@ -136,25 +136,23 @@ _lean_depth = 0
 _lean_before = None
 
 
-def lean_pages(function):
-    """Run `function` without numpy's huge-page advice (see
-    :func:`without_huge_page_advice`), then put the caller's setting back.
+@contextlib.contextmanager
+def lean_pages():
+    """Without numpy's huge-page advice (see :func:`without_huge_page_advice`)
+    inside the block; the caller's setting is back after it.
 
     For the library's big builds: the arrays they fill are written once,
     and faulting them in as compacted huge pages cost more system time
     (1.1 s a 2 x 10**6-point TIN here) than the pages ever saved.  Nested
-    and concurrent calls share one switch: the first in turns it off, the
-    last out restores it.
+    and concurrent blocks share one switch: the first in turns it off, the
+    last out restores it.  (A block, not a decorator: a wrapper's frame
+    would be what the library's warnings name as their caller.)
     """
-    @functools.wraps(function)
-    def wrapper(*args, **kwargs):
-        _enter_lean()
-        try:
-            return function(*args, **kwargs)
-        finally:
-            _leave_lean()
-
-    return wrapper
+    _enter_lean()
+    try:
+        yield
+    finally:
+        _leave_lean()
 
 
 def _enter_lean():

@@ -42,7 +42,6 @@ NO_SEEDS = np.zeros((0, 2))
 ONE_RING = np.zeros(1, np.int64)   # the part of each ring of a polygon without holes
 
 
-@lean_pages
 def triangulate(source, segments=None, *, holes=None, exterior="auto", tolerance=0.0,
                 min_angle=None, max_area=None, max_steiner=None, conforming=False,
                 progress=None):
@@ -158,19 +157,20 @@ def triangulate(source, segments=None, *, holes=None, exterior="auto", tolerance
     >>> len(tri.segments)
     4
     """
-    exterior, tolerance = _check_options(exterior, tolerance)
-    out = None
-    if tolerance == 0 and progress is None:
-        out = _in_one_call(source, segments, holes, exterior)
-    refined = min_angle is not None or max_area is not None or conforming
-    if out is None:
-        pslg = _pslg.from_input(source, segments)
-        out = _constrained(pslg, _pslg.as_seeds(holes), exterior, tolerance,
-                           _scaled(progress, 0.0, 0.5 if refined else 1.0))
-    if not refined:
-        return out
-    return refine(out, min_angle=min_angle, max_area=max_area, max_steiner=max_steiner,
-                  conforming=conforming, progress=_scaled(progress, 0.5, 1.0))
+    with lean_pages():
+        exterior, tolerance = _check_options(exterior, tolerance)
+        out = None
+        if tolerance == 0 and progress is None:
+            out = _in_one_call(source, segments, holes, exterior)
+        refined = min_angle is not None or max_area is not None or conforming
+        if out is None:
+            pslg = _pslg.from_input(source, segments)
+            out = _constrained(pslg, _pslg.as_seeds(holes), exterior, tolerance,
+                               _scaled(progress, 0.0, 0.5 if refined else 1.0))
+        if not refined:
+            return out
+        return refine(out, min_angle=min_angle, max_area=max_area, max_steiner=max_steiner,
+                      conforming=conforming, progress=_scaled(progress, 0.5, 1.0))
 
 
 def triangulate_each(geometries, *, holes=None, exterior="auto", tolerance=0.0,

@@ -32,7 +32,6 @@ class ZConflictWarning(GeotriWarning):
 _SHOWN = 5
 
 
-@lean_pages
 def delaunay(points, *, progress=None):
     """Delaunay triangulation of a point set, with exact predicates.
 
@@ -94,27 +93,29 @@ def delaunay(points, *, progress=None):
     >>> seen
     [1.0]
     """
-    xy, z = as_points(points)
-    # Column views, not copies: the kernels read them with their strides.
-    tri, half, vertex_of_row, status = _sweep.delaunay_sweep(xy[:, 0], xy[:, 1], progress)
-    if status == 3:
-        raise GeotriError("internal error: a point fell outside the hull during the sweep")
-    if vertex_of_row is None:
-        result = Triangulation(xy, tri, half, z=z)
-    else:
-        if z is not None:
-            _warn_z_conflicts(xy, z, vertex_of_row)
-        # source_index is made from vertex_of_input when first read: kept,
-        # it would cost 8 bytes a point (the vertices are numbered in order
-        # of their first rows).
-        result = Triangulation(_keep_rows(xy, vertex_of_row), tri, half,
-                               z=None if z is None else _keep_rows(z, vertex_of_row),
-                               vertex_of_input=vertex_of_row)
-    if status in (1, 2):
-        distinct = len(result.points)
-        why = f"only {distinct} distinct point(s)" if distinct < 3 else "all points are collinear"
-        warnings.warn(f"delaunay: no triangles: {why}", DegenerateInputWarning, stacklevel=2)
-    return result
+    with lean_pages():
+        xy, z = as_points(points)
+        # Column views, not copies: the kernels read them with their strides.
+        tri, half, vertex_of_row, status = _sweep.delaunay_sweep(xy[:, 0], xy[:, 1], progress)
+        if status == 3:
+            raise GeotriError("internal error: a point fell outside the hull during the sweep")
+        if vertex_of_row is None:
+            result = Triangulation(xy, tri, half, z=z)
+        else:
+            if z is not None:
+                _warn_z_conflicts(xy, z, vertex_of_row)
+            # source_index is made from vertex_of_input when first read: kept,
+            # it would cost 8 bytes a point (the vertices are numbered in order
+            # of their first rows).
+            result = Triangulation(_keep_rows(xy, vertex_of_row), tri, half,
+                                   z=None if z is None else _keep_rows(z, vertex_of_row),
+                                   vertex_of_input=vertex_of_row)
+        if status in (1, 2):
+            distinct = len(result.points)
+            why = (f"only {distinct} distinct point(s)" if distinct < 3
+                   else "all points are collinear")
+            warnings.warn(f"delaunay: no triangles: {why}", DegenerateInputWarning, stacklevel=2)
+        return result
 
 
 def _warn_z_conflicts(xy, z, vertex_of_input):

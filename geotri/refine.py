@@ -47,7 +47,6 @@ def _reasons():
             ruppert.TOO_SMALL: "resolution"}
 
 
-@_memory.lean_pages
 def refine(tri, *, min_angle=None, max_area=None, max_steiner=None, conforming=False,
            progress=None):
     """Refine a triangulation into a quality mesh (Ruppert, with off-centres).
@@ -108,43 +107,44 @@ def refine(tri, *, min_angle=None, max_area=None, max_steiner=None, conforming=F
     >>> bool((mesh.min_angles >= 30).all()), bool((mesh.areas <= 2).all())
     (True, True)
     """
-    if not isinstance(tri, Triangulation):
-        raise InputError(f"refine: expected a geotri.Triangulation, got {type(tri).__name__}")
-    require_in_range(tri.points, "refine: tri.points")
-    cos_bound, off_factor = _angle_bound(min_angle)
-    region_area = _area_bounds(max_area, tri.region)
-    if min_angle is None and max_area is None and not conforming:
-        raise InputError("refine: give min_angle, max_area or conforming=True")
-    n = len(tri.points)
-    budget = _budget(max_steiner, n, tri, region_area)
-    state = _State(tri)
-    scale = float(np.abs(tri.points).max()) if n else 0.0
-    min_len2 = (RESOLUTION * scale) ** 2
-    # Conforming alone splits only segments that are not Delaunay edges.
-    quality = min_angle is not None or max_area is not None
-    enc_cos = _lens(min_angle) if quality else -1.0
-    params = (cos_bound, off_factor, region_area, n, min_len2, bool(conforming), enc_cos)
-    added, status = 0, ruppert.BUDGET_SPENT
-    needs_rescan = True
-    while True:
-        if needs_rescan:
-            if not ruppert.rescan(*state.scan_arrays(), cos_bound, region_area, n, min_len2,
-                                  bool(conforming), enc_cos):
-                state.grow(queues=True)
-                continue
-            needs_rescan = False
-        status, step_added = ruppert.refine_steps(*state.arrays(), *params,
-                                                  budget - added, STEPS)
-        added += step_added
-        if status == ruppert.FINISHED or status == ruppert.STEINER_LIMIT:
-            break
-        if status == ruppert.NEED_ROOM:
-            full = state.queues_full()
-            state.grow(queues=full)
-            needs_rescan = full
-        if progress is not None:
-            progress(min(1.0, added / max(budget, 1)), "refining")
-    return _result(tri, state, added, status, params)
+    with _memory.lean_pages():
+        if not isinstance(tri, Triangulation):
+            raise InputError(f"refine: expected a geotri.Triangulation, got {type(tri).__name__}")
+        require_in_range(tri.points, "refine: tri.points")
+        cos_bound, off_factor = _angle_bound(min_angle)
+        region_area = _area_bounds(max_area, tri.region)
+        if min_angle is None and max_area is None and not conforming:
+            raise InputError("refine: give min_angle, max_area or conforming=True")
+        n = len(tri.points)
+        budget = _budget(max_steiner, n, tri, region_area)
+        state = _State(tri)
+        scale = float(np.abs(tri.points).max()) if n else 0.0
+        min_len2 = (RESOLUTION * scale) ** 2
+        # Conforming alone splits only segments that are not Delaunay edges.
+        quality = min_angle is not None or max_area is not None
+        enc_cos = _lens(min_angle) if quality else -1.0
+        params = (cos_bound, off_factor, region_area, n, min_len2, bool(conforming), enc_cos)
+        added, status = 0, ruppert.BUDGET_SPENT
+        needs_rescan = True
+        while True:
+            if needs_rescan:
+                if not ruppert.rescan(*state.scan_arrays(), cos_bound, region_area, n, min_len2,
+                                      bool(conforming), enc_cos):
+                    state.grow(queues=True)
+                    continue
+                needs_rescan = False
+            status, step_added = ruppert.refine_steps(*state.arrays(), *params,
+                                                      budget - added, STEPS)
+            added += step_added
+            if status == ruppert.FINISHED or status == ruppert.STEINER_LIMIT:
+                break
+            if status == ruppert.NEED_ROOM:
+                full = state.queues_full()
+                state.grow(queues=full)
+                needs_rescan = full
+            if progress is not None:
+                progress(min(1.0, added / max(budget, 1)), "refining")
+        return _result(tri, state, added, status, params)
 
 
 def _angle_bound(min_angle):

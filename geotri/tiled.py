@@ -59,6 +59,11 @@ with each other and with the single run because the kernels break such
 ties by one rule that depends on the coordinates alone, not on the input
 order or subset (:func:`geotri.predicates.incircle_sos`).
 
+The DEM (``raster=``): each tile rasterises the triangles it owns on one
+global grid, the single run's, into a GeoTIFF; a VRT mosaics them.  Every
+cell comes from exactly one tile (see "the DEM" below).  Contours
+(``contours=``): each tile's pieces, joined across the seams by the client.
+
 Dask stays at the edge: :func:`tile_triangles` is a plain function on arrays
 that tests call without a cluster; :func:`build_tin` maps it over the tiles.
 ``import geotri`` does not import dask.
@@ -77,6 +82,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ._kernels import deferred
 from .errors import DegenerateInputError, GeotriError, InputError
 
 __all__ = ["TileGrid", "TileResult", "TiledTin", "build_tin", "tile_triangles",
@@ -244,6 +250,9 @@ class TileResult:
     points_read: int = 0
     attempts: int = 0
     edge_kind: np.ndarray = None      # (k, 3) with breaklines: see _write_part
+    # The last local TIN, the rows of the owned triangles in it, the boxes
+    # seen and whether they hold B: what the DEM of the tile is made from.
+    local: tuple = field(default=None, repr=False)
 
     @property
     def retries(self):
@@ -366,6 +375,7 @@ def _try_window(result, xy, z, ids, grid, tile, seen, rules, lines):
     result.xyz = np.concatenate([points[t], local.z[t][:, :, None]], axis=2)
     if lines is not None:
         result.edge_kind = np.asarray(local.edge_kind).reshape(-1, 3)[owned]
+    result.local = (local, owned, tuple(seen), everything)
     return None
 
 
@@ -826,6 +836,408 @@ def _same_crs(seen, text, path):
                      f"({name(first_text)}); a tiled TIN needs one CRS for all files")
 
 
+# --- the DEM: each tile rasterises the triangles it owns ---------------------
+#
+# A cell takes the z of the one global triangle that owns its centre (its
+# inside, its hull edges, and its top and left edges: ``rasterize_window``),
+# computed from the triangle's corners alone.  So the tile owning that
+# triangle can compute the cell exactly as the single run does, and only
+# that tile writes it: every cell comes once, whichever tile's rectangle
+# holds its centre.  The exception is a centre exactly at a vertex, which
+# two triangles may own (with the same z, the vertex's): the tile holding
+# the vertex writes it.  What a tile needs beyond its triangles is which of
+# their edges lie on the global hull; the global grid must be the single
+# run's, the centres computed from the same west and north edges.
+
+@dataclass(frozen=True)
+class _DemPlan:
+    """The global grid of cells the tiles rasterise on, and the folder of their GeoTIFFs.
+
+    ``x0, y0``: west and north edges; the grid is the one
+    :meth:`geotri.tin.Tin.to_raster` lays over the points' bounds (edges on
+    multiples of ``cell``).
+    """
+
+    x0: float
+    y0: float
+    cell: float
+    rows: int
+    cols: int
+    folder: str
+
+    @classmethod
+    def over(cls, bounds, cell, folder):
+        from .tin import raster_layout
+
+        x0, y0, rows, cols = raster_layout(bounds, cell, snap=True)
+        return cls(x0, y0, float(cell), rows, cols, folder)
+
+    def offset_of(self, other):
+        """``(rows, cols)`` from this grid's corner to ``other``'s (same cell size)."""
+        return round((self.y0 - other.y0) / self.cell), round((other.x0 - self.x0) / self.cell)
+
+    def same_centres(self, other):
+        """Whether every cell centre of ``other`` is, to the bit, the centre of a
+        cell of this grid (the kernels compute ``x0 + (c + 0.5) * cell``)."""
+        dr, dc = self.offset_of(other)
+        if dr < 0 or dc < 0 or dr + other.rows > self.rows or dc + other.cols > self.cols:
+            return False
+        c, r = np.arange(other.cols) + 0.5, np.arange(other.rows) + 0.5
+        return (np.array_equal(other.x0 + c * other.cell, self.x0 + (c + dc) * self.cell)
+                and np.array_equal(other.y0 - r * other.cell, self.y0 - (r + dr) * self.cell))
+
+
+_raster_kernels = deferred("tin")
+# Cells per side of a GeoTIFF tile, and of the kernels' blocks of cells: the same,
+# so a block of the grid without cells of the tile is a tile never written.
+_DEM_BLOCK = 512
+
+
+def _tile_surface(result, read_window, grid, tile):
+    """``(xy, z, tri, half, own)`` of the tile's owned triangles for the raster
+    kernels: their vertices and the tile's own ones, the triangles (flat,
+    counter-clockwise), per half-edge -1 where it lies on the global hull,
+    else 0 (its twin may be in another tile: the kernels only ask whether it
+    has one), and whether each vertex is the tile's own (in its rectangle)."""
+    local, owned, seen, everything = result.local
+    tris = local.triangles[owned]
+    hull = np.asarray(local.halfedges).reshape(-1, 3)[owned] < 0
+    if hull.any() and not everything:
+        rows, k = np.nonzero(hull)
+        start, end = tris[rows, k], tris[rows, (k + 1) % 3]
+        hull[rows, k] = _on_global_hull(local.points[start], local.points[end], read_window,
+                                        seen, grid.bounds)
+    mine = grid.inside_owned(tile, local.points)
+    used = mine.copy()
+    used[tris] = True
+    renumbered = np.cumsum(used) - 1               # a vertex's row among the used ones
+    return (np.ascontiguousarray(local.points[used], dtype=np.float64),
+            np.ascontiguousarray(local.z[used], dtype=np.float64),
+            np.ascontiguousarray(renumbered[tris].reshape(-1), dtype=np.int64),
+            np.where(hull.reshape(-1), -1, 0).astype(np.int64), mine[used])
+
+
+def _on_global_hull(a, b, read_window, seen, bounds):
+    """Whether each local hull edge ``a -> b`` (its triangle on the left) is an
+    edge of the global hull: no input point lies strictly on its right.
+
+    No seen point does (it is a local hull edge).  Edges at the tile's own
+    vertices were proven final, and most others are clear of the unseen rest
+    of ``B`` by its pieces' corners; where a piece reaches beyond an edge, the
+    points there are read and tested (exact ``orient2d`` throughout).
+    """
+    from .predicates import orient2d
+
+    pieces = _unseen_pieces(seen, bounds)
+    beyond = np.zeros((len(a), len(pieces)), bool)
+    for p, (x0, y0, x1, y1) in enumerate(pieces):
+        for corner in ((x0, y0), (x1, y0), (x1, y1), (x0, y1)):
+            beyond[:, p] |= orient2d(a, b, np.array(corner, dtype=np.float64)) < 0
+    hull = np.ones(len(a), bool)
+    for k in np.flatnonzero(beyond.any(axis=1)):
+        cut = _half_plane_boxes(np.array([a[k], b[k]]), [(0, 1)], bounds)
+        for p in np.flatnonzero(beyond[k]):
+            box = _clip(pieces[p], cut[0]) if cut else pieces[p]
+            if box[0] > box[2] or box[1] > box[3]:
+                continue
+            xy = read_window(box)[0]
+            if len(xy) and (orient2d(a[k], b[k], xy) < 0).any():
+                hull[k] = False
+                break
+    return hull
+
+
+def _write_tile_dem(surface, plan, tile, grid, crs_json):
+    """The tile's cells as a GeoTIFF in ``plan.folder``: those of the blocks of
+    the grid its cells fall in, laid out on the grid's blocks (512 x 512,
+    DEFLATE, floating-point predictor, nodata NaN); blocks without a cell of
+    the tile are not stored.  Returns what the VRT needs, or None: no cell.
+
+    A tile's cells are those whose centres its triangles own, except at a
+    vertex: there the cell is the vertex's z whichever triangle gives it, and
+    more than one may (on the hull's east side two do), so the cell is the
+    tile's whose rectangle holds the vertex.
+    """
+    import rasterio
+    from rasterio.windows import Window
+
+    from .io.write import _geotiff_profile, _raster_dtype
+
+    xy, z, tri, half, own = surface
+    grid_args = (plan.x0, plan.y0, plan.cell, plan.rows, plan.cols, _DEM_BLOCK)
+    start, items = _raster_kernels.triangle_blocks(xy, tri, *grid_args)
+    across = -(-plan.cols // _DEM_BLOCK)
+    at, at_row, at_col = _cells_at_vertices(xy, plan)
+    blocks = np.union1d(np.flatnonzero(np.diff(start)),
+                        (at_row // _DEM_BLOCK * across + at_col // _DEM_BLOCK)[own[at]])
+    if len(blocks) == 0:
+        return None
+    rows, cols = blocks // across * _DEM_BLOCK, blocks % across * _DEM_BLOCK
+    r0, c0 = int(rows.min()), int(cols.min())
+    r1 = min(int(rows.max()) + _DEM_BLOCK, plan.rows)
+    c1 = min(int(cols.max()) + _DEM_BLOCK, plan.cols)
+    i, j = grid.tile_ij(tile)
+    name = f"dem-{i:05d}-{j:05d}.tif"
+    path = os.path.join(plan.folder, name)
+    dtype = _raster_dtype("float32", float(np.abs(z).max(initial=0.0)), path)
+    crs = None
+    if crs_json is not None:
+        import pyproj
+
+        crs = pyproj.CRS.from_json(crs_json)
+    corner = _DemPlan(plan.x0 + c0 * plan.cell, plan.y0 - r0 * plan.cell, plan.cell,
+                      r1 - r0, c1 - c0, plan.folder)
+    profile = _geotiff_profile(_CornerOf(corner), (r1 - r0, c1 - c0), dtype, crs)
+    profile.update(SPARSE_OK=True, NUM_THREADS=1)
+    tmp = f"{path}.{uuid.uuid4().hex}.tmp"
+    dst = None
+    try:
+        with rasterio.Env(GDAL_CACHEMAX=32):
+            for br, bc in zip(rows.tolist(), cols.tolist()):
+                window = (br, min(br + _DEM_BLOCK, plan.rows), bc, min(bc + _DEM_BLOCK, plan.cols))
+                values = _raster_kernels.rasterize_window(xy, z, tri, half, start, items,
+                                                          *grid_args, *window)
+                inside = (at_row >= window[0]) & (at_row < window[1]) & \
+                    (at_col >= window[2]) & (at_col < window[3])
+                values[at_row[inside] - br, at_col[inside] - bc] = \
+                    np.where(own[at[inside]], z[at[inside]], np.nan)
+                if np.isnan(values).all():
+                    continue
+                if dst is None:
+                    dst = rasterio.open(tmp, "w", **profile)
+                dst.write(values.astype(dtype), 1, window=Window(
+                    bc - c0, br - r0, window[3] - window[2], window[1] - window[0]))
+            if dst is None:
+                return None
+            dst.close()
+        os.replace(tmp, path)
+    finally:
+        if dst is not None and not dst.closed:
+            dst.close()
+        if os.path.exists(tmp):
+            os.remove(tmp)
+    return {"file": name, "row": r0, "col": c0, "rows": r1 - r0, "cols": c1 - c0,
+            "dtype": dtype.name}
+
+
+def _cells_at_vertices(xy, plan):
+    """``(vertex, row, col)`` of the cells whose centre is exactly a vertex
+    (centres computed as the kernels compute them)."""
+    found = []
+    guess_col = np.floor((xy[:, 0] - plan.x0) / plan.cell)
+    guess_row = np.floor((plan.y0 - xy[:, 1]) / plan.cell)
+    for dr in (-1, 0, 1):
+        for dc in (-1, 0, 1):
+            col, row = guess_col + dc, guess_row + dr
+            hit = (col >= 0) & (col < plan.cols) & (row >= 0) & (row < plan.rows) & \
+                (plan.x0 + (col + 0.5) * plan.cell == xy[:, 0]) & \
+                (plan.y0 - (row + 0.5) * plan.cell == xy[:, 1])
+            found.append(np.column_stack([np.flatnonzero(hit), row[hit], col[hit]]))
+    at = np.concatenate(found).astype(np.int64)
+    return at[:, 0], at[:, 1], at[:, 2]
+
+
+class _CornerOf:
+    """A plan's corner and cell size under the names the GeoTIFF profile reads."""
+
+    def __init__(self, plan):
+        self.x0, self.y0, self.cell_size = plan.x0, plan.y0, plan.cell
+
+
+def _owned_bounds(result, grid, tile):
+    """(xmin, ymin, xmax, ymax) of the tile's own points (None: it has none)."""
+    if result.local is None:
+        return None
+    points = result.local[0].points
+    mine = points[grid.inside_owned(tile, points)]
+    if len(mine) == 0:
+        return None
+    return (*(float(v) for v in mine.min(axis=0)), *(float(v) for v in mine.max(axis=0)))
+
+
+def _points_extent(stats):
+    """The bounds of all points: the union of the tiles' own points' bounds."""
+    boxes = [s["bounds"] for s in stats if s["bounds"] is not None]
+    if not boxes:
+        raise DegenerateInputError("no TIN: fewer than 3 distinct points, or all collinear")
+    return functools.reduce(_union, boxes)
+
+
+def _dem_output(raster, cell_size, overwrite):
+    """``(vrt, folder)``: the VRT to write and the folder of its tiles next to it."""
+    if raster is None:
+        if cell_size is not None:
+            raise InputError("cell_size: only with raster (the VRT of the DEM)")
+        return None
+    raster = os.fspath(raster)
+    if not raster.lower().endswith(".vrt"):
+        raise InputError(f"{raster}: the tiled DEM is a VRT mosaic of GeoTIFF tiles (.vrt)")
+    if cell_size is None:
+        raise InputError(f"{raster}: a DEM needs cell_size (--cell-size)")
+    folder = raster[:-4] + "_tiles"
+    _check_output(raster, overwrite)
+    _check_output(folder, overwrite)
+    return raster, folder
+
+
+def _contour_output(contours, interval, overwrite):
+    """``(path, interval)`` of the contours to write, checked; None: none."""
+    if contours is None:
+        if interval is not None:
+            raise InputError("interval: only with contours")
+        return None
+    contours = os.fspath(contours)
+    if interval is None:
+        raise InputError(f"{contours}: contours need an interval (--interval)")
+    interval = float(interval)
+    if not (math.isfinite(interval) and interval > 0):
+        raise InputError(f"contours: interval must be > 0, got {interval!r}")
+    _check_output(contours, overwrite)
+    return contours, interval
+
+
+def _write_vrt(path, plan, exact, stats, folder_name, crs):
+    """The VRT mosaic of the tile GeoTIFFs on the ``exact`` grid, written next to
+    ``path`` under a temporary name (returned).  The tiles' cells do not
+    overlap, but their files' extents may: each source's NaN cells are left
+    transparent (``NODATA``), so the order of the sources does not matter."""
+    from xml.sax.saxutils import escape
+
+    from .io.write import _crs_text
+
+    dr, dc = plan.offset_of(exact)
+    tiles = [s["dem"] for s in stats if s["dem"] is not None]
+    wide = any(t["dtype"] == "float64" for t in tiles)
+    lines = [f'<VRTDataset rasterXSize="{exact.cols}" rasterYSize="{exact.rows}">']
+    if crs is not None:
+        lines.append(f'  <SRS dataAxisToSRSAxisMapping="1,2">{escape(_crs_text(crs))}</SRS>')
+    lines.append(f"  <GeoTransform>{exact.x0!r}, {exact.cell!r}, 0.0, {exact.y0!r}, 0.0, "
+                 f"{-exact.cell!r}</GeoTransform>")
+    lines.append(f'  <VRTRasterBand dataType="{"Float64" if wide else "Float32"}" band="1">')
+    lines.append("    <NoDataValue>nan</NoDataValue>")
+    for t in tiles:
+        # The tile's window on the exact grid, cut to it.
+        row, col = t["row"] - dr, t["col"] - dc
+        top, left = max(-row, 0), max(-col, 0)
+        height = min(t["rows"], exact.rows - row) - top
+        width = min(t["cols"], exact.cols - col) - left
+        if height <= 0 or width <= 0:
+            continue
+        source = escape(f"{folder_name}/{t['file']}")
+        lines += ["    <ComplexSource>",
+                  f'      <SourceFilename relativeToVRT="1">{source}</SourceFilename>',
+                  "      <SourceBand>1</SourceBand>",
+                  f'      <SourceProperties RasterXSize="{t["cols"]}" RasterYSize="{t["rows"]}" '
+                  f'DataType="{t["dtype"].capitalize()}" BlockXSize="{_DEM_BLOCK}" '
+                  f'BlockYSize="{_DEM_BLOCK}"/>',
+                  f'      <SrcRect xOff="{left}" yOff="{top}" xSize="{width}" ySize="{height}"/>',
+                  f'      <DstRect xOff="{col + left}" yOff="{row + top}" xSize="{width}" '
+                  f'ySize="{height}"/>',
+                  "      <NODATA>nan</NODATA>",
+                  "    </ComplexSource>"]
+    lines += ["  </VRTRasterBand>", "</VRTDataset>", ""]
+    head, tail = os.path.split(os.path.abspath(path))
+    tmp = os.path.join(head, f".{tail}.{uuid.uuid4().hex[:12]}.partial")
+    with open(tmp, "w", encoding="utf-8") as f:
+        f.write("\n".join(lines))
+    return tmp
+
+
+def _remove_dem_strays(folder, stats):
+    """Remove the half-written GeoTIFF of a tile whose worker was killed."""
+    keep = {s["dem"]["file"] for s in stats if s["dem"] is not None}
+    for name in os.listdir(folder):
+        if name not in keep:
+            os.remove(os.path.join(folder, name))
+
+
+# --- contours: each tile's pieces, joined across the seams -------------------
+#
+# A tile traces the levels through the triangles it owns (the single run's
+# kernel, with the twins of its own triangles only).  A piece that leaves
+# through an edge whose other triangle belongs to another tile continues
+# there, in the piece that enters through that edge: the pieces are joined
+# by the edge's two source ids.  The crossing point of an edge is computed
+# from its lexicographically lower vertex, so both pieces have it to the bit.
+
+
+def _tile_contours(surface, ids, interval, base):
+    """The tile's contour pieces: ``(level, entry, exit, coordinates)``, with
+    ``entry``/``exit`` the source ids of the edge where the piece enters and
+    leaves the tile's triangles (None: on the global hull; ``"ring"``: a ring
+    within the tile)."""
+    from .tin import interval_levels
+
+    xy, z, tri, hull, _ = surface
+    if len(tri) == 0:
+        return []
+    twins = _twins(tri)
+    flat_ids = ids.reshape(-1)
+    zs = z[tri]
+    x, y = np.ascontiguousarray(xy[:, 0]), np.ascontiguousarray(xy[:, 1])
+    pieces = []
+    # More levels than the single run allows over its tile's z range alone
+    # fail the job, as they fail the single run (an interval in the wrong unit).
+    for level in interval_levels(float(zs.min()), float(zs.max()), interval, base):
+        px, py, start, edges = _raster_kernels.contour_level(x, y, z, tri, twins, float(level))
+        for k in range(len(start) - 1):
+            coords = np.column_stack([px[start[k]:start[k + 1]], py[start[k]:start[k + 1]]])
+            first, last = edges[k]
+            if twins[first] >= 0:
+                pieces.append((float(level), "ring", "ring", coords))
+                continue
+            pieces.append((float(level), _edge_key(first, flat_ids, hull),
+                           _edge_key(last, flat_ids, hull), coords))
+    return pieces
+
+
+def _edge_key(e, flat_ids, hull):
+    """The source ids of half-edge ``e``'s ends (sorted), or None on the global hull."""
+    if hull[e] < 0:
+        return None
+    a, b = int(flat_ids[e]), int(flat_ids[e - e % 3 + (e % 3 + 1) % 3])
+    return (min(a, b), max(a, b))
+
+
+def _joined_contours(pieces):
+    """The tiles' pieces joined into the single run's lines (as
+    :meth:`geotri.tin.Tin.contours` makes them: maximal, rings closed)."""
+    import shapely
+
+    from .tin import Contours, _drop_repeats
+
+    lines, levels = [], []
+    entering = {}
+    for k, (level, entry, _, _) in enumerate(pieces):
+        if entry not in (None, "ring"):
+            entering[(level, entry)] = k
+    used = np.zeros(len(pieces), bool)
+
+    def follow(k):
+        parts, level = [], pieces[k][0]
+        while k is not None and not used[k]:
+            used[k] = True
+            parts.append(pieces[k][3])
+            leaving = pieces[k][2]
+            k = None if leaving in (None, "ring") else entering[(level, leaving)]
+        return np.concatenate(parts)
+
+    # Open lines from the hull first, then the rings (within a tile or across).
+    order = [k for k, p in enumerate(pieces) if p[1] is None] + \
+        [k for k, p in enumerate(pieces) if p[1] is not None]
+    for k in order:
+        if used[k]:
+            continue
+        level = pieces[k][0]
+        coords = _drop_repeats(follow(k))
+        if len(coords) >= 2:
+            lines.append(np.column_stack([coords, np.full(len(coords), level)]))
+            levels.append(level)
+    geoms = np.empty(len(lines), dtype=object)
+    geoms[:] = [shapely.LineString(c) for c in lines]
+    return Contours(geoms, np.array(levels, dtype=np.float64))
+
+
 # --- the Dask job ------------------------------------------------------------
 
 @dataclass
@@ -834,7 +1246,8 @@ class TiledTin:
 
     ``path`` is the GeoParquet dataset (a folder of ``part-*.parquet`` and
     ``_metadata``); ``tiles`` one dict per tile (triangles, retries,
-    windows, points read, seconds, worker peak memory).
+    windows, points read, seconds, worker peak memory, its DEM file);
+    ``raster`` the DEM's VRT and ``contours`` the contour file, if asked for.
     """
 
     path: str
@@ -844,6 +1257,8 @@ class TiledTin:
     seconds: float
     crs: object = None
     dashboard: str | None = None
+    raster: str | None = None
+    contours: str | None = None
 
     @property
     def peak_memory(self):
@@ -854,7 +1269,8 @@ class TiledTin:
 def build_tin(points, *, tile_size, output, client=None, workers=None, halo=None,
               merge_z="mean", classes=None, returns=None, overwrite=False, progress=None,
               processes=True, on_dashboard=None, breaklines=(), soft_breaklines=(),
-              crossing_z="min", z_tolerance=0.0):
+              crossing_z="min", z_tolerance=0.0, raster=None, cell_size=None, contours=None,
+              interval=None):
     """Build a TIN tile by tile on Dask; its triangles equal the single run's.
 
     Parameters
@@ -903,6 +1319,26 @@ def build_tin(points, *, tile_size, output, client=None, workers=None, halo=None
         triangulates its points with all of them, so both sides of a seam
         have the same crossing vertices, and the triangles are the single
         run's (see :func:`source_ids` for their names).
+    raster : str or os.PathLike, optional
+        Also write the DEM: a VRT mosaic (``dem.vrt``) of one GeoTIFF per
+        tile in the folder next to it (``dem_tiles/dem-I-J.tif``), on the grid
+        and with the cells of the single run's
+        :meth:`geotri.tin.Tin.to_raster` (``cell_size``) written as GeoTIFF:
+        float32, NaN outside the TIN.  Each tile writes the cells whose centres
+        its own triangles hold, in 512 x 512 DEFLATE tiles (floating-point
+        predictor) laid on the grid's blocks; the files of neighbouring tiles
+        may overlap in extent, never in cells, and have no overviews.  Both
+        are written under temporary names and renamed when complete.
+    cell_size : float, optional
+        The DEM's cell size, in CRS units (with ``raster``).
+    contours : str or os.PathLike, optional
+        Also write contour lines every ``interval`` (a vector file, as
+        :func:`geotri.io.write_contours`): the lines of the single run's
+        :meth:`geotri.tin.Tin.contours`, traced by each tile through its
+        triangles and joined across the seams (on the client, which holds
+        them all).
+    interval : float, optional
+        The contour interval (with ``contours``).
 
     Returns
     -------
@@ -926,10 +1362,20 @@ def build_tin(points, *, tile_size, output, client=None, workers=None, halo=None
     >>> job.triangles == len(single) == len(read_triangles("out/tin_parts"))
     True
     >>> _ = read_triangulation("out/tin_parts").validate()
+    >>> job = build_tin(pts, tile_size=0.25, output="out/tin_parts", workers=1,
+    ...                 processes=False, raster="out/dem.vrt", cell_size=0.01, overwrite=True)
+    >>> import rasterio
+    >>> with rasterio.open("out/dem.vrt") as dem:
+    ...     np.array_equal(dem.read(1), single.to_raster(0.01).values.astype("float32"),
+    ...                    equal_nan=True)
+    True
     """
     started = time.perf_counter()
     output = os.fspath(output)
     _check_output(output, overwrite)
+    dem = _dem_output(raster, cell_size, overwrite)
+    contour_out = _contour_output(contours, interval, overwrite)
+    tracing = None if contour_out is None else (contour_out[1], 0.0)      # (interval, base)
     source, crs, bounds, count = _source(points, classes, returns)
     lines = _prepared_lines(breaklines, soft_breaklines, crossing_z, merge_z, z_tolerance)
     if lines is not None:
@@ -953,15 +1399,37 @@ def build_tin(points, *, tile_size, output, client=None, workers=None, halo=None
         if dashboard and on_dashboard is not None:
             on_dashboard(dashboard)
         os.makedirs(staging)
+        dem_staging = vrt = None
         try:
+            plan = None
+            if dem is not None:
+                dem_staging = _staging_name(dem[1])
+                os.makedirs(dem_staging)
+                plan = _DemPlan.over(grid.bounds, cell_size, dem_staging)
             stats = _run_tiles(client, source, grid, tiles, float(halo), rules, staging,
-                               crs, progress, lines)
+                               crs, progress, lines, plan, tracing)
             _write_metadata(staging, stats)
             _remove_strays(staging, stats)
+            if plan is not None:
+                stats, plan, vrt = _settle_dem(client, source, grid, tiles, float(halo),
+                                               rules, staging, crs, progress, plan, stats,
+                                               dem, tracing, lines)
+            if contour_out is not None:
+                from .io import write_contours
+
+                write_contours(contour_out[0], _joined_contours(
+                    [p for s in stats for p in s["contours"]]), crs, overwrite=overwrite)
         except BaseException:
             shutil.rmtree(staging, ignore_errors=True)
+            if dem_staging is not None:
+                shutil.rmtree(dem_staging, ignore_errors=True)
+            if vrt is not None and os.path.exists(vrt):
+                os.remove(vrt)
             raise
         _commit(staging, output, overwrite)
+        if dem is not None:
+            _commit(dem_staging, dem[1], overwrite)
+            os.replace(vrt, dem[0])
     finally:
         if own_cluster:
             cluster = client.cluster
@@ -969,7 +1437,32 @@ def build_tin(points, *, tile_size, output, client=None, workers=None, halo=None
             cluster.close()
     return TiledTin(output, sum(s["triangles"] for s in stats), stats,
                     sum(s["retries"] for s in stats), time.perf_counter() - started, crs,
-                    dashboard)
+                    dashboard, None if dem is None else dem[0],
+                    None if contour_out is None else contour_out[0])
+
+
+def _settle_dem(client, source, grid, tiles, halo, rules, staging, crs, progress, plan,
+                stats, dem, contours, lines=None):
+    """The DEM's VRT on the single run's grid, made from the tiles' GeoTIFFs;
+    returns ``(stats, plan, temporary VRT)``.
+
+    The tiles rasterised on a grid over ``B`` (for files, the headers'
+    bounds); the single run's grid lies over the points themselves, known
+    only now.  Its cells are a part of the first grid's (both on multiples of
+    the cell size), and where the centres come out the same bits, the tiles'
+    cells are the single run's; where not, the tiles run again on it.
+    """
+    exact = _DemPlan.over(_points_extent(stats), plan.cell, plan.folder)
+    if not plan.same_centres(exact):
+        for name in os.listdir(plan.folder):
+            os.remove(os.path.join(plan.folder, name))
+        plan = exact
+        stats = _run_tiles(client, source, grid, tiles, halo, rules, staging, crs, progress,
+                           lines, plan, contours)
+        _remove_strays(staging, stats)
+    _remove_dem_strays(plan.folder, stats)
+    vrt = _write_vrt(dem[0], plan, exact, stats, os.path.basename(dem[1]), crs)
+    return stats, plan, vrt
 
 
 def _prepared_lines(breaklines, soft_breaklines, crossing_z, merge_z, z_tolerance):
@@ -1074,7 +1567,8 @@ def _dashboard(client):
         return None
 
 
-def _run_tiles(client, source, grid, tiles, halo, rules, staging, crs, progress, lines=None):
+def _run_tiles(client, source, grid, tiles, halo, rules, staging, crs, progress, lines=None,
+               dem=None, contours=None):
     from dask.distributed import as_completed
 
     if source[0] == "array":
@@ -1084,7 +1578,8 @@ def _run_tiles(client, source, grid, tiles, halo, rules, staging, crs, progress,
         lines = client.scatter(lines, broadcast=True)
     crs_json = None if crs is None else crs.to_json()
     futures = [client.submit(_tile_job, source, grid, t, halo, rules, staging, crs_json, lines,
-                             key=f"geotri-tile-{uuid.uuid4().hex}-{t}", pure=False)
+                             dem, contours, key=f"geotri-tile-{uuid.uuid4().hex}-{t}",
+                             pure=False)
                for t in tiles]
     stats = []
     try:
@@ -1098,8 +1593,11 @@ def _run_tiles(client, source, grid, tiles, halo, rules, staging, crs, progress,
     return sorted(stats, key=lambda s: s["tile"])
 
 
-def _tile_job(source, grid, tile, halo, rules, staging, crs_json, lines=None):
-    """One Dask task: the tile's final triangles, written as its part file."""
+def _tile_job(source, grid, tile, halo, rules, staging, crs_json, lines=None, dem=None,
+              contours=None):
+    """One Dask task: the tile's final triangles, written as its part file
+    (and, given a :class:`_DemPlan`, their cells as its GeoTIFF; given
+    ``(interval, base)``, their contour pieces)."""
     started = time.perf_counter()
     if source[0] == "array":
         reader = array_reader(source[1])
@@ -1114,7 +1612,17 @@ def _tile_job(source, grid, tile, halo, rules, staging, crs_json, lines=None):
         i, j = grid.tile_ij(tile)
         path = os.path.join(staging, f"part-{i:05d}-{j:05d}.parquet")
         _write_part(path, result, crs_json)
+    cells, pieces = None, []
+    if (dem is not None or contours is not None) and result.local is not None:
+        surface = _tile_surface(result, reader, grid, tile)
+        if dem is not None:
+            cells = _write_tile_dem(surface, dem, tile, grid, crs_json)
+        if contours is not None:
+            pieces = _tile_contours(surface, result.triangles, *contours)
+    bounds = _owned_bounds(result, grid, tile)
+    result.local = None
     return {"tile": tile, "triangles": len(result.triangles), "retries": result.retries,
+            "dem": cells, "bounds": bounds, "contours": pieces,
             "windows": result.windows, "points_read": result.points_read, "path": path,
             "seconds": time.perf_counter() - started, "peak_memory": _peak_memory()}
 

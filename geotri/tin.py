@@ -1194,8 +1194,8 @@ class Tin(Triangulation):
         for k, level in enumerate(levels):
             if progress is not None:
                 progress(k / len(levels), "contours")
-            px, py, start = kernels.contour_level(x, y, z, self._tri, self.halfedges,
-                                                  float(level))
+            px, py, start, _ = kernels.contour_level(x, y, z, self._tri, self.halfedges,
+                                                     float(level))
             for a, b in zip(start[:-1], start[1:]):
                 coords = _drop_repeats(np.column_stack([px[a:b], py[a:b]]))
                 if len(coords) >= 2:
@@ -1507,7 +1507,6 @@ def _drop_repeats(coords):
 
 # --- build_tin ----------------------------------------------------------------
 
-@_memory.lean_pages
 def build_tin(points, *, z=None, breaklines=(), soft_breaklines=(), boundary=None, holes=(),
               crossing_z="min", merge_z="mean", z_tolerance=0.0, max_edge=None,
               min_angle=None, max_area=None, max_steiner=None, tolerance=0.0, progress=None):
@@ -1601,31 +1600,32 @@ def build_tin(points, *, z=None, breaklines=(), soft_breaklines=(), boundary=Non
     >>> float(tin.interpolate(5, 5)), len(tin)
     (10.0, 4)
     """
-    _check_rule(crossing_z, "crossing_z")
-    _check_rule(merge_z, "merge_z")
-    z_tolerance = _non_negative(z_tolerance, "z_tolerance")
-    refine = {k: v for k, v in (("min_angle", min_angle), ("max_area", max_area),
-                                ("max_steiner", max_steiner)) if v is not None}
-    rows = _Rows()
-    pxy, pz, pfid, pname = _point_layer(points, z)
-    rows.add(pxy, pz, POINT, rows.add_layer(pname), pfid)
-    hard_layers = _as_layers(breaklines, "breaklines")
-    soft_layers = _as_layers(soft_breaklines, "soft_breaklines")
-    boundary_layers = _as_layers(boundary, "boundary")
-    hole_layers = _as_layers(holes, "holes")
-    line_sets = [(layer, _line_parts(layer, soft=False)) for layer in hard_layers] + \
-                [(layer, _line_parts(layer, soft=True)) for layer in soft_layers]
-    line_xy = [xy for _, (parts, _) in line_sets for xy, _, _ in parts]
-    data_xy = np.concatenate([pxy] + line_xy) if line_xy else pxy
-    domain = _domain(boundary_layers, hole_layers, data_xy)
-    extent = float(np.ptp(data_xy, axis=0).max()) if domain is not None else None
-    del data_xy, line_xy
-    all_ends = _add_lines(rows, line_sets, domain)
-    if domain is not None:
-        domain = _ring_through(domain, all_ends, extent)
-        _add_rings(rows, domain, boundary_layers, hole_layers)
-    return _build(rows, domain, boundary_layers, hole_layers, crossing_z, merge_z, z_tolerance,
-                  max_edge, tolerance, progress, refine, n_points=len(pxy))
+    with _memory.lean_pages():
+        _check_rule(crossing_z, "crossing_z")
+        _check_rule(merge_z, "merge_z")
+        z_tolerance = _non_negative(z_tolerance, "z_tolerance")
+        refine = {k: v for k, v in (("min_angle", min_angle), ("max_area", max_area),
+                                    ("max_steiner", max_steiner)) if v is not None}
+        rows = _Rows()
+        pxy, pz, pfid, pname = _point_layer(points, z)
+        rows.add(pxy, pz, POINT, rows.add_layer(pname), pfid)
+        hard_layers = _as_layers(breaklines, "breaklines")
+        soft_layers = _as_layers(soft_breaklines, "soft_breaklines")
+        boundary_layers = _as_layers(boundary, "boundary")
+        hole_layers = _as_layers(holes, "holes")
+        line_sets = [(layer, _line_parts(layer, soft=False)) for layer in hard_layers] + \
+                    [(layer, _line_parts(layer, soft=True)) for layer in soft_layers]
+        line_xy = [xy for _, (parts, _) in line_sets for xy, _, _ in parts]
+        data_xy = np.concatenate([pxy] + line_xy) if line_xy else pxy
+        domain = _domain(boundary_layers, hole_layers, data_xy)
+        extent = float(np.ptp(data_xy, axis=0).max()) if domain is not None else None
+        del data_xy, line_xy
+        all_ends = _add_lines(rows, line_sets, domain)
+        if domain is not None:
+            domain = _ring_through(domain, all_ends, extent)
+            _add_rings(rows, domain, boundary_layers, hole_layers)
+        return _build(rows, domain, boundary_layers, hole_layers, crossing_z, merge_z, z_tolerance,
+                      max_edge, tolerance, progress, refine, n_points=len(pxy))
 
 
 def _add_lines(rows, line_sets, domain):
