@@ -625,5 +625,6 @@ def test_withheld_points_are_left_out_unless_asked_for(tmp_path, capsys, point_f
     assert las_info(path).withheld == int(withheld.sum())
     assert run("info", path) == 0
     assert f"({int(withheld.sum()):,} withheld: left out when read)" in capsys.readouterr().out
-    with pytest.raises(InputError, match="withheld points left out"):
+    with pytest.raises(InputError, match=rf"\(bounds .*; {int(withheld.sum())} withheld points "
+                                         r"left out\)"):
         read_points(path, bounds=tuple(xyz[np.flatnonzero(withheld)[0], :2]) * 2)

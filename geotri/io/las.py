@@ -250,12 +250,16 @@ class _PointFilter:
     def __init__(self, path, classes, returns, bounds, withheld=False):
         self.path = path
         self.withheld = bool(withheld)
+        self.withheld_dropped = 0
         self.classes = None if classes is None else _class_codes(classes)
         self.returns = None if returns is None else _return_filter(returns)
         self.bounds = None if bounds is None else _bounds(bounds)
 
     def mask(self, chunk, x, y):
-        keep = np.ones(len(x), dtype=bool) if self.withheld else ~_withheld(chunk)
+        keep = np.ones(len(x), dtype=bool)
+        if not self.withheld:
+            keep &= ~_withheld(chunk)
+            self.withheld_dropped += len(keep) - int(keep.sum())
         if self.classes is not None:
             keep &= np.isin(np.asarray(chunk.classification), self.classes)
         if self.returns is not None:
@@ -284,8 +288,8 @@ class _PointFilter:
             asked.append(f"returns {self.returns if named else _listed(self.returns)}")
         if self.bounds is not None:
             asked.append(f"bounds {self.bounds}")
-        if not self.withheld:
-            asked.append("withheld points left out")
+        if self.withheld_dropped:
+            asked.append(f"{self.withheld_dropped:,} withheld points left out")
         return (f"{self.path}: none of its {total:,} points is left by the filter "
                 f"({'; '.join(asked)}); 'geotri info' lists its classes")
 
