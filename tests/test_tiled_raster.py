@@ -16,7 +16,7 @@ from geotri import InputError, tiled
 from geotri.tiled import TileGrid, array_reader, tile_triangles
 
 from test_tiled import (WindowSource, blobs, duplicate_rich, gridded, las_tiles,  # noqa: F401
-                        single_run_of_files, uniform)
+                        process_client, single_run_of_files, thread_client, uniform)
 
 rasterio = pytest.importorskip("rasterio")
 
@@ -71,24 +71,6 @@ def check_vrt(path, expected):
 
 
 # --- on a cluster ------------------------------------------------------------------------
-
-@pytest.fixture(scope="module", params=[1, 3], ids=["1worker", "3workers"])
-def thread_client(request):
-    from dask.distributed import Client, LocalCluster
-
-    with LocalCluster(n_workers=request.param, threads_per_worker=1, processes=False,
-                      dashboard_address=None) as cluster, Client(cluster) as client:
-        yield client
-
-
-@pytest.fixture(scope="module")
-def process_client():
-    from dask.distributed import Client, LocalCluster
-
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                      dashboard_address=None) as cluster, Client(cluster) as client:
-        yield client
-
 
 # Gridded points lie on whole metres: cells of 0.5 put centres on the cells'
 # diagonals (which diagonal is the tie rule's), cells of 2 put them on points.
