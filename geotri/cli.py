@@ -542,7 +542,7 @@ def _run_tin(args):
                                                   "writing")
         mesh = (lambda: write_2dm(args.mesh, tin, overwrite=args.overwrite,
                                   output_crs=output_crs, progress=mesh_bar)) \
-            if args.mesh else list
+            if args.mesh else (lambda: None)
         written, mesh_path = together([
             lambda: write_tin(args.output, tin, overwrite=args.overwrite,
                               layers=_tin_layers(args), output_crs=output_crs,
