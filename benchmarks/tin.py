@@ -1,7 +1,7 @@
 """TIN benchmark: geotri against QGIS's TIN Mesh Creation.
 
     python benchmarks/tin.py [--points 1000000] [--segments 10000] [--qgis-points 100000]
-                             [--repeat 3] [--skip-qgis]
+                             [--cells 1000000] [--repeat 3] [--skip-qgis] [--skip-methods]
 
 1. geotri at scale: ``--points`` random points with z and ``--segments``
    breakline segments (polylines of 10 segments with z, crossing each other),
@@ -11,7 +11,11 @@
    writes (triangles + nodes), the same with ``--edges`` (all three
    layers), the total of build + default GeoPackage, and the whole
    ``geotri tin`` command on the same data read from GeoPackage files.
-2. geotri against ``native:tinmeshcreation`` run by ``qgis_process.bin`` on
+2. The interpolation methods: the same TIN rasterised at ``--cells``
+   cells (``Tin.to_raster``) by ``linear``, ``natural`` and ``cubic``,
+   each from a fresh start (the cubic's vertex gradients included), with
+   the time ratios to ``linear``.
+3. geotri against ``native:tinmeshcreation`` run by ``qgis_process.bin`` on
    ``--qgis-points`` points and proportionally many breakline segments, both
    read from the same GeoPackage files (QGIS writes a 2DM mesh).  Reports
    the time ratio and how many breakline segments each result honours: a
@@ -37,7 +41,7 @@ import shapely
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 from geotri.cli import main as geotri_command  # noqa: E402
 from geotri.io import build_tin_from_files, write_2dm, write_tin  # noqa: E402
-from geotri.tin import Layer, build_tin  # noqa: E402
+from geotri.tin import METHODS, Layer, build_tin  # noqa: E402
 
 CRS = "EPSG:32632"
 ORIGIN = np.array([400_000.0, 5_500_000.0])
@@ -121,6 +125,28 @@ def geotri_at_scale(n_points, n_segments, repeat, folder):
     print(f"  {'step':40s} {'size':>20s} {'wall s':>8s} {'CPU s':>8s}")
     for step, size, wall, cpu in rows:
         print(f"  {step:40s} {size:>20s} {wall:8.2f} {cpu:8.2f}")
+
+
+def methods_at_scale(n_points, n_segments, n_cells, repeat):
+    points, lines = synthetic(n_points, n_segments)
+    layer = Layer([shapely.LineString(c) for c in lines], name="breaklines")
+    tin = build_tin(points, breaklines=layer)
+    cell = 100_000.0 / np.sqrt(n_cells)
+    small = build_tin(points[:1000], breaklines=Layer(layer.geometries[:2]))
+    rows = []
+    for method in METHODS:
+        small.to_raster(cell / 10, method=method)           # compile first
+
+        def run():
+            tin.__dict__.pop("_smooth", None)                # the method's set-up counts
+            return tin.to_raster(cell, method=method)
+        wall, cpu, raster = timed(run, repeat)
+        rows.append((method, wall, cpu, raster.values.size))
+    print(f"interpolation methods, {n_points:,} points + {n_segments:,} breakline segments "
+          f"-> {rows[0][3]:,} cells (Tin.to_raster, median of {repeat}; wall clock, CPU):")
+    for method, wall, cpu, _ in rows:
+        print(f"  {method:8s} {wall:7.2f} s {cpu:7.2f} s   x {wall / rows[0][1]:.2f} "
+              f"(CPU x {cpu / rows[0][2]:.2f})")
 
 
 def mesh_edges_2dm(path):
@@ -241,14 +267,18 @@ def main():
     parser.add_argument("--points", type=int, default=1_000_000)
     parser.add_argument("--segments", type=int, default=10_000)
     parser.add_argument("--qgis-points", type=int, default=100_000)
+    parser.add_argument("--cells", type=int, default=1_000_000)
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--skip-qgis", action="store_true")
+    parser.add_argument("--skip-methods", action="store_true")
     parser.add_argument("--skip-scale", action="store_true", help="only the QGIS comparison")
     args = parser.parse_args()
     folder = tempfile.mkdtemp(prefix="geotri-tin-bench-")
     try:
         if not args.skip_scale:
             geotri_at_scale(args.points, args.segments, args.repeat, folder)
+        if not args.skip_methods:
+            methods_at_scale(args.points, args.segments, args.cells, args.repeat)
         if not args.skip_qgis:
             against_qgis(args.qgis_points, args.repeat, folder)
     finally:

@@ -43,6 +43,7 @@ them to files is :mod:`geotri.io`'s job.
 """
 from __future__ import annotations
 
+import functools
 import math
 import threading
 import warnings
@@ -65,11 +66,12 @@ from .errors import DegenerateInputError, GeotriError, GeotriWarning, InputError
 from .triangulation import MadeOnFirstUse, Triangulation
 
 kernels = deferred("tin")
+interp_kernels = deferred("interp")
 
 __all__ = ["Layer", "Tin", "Crossing", "MergeConflict", "Contours", "Raster", "RasterPlan",
            "Volume", "ExtrapolatedZWarning", "build_tin", "raster_grid", "raster_shape",
            "raster_layout", "sample_raster",
-           "interval_levels", "CROSSING_RULES", "SOURCE_NAMES"]
+           "interval_levels", "METHODS", "CROSSING_RULES", "SOURCE_NAMES"]
 
 # Kinds of vertices (``Tin.vertex_kind``) and of segments.
 POINT, HARD, SOFT, BOUNDARY, CROSSING, STEINER = 0, 1, 2, 3, 4, 5
@@ -84,6 +86,8 @@ _SHOWN = 5
 MAX_LEVELS = 10_000                 # contour levels allowed by default
 RASTER_BYTES_PER_CELL = 8 + 4       # float64 values, and the float32 copy for GeoTIFF
 CHUNK_CELLS = 1 << 20               # raster cells sampled between progress reports
+# Interpolation methods of Tin.interpolate / Tin.to_raster (see _Surface).
+METHODS = ("linear", "natural", "cubic")
 
 
 def edge_segments(tri):
@@ -802,6 +806,45 @@ class _Locator:
                                           self.y0, self.cell, self.nx, self.ny, qx, qy)
 
 
+class _Surface:
+    """What a smooth method needs beyond the linear locator
+    (``geotri._kernels.interp``), made once per TIN and method.
+
+    ``natural``: the barrier half-edges its neighbourhoods stop at (every
+    constraint, and the boundary).  ``cubic``: the hard breakline
+    half-edges (its seams, with the boundary) and the gradient of every
+    triangle corner, estimated per side of the seams.
+    """
+
+    def __init__(self, tin, method):
+        self.code = METHODS.index(method)
+        half = np.ascontiguousarray(tin.halfedges, dtype=np.int64)
+        self.grad = np.zeros((1, 2))
+        self.bound = float(np.abs(tin.z).max(initial=0.0))
+        if method == "natural":
+            self.barrier = np.ascontiguousarray(tin._fixed | (half < 0))
+        elif method == "cubic":
+            hard = np.asarray(tin.edge_kind) == HARD
+            hard |= np.where(half >= 0, hard[np.maximum(half, 0)], False)
+            self.barrier = np.ascontiguousarray(hard)
+            xy = np.ascontiguousarray(tin.points, dtype=np.float64)
+            z = np.ascontiguousarray(tin.z, dtype=np.float64)
+            tri = np.ascontiguousarray(tin._tri, dtype=np.int64)
+            self.grad = interp_kernels.corner_gradients(xy, z, tri, half, hard | (half < 0), hard)
+            # A cubic may overshoot its vertices; its control points bound it.
+            self.bound = max(self.bound, interp_kernels.cubic_bound(xy, z, tri, self.barrier,
+                                                                   self.grad))
+        else:
+            self.barrier = np.zeros(half.size, np.bool_)
+
+
+def _check_method(method):
+    if method not in METHODS:
+        raise InputError(f"interpolation method must be one of {', '.join(METHODS)}; "
+                         f"got {method!r}")
+    return method
+
+
 def _surface_z(hard_xy, hard_z, hard_seg, query_xy):
     """z of the surface of the hard data at ``query_xy``; nearest outside it.
 
@@ -1035,6 +1078,7 @@ class Tin(Triangulation):
         self.crs = None
         self._locator = None
         self._measures = None
+        self.__dict__.pop("_smooth", None)
 
     # --- per-triangle values -----------------------------------------------------
 
@@ -1091,13 +1135,30 @@ class Tin(Triangulation):
 
     # --- products --------------------------------------------------------------
 
-    def interpolate(self, x, y):
-        """Linear interpolation of z at points; NaN outside the TIN.
+    def interpolate(self, x, y, method="linear"):
+        """Interpolation of z at points; NaN outside the TIN.
 
         Parameters
         ----------
         x, y : array_like
             Coordinates in the TIN's CRS (any matching shapes).
+        method : {"linear", "natural", "cubic"}
+            ``linear``: the plane of the triangle the point lies in.
+            ``natural``: Sibson's natural-neighbour interpolation (C1
+            except at the vertices), with the constrained natural
+            neighbours: the neighbourhood of a point stops at every
+            constraint edge (hard or soft breakline, boundary ring) and at
+            the TIN's boundary, so nothing is taken from the far side of a
+            line.  ``cubic``: Clough–Tocher patches, C1 everywhere except
+            across hard breaklines (C0 there), with vertex gradients fitted
+            per side of them (a weighted least-squares quadratic through
+            each vertex and its neighbours on that side); it may overshoot
+            the vertices' z range.  All three are exact for planes, agree
+            with the linear method's value at every vertex (its z, bit for
+            bit) and along hard breaklines (the line's z), and are NaN
+            outside the TIN.  At the TIN's boundary, ``natural`` is linear
+            along the boundary edges; ``cubic`` follows the edge's cubic
+            from its end gradients (one-sided there).
 
         Returns
         -------
@@ -1108,13 +1169,31 @@ class Tin(Triangulation):
         >>> tin = build_tin([[0, 0, 0], [2, 0, 2], [0, 2, 4], [2, 2, 6]])
         >>> tin.interpolate([1, 0, 5], [1, 2, 5]).tolist()
         [3.0, 4.0, nan]
+        >>> tin.interpolate([1, 0.5], [1, 1.5], method="natural").round(12).tolist()
+        [3.0, 3.5]
         """
+        surface = self._surface(method)
         x, y = np.broadcast_arrays(np.asarray(x, np.float64), np.asarray(y, np.float64))
         with _LOCATING:          # once, also when raster windows are sampled on threads
             if self._locator is None:
                 self._locator = _Locator(self.points, self.triangles, self.halfedges, self.z)
-        values, _ = self._locator(x.ravel(), y.ravel(), self.z)
+        qx, qy = np.ascontiguousarray(x.ravel()), np.ascontiguousarray(y.ravel())
+        values, where = self._locator(qx, qy, self.z)
+        if surface.code:            # the smooth value, in the triangle the point lies in
+            loc = self._locator
+            values = interp_kernels.interpolate_method(
+                surface.code, loc.xy, np.ascontiguousarray(self.z, dtype=np.float64), loc.tri,
+                loc.half, surface.barrier, surface.grad, where, values, qx, qy)
         return values.reshape(x.shape)
+
+    def _surface(self, method):
+        """The :class:`_Surface` of ``method``, made on first use."""
+        _check_method(method)
+        with _LOCATING:
+            surfaces = self.__dict__.setdefault("_smooth", {})
+            if method not in surfaces:
+                surfaces[method] = _Surface(self, method)
+            return surfaces[method]
 
     def contours(self, interval=None, levels=None, base=0.0, *, max_levels=MAX_LEVELS,
                  progress=None):
@@ -1188,7 +1267,7 @@ class Tin(Triangulation):
         return interval_levels(float(np.min(self.z)), float(np.max(self.z)), interval, base,
                                max_levels)
 
-    def to_raster(self, cell_size, bounds=None, *, progress=None):
+    def to_raster(self, cell_size, bounds=None, *, method="linear", progress=None):
         """An elevation grid sampled at cell centres (NaN outside the TIN).
 
         Parameters
@@ -1198,6 +1277,9 @@ class Tin(Triangulation):
         bounds : (xmin, ymin, xmax, ymax), optional
             The grid's extent; by default the TIN's extent grown to whole
             multiples of ``cell_size``.
+        method : {"linear", "natural", "cubic"}
+            As for :meth:`interpolate` (each cell gets exactly the value it
+            gives at the cell's centre).
         progress : callable(fraction, message), optional
             Called between blocks of rows (about a million cells each); an
             exception it raises (a cancel) stops the work and propagates.
@@ -1220,9 +1302,9 @@ class Tin(Triangulation):
         >>> r.values.tolist(), r.transform
         ([[1.0, 3.0], [1.0, 3.0]], (0.0, 2.0, 0.0, 4.0, 0.0, -2.0))
         """
-        return self.raster_plan(cell_size, bounds).to_raster(progress)
+        return self.raster_plan(cell_size, bounds, method=method).to_raster(progress)
 
-    def raster_plan(self, cell_size, bounds=None):
+    def raster_plan(self, cell_size, bounds=None, *, method="linear"):
         """The grid of :meth:`to_raster`, sampled only window by window.
 
         Same parameters and layout; for rasters larger than memory (written
@@ -1245,11 +1327,11 @@ class Tin(Triangulation):
         else:
             snap = False
         x0, y0, rows, cols = raster_layout(bounds, cell_size, snap)
-        # Linear interpolation stays within the vertices' z range.
-        z_bound = float(np.abs(self.z).max(initial=0.0))
-        return RasterPlan(x0, y0, float(cell_size), rows, cols, self.interpolate,
-                          getattr(self, "crs", None), z_bound,
-                          _Rasterizer(self, x0, y0, float(cell_size), rows, cols))
+        surface = self._surface(method)
+        return RasterPlan(x0, y0, float(cell_size), rows, cols,
+                          functools.partial(self.interpolate, method=method),
+                          getattr(self, "crs", None), surface.bound,
+                          _Rasterizer(self, x0, y0, float(cell_size), rows, cols, surface))
 
     def volume(self, reference_z=0.0):
         """Cut and fill volumes between the TIN and the plane z = ``reference_z``.
@@ -1357,14 +1439,16 @@ def _fill_by_rows(values, window, progress):
 
 class _Rasterizer:
     """The cells of a TIN's grid, window by window, from its triangles
-    (``kernels.rasterize_window``): the values ``Tin.interpolate`` gives at
-    the cell centres, bit for bit.  The triangles are listed by block of
-    cells on the first window."""
+    (``kernels.rasterize_window``, or ``rasterize_window_method`` for a
+    smooth ``surface``): the values ``Tin.interpolate`` gives at the cell
+    centres, bit for bit.  The triangles are listed by block of cells on
+    the first window."""
 
     BLOCK = 512
 
-    def __init__(self, tin, x0, y0, cell_size, rows, cols):
+    def __init__(self, tin, x0, y0, cell_size, rows, cols, surface=None):
         self.tin, self.grid = tin, (x0, y0, cell_size, rows, cols)
+        self.surface = surface
         self.arrays = None
         self.listing = threading.Lock()         # windows are sampled on threads
 
@@ -1372,8 +1456,14 @@ class _Rasterizer:
         with self.listing:
             if self.arrays is None:
                 self.arrays = self._listed()
-        return kernels.rasterize_window(*self.arrays, *self.grid, self.BLOCK,
-                                        row0, row1, col0, col1)
+        s = self.surface
+        if s is None or not s.code:
+            return kernels.rasterize_window(*self.arrays, *self.grid, self.BLOCK,
+                                            row0, row1, col0, col1)
+        xy, z, tri, half, start, items = self.arrays
+        return interp_kernels.rasterize_window_method(
+            s.code, xy, z, tri, half, s.barrier, s.grad, start, items, *self.grid,
+            self.BLOCK, row0, row1, col0, col1)
 
     def _listed(self):
         tin = self.tin
