@@ -29,7 +29,7 @@ import traceback
 import warnings
 
 import geotri
-from geotri._options import CROSSING_RULES
+from geotri._options import CROSSING_RULES, METHODS
 from geotri.errors import DegenerateInputError, GeotriError, GeotriWarning, InputError
 
 EXIT_OK = 0
@@ -402,6 +402,7 @@ def _add_tin(subparsers):
     parser.add_argument("--mesh", metavar="MESH", help="also write a .2dm mesh")
     parser.add_argument("--raster", metavar="TIF", help="also write a GeoTIFF (needs --cell-size)")
     parser.add_argument("--cell-size", type=_positive, metavar="C", help="raster cell size")
+    _add_method_option(parser)
     _add_cog_option(parser)
     parser.add_argument("--contours", metavar="FILE", help="also write contours (needs --interval)")
     parser.add_argument("--interval", type=_positive, metavar="DZ", help="contour interval")
@@ -436,8 +437,16 @@ def _add_raster(subparsers):
     _add_tin_inputs(parser)
     parser.add_argument("-o", "--output", required=True, metavar="TIF")
     parser.add_argument("--cell-size", type=_positive, required=True, metavar="C")
+    _add_method_option(parser)
     _add_cog_option(parser)
     parser.set_defaults(run=_run_raster)
+
+
+def _add_method_option(parser):
+    parser.add_argument("--method", choices=METHODS, metavar="M",
+                        help="raster interpolation: linear (default; the triangles' planes), "
+                             "natural (Sibson's natural neighbours) or cubic (Clough-Tocher); "
+                             "all keep the hard breaklines' z and take nothing from across them")
 
 
 def _add_cog_option(parser):
@@ -523,7 +532,7 @@ def _write_raster_of(tin, path, args, output_crs):
     """The GeoTIFF of a TIN command, sampled and written tile by tile."""
     from geotri.io import raster_plan_in_crs, write_raster
 
-    plan = raster_plan_in_crs(tin, args.cell_size, output_crs)
+    plan = raster_plan_in_crs(tin, args.cell_size, output_crs, method=args.method or "linear")
     write_raster(path, plan, overwrite=args.overwrite, cog=args.cog,
                  progress=_bar(args))
     return plan
@@ -545,6 +554,8 @@ def _tin_from_args(args):
 def _run_tin(args):
     from geotri.io import plot_mesh, write_2dm, write_contours, write_tin
 
+    if args.method is not None and not args.raster:
+        raise InputError("--method needs --raster")
     if args.tile_size is not None or args.workers is not None:
         return _run_tiled_tin(args)
     started = time.perf_counter()

@@ -60,7 +60,7 @@ from ._kernels import deferred
 from .constrained import triangulate
 from .predicates import orient2d
 from .refine import refine as refine_mesh
-from ._options import CROSSING_RULES
+from ._options import CROSSING_RULES, METHODS
 from ._validate import as_points, as_values, column_bounds
 from .errors import DegenerateInputError, GeotriError, GeotriWarning, InputError
 from .triangulation import MadeOnFirstUse, Triangulation
@@ -86,8 +86,6 @@ _SHOWN = 5
 MAX_LEVELS = 10_000                 # contour levels allowed by default
 RASTER_BYTES_PER_CELL = 8 + 4       # float64 values, and the float32 copy for GeoTIFF
 CHUNK_CELLS = 1 << 20               # raster cells sampled between progress reports
-# Interpolation methods of Tin.interpolate / Tin.to_raster (see _Surface).
-METHODS = ("linear", "natural", "cubic")
 
 
 def edge_segments(tri):
@@ -1445,10 +1443,14 @@ class _Rasterizer:
     the first window."""
 
     BLOCK = 512
+    # A smooth method reads the triangles around each cell's: in smaller
+    # blocks those stay in the cache from one triangle to the next.
+    SMOOTH_BLOCK = 64
 
     def __init__(self, tin, x0, y0, cell_size, rows, cols, surface=None):
         self.tin, self.grid = tin, (x0, y0, cell_size, rows, cols)
         self.surface = surface
+        self.block = self.SMOOTH_BLOCK if surface is not None and surface.code else self.BLOCK
         self.arrays = None
         self.listing = threading.Lock()         # windows are sampled on threads
 
@@ -1458,19 +1460,19 @@ class _Rasterizer:
                 self.arrays = self._listed()
         s = self.surface
         if s is None or not s.code:
-            return kernels.rasterize_window(*self.arrays, *self.grid, self.BLOCK,
+            return kernels.rasterize_window(*self.arrays, *self.grid, self.block,
                                             row0, row1, col0, col1)
         xy, z, tri, half, start, items = self.arrays
         return interp_kernels.rasterize_window_method(
             s.code, xy, z, tri, half, s.barrier, s.grad, start, items, *self.grid,
-            self.BLOCK, row0, row1, col0, col1)
+            self.block, row0, row1, col0, col1)
 
     def _listed(self):
         tin = self.tin
         xy = np.ascontiguousarray(tin.points, dtype=np.float64)
         tri = np.ascontiguousarray(tin.triangles, dtype=np.int64).ravel()
         half = np.ascontiguousarray(tin.halfedges, dtype=np.int64)
-        blocks = kernels.triangle_blocks(xy, tri, *self.grid, self.BLOCK)
+        blocks = kernels.triangle_blocks(xy, tri, *self.grid, self.block)
         return (xy, np.ascontiguousarray(tin.z, dtype=np.float64), tri, half, *blocks)
 
 

@@ -605,3 +605,43 @@ def test_wkb_columns_are_byte_identical_to_geos_iso_wkb(dim):
         assert ours.to_numpy().tolist() == expected.tolist()
         pa = pytest.importorskip("pyarrow")
         assert ours.to_arrow(pa).to_pylist() == expected.tolist()
+
+
+@pytest.mark.parametrize("method", ["natural", "cubic"])
+def test_raster_method_option(files, method, capsys):
+    rasterio = pytest.importorskip("rasterio")
+    out = files["out"]
+    tin = build_tin_from_files(files["points"], breaklines=files["lines"]).validate()
+    for command in (["raster", files["points"], "-o", out / "a.tif"],
+                    ["tin", files["points"], "-o", out / "tin.gpkg", "--raster", out / "a.tif"]):
+        code = run(*command, "--breaklines", files["lines"], "--cell-size", 40, "--method",
+                   method, "--overwrite")
+        assert code == 0, capsys.readouterr().err
+        with rasterio.open(out / "a.tif") as src:
+            values = src.read(1, masked=True).filled(np.nan)
+        expected = tin.to_raster(40.0, method=method).values.astype(np.float32)
+        assert np.array_equal(values, expected, equal_nan=True)
+        assert not np.array_equal(values, tin.to_raster(40.0).values.astype(np.float32),
+                                  equal_nan=True)
+    # In another CRS: the cells are the method's values at their centres too.
+    code = run("raster", files["points"], "--breaklines", files["lines"], "-o", out / "b.tif",
+               "--output-crs", "EPSG:4326", "--cell-size", 0.001, "--method", method)
+    assert code == 0, capsys.readouterr().err
+    with rasterio.open(out / "b.tif") as src:
+        values = src.read(1, masked=True).filled(np.nan)
+        rows, cols = np.indices(values.shape)
+        t = src.transform
+        cx, cy = t.c + (cols + 0.5) * t.a, t.f + (rows + 0.5) * t.e
+    x, y = pyproj.Transformer.from_crs("EPSG:4326", UTM, always_xy=True).transform(cx, cy)
+    expected = tin.interpolate(x, y, method=method).astype(np.float32)
+    assert np.isfinite(values).sum() > 50
+    assert np.array_equal(values, expected, equal_nan=True)
+
+
+def test_method_needs_a_raster(files, capsys):
+    code = run("tin", files["points"], "-o", files["out"] / "tin.gpkg", "--method", "cubic")
+    assert code == 2
+    assert capsys.readouterr().err.strip() == "geotri: error: --method needs --raster"
+    assert run("raster", files["points"], "-o", files["out"] / "r.tif", "--cell-size", 50,
+               "--method", "spline") == 2
+    assert "invalid choice: 'spline'" in capsys.readouterr().err

@@ -47,7 +47,7 @@ Arrays only; triangles counter-clockwise, half-edge ``e`` in triangle
 import numpy as np
 
 from .halfedge import next_edge, prev_edge
-from .jit import kernel
+from .jit import kernel, noalloc
 from .predicates import incircle, orient2d
 from .tin import _cells_of, _value_in
 
@@ -56,20 +56,24 @@ LINEAR, NATURAL, CUBIC = 0, 1, 2
 
 # --- shared: the value at the owned point, by method ---------------------------
 
-@kernel
-def _method_value(method, xy, z, tri, half, barrier, grad, work, scratch, t, X, Y, linear):
+@noalloc
+def _method_value(method, xy, z, tri, half, barrier, grad, mark, queue, cp, t, X, Y, linear):
     """The method's value at (X, Y) in triangle ``t`` (which owns it, with
-    linear value ``linear``)."""
+    linear value ``linear``).
+
+    The per-point functions are ``noalloc``: no reference counting of their
+    array arguments (with it, a raster took twice the time).
+    """
     if method == LINEAR or _pinned(xy, tri, barrier, t, X, Y):
         return linear
     if method == NATURAL:
-        value = _natural(xy, z, tri, half, barrier, work, t, X, Y)
+        value = _natural(xy, z, tri, half, barrier, mark, queue, t, X, Y)
     else:
-        value = _cubic(xy, z, tri, barrier, grad, scratch, t, X, Y)
+        value = _cubic(xy, z, tri, barrier, grad, cp, t, X, Y)
     return value if value == value else linear
 
 
-@kernel
+@noalloc
 def _pinned(xy, tri, barrier, t, X, Y):
     """Is (X, Y) at a vertex of ``t`` or on one of its barrier edges?"""
     for k in range(3):
@@ -87,11 +91,12 @@ def interpolate_method(method, xy, z, tri, half, barrier, grad, where, linear, q
     """The method's values at query points whose owning triangles
     (``where``, -1 outside) and linear values are known."""
     out = linear.copy()
-    work, scratch = _work(method, tri.size // 3), np.empty((10, 3))
+    mark, queue = _work(method, tri.size // 3)
+    cp = np.empty((10, 3))
     for k in range(qx.size):
         t = where[k]
         if t >= 0:
-            out[k] = _method_value(method, xy, z, tri, half, barrier, grad, work, scratch, t,
+            out[k] = _method_value(method, xy, z, tri, half, barrier, grad, mark, queue, cp, t,
                                    qx[k], qy[k], linear[k])
     return out
 
@@ -102,7 +107,8 @@ def rasterize_window_method(method, xy, z, tri, half, barrier, grad, start, item
     """``tin.rasterize_window`` for any method: the same owner for every
     cell, then the method's value there."""
     out = np.full((row1 - row0, col1 - col0), np.nan)
-    work, scratch = _work(method, tri.size // 3), np.empty((10, 3))
+    mark, queue = _work(method, tri.size // 3)
+    cp = np.empty((10, 3))
     across = (cols + block - 1) // block
     for br in range(row0 // block, (row1 - 1) // block + 1):
         for bc in range(col0 // block, (col1 - 1) // block + 1):
@@ -119,28 +125,28 @@ def rasterize_window_method(method, xy, z, tri, half, barrier, grad, start, item
                         value = _value_in(xy, z, tri, half, t, X, Y)
                         if value == value:
                             out[r - row0, c - col0] = _method_value(
-                                method, xy, z, tri, half, barrier, grad, work, scratch, t, X, Y,
-                                value)
+                                method, xy, z, tri, half, barrier, grad, mark, queue, cp, t, X,
+                                Y, value)
     return out
 
 
 @kernel
 def _work(method, m):
-    """Per call: a cavity mark per triangle (row 0; 2k: in query k's
-    cavity, 2k + 1: tested and out) and the cavity's queue (row 1)."""
+    """Per call: a cavity mark per triangle (2k: in query k's cavity,
+    2k + 1: tested and out; the last entry counts the queries) and the
+    cavity's queue."""
     if method != NATURAL:
-        return np.zeros((2, 1), np.int64)
-    work = np.zeros((2, m + 1), np.int64)
-    return work
+        return np.zeros(1, np.int64), np.zeros(1, np.int64)
+    return np.zeros(m + 1, np.int64), np.zeros(m, np.int64)
 
 
 # --- natural neighbour ------------------------------------------------------
 
-@kernel
-def _natural(xy, z, tri, half, barrier, work, t0, X, Y):
-    mark, queue = work[0], work[1]
-    mark[-1] += 1                      # this query's stamp
-    inside = 2 * mark[-1]
+@noalloc
+def _natural(xy, z, tri, half, barrier, mark, queue, t0, X, Y):
+    stamp = mark.size - 1
+    mark[stamp] += 1                   # this query's
+    inside = 2 * mark[stamp]
     n = _grow_cavity(xy, tri, half, barrier, mark, queue, inside, t0, X, Y)
     total = 0.0
     value = 0.0
@@ -158,7 +164,7 @@ def _natural(xy, z, tri, half, barrier, work, t0, X, Y):
     return value / total
 
 
-@kernel
+@noalloc
 def _grow_cavity(xy, tri, half, barrier, mark, queue, inside, t0, X, Y):
     """The triangles whose circumcircle strictly contains (X, Y), reached
     from ``t0`` without crossing a barrier; returns their count (in
@@ -187,13 +193,13 @@ def _grow_cavity(xy, tri, half, barrier, mark, queue, inside, t0, X, Y):
     return n
 
 
-@kernel
+@noalloc
 def _on_cavity_boundary(half, barrier, mark, inside, e):
     twin = half[e]
     return twin < 0 or barrier[e] or mark[twin // 3] != inside
 
 
-@kernel
+@noalloc
 def _stolen_area(xy, tri, half, barrier, mark, inside, e, X, Y, limit):
     """Twice the area the query steals from the cell of the end vertex ``w``
     of cavity-boundary half-edge ``e`` (v -> w): the polygon of the new
@@ -220,7 +226,7 @@ def _stolen_area(xy, tri, half, barrier, mark, inside, e, X, Y, limit):
     return -area
 
 
-@kernel
+@noalloc
 def _centre_with_origin(ax, ay, bx, by):
     """Circumcentre of (origin, a, b); infinite when they are collinear
     in floating point (the query on a barrier edge, as far as it can tell)."""
@@ -231,7 +237,7 @@ def _centre_with_origin(ax, ay, bx, by):
     return (by * a2 - ay * b2) / d, (ax * b2 - bx * a2) / d
 
 
-@kernel
+@noalloc
 def _triangle_centre(xy, tri, t, X, Y):
     """Circumcentre of triangle ``t``, relative to (X, Y)."""
     a, b, c = tri[3 * t], tri[3 * t + 1], tri[3 * t + 2]
@@ -249,25 +255,18 @@ def corner_gradients(xy, z, tri, half, seam, hard):
     the gradient of its sector (see the module notes): (3m, 2)."""
     grad = np.zeros((tri.size, 2))
     done = np.zeros(tri.size, np.bool_)
-    corners = np.empty(16, np.int64)
+    # A sector has at most the vertex's corners, and one neighbour more.
+    degree = np.bincount(tri)
+    size = degree.max() + 1 if tri.size else 1
+    corners = np.empty(size, np.int64)
+    near = np.empty((size, 3))          # the neighbours' dx, dy, dz
+    basis = np.empty((size, 5))
+    fit = np.empty((5, 7))              # normal equations | coefficients
     for e0 in range(tri.size):
         if done[e0]:
             continue
-        first, full = _sector_first(half, seam, e0)
-        n = 0
-        c = first
-        while True:
-            if n == corners.size:
-                corners = _grown(corners)
-            corners[n] = c
-            n += 1
-            p = prev_edge(c)
-            if seam[p]:
-                break
-            c = half[p]
-            if c == first:
-                break
-        gx, gy = _sector_gradient(xy, z, tri, hard, corners, n, full)
+        n, full = _sector(half, seam, e0, corners)
+        gx, gy = _sector_gradient(xy, z, tri, hard, corners, n, full, near, basis, fit)
         for i in range(n):
             grad[corners[i], 0] = gx
             grad[corners[i], 1] = gy
@@ -275,174 +274,163 @@ def corner_gradients(xy, z, tri, half, seam, hard):
     return grad
 
 
-@kernel
-def _sector_first(half, seam, e0):
-    """The first (most clockwise) corner of ``e0``'s sector, and whether
+@noalloc
+def _sector(half, seam, e0, corners):
+    """The corners of ``e0``'s sector, counter-clockwise from the first
+    one after a seam, into ``corners``; returns their count and whether
     the sector is the whole fan (no seam at the vertex)."""
-    s = e0
-    while not seam[s]:
-        n = next_edge(half[s])
-        if n == e0:
-            return e0, True
-        s = n
-    return s, False
+    first, full = e0, False
+    while not seam[first]:
+        cw = next_edge(half[first])
+        if cw == e0:
+            full = True
+            break
+        first = cw
+    n, c = 0, first
+    while True:
+        corners[n] = c
+        n += 1
+        p = prev_edge(c)
+        if seam[p]:
+            break
+        c = half[p]
+        if c == first:
+            break
+    return n, full
 
 
-@kernel
-def _grown(a):
-    b = np.empty(2 * a.size, a.dtype)
-    b[:a.size] = a
-    return b
-
-
-@kernel
-def _sector_gradient(xy, z, tri, hard, corners, n, full):
+@noalloc
+def _sector_gradient(xy, z, tri, hard, corners, n, full, near, basis, fit):
     v = tri[corners[0]]
-    # Hard edges bounding the sector: their slopes bind the gradient.
-    nh = 0
-    hx = np.zeros(2)
-    hy = np.zeros(2)
-    hz = np.zeros(2)
-    if not full:
-        if hard[corners[0]]:
-            w = tri[next_edge(corners[0])]
-            hx[nh], hy[nh], hz[nh] = xy[w, 0] - xy[v, 0], xy[w, 1] - xy[v, 1], z[w] - z[v]
-            nh += 1
-        last = prev_edge(corners[n - 1])
-        if hard[last]:
-            u = tri[last]
-            hx[nh], hy[nh], hz[nh] = xy[u, 0] - xy[v, 0], xy[u, 1] - xy[v, 1], z[u] - z[v]
-            nh += 1
     # The neighbours: the far end of each corner's edge, and the last one's prev.
-    k = n if full else n + 1
-    dx = np.empty(k)
-    dy = np.empty(k)
-    dz = np.empty(k)
+    k = n
     for i in range(n):
-        w = tri[next_edge(corners[i])]
-        dx[i], dy[i], dz[i] = xy[w, 0] - xy[v, 0], xy[w, 1] - xy[v, 1], z[w] - z[v]
+        _offset(xy, z, v, tri[next_edge(corners[i])], near, i)
     if not full:
-        u = tri[prev_edge(corners[n - 1])]
-        dx[n], dy[n], dz[n] = xy[u, 0] - xy[v, 0], xy[u, 1] - xy[v, 1], z[u] - z[v]
-    if nh == 2:
-        det = hx[0] * hy[1] - hy[0] * hx[1]
-        scale = np.hypot(hx[0], hy[0]) * np.hypot(hx[1], hy[1])
-        if abs(det) > 1e-9 * scale:
-            return ((hz[0] * hy[1] - hy[0] * hz[1]) / det,
-                    (hx[0] * hz[1] - hz[0] * hx[1]) / det)
+        _offset(xy, z, v, tri[prev_edge(corners[n - 1])], near, n)
+        k = n + 1
+    # Hard edges bounding the sector bind the gradient: the slope along each.
+    first_hard = not full and hard[corners[0]]
+    last_hard = not full and hard[prev_edge(corners[n - 1])]
+    if first_hard and last_hard:
+        ax, ay, az = near[0, 0], near[0, 1], near[0, 2]
+        bx, by, bz = near[n, 0], near[n, 1], near[n, 2]
+        det = ax * by - ay * bx
+        if abs(det) > 1e-9 * np.hypot(ax, ay) * np.hypot(bx, by):
+            return (az * by - ay * bz) / det, (ax * bz - az * bx) / det
         # Two hard edges in one line (or one edge, on both sides of the
         # end of a line): one direction, their mean slope along it.
-        length0, length1 = np.hypot(hx[0], hy[0]), np.hypot(hx[1], hy[1])
-        same = 1.0 if hx[0] * hx[1] + hy[0] * hy[1] > 0.0 else -1.0
-        s = 0.5 * (hz[0] / length0 + same * hz[1] / length1)
-        return _fit_across(dx, dy, dz, hx[0] / length0, hy[0] / length0, s)
-    if nh == 1:
-        length = np.hypot(hx[0], hy[0])
-        return _fit_across(dx, dy, dz, hx[0] / length, hy[0] / length, hz[0] / length)
-    return _fit_free(dx, dy, dz)
+        la, lb = np.hypot(ax, ay), np.hypot(bx, by)
+        same = 1.0 if ax * bx + ay * by > 0.0 else -1.0
+        return _fit_across(near, k, ax / la, ay / la, 0.5 * (az / la + same * bz / lb),
+                           basis, fit)
+    if first_hard or last_hard:
+        j = 0 if first_hard else n
+        length = np.hypot(near[j, 0], near[j, 1])
+        return _fit_across(near, k, near[j, 0] / length, near[j, 1] / length,
+                           near[j, 2] / length, basis, fit)
+    return _fit_free(near, k, basis, fit)
 
 
-@kernel
-def _fit_free(dx, dy, dz):
+@noalloc
+def _offset(xy, z, v, w, near, i):
+    near[i, 0], near[i, 1], near[i, 2] = xy[w, 0] - xy[v, 0], xy[w, 1] - xy[v, 1], z[w] - z[v]
+
+
+@noalloc
+def _fit_free(near, k, basis, fit):
     """Weighted least-squares gradient at the origin of a quadratic through
     it (a plane when fewer than five neighbours, or when they leave the
     quadratic undetermined)."""
-    h = _scale(dx, dy)
-    basis = np.empty((dx.size, 5))
-    for j in range(dx.size):
-        x, y = dx[j] / h, dy[j] / h
+    h = _scale(near, k)
+    for j in range(k):
+        x, y = near[j, 0] / h, near[j, 1] / h
         basis[j, 0], basis[j, 1] = x, y
         basis[j, 2], basis[j, 3], basis[j, 4] = 0.5 * x * x, x * y, 0.5 * y * y
-    if dx.size >= 5:
-        ok, c = _least_squares(basis, dx, dy, dz, h, 5)
-        if ok:
-            return c[0] / h, c[1] / h
-    ok, c = _least_squares(basis, dx, dy, dz, h, 2)
-    if ok:
-        return c[0] / h, c[1] / h
+    if k >= 5 and _least_squares(basis, near, k, h, 5, fit):
+        return fit[0, 6] / h, fit[1, 6] / h
+    if _least_squares(basis, near, k, h, 2, fit):
+        return fit[0, 6] / h, fit[1, 6] / h
     return 0.0, 0.0
 
 
-@kernel
-def _fit_across(dx, dy, dz, ux, uy, slope):
+@noalloc
+def _fit_across(near, k, ux, uy, slope, basis, fit):
     """The gradient ``slope * u + beta * n`` (``u`` unit, ``n`` its normal)
     with ``beta`` (and curvature terms, when there are enough neighbours)
     fitted by weighted least squares to the rest of ``dz``."""
-    h = _scale(dx, dy)
+    h = _scale(near, k)
     nx, ny = -uy, ux
-    basis = np.empty((dx.size, 4))
-    rest = np.empty(dx.size)
-    for j in range(dx.size):
-        x, y = dx[j] / h, dy[j] / h
-        rest[j] = dz[j] - slope * (ux * dx[j] + uy * dy[j])
+    for j in range(k):
+        x, y = near[j, 0] / h, near[j, 1] / h
+        near[j, 2] -= slope * (ux * near[j, 0] + uy * near[j, 1])
         basis[j, 0] = nx * x + ny * y
         basis[j, 1], basis[j, 2], basis[j, 3] = 0.5 * x * x, x * y, 0.5 * y * y
     beta = 0.0
-    ok = False
-    if dx.size >= 4:
-        ok, c = _least_squares(basis, dx, dy, rest, h, 4)
-        beta = c[0]
-    if not ok:
-        ok, c = _least_squares(basis, dx, dy, rest, h, 1)
-        beta = c[0] if ok else 0.0
+    if k >= 4 and _least_squares(basis, near, k, h, 4, fit):
+        beta = fit[0, 6]
+    elif _least_squares(basis, near, k, h, 1, fit):
+        beta = fit[0, 6]
     return slope * ux + beta / h * nx, slope * uy + beta / h * ny
 
 
-@kernel
-def _scale(dx, dy):
+@noalloc
+def _scale(near, k):
     h = 0.0
-    for j in range(dx.size):
-        h = max(h, np.hypot(dx[j], dy[j]))
+    for j in range(k):
+        h = max(h, np.hypot(near[j, 0], near[j, 1]))
     return h if h > 0.0 else 1.0
 
 
-@kernel
-def _least_squares(basis, dx, dy, target, h, p):
-    """Solve the normal equations of the first ``p`` basis columns, each
-    row weighted by 1 / distance (Gaussian elimination, partial pivoting).
-    Returns ``(ok, coefficients)``; not ok when a pivot is tiny against the
-    matrix (the neighbours do not determine the fit)."""
-    a = np.zeros((p, p + 1))
-    for j in range(dx.size):
-        d = np.hypot(dx[j], dy[j]) / h
+@noalloc
+def _least_squares(basis, near, k, h, p, fit):
+    """Solve the normal equations of the first ``p`` basis columns for the
+    targets ``near[:, 2]``, each row weighted by 1 / distance (Gaussian
+    elimination, partial pivoting), the coefficients into ``fit[:p, 6]``.
+    False when a pivot is tiny against the matrix (the neighbours do not
+    determine the fit)."""
+    for r in range(p):
+        for c in range(p + 1):
+            fit[r, c] = 0.0
+    for j in range(k):
+        d = np.hypot(near[j, 0], near[j, 1]) / h
         if d == 0.0:
             continue
         wt = 1.0 / d
         for r in range(p):
             for c in range(p):
-                a[r, c] += wt * basis[j, r] * basis[j, c]
-            a[r, p] += wt * basis[j, r] * target[j]
+                fit[r, c] += wt * basis[j, r] * basis[j, c]
+            fit[r, p] += wt * basis[j, r] * near[j, 2]
     big = 0.0
     for r in range(p):
-        big = max(big, abs(a[r, r]))
-    coefficients = np.zeros(p)
+        big = max(big, abs(fit[r, r]))
     if not (big > 0.0):
-        return False, coefficients
+        return False
     for col in range(p):
         pivot = col
         for r in range(col + 1, p):
-            if abs(a[r, col]) > abs(a[pivot, col]):
+            if abs(fit[r, col]) > abs(fit[pivot, col]):
                 pivot = r
-        if abs(a[pivot, col]) <= 1e-10 * big:
-            return False, coefficients
+        if abs(fit[pivot, col]) <= 1e-10 * big:
+            return False
         if pivot != col:
             for c in range(p + 1):
-                a[col, c], a[pivot, c] = a[pivot, c], a[col, c]
+                fit[col, c], fit[pivot, c] = fit[pivot, c], fit[col, c]
         for r in range(col + 1, p):
-            f = a[r, col] / a[col, col]
+            f = fit[r, col] / fit[col, col]
             for c in range(col, p + 1):
-                a[r, c] -= f * a[col, c]
+                fit[r, c] -= f * fit[col, c]
     for r in range(p - 1, -1, -1):
-        s = a[r, p]
+        acc = fit[r, p]
         for c in range(r + 1, p):
-            s -= a[r, c] * coefficients[c]
-        coefficients[r] = s / a[r, r]
-    return True, coefficients
+            acc -= fit[r, c] * fit[c, 6]
+        fit[r, 6] = acc / fit[r, r]
+    return True
 
 
 # --- Clough–Tocher: the patches ----------------------------------------------
 
-@kernel
+@noalloc
 def _control_points(xy, z, tri, barrier, grad, t, cp):
     """The control points of triangle ``t``'s three cubic patches, into the
     rows of ``cp`` (one column per corner i; edge i runs from corner i to
@@ -460,46 +448,45 @@ def _control_points(xy, z, tri, barrier, grad, t, cp):
         v = tri[e + i]
         cp[0, i], cp[1, i] = xy[v, 0] - xy[o, 0], xy[v, 1] - xy[o, 1]
         cp[2, i], cp[3, i], cp[4, i] = z[v], grad[e + i, 0], grad[e + i, 1]
-    px, py, f, gx, gy = cp[0], cp[1], cp[2], cp[3], cp[4]
-    near, far, toward, mid, inner = cp[5], cp[6], cp[7], cp[8], cp[9]
-    sx, sy = (px[0] + px[1] + px[2]) / 3.0, (py[0] + py[1] + py[2]) / 3.0
+    sx, sy = (cp[0, 0] + cp[0, 1] + cp[0, 2]) / 3.0, (cp[1, 0] + cp[1, 1] + cp[1, 2]) / 3.0
     for i in range(3):
         j = (i + 1) % 3
-        ex, ey = px[j] - px[i], py[j] - py[i]
+        ex, ey = cp[0, j] - cp[0, i], cp[1, j] - cp[1, i]
+        fi, fj = cp[2, i], cp[2, j]
         if barrier[e + i]:
             # A hard breakline: the edge curve is the straight line between its ends.
-            near[i] = f[i] + (f[j] - f[i]) / 3.0
-            far[i] = f[j] + (f[i] - f[j]) / 3.0
+            cp[5, i] = fi + (fj - fi) / 3.0
+            cp[6, i] = fj + (fi - fj) / 3.0
         else:
-            near[i] = f[i] + (gx[i] * ex + gy[i] * ey) / 3.0
-            far[i] = f[j] - (gx[j] * ex + gy[j] * ey) / 3.0
-        toward[i] = f[i] + (gx[i] * (sx - px[i]) + gy[i] * (sy - py[i])) / 3.0
+            cp[5, i] = fi + (cp[3, i] * ex + cp[4, i] * ey) / 3.0
+            cp[6, i] = fj - (cp[3, j] * ex + cp[4, j] * ey) / 3.0
+        cp[7, i] = fi + (cp[3, i] * (sx - cp[0, i]) + cp[4, i] * (sy - cp[1, i])) / 3.0
     for i in range(3):
         j = (i + 1) % 3
-        ex, ey = px[j] - px[i], py[j] - py[i]
+        ex, ey = cp[0, j] - cp[0, i], cp[1, j] - cp[1, i]
+        fi, fj, near, far = cp[2, i], cp[2, j], cp[5, i], cp[6, i]
         # Toward the centroid from the edge's middle, less its part along
         # the edge: only the normal derivative is made linear.
-        vx, vy = sx - 0.5 * (px[i] + px[j]), sy - 0.5 * (py[i] + py[j])
+        vx, vy = sx - 0.5 * (cp[0, i] + cp[0, j]), sy - 0.5 * (cp[1, i] + cp[1, j])
         along = (vx * ex + vy * ey) / (ex * ex + ey * ey)
-        c0 = toward[i] - 0.5 * (f[i] + near[i])
-        c2 = toward[j] - 0.5 * (far[i] + f[j])
-        d0, d1, d2 = 3.0 * (near[i] - f[i]), 3.0 * (far[i] - near[i]), 3.0 * (f[j] - far[i])
+        c0 = cp[7, i] - 0.5 * (fi + near)
+        c2 = cp[7, j] - 0.5 * (far + fj)
+        d0, d1, d2 = 3.0 * (near - fi), 3.0 * (far - near), 3.0 * (fj - far)
         c1 = 0.5 * (c0 + c2) + along / 3.0 * (d1 - 0.5 * (d0 + d2))
-        mid[i] = c1 + 0.5 * (near[i] + far[i])
+        cp[8, i] = c1 + 0.5 * (near + far)
     for i in range(3):
-        inner[i] = (toward[i] + mid[i] + mid[(i + 2) % 3]) / 3.0
-    return (inner[0] + inner[1] + inner[2]) / 3.0
+        cp[9, i] = (cp[7, i] + cp[8, i] + cp[8, (i + 2) % 3]) / 3.0
+    return (cp[9, 0] + cp[9, 1] + cp[9, 2]) / 3.0
 
 
-@kernel
+@noalloc
 def _cubic(xy, z, tri, barrier, grad, cp, t, X, Y):
     centre = _control_points(xy, z, tri, barrier, grad, t, cp)
-    px, py, f = cp[0], cp[1], cp[2]
-    near, far, toward, mid, inner = cp[5], cp[6], cp[7], cp[8], cp[9]
     qx, qy = X - xy[tri[3 * t], 0], Y - xy[tri[3 * t], 1]
-    area = (px[1] - px[0]) * (py[2] - py[0]) - (py[1] - py[0]) * (px[2] - px[0])
-    l0 = ((px[1] - qx) * (py[2] - qy) - (py[1] - qy) * (px[2] - qx)) / area
-    l1 = ((px[2] - qx) * (py[0] - qy) - (py[2] - qy) * (px[0] - qx)) / area
+    x0, x1, x2, y0, y1, y2 = cp[0, 0], cp[0, 1], cp[0, 2], cp[1, 0], cp[1, 1], cp[1, 2]
+    area = (x1 - x0) * (y2 - y0) - (y1 - y0) * (x2 - x0)
+    l0 = ((x1 - qx) * (y2 - qy) - (y1 - qy) * (x2 - qx)) / area
+    l1 = ((x2 - qx) * (y0 - qy) - (y2 - qy) * (x0 - qx)) / area
     l2 = 1.0 - l0 - l1
     # The patch of the edge opposite the smallest weight (corners i, j).
     if l0 <= l1 and l0 <= l2:
@@ -508,11 +495,11 @@ def _cubic(xy, z, tri, barrier, grad, cp, t, X, Y):
         i, j, a, b, c = 2, 0, l2 - l1, l0 - l1, 3.0 * l1
     else:
         i, j, a, b, c = 0, 1, l0 - l2, l1 - l2, 3.0 * l2
-    return (f[i] * a * a * a + f[j] * b * b * b + centre * c * c * c
-            + 3.0 * (near[i] * a * a * b + far[i] * a * b * b
-                     + toward[i] * a * a * c + toward[j] * b * b * c
-                     + inner[i] * a * c * c + inner[j] * b * c * c)
-            + 6.0 * mid[i] * a * b * c)
+    return (cp[2, i] * a * a * a + cp[2, j] * b * b * b + centre * c * c * c
+            + 3.0 * (cp[5, i] * a * a * b + cp[6, i] * a * b * b
+                     + cp[7, i] * a * a * c + cp[7, j] * b * b * c
+                     + cp[9, i] * a * c * c + cp[9, j] * b * c * c)
+            + 6.0 * cp[8, i] * a * b * c)
 
 
 @kernel

@@ -176,7 +176,7 @@ def build_tin_from_inputs(inputs, **options):
     return tin
 
 
-def raster_in_crs(tin, cell_size, output_crs=None, *, progress=None):
+def raster_in_crs(tin, cell_size, output_crs=None, *, method="linear", progress=None):
     """An elevation grid of a TIN laid out in `output_crs` (default ``tin.crs``).
 
     The grid's rows and columns follow the output CRS and `cell_size` is in
@@ -187,7 +187,8 @@ def raster_in_crs(tin, cell_size, output_crs=None, *, progress=None):
     A grid too big for memory raises an :class:`InputError` before it is
     allocated; ``progress(fraction, message)`` is called between blocks of
     rows (see :meth:`geotri.tin.Tin.to_raster`).  For grids larger than
-    memory, write :func:`raster_plan_in_crs` instead.
+    memory, write :func:`raster_plan_in_crs` instead.  ``method``: as for
+    :meth:`geotri.tin.Tin.interpolate`.
 
     Examples
     --------
@@ -197,10 +198,10 @@ def raster_in_crs(tin, cell_size, output_crs=None, *, progress=None):
     >>> grid.crs.to_epsg(), grid.values.shape
     (4326, (10, 9))
     """
-    return raster_plan_in_crs(tin, cell_size, output_crs).to_raster(progress)
+    return raster_plan_in_crs(tin, cell_size, output_crs, method=method).to_raster(progress)
 
 
-def raster_plan_in_crs(tin, cell_size, output_crs=None):
+def raster_plan_in_crs(tin, cell_size, output_crs=None, *, method="linear"):
     """The grid of :func:`raster_in_crs` as a :class:`geotri.tin.RasterPlan`:
     sampled only window by window, so :func:`geotri.io.write_raster` writes
     it tile by tile and it never needs memory for the whole grid.
@@ -215,7 +216,7 @@ def raster_plan_in_crs(tin, cell_size, output_crs=None):
     """
     target = as_crs(output_crs, "output CRS")
     if target is None or target == tin.crs:
-        return tin.raster_plan(cell_size)
+        return tin.raster_plan(cell_size, method=method)
     lo, hi = column_bounds(tin.points)
     bounds = _bounds_in(tin.crs, target, *lo, *hi)
     x0, y0, rows, cols = raster_layout(bounds, cell_size, snap=True)
@@ -225,11 +226,10 @@ def raster_plan_in_crs(tin, cell_size, output_crs=None):
         x, y = backward.transform(cx, cy, errcheck=False)
         values = np.full(cx.shape, np.nan)
         known = np.isfinite(x) & np.isfinite(y)
-        values[known] = tin.interpolate(x[known], y[known])
+        values[known] = tin.interpolate(x[known], y[known], method=method)
         return values
 
-    # Linear interpolation stays within the vertices' z range.
-    z_bound = float(np.abs(tin.z).max(initial=0.0))
+    z_bound = tin.raster_plan(cell_size, method=method).z_bound
     return RasterPlan(x0, y0, float(cell_size), rows, cols, sample, target, z_bound)
 
 

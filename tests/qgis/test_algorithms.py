@@ -381,6 +381,38 @@ def test_tininterpolation_reproduces_a_plane(tmp_path):
     check_plane_raster(res["OUTPUT"], hull)
 
 
+@pytest.mark.parametrize("method", [1, 2])
+def test_tininterpolation_methods(tmp_path, method):
+    """METHOD 1 (natural) and 2 (cubic): the cells are the library's values,
+    a plane is kept, and a hard breakline's far side is not used."""
+    from osgeo import gdal
+    from geotri.tin import build_tin
+    xy, z = plane_points(300, seed=6)
+    layer = point_layer(xy, z, crs="EPSG:32632")
+    x0, y0 = 400_000, 5_500_000
+    extent = f"{x0},{x0 + 1000},{y0},{y0 + 1000} [EPSG:32632]"
+    res = run("tininterpolation", {"INPUT": layer, "CELL_SIZE": 25, "METHOD": method,
+                                   "EXTENT": extent, "OUTPUT": str(tmp_path / "m.tif")})
+    check_plane_raster(res["OUTPUT"], shapely.MultiPoint(xy).convex_hull)
+    # A curved surface with a hard breakline: exactly the library's raster.
+    bumpy = z + 30 * np.sin((xy[:, 0] - x0) / 90)
+    line = [(x0 + 500, y0 - 10, 50.0), (x0 + 500, y0 + 1010, 80.0)]
+    lines = memory_layer("LineStringZ", "EPSG:32632",
+                         ["LINESTRING Z (" + ", ".join(f"{x} {y} {h}" for x, y, h in line) + ")"])
+    res = run("tininterpolation", {"INPUT": point_layer(xy, bumpy, crs="EPSG:32632"),
+                                   "BREAKLINES": [lines], "CELL_SIZE": 25, "METHOD": method,
+                                   "EXTENT": extent, "OUTPUT": str(tmp_path / "b.tif")})
+    ds = gdal.Open(res["OUTPUT"])          # kept: its band dies with it
+    values = ds.GetRasterBand(1).ReadAsArray()
+    tin = build_tin(np.column_stack([xy, bumpy]), breaklines=[shapely.LineString(line)]).validate()
+    name = ["linear", "natural", "cubic"][method]
+    expected = tin.to_raster(25.0, (x0, y0, x0 + 1000, y0 + 1000), method=name).values
+    expected = np.where(np.isnan(expected), -9999, expected).astype(np.float32)
+    assert np.array_equal(values, expected)
+    linear = tin.to_raster(25.0, (x0, y0, x0 + 1000, y0 + 1000)).values.astype(np.float32)
+    assert not np.array_equal(values, np.where(np.isnan(linear), -9999, linear))
+
+
 def test_tininterpolation_bad_cell_size():
     from qgis.core import QgsProcessingException
     xy, z = plane_points(10)
