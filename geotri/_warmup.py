@@ -108,7 +108,9 @@ def _tin_products(geotri):
     tin.slope, tin.aspect
     tin.interpolate(np.array([5.0, 2.0]), np.array([5.0, 3.0]))
     tin.contours(interval=0.25)
-    tin.to_raster(1.0)
+    for method in geotri.tin.METHODS:
+        tin.interpolate(np.array([5.0, 2.0]), np.array([5.0, 3.0]), method=method)
+        tin.to_raster(1.0, method=method)
     tin.volume(0.5)
     geotri.tin.build_tin(_square_xyz(), max_edge=0.5).validate()
 

@@ -37,9 +37,10 @@ layer and feature it came from.  The steps:
    than ``max_edge`` are peeled away (the chi-shape rule, see
    ``geotri._kernels.tin``); no vertex is lost.
 
-Products: :meth:`Tin.interpolate`, :attr:`Tin.slope`, :attr:`Tin.aspect`,
-:meth:`Tin.contours`, :meth:`Tin.to_raster`, :meth:`Tin.volume`.  Writing
-them to files is :mod:`geotri.io`'s job.
+Products: :meth:`Tin.interpolate` and :meth:`Tin.to_raster` (by ``method``:
+linear, natural neighbour, Clough–Tocher; ``geotri._kernels.interp``),
+:attr:`Tin.slope`, :attr:`Tin.aspect`, :meth:`Tin.contours`,
+:meth:`Tin.volume`.  Writing them to files is :mod:`geotri.io`'s job.
 """
 from __future__ import annotations
 
@@ -1143,11 +1144,11 @@ class Tin(Triangulation):
         method : {"linear", "natural", "cubic"}
             ``linear``: the plane of the triangle the point lies in.
             ``natural``: Sibson's natural-neighbour interpolation (C1
-            except at the vertices), with the constrained natural
-            neighbours: the neighbourhood of a point stops at every
-            constraint edge (hard or soft breakline, boundary ring) and at
-            the TIN's boundary, so nothing is taken from the far side of a
-            line.  ``cubic``: Clough–Tocher patches, C1 everywhere except
+            away from the vertices and the constraints), with the
+            constrained natural neighbours: the neighbourhood of a point
+            stops at every constraint edge (hard or soft breakline,
+            boundary ring) and at the TIN's boundary, so nothing is taken
+            from the far side of a line (C0 across it).  ``cubic``: Clough–Tocher patches, C1 everywhere except
             across hard breaklines (C0 there), with vertex gradients fitted
             per side of them (a weighted least-squares quadratic through
             each vertex and its neighbours on that side); it may overshoot

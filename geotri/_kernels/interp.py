@@ -378,8 +378,8 @@ def _fit_across(near, k, ux, uy, slope, basis, fit):
 def _scale(near, k):
     h = 0.0
     for j in range(k):
-        h = max(h, np.hypot(near[j, 0], near[j, 1]))
-    return h if h > 0.0 else 1.0
+        h = max(h, near[j, 0] * near[j, 0] + near[j, 1] * near[j, 1])
+    return np.sqrt(h) if h > 0.0 else 1.0
 
 
 @noalloc
@@ -393,14 +393,18 @@ def _least_squares(basis, near, k, h, p, fit):
         for c in range(p + 1):
             fit[r, c] = 0.0
     for j in range(k):
-        d = np.hypot(near[j, 0], near[j, 1]) / h
+        d = np.sqrt(near[j, 0] * near[j, 0] + near[j, 1] * near[j, 1]) / h
         if d == 0.0:
             continue
         wt = 1.0 / d
         for r in range(p):
-            for c in range(p):
-                fit[r, c] += wt * basis[j, r] * basis[j, c]
-            fit[r, p] += wt * basis[j, r] * near[j, 2]
+            wr = wt * basis[j, r]
+            for c in range(r, p):           # symmetric: the upper half, mirrored below
+                fit[r, c] += wr * basis[j, c]
+            fit[r, p] += wr * near[j, 2]
+    for r in range(p):
+        for c in range(r):
+            fit[r, c] = fit[c, r]
     big = 0.0
     for r in range(p):
         big = max(big, abs(fit[r, r]))
