@@ -30,7 +30,7 @@ import warnings
 
 import geotri
 from geotri._memory import without_huge_page_advice
-from geotri._options import CROSSING_RULES
+from geotri._options import CROSSING_RULES, METHODS
 from geotri.errors import DegenerateInputError, GeotriError, GeotriWarning, InputError
 
 EXIT_OK = 0
@@ -387,6 +387,7 @@ def _add_tin(subparsers):
                         help="also write a GeoTIFF (needs --cell-size; with --tile-size: a .vrt "
                              "of GeoTIFF tiles)")
     parser.add_argument("--cell-size", type=_positive, metavar="C", help="raster cell size")
+    _add_method_option(parser)
     _add_cog_option(parser)
     parser.add_argument("--contours", metavar="FILE", help="also write contours (needs --interval)")
     parser.add_argument("--interval", type=_positive, metavar="DZ", help="contour interval")
@@ -421,8 +422,16 @@ def _add_raster(subparsers):
     _add_tin_inputs(parser)
     parser.add_argument("-o", "--output", required=True, metavar="TIF")
     parser.add_argument("--cell-size", type=_positive, required=True, metavar="C")
+    _add_method_option(parser)
     _add_cog_option(parser)
     parser.set_defaults(run=_run_raster)
+
+
+def _add_method_option(parser):
+    parser.add_argument("--method", choices=METHODS, metavar="M",
+                        help="raster interpolation: linear (default; the triangles' planes), "
+                             "natural (Sibson's natural neighbours) or cubic (Clough-Tocher); "
+                             "all keep the hard breaklines' z and take nothing from across them")
 
 
 def _add_cog_option(parser):
@@ -508,7 +517,7 @@ def _write_raster_of(tin, path, args, output_crs):
     """The GeoTIFF of a TIN command, sampled and written tile by tile."""
     from geotri.io import raster_plan_in_crs, write_raster
 
-    plan = raster_plan_in_crs(tin, args.cell_size, output_crs)
+    plan = raster_plan_in_crs(tin, args.cell_size, output_crs, method=args.method or "linear")
     write_raster(path, plan, overwrite=args.overwrite, cog=args.cog,
                  progress=_bar(args))
     return plan
@@ -532,6 +541,8 @@ def _run_tin(args):
     from geotri._parallel import together
     from geotri.io import plot_mesh, write_2dm, write_contours, write_tin
 
+    if args.method is not None and not args.raster:
+        raise InputError("--method needs --raster")
     if args.tile_size is not None or args.workers is not None:
         return _run_tiled_tin(args)
     started = time.perf_counter()
@@ -599,6 +610,9 @@ def _run_tiled_tin(args):
                              "--tile-size/--workers yet")
     if args.tolerance:
         raise InputError("--tolerance is not available with --tile-size/--workers yet")
+    if args.method not in (None, "linear"):
+        raise InputError(f"--method {args.method} is not available with --tile-size/--workers "
+                         "yet (the tiled DEM is linear)")
     if args.raster and args.cell_size is None:
         raise InputError("--raster needs --cell-size")
     if args.contours and args.interval is None:

@@ -202,6 +202,8 @@ def test_tin_command_writes_the_dem_of_las_tiles(las_tiles, tmp_path, capsys):  
     (["--raster", "dem.tif", "--cell-size", "1"], "the tiled DEM is a VRT mosaic"),
     (["--raster", "dem.vrt"], "--raster needs --cell-size"),
     (["--raster", "dem.vrt", "--cell-size", "1", "--cog"], "--cog is not available"),
+    (["--raster", "dem.vrt", "--cell-size", "1", "--method", "natural"],
+     "--method natural is not available"),
 ])
 def test_tin_command_refuses_a_dem_it_cannot_write(las_tiles, tmp_path, capsys,  # noqa: F811
                                                    monkeypatch, extra, message):
