@@ -10,7 +10,8 @@
 #    numba's JIT as users run it.
 # 2. .venv-np1 (numpy 1.26, the numpy QGIS's Python needs): the suite again
 #    with NUMBA_BOUNDSCHECK=1, so an out-of-bounds index in a kernel is an
-#    IndexError instead of a crash or silent corruption.
+#    IndexError instead of a crash or silent corruption; in two processes
+#    (pytest-xdist), as the QGIS stage is over by then.
 # 3. The QGIS Processing provider in a real QGIS 3.22 (tests/qgis): in-process
 #    processing.run tests and qgis_process runs, under .venv-np1 (QGIS's Python
 #    is /usr/bin/python3; its GDAL bindings need numpy < 2).  QGIS itself is
@@ -50,8 +51,9 @@ suite_stages() {
 
     echo "test.sh: [2/3] test suite with NUMBA_BOUNDSCHECK=1, numpy $(.venv-np1/bin/python -c 'import numpy; print(numpy.__version__)')"
     # A separate cache: code compiled with bounds checks must not be mixed with the fast build.
+    # On both cores (pytest-xdist): the QGIS stage beside is done by then.
     NUMBA_BOUNDSCHECK=1 NUMBA_CACHE_DIR="$repo_root/.venv-np1/numba-cache" \
-        .venv-np1/bin/python -m pytest -q "$@"
+        .venv-np1/bin/python -m pytest -q -n 2 "$@"
 }
 
 qgis_stage() {
