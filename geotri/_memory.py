@@ -124,11 +124,13 @@ def without_huge_page_advice():
     Where the kernel then compacts memory inside the page fault (Debian's
     default, ``defrag=madvise``), a TIN of 10**7 LiDAR points spent 4-5 s
     more in the system here, for no gain in user time.  The environment
-    variable ``NUMPY_MADVISE_HUGEPAGE``, if set, decides instead.
+    variable ``NUMPY_MADVISE_HUGEPAGE``, if set, decides instead.  Returns
+    the setting before, or None where nothing was changed.
     """
     toggle = _huge_page_toggle()
-    if toggle is not None and "NUMPY_MADVISE_HUGEPAGE" not in os.environ:
-        toggle(False)
+    if toggle is None or "NUMPY_MADVISE_HUGEPAGE" in os.environ:
+        return None
+    return toggle(False)
 
 
 _lean_lock = threading.Lock()
@@ -143,7 +145,7 @@ def lean_pages():
 
     For the library's big builds: the arrays they fill are written once,
     and faulting them in as compacted huge pages cost more system time
-    (1.1 s a 2 x 10**6-point TIN here) than the pages ever saved.  Nested
+    (0.3-1.1 s a 2 x 10**6-point TIN here) than the pages ever saved.  Nested
     and concurrent blocks share one switch: the first in turns it off, the
     last out restores it.  (A block, not a decorator: a wrapper's frame
     would be what the library's warnings name as their caller.)
@@ -159,9 +161,7 @@ def _enter_lean():
     global _lean_depth, _lean_before
     with _lean_lock:
         if _lean_depth == 0:
-            toggle = _huge_page_toggle()
-            if toggle is not None and "NUMPY_MADVISE_HUGEPAGE" not in os.environ:
-                _lean_before = toggle(False)
+            _lean_before = without_huge_page_advice()
         _lean_depth += 1
 
 

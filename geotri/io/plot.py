@@ -54,8 +54,13 @@ def plot_mesh(tri, path, title=None, overwrite=False, dpi=150):
     >>> plot_mesh(tri, "out/square.png", title="square", overwrite=True)
     'out/square.png'
     """
-    path = os.fspath(path)
     figure = _draw(tri, title, dpi)
+    return save_png(figure, path, overwrite)
+
+
+def save_png(figure, path, overwrite=False):
+    """Save a matplotlib figure as a PNG at `path`, atomically; returns `path`."""
+    path = os.fspath(path)
     with atomic_path(path, overwrite) as tmp:
         try:
             figure.savefig(tmp, format="png")

@@ -148,7 +148,7 @@ def plot_profile(path, fids, profiles, title=None, overwrite=False, dpi=150):
     >>> plot_profile("out/profile.png", [1], [p], overwrite=True)
     'out/profile.png'
     """
-    from geotri.io.plot import _matplotlib
+    from geotri.io.plot import _matplotlib, save_png
 
     figure_class, _ = _matplotlib()
     figure = figure_class(figsize=(10, 4), dpi=dpi, layout="constrained")
@@ -166,13 +166,7 @@ def plot_profile(path, fids, profiles, title=None, overwrite=False, dpi=150):
     axes.ticklabel_format(useOffset=False, style="plain")
     if 1 < len(profiles) <= _LEGEND_LINES:
         axes.legend(loc="best", fontsize="small")
-    path = os.fspath(path)
-    with atomic_path(path, overwrite) as tmp:
-        try:
-            figure.savefig(tmp, format="png")
-        except OSError as exc:
-            raise write_failure(path, exc) from exc
-    return path
+    return save_png(figure, path, overwrite)
 
 
 def write_cut_fill_polygons(path, result, *, output_crs=None, overwrite=False):
