@@ -335,6 +335,8 @@ examples:
       --raster dem.tif --cell-size 3
   geotri tin 'tiles/*.laz' --classes 2 --workers 2 --tile-size 1000 -o tin_parts/ \\
       --raster dem.vrt --cell-size 1 --contours contours.gpkg --interval 1
+  geotri tin 'tiles/*.laz' --classes 2 --worker-memory 2GB --scheduler tcp://host:8786 \
+      -o tin_parts/
 """
 
 
@@ -543,7 +545,8 @@ def _run_tin(args):
 
     if args.method is not None and not args.raster:
         raise InputError("--method needs --raster")
-    if args.tile_size is not None or args.workers is not None:
+    if any(v is not None for v in (args.tile_size, args.workers, args.worker_memory,
+                                   args.scheduler)):
         return _run_tiled_tin(args)
     started = time.perf_counter()
     with _run_outputs(_tin_outputs(args), _tin_inputs(args), args.overwrite):
@@ -590,6 +593,12 @@ def _add_tiled_options(parser):
                              "the tiles into the single run's lines")
     parser.add_argument("--workers", type=_count, metavar="N",
                         help="Dask workers of the local cluster (default: one per core)")
+    parser.add_argument("--worker-memory", metavar="SIZE",
+                        help="instead of --tile-size: the largest tiles whose tasks stay "
+                             "within SIZE per worker (2GB), from the files' point density")
+    parser.add_argument("--scheduler", metavar="ADDRESS",
+                        help="run the tiles on this Dask cluster (tcp://host:8786) instead "
+                             "of a local one; its workers must reach the input files")
 
 
 # Options of the single run that the tiled TIN does not take yet.
@@ -617,25 +626,54 @@ def _run_tiled_tin(args):
         raise InputError("--raster needs --cell-size")
     if args.contours and args.interval is None:
         raise InputError("--contours needs --interval")
+    if args.tile_size is not None and args.worker_memory is not None:
+        raise InputError("give --tile-size or --worker-memory, not both")
+    if args.scheduler is not None and args.workers is not None:
+        raise InputError("--workers is for the local cluster; the --scheduler's cluster "
+                         "has its own")
     paths = sorted(glob.glob(args.input)) or [args.input]
     hard, soft = _tiled_breaklines(args, paths)
+    tile_size = args.tile_size or 1000.0
+    if args.worker_memory is not None:
+        tile_size = tiled.tile_size_for_memory(paths, args.worker_memory, **_cloud_filter(args))
+        if not args.quiet:
+            _say(f"note: tiles of {tile_size:g} CRS units, for --worker-memory "
+                 f"{args.worker_memory}")
     bar = _bar(args)
-    job = tiled.build_tin(paths, tile_size=args.tile_size or 1000.0,
-                          output=args.output.rstrip("/") or args.output,
-                          workers=args.workers, merge_z=args.merge_z, overwrite=args.overwrite,
-                          progress=bar, on_dashboard=None if args.quiet else
-                          (lambda link: _say(f"note: Dask dashboard at {link}")),
-                          breaklines=hard, soft_breaklines=soft, crossing_z=args.crossing_z,
-                          z_tolerance=args.z_tolerance,
-                          raster=args.raster, cell_size=args.cell_size if args.raster else None,
-                          contours=args.contours,
-                          interval=args.interval if args.contours else None,
-                          **_cloud_filter(args))
+    with _scheduler_client(args.scheduler) as client:
+        job = tiled.build_tin(
+            paths, tile_size=tile_size, output=args.output.rstrip("/") or args.output,
+            client=client, workers=args.workers, merge_z=args.merge_z,
+            overwrite=args.overwrite,
+            progress=bar, on_dashboard=None if args.quiet else
+            (lambda link: _say(f"note: Dask dashboard at {link}")),
+            breaklines=hard, soft_breaklines=soft, crossing_z=args.crossing_z,
+            z_tolerance=args.z_tolerance,
+            raster=args.raster, cell_size=args.cell_size if args.raster else None,
+            contours=args.contours, interval=args.interval if args.contours else None,
+            **_cloud_filter(args))
     written = ", ".join(p for p in (job.path, job.raster, job.contours) if p)
     print(f"geotri tin: {job.triangles:,} triangles from {len(paths)} file(s) in "
           f"{len(job.tiles)} tiles ({job.retries} grown windows) in {_crs_label(job.crs)} -> "
           f"{written} ({time.perf_counter() - started:.1f} s)")
     return EXIT_OK
+
+
+@contextlib.contextmanager
+def _scheduler_client(address):
+    """A client of the Dask scheduler at `address` (None: no client, a local
+    cluster is started by the job)."""
+    if address is None:
+        yield None
+        return
+    from dask.distributed import Client
+
+    try:
+        client = Client(address, timeout="10s")
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise InputError(f"--scheduler {address}: cannot connect ({exc})") from None
+    with client:
+        yield client
 
 
 def _tiled_breaklines(args, paths):

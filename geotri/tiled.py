@@ -87,6 +87,7 @@ from .errors import DegenerateInputError, GeotriError, InputError
 
 __all__ = ["TileGrid", "TileResult", "TiledTin", "build_tin", "tile_triangles",
            "read_triangles", "read_triangulation", "array_reader", "source_ids",
+           "tile_size_for_memory",
            "FILE_ID_SHIFT", "LINE_ID_BASE", "CROSSING_ID_BASE"]
 
 #: Source ids of file inputs: ``file * 2**FILE_ID_SHIFT + row``.
@@ -1529,6 +1530,61 @@ def _source(points, classes, returns):
                                     float(hi[1])), len(array)
 
 
+# A worker's peak memory, measured on benchmarks/tiled.py's ground (tiles of
+# 500-2000 m at one point per m²) and on uniform points in LocalCluster
+# workers: under 400 MiB of Python, numpy, numba and dask (373 MiB in a
+# worker), plus 580-700 bytes per point of the window it triangulates; a
+# window holds up to 1.2 times its tile's points (the halo, grown once).
+_WORKER_BASE_BYTES = 400 * 2**20
+_BYTES_PER_WINDOW_POINT = 700
+_WINDOW_OVER_TILE = 1.2
+
+
+def tile_size_for_memory(points, worker_memory, *, classes=None, returns=None):
+    """The tile side whose tasks stay within `worker_memory` per worker.
+
+    The points' density is taken from the files' headers (all points,
+    before `classes`/`returns` filters, so that the size errs small) or from
+    the array; the side is rounded down to two significant digits.
+
+    Parameters
+    ----------
+    points
+        As :func:`build_tin`.
+    worker_memory : int or str
+        Bytes, or a size such as ``"2GB"`` or ``"1.5GiB"``.
+
+    Examples
+    --------
+    >>> pts = np.random.default_rng(0).random((10**6, 3)) * [1000, 1000, 1]
+    >>> tile_size_for_memory(pts, "2GB")          # one point per m²
+    1300.0
+    """
+    budget = _bytes(worker_memory)
+    _, _, bounds, count = _source(points, classes, returns)
+    room = budget - _WORKER_BASE_BYTES
+    if room <= 0:
+        raise InputError(f"worker memory {worker_memory}: a worker needs about "
+                         f"{_WORKER_BASE_BYTES / 2**20:.0f} MiB before it holds any points")
+    area = (bounds[2] - bounds[0]) * (bounds[3] - bounds[1])
+    if area <= 0 or count == 0:
+        return float(max(bounds[2] - bounds[0], bounds[3] - bounds[1], 1.0))
+    side = math.sqrt(room / _BYTES_PER_WINDOW_POINT / _WINDOW_OVER_TILE / (count / area))
+    digits = 10.0 ** (math.floor(math.log10(side)) - 1)
+    return round(math.floor(side / digits) * digits, 12)
+
+
+def _bytes(size):
+    if isinstance(size, str):
+        from dask.utils import parse_bytes
+
+        try:
+            return parse_bytes(size)
+        except ValueError:
+            raise InputError(f"worker memory {size!r}: expected a size such as 2GB") from None
+    return int(size)
+
+
 def _candidate_tiles(grid, source):
     """Tiles that may own a point: those with points (arrays), or under a file."""
     if source[0] == "array":
@@ -1628,9 +1684,22 @@ def _tile_job(source, grid, tile, halo, rules, staging, crs_json, lines=None, de
 
 
 def _peak_memory():
+    """This process's peak resident memory, in bytes.
+
+    On Linux, ``ru_maxrss`` keeps the high-water mark of the process that
+    started this one across ``exec`` (a worker spawned by a big client
+    would report the client's peak); ``VmHWM`` is this process's own.
+    """
     import resource
     import sys
 
+    try:
+        with open("/proc/self/status") as status:
+            for line in status:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     return peak if sys.platform == "darwin" else peak * 1024
 
