@@ -313,3 +313,19 @@ def test_tin_command_with_tile_size_and_breaklines(las_tiles, tmp_path, capsys):
     assert {frozenset(t) for t in triangles.tolist()} == expected and \
         len(triangles) == len(expected)
     tiled.read_triangulation(out).validate()
+
+
+@pytest.mark.parametrize("name,tile_size,cell_size", [("uniform", 250.0, 2.5),
+                                                      ("duplicates", 180.0, 1.5)])
+def test_the_dem_with_breaklines_crossing_seams_is_the_single_runs_cell_for_cell(
+        client, tmp_path, name, tile_size, cell_size):
+    from test_tiled_raster import check_dem
+
+    hard, soft = lines_over_1000_m()
+    points = np.concatenate([SETS[name](3000), on_the_lines(hard + soft, 30, 5)])
+    tin, expected, z_of = single_run(points, hard, soft)
+    job = tiled.build_tin(points, tile_size=tile_size, output=tmp_path / "b", client=client,
+                          breaklines=hard, soft_breaklines=soft, raster=tmp_path / "dem.vrt",
+                          cell_size=cell_size)
+    check_dataset(tmp_path / "b", job, expected, z_of, (tin, len(points)))
+    check_dem(job, tin.to_raster(cell_size))
