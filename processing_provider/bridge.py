@@ -776,30 +776,9 @@ def make_fields(spec):
 
 
 # --- TIN files ------------------------------------------------------------------
-# Written here with QGIS's own GDAL rather than geotri.io, which needs fiona or
-# rasterio: wheels that bring a second GDAL into the QGIS process.
-
-def write_2dm(path, points, z, triangles, material=None):
-    """A 2DM mesh (1-based ND / E3T lines); QGIS opens it as an mdal mesh layer.
-
-    Formatted with one ``%`` over all nodes and one over all faces (three
-    times faster than ``np.savetxt``, which formats row by row).
-    """
-    n, m = len(points), len(triangles)
-    material = np.zeros(m, np.int64) if material is None else np.asarray(material, np.int64)
-    nodes = np.empty((n, 4), dtype=object)
-    nodes[:, 0] = np.arange(1, n + 1)
-    nodes[:, 1:3] = points
-    nodes[:, 3] = z
-    faces = np.column_stack([np.arange(1, m + 1), np.asarray(triangles, np.int64) + 1,
-                             material])
-    with open(path, "w", encoding="ascii") as out:
-        out.write("MESH2D\n")
-        # 17 significant digits: the mesh read back has exactly the TIN's vertices.
-        out.write(("ND %d %.17g %.17g %.17g\n" * n) % tuple(nodes.ravel().tolist()))
-        out.write(("E3T %d %d %d %d %d\n" * m) % tuple(faces.ravel().tolist()))
-    return path
-
+# Rasters are written here with QGIS's own GDAL rather than geotri.io, which
+# needs rasterio: a wheel that brings a second GDAL into the QGIS process.
+# (Meshes are written by geotri.io.mesh, which needs no GDAL.)
 
 NODATA = -9999.0
 

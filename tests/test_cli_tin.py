@@ -158,7 +158,7 @@ def test_2dm_numbers_read_back_exactly_and_short(tmp_path):
     others as Python's shortest repr would write them.  Material and node
     ids are exact past a million lines (a second block of lines)."""
     from geotri.tin import build_tin
-    from geotri.io import write as writer
+    from geotri.io import mesh as writer
     rng = np.random.default_rng(5)
     xy = rng.random((3000, 2)) * 1000 + [500000, 5000000]
     xy[:1500] = np.round(xy[:1500], 2)
@@ -654,17 +654,17 @@ def slow_mesh_lines(monkeypatch, calls):
     is still under way when the layers fail."""
     import time
 
-    import geotri.io.write as write
+    import geotri.io.mesh as mesh
 
-    real = write._node_lines
+    real = mesh._node_lines
 
     def node_lines(*args):
         calls.append(1)
         time.sleep(0.02)
         return real(*args)
 
-    monkeypatch.setattr(write, "_TEXT_ROWS", 64)
-    monkeypatch.setattr(write, "_node_lines", node_lines)
+    monkeypatch.setattr(mesh, "_TEXT_ROWS", 64)
+    monkeypatch.setattr(mesh, "_node_lines", node_lines)
 
 
 def test_a_failing_layer_stops_the_mesh_written_beside_it_and_leaves_nothing(
@@ -701,7 +701,7 @@ def test_a_failing_layer_stops_the_mesh_written_beside_it_and_leaves_nothing(
 
 
 def test_a_failing_mesh_leaves_no_layer(tmp_path, monkeypatch, capsys):
-    import geotri.io.write as write
+    import geotri.io.mesh as mesh
 
     out = tmp_path / "out"
     out.mkdir()
@@ -710,7 +710,7 @@ def test_a_failing_mesh_leaves_no_layer(tmp_path, monkeypatch, capsys):
     def fail(*args):
         raise OSError(28, "No space left on device")
 
-    monkeypatch.setattr(write, "_cell_lines", fail)
+    monkeypatch.setattr(mesh, "_cell_lines", fail)
     assert run("tin", tmp_path / "pts.gpkg", "-o", out / "t.parquet", "--mesh",
                out / "t.2dm") == 2
     assert "t.2dm: the disk is full" in capsys.readouterr().err

@@ -26,13 +26,14 @@ import types
 # Public name -> the submodule that defines it.
 _HOMES = {
     "plot": ("plot_mesh",),
+    "mesh": ("write_2dm",),
     "las": ("read_las", "las_info"),
     "read": ("LINES", "POLYGONS", "FeatureLayer", "LayerInfo", "PointLayer", "layer_info",
              "read_features", "read_points"),
     "reproject": ("as_crs", "project_features", "project_layer", "reproject", "reproject_geometries",
                   "working_crs"),
     "write": ("atomic_path", "check_file_output", "check_output", "driver_for", "output_set",
-              "tin_layer_paths", "write_2dm", "write_contours", "write_points", "write_raster",
+              "tin_layer_paths", "write_contours", "write_points", "write_raster",
               "write_tin", "write_triangles"),
     "surface": ("write_features", "write_profile", "plot_profile", "write_cut_fill_polygons"),
     "tin": ("LayerSpec", "build_tin_from_files", "build_tin_from_inputs", "check_raster_size",

@@ -7,6 +7,7 @@ to a projected CRS first: by default the UTM zone of the data's centre.
 from __future__ import annotations
 
 import math
+import os
 import warnings
 
 import numpy as np
@@ -311,3 +312,31 @@ def _check_transformed(out, fid, src, dst, name):
     raise InputError(f"{name}: {len(rows)} point(s) cannot be transformed from "
                      f"'{src.name}' to '{dst.name}' ({label} {shown}); "
                      "are they outside the target CRS's area?")
+
+
+def output_target(crs, output_crs):
+    """The CRS a file is written in: `output_crs` if named, else `crs`.
+
+    Checked before anything is written, so a bad CRS leaves no file.
+    """
+    target = as_crs(output_crs, "output CRS")
+    if target is None:
+        return crs
+    if crs is None:
+        raise InputError(f"output CRS '{target.name}': the data has no CRS to "
+                         "transform from; say which CRS its coordinates are in")
+    return target
+
+
+def moved_coordinates(vertices, crs, target, path):
+    """(n, 2 or 3) coordinates moved from `crs` to `target`; z is not touched.
+
+    Only geometry moves: attributes such as areas and angles are measured
+    before, in the projected working CRS (in degrees they would mean nothing).
+    """
+    if target is None or as_crs(crs) == as_crs(target):
+        return vertices
+    moved = np.array(vertices, dtype=np.float64, copy=True)
+    moved[:, :2] = reproject(vertices[:, :2], crs, target,
+                             name=f"{os.fspath(path)}: output coordinates")
+    return moved

@@ -16,7 +16,8 @@ import shapely
 from geotri.io.outputs import atomic_path, write_errors, write_failure
 from geotri.io.read import LINES, POLYGONS
 from geotri.io.reproject import reproject, reproject_geometries
-from geotri.io.write import _target_crs, _write_layer
+from geotri.io.reproject import output_target
+from geotri.io.write import _write_layer
 
 __all__ = ["FEATURES", "write_features", "write_profile", "plot_profile",
            "write_cut_fill_polygons"]
@@ -61,7 +62,7 @@ def write_features(path, geometries, fields, crs, *, output_crs=None, overwrite=
     present = np.array([g is not None and not g.is_empty for g in geoms], dtype=bool)
     geoms = geoms[present]
     columns = {name: np.asarray(values)[present] for name, values in fields.items()}
-    target = _target_crs(crs, output_crs)
+    target = output_target(crs, output_crs)
     if output_crs is not None and len(geoms):
         geoms = reproject_geometries(geoms, crs, target,
                                      name=f"{os.fspath(path)}: output coordinates")
@@ -118,7 +119,7 @@ def write_profile(path, fids, profiles, crs=None, *, output_crs=None, overwrite=
     'out/profile.csv'
     """
     path = os.fspath(path)
-    target = _target_crs(crs, output_crs)
+    target = output_target(crs, output_crs)
     with atomic_path(path, overwrite) as tmp:
         try:
             with open(tmp, "w", newline="") as f:

@@ -27,10 +27,11 @@ from geotri.errors import GeotriError, GeotriWarning, InputError
 from geotri.io.outputs import (SHAPEFILE_PARTS, atomic_path, check_target,
                                check_writable_folder, gdal_messages, output_set,
                                write_errors, write_failure)
-from geotri.io.reproject import as_crs, reproject, reproject_geometries
+from geotri.io.reproject import (as_crs, moved_coordinates, output_target,
+                                 reproject_geometries)
 
 __all__ = ["write_triangles", "write_points", "driver_for", "check_output",
-           "check_file_output", "atomic_path", "output_set", "write_tin", "write_2dm", "write_raster", "write_contours",
+           "check_file_output", "atomic_path", "output_set", "write_tin", "write_raster", "write_contours",
            "tin_layer_paths", "MULTI_LAYER_DRIVERS"]
 
 # Drivers that hold several layers in one file; the others get one file per layer.
@@ -113,8 +114,8 @@ def write_triangles(path, tri, crs, layer="triangles", driver=None,
                              "v0": "int", "v1": "int", "v2": "int"}}
     triangles = np.asarray(tri.triangles, dtype=np.int64)
     vertices = _vertex_coordinates(tri)
-    target = _target_crs(crs, output_crs)
-    drawn = _moved(vertices, crs, target, path)
+    target = output_target(crs, output_crs)
+    drawn = moved_coordinates(vertices, crs, target, path)
     if driver_for(path, driver) == PARQUET:
         return _write_parquet_layer(path, _triangle_layer(vertices, drawn, triangles,
                                                           tri.source_index), target, overwrite)
@@ -158,8 +159,8 @@ def write_points(path, tri, crs, fid=None, layer="nodes", driver=None,
         properties["src_fid"] = "int"
     schema = {"geometry": "3D Point" if has_z else "Point",
               "properties": properties}
-    target = _target_crs(crs, output_crs)
-    vertices = _moved(_vertex_coordinates(tri), crs, target, path)
+    target = output_target(crs, output_crs)
+    vertices = moved_coordinates(_vertex_coordinates(tri), crs, target, path)
     source = np.asarray(tri.source_index, dtype=np.int64)
     source_fid = None if fid is None else _lookup(np.asarray(fid, np.int64), source)
     if driver_for(path, driver) == PARQUET:
@@ -259,34 +260,6 @@ def _vertex_coordinates(tri):
     if tri.z is None:
         return points
     return np.column_stack([points, np.asarray(tri.z, dtype=np.float64)])
-
-
-def _target_crs(crs, output_crs):
-    """The CRS a file is written in: `output_crs` if named, else `crs`.
-
-    Checked before anything is written, so a bad CRS leaves no file.
-    """
-    target = as_crs(output_crs, "output CRS")
-    if target is None:
-        return crs
-    if crs is None:
-        raise InputError(f"output CRS '{target.name}': the data has no CRS to "
-                         "transform from; say which CRS its coordinates are in")
-    return target
-
-
-def _moved(vertices, crs, target, path):
-    """(n, 2 or 3) coordinates moved from `crs` to `target`; z is not touched.
-
-    Only geometry moves: attributes such as areas and angles are measured
-    before, in the projected working CRS (in degrees they would mean nothing).
-    """
-    if target is None or as_crs(crs) == as_crs(target):
-        return vertices
-    moved = np.array(vertices, dtype=np.float64, copy=True)
-    moved[:, :2] = reproject(vertices[:, :2], crs, target,
-                             name=f"{os.fspath(path)}: output coordinates")
-    return moved
 
 
 def _triangle_records(vertices, drawn, triangles, source_index, start):
@@ -455,9 +428,9 @@ def write_tin(path, tin, crs=None, driver=None, overwrite=False,
         groups = [(path, list(layers))]
     else:
         groups = [(target, [name]) for target, name in zip(targets, layers)]
-    target_crs = _target_crs(crs, output_crs)
+    target_crs = output_target(crs, output_crs)
     vertices = _vertex_coordinates(tin)
-    drawn = _moved(vertices, crs, target_crs, path)
+    drawn = moved_coordinates(vertices, crs, target_crs, path)
     advance = _progress.rows(progress, sum(_tin_layer_size(tin, name) for name in layers),
                              "writing")
     _write_arrays([(target, [(name, _counted(functools.partial(makers[name], tin, vertices,
@@ -922,7 +895,7 @@ def write_contours(path, contours, crs, layer="contours", driver=None, overwrite
     import shapely
 
     schema = {"geometry": "3D LineString", "properties": {"level": "float"}}
-    target = _target_crs(crs, output_crs)
+    target = output_target(crs, output_crs)
     lines = contours.lines
     if output_crs is not None:
         lines = reproject_geometries(lines, crs, target,
@@ -956,96 +929,8 @@ def _contour_layer(lines, levels):
     return _Layer("LineString Z", len(lines), bounds, chunk)
 
 
-def write_2dm(path, tin, overwrite=False, output_crs=None, progress=None):
-    """Write a TIN as a 2DM mesh file (``MESH2D``; QGIS opens it as a mesh layer).
-
-    Nodes are ``ND id x y z`` (1-based), triangles ``E3T id n1 n2 n3 region``
-    with counter-clockwise nodes; ``region`` is the material id (region + 1,
-    0 for none).  2DM stores no CRS: QGIS asks for one, or write the TIN
-    layers next to it.  With `output_crs` the node coordinates are in that
-    CRS (transformed from ``tin.crs``; z unchanged).  `progress`
-    (``callable(fraction, message)``) is called as the lines are written.
-
-    Examples
-    --------
-    >>> from geotri.tin import build_tin
-    >>> tin = build_tin([[0, 0, 1], [1, 0, 2], [1, 1, 3], [0, 1, 4]])
-    >>> write_2dm("out/tiny.2dm", tin, overwrite=True)
-    'out/tiny.2dm'
-    """
-    path = os.fspath(path)
-    if not path.lower().endswith(".2dm"):
-        raise InputError(f"{path}: a 2DM mesh file must end in .2dm")
-    crs = getattr(tin, "crs", None)
-    points = _moved(np.asarray(tin.points, dtype=np.float64), crs,
-                    _target_crs(crs, output_crs), path)
-    z = np.zeros(len(points)) if tin.z is None else np.asarray(tin.z, dtype=np.float64)
-    triangles = np.asarray(tin.triangles, dtype=np.int64)
-    material = np.maximum(np.asarray(tin.region, dtype=np.int64) + 1, 0)
-    advance = _progress.rows(progress, len(points) + len(triangles), "writing")
-    with atomic_path(path, overwrite) as tmp:
-        try:
-            with open(tmp, "wb") as out:
-                out.write(b"MESH2D\n")
-                # Coordinates that read back exactly: a mesh read back has the
-                # TIN's vertices bit for bit.
-                _write_blocks(out, lambda start: _node_lines(points, z, start), len(points),
-                              advance)
-                _write_blocks(out, lambda start: _cell_lines(triangles, material, start),
-                              len(triangles), advance)
-        except OSError as exc:
-            raise write_failure(path, exc) from exc
-    return path
-
-
-def _write_blocks(out, lines, count, advance):
-    """Write the lines of rows 0..count, a block of ``_TEXT_ROWS`` at a time,
-    formatted ahead on threads (unless the caller gives up on this file)."""
-    starts = range(0, count, _TEXT_ROWS)
-    for start, text in zip(starts, in_order(lines, starts)):
-        check_stop()
-        out.write(text)
-        if advance is not None:
-            advance(min(_TEXT_ROWS, count - start))
-
-
-_TEXT_ROWS = 1 << 18        # lines of a mesh file formatted at a time
-text_kernels = deferred("text")
 tin_kernels = deferred("tin")
 wkb_kernels = deferred("wkb")
-
-
-def _node_lines(points, z, start):
-    stop = start + _TEXT_ROWS
-    part = np.column_stack([points[start:stop], z[start:stop]])
-    return _number_lines(b"ND", start + 1, np.empty((len(part), 0), np.int64), part)
-
-
-def _cell_lines(triangles, material, start):
-    stop = start + _TEXT_ROWS
-    cells = np.column_stack([triangles[start:stop] + 1, material[start:stop]])
-    return _number_lines(b"E3T", start + 1, cells, np.empty((len(cells), 0)))
-
-
-def _number_lines(prefix, first_id, ints, floats):
-    """The bytes of lines ``prefix id ints... floats...`` (ids from `first_id`),
-    floats in the shortest text that reads back as them
-    (``geotri._kernels.text``)."""
-    k, d = text_kernels.short_decimals(np.ascontiguousarray(floats, np.float64).ravel())
-    others = np.flatnonzero(d < 0)
-    if len(others):
-        import pyarrow as pa
-        import pyarrow.compute
-
-        texts = pa.compute.cast(pa.array(floats.ravel()[others]), pa.string())
-        start = np.frombuffer(texts.buffers()[1], np.int32)[texts.offset:][:len(others) + 1]
-        other = np.frombuffer(texts.buffers()[2], np.uint8)
-    else:
-        start, other = np.zeros(1, np.int64), np.zeros(0, np.uint8)
-    return text_kernels.number_lines(np.frombuffer(prefix, np.uint8), first_id,
-                                     np.ascontiguousarray(ints, np.int64),
-                                     k.reshape(floats.shape), d.reshape(floats.shape),
-                                     other, start.astype(np.int64))
 
 
 # GeoTIFF layout: 512 x 512 tiles, DEFLATE with the floating-point predictor

@@ -97,8 +97,9 @@ class BuildTinAlgorithm(GeotriAlgorithm):
         phases.done(3)
         mesh = self.parameterAsFileOutput(parameters, "MESH", context)
         if mesh:
-            results["MESH"] = bridge.write_2dm(mesh, tin.points, tin.z, t,
-                                               np.maximum(tin.region + 1, 0))
+            from geotri.io.mesh import write_2dm      # no GDAL binding, no pyproj
+
+            results["MESH"] = write_2dm(mesh, tin, overwrite=True, progress=phases.callback(4))
         phases.done(4)
         if raster:
             cell = cell or default_cell_size(tin)

@@ -1,10 +1,9 @@
 """The bulk feature reading and writing of bridge.py, in a real QGIS.
 
 Oracles: geometries QGIS builds one by one (QgsGeometry.fromWkt, transform),
-the attribute columns the features were written from, np.savetxt's 2DM text,
-and Euler's formula for the TIN's edges.
+the attribute columns the features were written from, MDAL's reading of a
+2DM, and Euler's formula for the TIN's edges.
 """
-import io
 import math
 
 import numpy as np
@@ -162,26 +161,37 @@ def test_read_features_reprojects_like_qgsgeometry_transform(recording_feedback)
         assert shapely.has_z(geom)
 
 
-def test_write_2dm_matches_savetxt_and_round_trips_exactly(tmp_path):
-    b = bridge()
+def test_the_mesh_writer_needs_no_gdal_binding_and_mdal_reads_its_vertices_exactly(tmp_path):
+    """buildtin's MESH is written by geotri.io.mesh: in this process it must
+    not bring fiona's or rasterio's GDAL, nor pyproj's PROJ; QGIS's MDAL
+    reads every vertex of it bit for bit."""
+    import subprocess
+    import sys
+
+    from qgis.core import QgsMesh, QgsMeshLayer
+
+    from geotri.io.mesh import write_2dm
+    from geotri.tin import build_tin
+
+    code = ("import sys, geotri.io.mesh; print(sorted({m.split('.')[0] for m in sys.modules} "
+            "& {'fiona', 'rasterio', 'pyogrio', 'pyproj', 'osgeo'}))")
+    assert subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          check=True).stdout.strip() == "[]"
     rng = np.random.default_rng(7)
-    points = rng.random((40, 2)) * 1e4 + [400_000, 5_500_000]
-    z = rng.random(40) * 300 - 50
-    tri = rng.integers(0, 40, (60, 3))
-    material = rng.integers(0, 3, 60)
-    path = b.write_2dm(str(tmp_path / "m.2dm"), points, z, tri, material)
-    text = open(path, encoding="ascii").read()
-    # What np.savetxt writes (the former implementation), as the oracle.
-    ref = io.StringIO()
-    ref.write("MESH2D\n")
-    np.savetxt(ref, np.column_stack([np.arange(1, 41), points, z]),
-               fmt=["ND %d", "%.17g", "%.17g", "%.17g"])
-    np.savetxt(ref, np.column_stack([np.arange(1, 61), tri + 1, material]),
-               fmt="E3T %d %d %d %d %d")
-    assert text == ref.getvalue()
-    nd = np.array([line.split()[2:5] for line in text.splitlines() if line.startswith("ND")],
-                  dtype=float)
-    assert (nd[:, :2] == points).all() and (nd[:, 2] == z).all()
+    xyz = np.column_stack([rng.random((300, 2)) * 1e4 + [400_000, 5_500_000],
+                           rng.random(300) * 300 - 50])
+    tin = build_tin(xyz).validate()
+    path = write_2dm(str(tmp_path / "m.2dm"), tin)
+    mesh = QgsMeshLayer(path, "m", "mdal")
+    assert mesh.isValid()
+    read = QgsMesh()
+    mesh.dataProvider().populateMesh(read)
+    assert read.vertexCount() == len(tin.points) and read.faceCount() == len(tin)
+    got = np.array([[v.x(), v.y(), v.z()] for v in
+                    (read.vertex(i) for i in range(read.vertexCount()))])
+    assert np.array_equal(got, np.column_stack([tin.points, tin.z]))
+    faces = np.array([list(read.face(i)) for i in range(read.faceCount())])
+    assert np.array_equal(faces, tin.triangles)
 
 
 def test_buildtin_edges_and_nodes_are_each_edge_once_with_provenance():
