@@ -19,6 +19,7 @@ Run it from the checkout with ``PYTHONPATH=.`` to time that checkout::
 
     PYTHONPATH=. python benchmarks/lidar_end_to_end.py                  # 10**7 points
     PYTHONPATH=. python benchmarks/lidar_end_to_end.py --points 1e6 --repeat 5
+    PYTHONPATH=. python benchmarks/lidar_end_to_end.py --steps          # and each step alone
 
 Nothing is asserted about time: the numbers are for reading.
 """
@@ -66,6 +67,37 @@ def make_cloud(path, n, seed):
     las.write(path)
 
 
+# Each step of the two commands alone, in one fresh process, in the order
+# the commands run them (the commands overlap the three writers of `tin`).
+_STEPS = """
+import json, os, sys, time, warnings
+from geotri.io import (build_tin_from_inputs, raster_plan_in_crs, read_tin_inputs, write_2dm,
+                       write_raster, write_tin)
+cloud, work = sys.argv[1], sys.argv[2]
+steps, clock = {}, [time.perf_counter(), time.process_time()]
+def step(name):
+    now = [time.perf_counter(), time.process_time()]
+    steps[name] = [now[0] - clock[0], now[1] - clock[1]]
+    clock[:] = now
+inputs = read_tin_inputs(cloud, classes=[2]); step("read LAZ, ground class")
+with warnings.catch_warnings():
+    warnings.simplefilter("ignore")
+    tin = build_tin_from_inputs(inputs)
+del inputs
+step("build_tin")
+out = lambda name: os.path.join(work, name)
+write_raster(out("steps_dem.tif"), raster_plan_in_crs(tin, 1.0), overwrite=True)
+step("DEM GeoTIFF, 1 m cells")
+write_tin(out("steps.parquet"), tin, overwrite=True, layers=("triangles",))
+step(f"triangles GeoParquet ({len(tin):,})")
+write_tin(out("steps.parquet"), tin, overwrite=True, layers=("nodes",))
+step(f"nodes GeoParquet ({len(tin.points):,})")
+write_2dm(out("steps.2dm"), tin, overwrite=True)
+step("2DM mesh")
+print(json.dumps(steps))
+"""
+
+
 def run(command):
     """(wall s, user + sys CPU s, peak RSS bytes, stdout) of one subprocess."""
     start = time.perf_counter()
@@ -85,6 +117,8 @@ def main(argv=None):
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--work", default="/tmp/geotri-lidar-e2e", help="folder for the files")
     ap.add_argument("--seed", type=int, default=7)
+    ap.add_argument("--steps", action="store_true",
+                    help="also time each step alone (read, build, DEM, each output)")
     args = ap.parse_args(argv)
     n = int(args.points)
     os.makedirs(args.work, exist_ok=True)
@@ -118,6 +152,12 @@ def main(argv=None):
         print(f"{name:32} {wall:8.2f} {wall / base[0]:6.2f} {cpu:8.2f} {cpu / base[1]:6.2f} "
               f"{peak / 1e9:8.2f}")
     print("(Triangle's peak is that of its whole process, reading included.)")
+    if args.steps:
+        _, _, _, text = run([sys.executable, "-c", _STEPS, cloud, args.work])
+        print(f"\nEach step alone (one run, load {os.getloadavg()[0]:.1f}):")
+        print(f"{'':32} {'wall s':>8} {'x Tri':>6} {'CPU s':>8}")
+        for name, (wall, cpu) in json.loads(text).items():
+            print(f"{name:32} {wall:8.2f} {wall / base[0]:6.2f} {cpu:8.2f}")
 
 
 if __name__ == "__main__":
