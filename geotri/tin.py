@@ -113,8 +113,11 @@ class Layer:
     name : str
         Layer name, used in messages and in ``Tin.layers``.
     z : sequence of float, optional
-        One z per feature (e.g. a contour line's elevation field); it
-        overrides the geometries' own z.
+        One z per feature (e.g. a contour line's elevation field, a lake's
+        water level); it overrides the geometries' own z.
+    values : sequence, optional
+        One value per feature (numbers or text): the value ``build_tin``'s
+        ``tag`` polygons give the triangles inside them.
 
     Examples
     --------
@@ -128,6 +131,7 @@ class Layer:
     fid: np.ndarray = None
     name: str = "layer"
     z: np.ndarray = None
+    values: np.ndarray = None
 
     def __post_init__(self):
         geoms = _object_array(self.geometries, self.name)
@@ -144,6 +148,12 @@ class Layer:
                 raise InputError(f"layer '{self.name}': {len(z)} z values for "
                                  f"{len(geoms)} features")
             object.__setattr__(self, "z", z)
+        if self.values is not None:
+            values = np.asarray(self.values).reshape(-1)
+            if len(values) != len(geoms):
+                raise InputError(f"layer '{self.name}': {len(values)} values for "
+                                 f"{len(geoms)} features")
+            object.__setattr__(self, "values", values)
 
     def __len__(self):
         return len(self.geometries)
@@ -1091,10 +1101,15 @@ class Tin(Triangulation):
         others, and for all with a ``tolerance`` (then the crossings are
         made with the points).  With ``source_index``, a name for every
         vertex.
+    tags : (m,) numpy.ma.MaskedArray or None
+        With ``build_tin(tag=...)``: per triangle the value of the tag
+        polygon it lies in (int64, float64 or text, as the values are),
+        masked for the triangles outside every tag polygon; else None.
     """
 
     # Made on first use (also for a Tin made straight from arrays).
     _locator = _measures = crs = None
+    tags = None
     # All -1 until set (no breakline or ring along any edge): a TIN of points
     # alone would spend 100 bytes a point on them.
     edge_kind = MadeOnFirstUse(lambda t: np.full(t._edge_count, -1, np.int8))
@@ -1598,9 +1613,274 @@ def _drop_repeats(coords):
     return coords[keep]
 
 
+# --- replace and tag polygons (ArcGIS's replace and value-fill surface types) ---
+#
+# A replace polygon makes the TIN flat at its z: the points it covers are
+# dropped, the hard breaklines are cut at its ring, and the ring becomes a
+# hard breakline at the z.  Where replace polygons overlap, the later one
+# wins (input order: the layers in order, the features in order): each acts
+# only on its part not covered by later ones, and on a ring shared with a
+# later one that one's z holds.  A tag polygon gives its value to the
+# triangles inside it; its ring is inserted as a soft breakline (the
+# surface is unchanged), so that every triangle lies wholly in one tag
+# polygon or outside them all.
+
+EDGE_RULES = ("hard", "soft")
+TAG_EDGE_RULES = ("soft", "hard", "none")
+
+
+def _check_choice(value, choices, what):
+    if value not in choices:
+        raise InputError(f"{what} must be one of {', '.join(choices)}; got {value!r}")
+    return value
+
+
+def _polygon_features(layer, role):
+    """The present polygons of a layer and their positions, each checked valid."""
+    _require_types(layer, _POLYGON_TYPES, role)
+    keep = np.flatnonzero(_present(layer.geometries))
+    geoms = layer.geometries[keep]
+    invalid = np.flatnonzero(~shapely.is_valid(geoms))
+    if len(invalid):
+        i = invalid[0]
+        raise InputError(f"layer '{layer.name}', feature {int(layer.fid[keep[i]])}: invalid "
+                         f"{role} polygon ({shapely.is_valid_reason(geoms[i])}); repair it "
+                         "first (e.g. QGIS's Fix geometries, or shapely.make_valid)")
+    return geoms, keep
+
+
+def _flat_z(layer, geoms, keep):
+    """One z per replace polygon: the layer's z field, else its vertices' one z."""
+    if layer.z is not None:
+        z = layer.z[keep]
+        bad = np.flatnonzero(~np.isfinite(z))
+        if len(bad):
+            raise InputError(f"layer '{layer.name}', feature {int(layer.fid[keep[bad[0]]])}: "
+                             "the replace z is missing or not finite")
+        return z
+    z = np.empty(len(geoms))
+    for i, g in enumerate(geoms):
+        where = f"layer '{layer.name}', feature {int(layer.fid[keep[i]])}"
+        if not shapely.has_z(g):
+            raise InputError(f"{where}: a replace polygon needs a z: give the layer a z "
+                             "field (Layer(..., z=...); on the command line |zfield=F or "
+                             "|z=VALUE) or PolygonZ geometries at one z")
+        vertex_z = shapely.get_coordinates(g, include_z=True)[:, 2]
+        if not np.isfinite(vertex_z).all():
+            raise InputError(f"{where}: a vertex of the replace polygon has z NaN")
+        if np.ptp(vertex_z) > 0:
+            raise InputError(f"{where}: the replace polygon's vertices have different z "
+                             f"({vertex_z.min():g} to {vertex_z.max():g}); it is flat at "
+                             "one z: give the layer a z field")
+        z[i] = vertex_z[0]
+    return z
+
+
+class _ReplaceAreas:
+    """Replace polygons as they act: each feature's part not covered by a
+    later one (``polygons``, with its ``z``), and the rings to insert."""
+
+    def __init__(self, layers, extent):
+        geoms, z, fid, layer_of = [], [], [], []
+        for k, layer in enumerate(layers):
+            g, keep = _polygon_features(layer, "replace")
+            geoms.append(g)
+            z.append(_flat_z(layer, g, keep))
+            fid.append(layer.fid[keep])
+            layer_of.append(np.full(len(keep), k))
+        self.layers = layers
+        self.z, self.fid = np.concatenate(z), np.concatenate(fid)
+        self.layer_of = np.concatenate(layer_of)
+        self.eps = 1e-9 * extent
+        originals = shapely.force_2d(np.concatenate(geoms))
+        later = self._later_covers(originals)
+        self.polygons = shapely.difference(originals, later)
+        self._rings = shapely.difference(shapely.boundary(self.polygons), later)
+        self.union = shapely.union_all(originals)
+        shapely.prepare(self.union)
+        self._tree = shapely.STRtree(self.polygons)
+
+    @staticmethod
+    def _later_covers(originals):
+        """Per polygon, the union of the later ones that meet it (empty if none)."""
+        a, b = shapely.STRtree(originals).query(originals, predicate="intersects")
+        later = b > a
+        a, b = a[later], b[later]
+        out = np.array([shapely.Polygon()] * len(originals), dtype=object)
+        for i in np.unique(a):
+            out[i] = shapely.union_all(originals[b[a == i]])
+        return out
+
+    def covers(self, xy):
+        """Which points ``xy`` lie inside or on a replace polygon (to be dropped)."""
+        return shapely.intersects_xy(self.union, xy[:, 0], xy[:, 1]) if len(xy) else \
+            np.zeros(0, bool)
+
+    def z_at(self, xy):
+        """The z of the latest replace polygon at (within rounding of) each
+        point, NaN where there is none."""
+        out = np.full(len(xy), np.nan)
+        p, g = self._tree.query(shapely.points(xy), predicate="dwithin", distance=self.eps)
+        if len(p):
+            last = np.full(len(xy), -1, np.int64)
+            np.maximum.at(last, p, g)
+            found = last >= 0
+            out[found] = self.z[last[found]]
+        return out
+
+    def cut(self, line_sets):
+        """The hard breaklines cut away inside the replace polygons (a piece
+        ending on a ring takes the ring's z there); the soft ones are kept,
+        as the flat surface gives them their z.  Returns the line sets and
+        the ends made on the rings."""
+        out, ends = [], []
+        for layer, (parts, geoms) in line_sets:
+            if all(np.isnan(z).all() for _, z, _ in parts):
+                out.append((layer, (parts, geoms)))
+                continue
+            kept = []
+            touching = shapely.intersects(geoms, self.union)
+            for k, (xy, z, fid) in enumerate(parts):
+                if not touching[k] or np.isnan(z).all():
+                    kept.append((xy, z, fid))
+                    continue
+                pieces = _cut_one(xy, z, fid, self.union)
+                for coords, zz, _ in pieces:
+                    for i, ring_z in zip((0, -1), self.z_at(coords[[0, -1]])):
+                        if np.isfinite(ring_z):
+                            zz[i] = ring_z
+                            ends.append(coords[i])
+                kept.extend(pieces)
+            out.append((layer, (kept, shapely.linestrings([xy for xy, _, _ in kept])
+                                if kept else np.zeros(0, object))))
+        return out, ends
+
+    def ring_sets(self, ends):
+        """The rings as hard breakline layers at their polygons' z, one a
+        replace layer; each passes exactly through ``ends`` near it (where
+        cut lines end on it), and each end of a ring piece cut by a later
+        polygon takes that polygon's z."""
+        pieces, owner = shapely.get_parts(shapely.line_merge(self._rings), return_index=True)
+        pieces = np.asarray(pieces, dtype=object)
+        piece_ends = [shapely.get_coordinates(p)[i] for p in pieces
+                      if not p.is_closed for i in (0, -1)]
+        snap_to = np.asarray(list(ends) + piece_ends, dtype=np.float64).reshape(-1, 2)
+        if len(snap_to):
+            pieces = shapely.snap(pieces, shapely.multipoints(snap_to), self.eps)
+        out = []
+        for k, layer in enumerate(self.layers):
+            mine = np.flatnonzero(self.layer_of[owner] == k)
+            ring_layer = Layer(pieces[mine], fid=self.fid[owner[mine]], name=layer.name,
+                               z=self.z[owner[mine]])
+            parts, geoms = _line_parts(ring_layer, soft=False)
+            for xy, z, _ in parts:
+                for i, ring_z in zip((0, -1), self.z_at(xy[[0, -1]])):
+                    if np.isfinite(ring_z):
+                        z[i] = ring_z
+            out.append((ring_layer, (parts, geoms)))
+        return out
+
+    def flatten(self, tin):
+        """Every vertex inside or on a replace polygon gets its z exactly
+        (the latest polygon's where they overlap)."""
+        tree = shapely.STRtree(shapely.points(tin.points))
+        g, v = tree.query(self.polygons, predicate="dwithin", distance=self.eps)
+        if len(v) == 0:
+            return
+        last = np.full(len(tin.points), -1, np.int64)
+        np.maximum.at(last, v, g)
+        inside = last >= 0
+        tin.z = np.asarray(tin.z, dtype=np.float64).copy()
+        tin.z[inside] = self.z[last[inside]]
+
+
+def _cut_one(xy, z, fid, area):
+    """The pieces of a line outside ``area`` (shapely's difference), z along the line."""
+    line = shapely.LineString(xy)
+    pieces = [p for p in shapely.get_parts(shapely.line_merge(shapely.difference(line, area)))
+              if isinstance(p, shapely.LineString) and len(shapely.get_coordinates(p)) >= 2]
+    along = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(xy, axis=0).T))])
+    return [(coords, np.interp(shapely.line_locate_point(line, shapely.points(coords)),
+                               along, z), fid)
+            for coords in (shapely.get_coordinates(p) for p in pieces)]
+
+
+class _TagAreas:
+    """Tag polygons: a value each; the later one wins where they overlap."""
+
+    def __init__(self, layers):
+        geoms, values = [], []
+        for layer in layers:
+            if layer.values is None:
+                raise InputError(f"layer '{layer.name}': tag polygons need a value each "
+                                 "(Layer(..., values=...); on the command line |field=F)")
+            g, keep = _polygon_features(layer, "tag")
+            v = layer.values[keep]
+            missing = np.flatnonzero([_is_null(x) for x in v])
+            if len(missing):
+                raise InputError(f"layer '{layer.name}', feature "
+                                 f"{int(layer.fid[keep[missing[0]]])}: the tag value is null")
+            geoms.append(g)
+            values.append(v)
+        self.layers = layers
+        self.polygons = shapely.force_2d(np.concatenate(geoms))
+        self.values = _common_values(values)
+
+    def ring_sets(self):
+        """The tag rings as soft breakline layers."""
+        out = []
+        for layer in self.layers:
+            g, keep = _polygon_features(layer, "tag")
+            rings = Layer(shapely.force_2d(shapely.boundary(g)), fid=layer.fid[keep],
+                          name=layer.name)
+            out.append((rings, _line_parts(rings, soft=True)))
+        return out
+
+    def of_triangles(self, tin):
+        """Per triangle the value of the last tag polygon holding its centroid,
+        as a masked array (masked: in none)."""
+        centroid = tin.points[tin.triangles].mean(axis=1)
+        tree = shapely.STRtree(shapely.points(centroid))
+        g, t = tree.query(self.polygons, predicate="intersects")
+        last = np.full(len(centroid), -1, np.int64)
+        np.maximum.at(last, t, g)
+        fill = self.values[:1] if len(self.values) else np.zeros(1)
+        data = np.where(last >= 0, self.values[np.maximum(last, 0)], fill[0]) \
+            if len(self.values) else np.zeros(len(centroid))
+        return np.ma.masked_array(np.asarray(data, dtype=self.values.dtype), mask=last < 0)
+
+
+def _is_null(value):
+    return value is None or (isinstance(value, float) and math.isnan(value)) or \
+        (isinstance(value, np.floating) and np.isnan(value))
+
+
+def _common_values(values):
+    """The tag values of all layers in one array: int64 if all are whole
+    numbers, float64 if all are numbers, else text (object)."""
+    flat = [v for part in values for v in part.tolist()]
+    if all(isinstance(v, (bool, int, np.integer)) for v in flat):
+        return np.asarray(flat, dtype=np.int64)
+    if all(isinstance(v, (bool, int, float, np.integer, np.floating)) for v in flat):
+        return np.asarray(flat, dtype=np.float64)
+    return np.asarray([str(v) for v in flat], dtype=object)
+
+
+def _relabel_edges(tin, layer_ids, kind):
+    """The edges along the rings of layers ``layer_ids`` get edge kind ``kind``."""
+    if not len(layer_ids):
+        return
+    on = np.isin(tin.edge_layer, layer_ids) & (tin.edge_kind >= 0)
+    if on.any():
+        edge_kind = np.asarray(tin.edge_kind).copy()
+        edge_kind[on] = kind
+        tin.edge_kind = edge_kind
+
+
 # --- build_tin ----------------------------------------------------------------
 
 def build_tin(points, *, z=None, breaklines=(), soft_breaklines=(), boundary=None, holes=(),
+              replace=None, tag=None, replace_edges="hard", tag_edges="soft",
               crossing_z="min", merge_z="mean", z_tolerance=0.0, max_edge=None,
               min_angle=None, max_area=None, max_steiner=None, tolerance=0.0, progress=None):
     """Build a TIN from elevation points and breaklines.
@@ -1699,26 +1979,60 @@ def build_tin(points, *, z=None, breaklines=(), soft_breaklines=(), boundary=Non
         z_tolerance = _non_negative(z_tolerance, "z_tolerance")
         refine = {k: v for k, v in (("min_angle", min_angle), ("max_area", max_area),
                                     ("max_steiner", max_steiner)) if v is not None}
+        _check_choice(replace_edges, EDGE_RULES, "replace_edges")
+        _check_choice(tag_edges, TAG_EDGE_RULES, "tag_edges")
         rows = _Rows()
         pxy, pz, pfid, pname = _point_layer(points, z)
-        rows.add(pxy, pz, POINT, rows.add_layer(pname), pfid)
         hard_layers = _as_layers(breaklines, "breaklines")
         soft_layers = _as_layers(soft_breaklines, "soft_breaklines")
         boundary_layers = _as_layers(boundary, "boundary")
         hole_layers = _as_layers(holes, "holes")
         line_sets = [(layer, _line_parts(layer, soft=False)) for layer in hard_layers] + \
                     [(layer, _line_parts(layer, soft=True)) for layer in soft_layers]
+        replace_layers, tag_layers = _as_layers(replace, "replace"), _as_layers(tag, "tag")
+        areas = _ReplaceAreas(replace_layers, _extent(pxy, line_sets, replace_layers)) \
+            if _present_geometries(replace_layers) else None
+        tags = _TagAreas(tag_layers) if _present_geometries(tag_layers) else None
+        ring_sets = []
+        if areas is not None:           # points and hard lines inside give way
+            keep = ~areas.covers(pxy)
+            pxy, pz, pfid = pxy[keep], pz[keep], np.broadcast_to(pfid, keep.shape)[keep]
+            line_sets, cut_ends = areas.cut(line_sets)
+            ring_sets = areas.ring_sets(cut_ends)
+        rows.add(pxy, pz, POINT, rows.add_layer(pname), pfid)
+        tag_sets = tags.ring_sets() if tags is not None and tag_edges != "none" else []
+        line_sets = line_sets + ring_sets + tag_sets
         line_xy = [xy for _, (parts, _) in line_sets for xy, _, _ in parts]
         data_xy = np.concatenate([pxy] + line_xy) if line_xy else pxy
         domain = _domain(boundary_layers, hole_layers, data_xy)
         extent = float(np.ptp(data_xy, axis=0).max()) if domain is not None else None
         del data_xy, line_xy
+        first_ring = len(rows.names) + len(line_sets) - len(ring_sets) - len(tag_sets)
         all_ends = _add_lines(rows, line_sets, domain)
         if domain is not None:
             domain = _ring_through(domain, all_ends, extent)
             _add_rings(rows, domain, boundary_layers, hole_layers)
-        return _build(rows, domain, boundary_layers, hole_layers, crossing_z, merge_z, z_tolerance,
-                      max_edge, tolerance, progress, refine, n_points=len(pxy))
+        tin = _build(rows, domain, boundary_layers, hole_layers, crossing_z, merge_z,
+                     z_tolerance, max_edge, tolerance, progress, refine, n_points=len(pxy))
+        ring_ids = np.arange(first_ring, first_ring + len(ring_sets))
+        tag_ids = np.arange(first_ring + len(ring_sets), first_ring + len(ring_sets)
+                            + len(tag_sets))
+        if areas is not None:
+            areas.flatten(tin)
+            _relabel_edges(tin, ring_ids, HARD if replace_edges == "hard" else SOFT)
+        if tags is not None:
+            _relabel_edges(tin, tag_ids, HARD if tag_edges == "hard" else SOFT)
+            tin.tags = tags.of_triangles(tin)
+        return tin
+
+
+def _extent(pxy, line_sets, polygon_layers):
+    """The largest side of the extent of the points, lines and polygons."""
+    parts = [pxy] + [xy for _, (parts, _) in line_sets for xy, _, _ in parts] + \
+        [shapely.get_coordinates(layer.geometries) for layer in polygon_layers]
+    lo = np.min([p.min(axis=0) for p in parts if len(p)], axis=0)
+    hi = np.max([p.max(axis=0) for p in parts if len(p)], axis=0)
+    return float((hi - lo).max())
 
 
 def _add_lines(rows, line_sets, domain):

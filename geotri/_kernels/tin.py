@@ -145,6 +145,9 @@ def _value_in(xy, z, tri, half, t, X, Y):
         return z[b]
     if sa == 0 and sb == 0:
         return z[c]
+    # A flat triangle is flat exactly (a weighted sum of equal z may round).
+    if z[a] == z[b] and z[b] == z[c]:
+        return z[a]
     if _before(xy, b, a) and _before(xy, b, c):
         a, b, c = b, c, a
     elif _before(xy, c, a) and _before(xy, c, b):

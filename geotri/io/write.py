@@ -387,7 +387,9 @@ def write_tin(path, tin, crs=None, driver=None, overwrite=False,
 
     * ``triangles``: PolygonZ with ``id``, ``area``, ``slope`` (degrees),
       ``aspect`` (degrees clockwise from north; NaN flat), ``min_angle``
-      (degrees) and ``region`` (boundary feature id, -1 none).
+      (degrees), ``region`` (boundary feature id, -1 none) and, for a TIN
+      with ``tags`` (``build_tin(tag=...)``), ``tag`` (null outside every
+      tag polygon).
     * ``edges``: LineStringZ, each edge once, with ``breakline`` (1 on a
       hard or soft breakline, else 0), ``kind`` ("breakline", "soft
       breakline", "boundary" or ""), ``layer`` and ``src_fid`` of the line.
@@ -552,12 +554,15 @@ def _tin_triangle_layer(tin, vertices, drawn):
     """The triangles layer: rings from `drawn` (the output CRS), measures from `vertices`."""
     triangles = np.asarray(tin.triangles, dtype=np.int64)
     region = np.asarray(tin.region, np.int64)
+    tags = getattr(tin, "tags", None)
 
     def chunk(start, stop):
         rows = triangles[start:stop]
         fields = {"id": np.arange(start, stop, dtype=np.int64),
                   **_chunk_measures(tin, vertices, rows, start, stop)._asdict(),
                   "region": region[start:stop]}
+        if tags is not None:
+            fields["tag"] = _Nullable(tags[start:stop])
         return _Wkb(drawn, rows, _WKB_POLYGON, close_ring=True), fields
 
     return _Layer(_geometry_type("Polygon", vertices), len(triangles),
@@ -611,6 +616,25 @@ class _Strings:
     def to_arrow(self, pa):
         return pa.DictionaryArray.from_arrays(
             pa.array(self.codes), pa.array(self.names + [""], pa.string())).dictionary_decode()
+
+
+class _Nullable:
+    """A column with nulls, from a numpy masked array (masked: null)."""
+
+    def __init__(self, values):
+        self.values = np.ma.asarray(values)
+
+    def to_numpy(self):
+        data = self.values.data.astype(object if self.values.dtype.kind in "OUS" else
+                                       np.float64)
+        data[np.ma.getmaskarray(self.values)] = None if data.dtype == object else np.nan
+        return data
+
+    def to_arrow(self, pa):
+        data = self.values.data
+        if data.dtype == object:
+            data = data.astype(str)
+        return pa.array(data, mask=np.ma.getmaskarray(self.values))
 
 
 def _tin_edge_layer(tin, vertices, drawn):
@@ -742,7 +766,8 @@ def _arrow_columns(pa, geometries, fields, bbox=False):
     """``{name: pyarrow array}`` of one chunk: fields, ``geometry`` (and ``bbox``)."""
     from geotri.io.parquet import bbox_column
 
-    columns = {key: value.to_arrow(pa) if isinstance(value, _Strings) else pa.array(value)
+    columns = {key: value.to_arrow(pa) if isinstance(value, (_Strings, _Nullable))
+               else pa.array(value)
                for key, value in fields.items()}
     columns["geometry"] = geometries.to_arrow(pa)
     if bbox:
@@ -897,7 +922,7 @@ def _write_raw(tmp, layer, options):
         geometries.append(wkb.to_numpy())
         for key, value in fields.items():
             columns.setdefault(key, []).append(
-                value.to_numpy() if isinstance(value, _Strings) else value)
+                value.to_numpy() if isinstance(value, (_Strings, _Nullable)) else value)
     values = [np.concatenate(parts) for parts in columns.values()]
     write_raw(tmp, np.concatenate(geometries), values, list(columns),
               promote_to_multi=False, **options)
