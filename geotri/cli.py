@@ -314,8 +314,12 @@ a layer without a CRS needs --crs.  POINTS may be a .las/.laz point cloud,
 filtered with --classes and --returns as it is read; its points of one
 place with different z (multiple returns) take the z --merge-z picks.
 
+--replace polygons (lakes, building pads) make the TIN flat at their z inside
+(their ring a hard breakline at it); --tag polygons give the triangles inside
+them their field's value (the triangles' 'tag').
+
 The TIN output has the layers 'triangles' (area, slope, aspect, min_angle,
-region) and 'nodes' (kind, source layer and feature id); --edges adds
+region, and tag with --tag) and 'nodes' (kind, source layer and feature id); --edges adds
 'edges' (every edge once, with a breakline flag), the largest layer by far.
 --output-crs writes every output in another CRS (e.g. EPSG:4326 for a web
 map): coordinates are transformed, z and the attributes are not (area is in
@@ -329,6 +333,8 @@ examples:
       --output-crs EPSG:4326 --raster dem.tif --cell-size 0.001
   geotri tin survey.shp --z-field height --breaklines 'contours.shp|zfield=elev' \\
       --boundary site.gpkg --holes ponds.gpkg -o tin.gpkg --mesh tin.2dm
+  geotri tin points.gpkg --replace 'lakes.gpkg|zfield=level' \\
+      --tag 'landuse.gpkg|field=class' -o tin.gpkg
   geotri tin points.gpkg -o tin.gpkg --raster dem.tif --cell-size 10 \\
       --contours contours.gpkg --interval 5 --png tin.png --overwrite
   geotri tin sample_data/autzen/autzen_trim.laz --classes 2 -o tin.gpkg \\
@@ -350,6 +356,22 @@ def _add_tin_inputs(parser):
     parser.add_argument("--boundary", metavar="LAYER", help="polygon layer clipping the TIN")
     parser.add_argument("--holes", action="append", default=[], metavar="LAYER",
                         help="polygon layer of areas to leave out (repeatable)")
+    parser.add_argument("--replace", action="append", default=[], metavar="LAYER",
+                        help="polygon layer made flat at its z (repeatable; lakes, building "
+                             "pads): 'PATH|zfield=F', 'PATH|z=VALUE' or PolygonZ at one z; "
+                             "points inside are dropped, hard breaklines cut at the ring, "
+                             "the later polygon wins where they overlap")
+    parser.add_argument("--replace-edges", choices=("hard", "soft"), default="hard",
+                        help="the replace rings' edges: hard (default; cubic is only C0 "
+                             "across them) or soft")
+    parser.add_argument("--tag", action="append", default=[], metavar="LAYER",
+                        help="polygon layer whose value the triangles inside take: "
+                             "'PATH|field=F' (repeatable; the later polygon wins where they "
+                             "overlap); the triangles layer gets a 'tag' field, null outside")
+    parser.add_argument("--tag-edges", choices=("soft", "hard", "none"), default="soft",
+                        help="the tag rings as soft breakline edges (default: every triangle "
+                             "in one polygon, the surface unchanged), as hard edges, or "
+                             "not inserted (tagged by centroid)")
     _add_crs_options(parser)
     parser.add_argument("--crossing-z", choices=CROSSING_RULES, default="min",
                         help="z where a hard breakline meets another z: a crossing or "
@@ -461,8 +483,8 @@ def _tin_outputs(args):
 
 
 def _tin_inputs(args):
-    return [args.input, *args.breaklines, *args.soft_breaklines, *args.holes] + \
-        ([args.boundary] if args.boundary else [])
+    return [args.input, *args.breaklines, *args.soft_breaklines, *args.holes,
+            *args.replace, *args.tag] + ([args.boundary] if args.boundary else [])
 
 
 def _build_tin(args):
@@ -475,8 +497,8 @@ def _build_tin(args):
     inputs = read_tin_inputs(spec, **_cloud_filter(args), progress=_bar(args),
                              breaklines=args.breaklines,
                              soft_breaklines=args.soft_breaklines, boundary=args.boundary,
-                             holes=args.holes, assume_crs=args.crs,
-                             working_crs=args.working_crs)
+                             holes=args.holes, replace=args.replace, tag=args.tag,
+                             assume_crs=args.crs, working_crs=args.working_crs)
     if args.run is _run_raster or getattr(args, "raster", None):
         # A raster too big for the disk is refused now, not after the TIN is built.
         check_raster_size(inputs, args.cell_size, args.output_crs, path=_raster_path(args),
@@ -485,7 +507,7 @@ def _build_tin(args):
         inputs, crossing_z=args.crossing_z, merge_z=args.merge_z,
         z_tolerance=args.z_tolerance, tolerance=args.tolerance, max_edge=args.max_edge,
         min_angle=args.min_angle, max_area=args.max_area, max_steiner=args.max_steiner,
-        progress=_bar(args))
+        replace_edges=args.replace_edges, tag_edges=args.tag_edges, progress=_bar(args))
 
 
 # How each kind of z conflict is named in the note (geotri.tin.Crossing.kind).
@@ -593,7 +615,7 @@ def _add_tiled_options(parser):
 
 
 # Options of the single run that the tiled TIN does not take yet.
-_NOT_TILED = ("boundary", "holes", "layer", "z_field", "crs",
+_NOT_TILED = ("boundary", "holes", "replace", "tag", "layer", "z_field", "crs",
               "working_crs", "output_crs", "max_edge", "min_angle", "max_area", "max_steiner",
               "mesh", "png", "edges", "cog")
 
@@ -859,6 +881,7 @@ _SUFFIXES = {"mesh": (".2dm",), "raster": (".tif", ".tiff"), "png": (".png",),
 def _check_output_names(outputs, inputs):
     """Formats, duplicates and inputs: everything that needs no file system."""
     from geotri.io import driver_for, parse_layer_spec
+    from geotri.io.tin import ANY_OPTIONS
 
     seen = set()
     for kind, path in outputs:
@@ -866,7 +889,7 @@ def _check_output_names(outputs, inputs):
             raise InputError(f"{path} is named as two outputs")
         seen.add(os.path.abspath(path))
         for source in inputs:
-            _refuse_to_replace_input(parse_layer_spec(source).path, path)
+            _refuse_to_replace_input(parse_layer_spec(source, options=ANY_OPTIONS).path, path)
         suffix = _SUFFIXES.get(kind)
         if suffix is None:
             driver_for(path)

@@ -1906,6 +1906,37 @@ def build_tin(points, *, z=None, breaklines=(), soft_breaklines=(), boundary=Non
         (also those outside it), as soft breaklines do.
     holes : Polygon(s) or Layers, optional
         Areas removed from the TIN (lakes); also without a boundary.
+    replace : Layer(s) of polygons, or PolygonZ geometries, optional
+        Areas made flat (ArcGIS's replace polygons: lake levels, building
+        pads), each at its z: the Layer's ``z`` (one per feature), else its
+        PolygonZ vertices' one z.  The points inside or on a replace
+        polygon are dropped; hard breaklines are cut away inside it, and a
+        piece ending on its ring takes the replace z there (it runs
+        straight from its last vertex outside to the ring); soft
+        breaklines, tag rings and the boundary stay (the flat surface gives
+        them its z).  The ring (and the rings of its islands) becomes a
+        breakline at the z, so every vertex inside or on it, and the linear
+        surface anywhere inside it, has exactly the z.  Where replace
+        polygons overlap or touch, the later one (layers in order, then
+        features) wins: on its ring too, so the earlier one's triangles
+        that reach that ring climb to it (a TIN has no vertical wall).
+        Invalid polygons are refused (repair them first).
+    tag : Layer(s) of polygons with ``values``, optional
+        Areas whose value the triangles inside them take (ArcGIS's value
+        fill): :attr:`Tin.tags`, masked outside every tag polygon; where tag
+        polygons overlap the later one wins.  A triangle's tag is that of
+        the polygon holding its centroid.
+    replace_edges : {"hard", "soft"}
+        The kind of the replace rings' edges (``Tin.edge_kind``): ``hard``
+        (ArcGIS's hard replace) makes them seams that ``cubic``
+        interpolation is only C0 across; ``soft`` lets it be smooth across
+        them (then only the linear surface is exactly flat inside).
+    tag_edges : {"soft", "hard", "none"}
+        How the tag rings enter the TIN: as soft breaklines (the default:
+        the surface is unchanged, their z coming from it, and every
+        triangle lies wholly in one tag polygon or outside all), as the
+        same edges marked hard (``cubic`` is C0 across them), or not at all
+        (the triangles are the untagged TIN's and one may straddle a ring).
     crossing_z : {"min", "max", "mean", "first", "last", "error"}
         z of a vertex where a hard breakline meets another z: breaklines
         crossing or overlapping there, a line's vertex on another line, a
@@ -1942,7 +1973,9 @@ def build_tin(points, *, z=None, breaklines=(), soft_breaklines=(), boundary=Non
     InputError
         Bad geometry types, points without z, non-finite values, text or
         complex z, a vertex of a 3D hard breakline with z NaN, unknown
-        rules; the message names the layer and feature.  Also a boundary
+        rules, a replace polygon without one finite z, a tag polygon
+        without a value, an invalid replace or tag polygon; the message
+        names the layer and feature.  Also a boundary
         (or holes) leaving no vertex with z from the data: holding none of
         the points and no hard breakline, and lying outside their convex
         hull, every z would be invented.
@@ -1972,6 +2005,14 @@ def build_tin(points, *, z=None, breaklines=(), soft_breaklines=(), boundary=Non
     >>> tin = build_tin(corners, breaklines=[ridge]).validate()
     >>> float(tin.interpolate(5, 5)), len(tin)
     (10.0, 4)
+
+    A pond at z = 2 and a field tagged 7:
+
+    >>> pond = Layer([shapely.box(2, 2, 4, 4)], z=[2.0], name="ponds")
+    >>> field = Layer([shapely.box(5, 0, 10, 10)], values=[7], name="fields")
+    >>> tin = build_tin(corners, breaklines=[ridge], replace=pond, tag=field).validate()
+    >>> float(tin.interpolate(3, 3)), sorted(set(tin.tags.compressed().tolist()))
+    (2.0, [7])
     """
     with _memory.lean_pages():
         _check_rule(crossing_z, "crossing_z")

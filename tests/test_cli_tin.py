@@ -728,3 +728,104 @@ def test_layers_and_mesh_written_together_equal_those_written_alone(tmp_path):
     write_2dm(alone / "t.2dm", tin)
     for name in ("t_triangles.parquet", "t_nodes.parquet", "t.2dm"):
         assert (tmp_path / name).read_bytes() == (alone / name).read_bytes(), name
+
+
+# --- replace and tag polygons -------------------------------------------------------
+
+def write_polygons(path, polygons, properties, crs=UTM):
+    """A polygon layer with the given fields ({name: fiona type}) and rows of values."""
+    fields, rows = properties
+    schema = {"geometry": "Polygon", "properties": fields}
+    with fiona.open(path, "w", driver="GPKG", schema=schema, crs=crs) as dst:
+        dst.writerecords([{"geometry": shapely.geometry.mapping(p), "properties": row}
+                          for p, row in zip(polygons, rows)])
+    return path
+
+
+POND = shapely.box(*(ORIGIN + 200), *(ORIGIN + 450))
+FIELDS = [shapely.box(*ORIGIN, *(ORIGIN + [500, 1000])),
+          shapely.box(*(ORIGIN + [300, 600]), *(ORIGIN + 1000))]
+
+
+@pytest.mark.parametrize("option, level", [("zfield=level", 104.25), ("z=101.5", 101.5)])
+def test_replace_from_a_file_is_flat_inside(files, tmp_path, option, level):
+    lakes = write_polygons(tmp_path / "lakes.gpkg", [POND],
+                           ({"level": "float"}, [{"level": 104.25}]))
+    out = tmp_path / "tin.gpkg"
+    assert run("tin", files["points"], "--replace", f"{lakes}|{option}", "-o", out,
+               "--quiet") == 0
+    tin = build_tin_from_files(files["points"], replace=f"{lakes}|{option}").validate()
+    q = ORIGIN + 200 + np.random.default_rng(3).random((500, 2)) * 250
+    assert (tin.interpolate(q[:, 0], q[:, 1]) == level).all()
+    import pyogrio
+    nodes = pyogrio.read_dataframe(out, layer="nodes")
+    xyz = shapely.get_coordinates(nodes.geometry, include_z=True)
+    at = shapely.intersects_xy(POND, xyz[:, 0], xyz[:, 1])
+    assert at.sum() >= 4 and (xyz[at, 2] == level).all()
+    assert "tag" not in pyogrio.read_info(out, layer="triangles")["fields"]
+
+
+@pytest.mark.parametrize("ext", [".gpkg", ".shp", ".parquet"])
+def test_tag_field_in_every_triangles_output(files, tmp_path, ext):
+    import pyogrio
+    landuse = write_polygons(tmp_path / "landuse.gpkg", FIELDS,
+                             ({"class": "str"}, [{"class": "wood"}, {"class": "town"}]))
+    out = tmp_path / f"tin{ext}"
+    assert run("tin", files["points"], "--tag", f"{landuse}|field=class", "-o", out,
+               "--quiet") == 0
+    path = out if ext == ".gpkg" else tmp_path / f"tin_triangles{ext}"
+    if ext == ".parquet":           # (this GDAL has no Parquet driver)
+        import pyarrow.parquet as pq
+        table = pq.read_table(path)
+        tags = table["tag"].to_pylist()
+        geometries = shapely.from_wkb(table["geometry"].to_numpy(zero_copy_only=False))
+    else:
+        triangles = pyogrio.read_dataframe(path, layer="triangles" if ext == ".gpkg" else None)
+        tags = [None if v is None or v != v else v for v in triangles["tag"]]
+        geometries = triangles.geometry.values
+    tin = build_tin_from_files(files["points"], tag=f"{landuse}|field=class")
+    expected = [None if masked else v for v, masked in zip(tin.tags.data, tin.tags.mask)]
+    assert tags == expected
+    assert tags.count(None) == tin.tags.mask.sum() > 0
+    # The areas per value are shapely's: the later polygon wins where they overlap.
+    cover = shapely.union_all(shapely.polygons(tin.points[tin.triangles]))
+    wood = shapely.intersection(shapely.difference(FIELDS[0], FIELDS[1]), cover).area
+    area = shapely.area(geometries)
+    assert np.isclose(area[np.array(tags) == "wood"].sum(), wood, rtol=1e-9)
+
+
+@pytest.mark.parametrize("spec, message", [
+    ("{lakes}", "feature 1: a replace polygon needs a z"),
+    ("{lakes}|zfield=depth", "z field 'depth' not found"),
+    ("{lakes}|z=high", "z=high is not a finite number"),
+    ("{lakes}|field=level", "cannot read the option 'field=level'"),
+])
+def test_bad_replace_layers_exit_2_naming_them(files, tmp_path, capsys, spec, message):
+    lakes = write_polygons(tmp_path / "lakes.gpkg", [POND],
+                           ({"level": "float"}, [{"level": 104.25}]))
+    assert run("tin", files["points"], "--replace", spec.format(lakes=lakes),
+               "-o", tmp_path / "tin.gpkg") == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("geotri: error:") and message in err[0]
+    assert not (tmp_path / "tin.gpkg").exists()
+
+
+@pytest.mark.parametrize("spec, message", [
+    ("{landuse}", "a tag layer needs the field of its values"),
+    ("{landuse}|field=kind", "field 'kind' not found; fields: 'class'"),
+])
+def test_bad_tag_layers_exit_2_naming_them(files, tmp_path, capsys, spec, message):
+    landuse = write_polygons(tmp_path / "landuse.gpkg", FIELDS[:1],
+                             ({"class": "str"}, [{"class": "wood"}]))
+    assert run("tin", files["points"], "--tag", spec.format(landuse=landuse),
+               "-o", tmp_path / "tin.gpkg") == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0]
+
+
+def test_replace_and_tag_are_refused_by_the_tiled_tin(files, tmp_path, capsys):
+    lakes = write_polygons(tmp_path / "lakes.gpkg", [POND],
+                           ({"level": "float"}, [{"level": 104.25}]))
+    assert run("tin", files["points"], "--replace", f"{lakes}|z=1", "--tile-size", 500,
+               "-o", tmp_path / "parts") == 2
+    assert "--replace is not available with --tile-size" in capsys.readouterr().err

@@ -8,6 +8,7 @@ transformer.  Nothing is triangulated in degrees.
 """
 from __future__ import annotations
 
+import math
 import os
 import shutil
 from dataclasses import dataclass
@@ -28,44 +29,71 @@ __all__ = ["LayerSpec", "TinInputs", "parse_layer_spec", "read_tin_inputs",
            "raster_plan_in_crs", "check_raster_size"]
 
 _OPTIONS = ("layername", "zfield")
+# The options of a replace layer (a z field or one z for all) and of a tag
+# layer (the field whose value the triangles take).
+REPLACE_OPTIONS = ("layername", "zfield", "z")
+TAG_OPTIONS = ("layername", "field")
+ANY_OPTIONS = ("layername", "zfield", "z", "field")
 
 
 @dataclass(frozen=True)
 class LayerSpec:
-    """A layer of a file: path, layer name (optional), z field (optional)."""
+    """A layer of a file: path, layer name, z field, and for replace and tag
+    layers one z for all features and a value field (all optional)."""
 
     path: str
     layer: str | None = None
     z_field: str | None = None
+    z: float | None = None
+    field: str | None = None
 
 
-def parse_layer_spec(text, z_field=None):
+def parse_layer_spec(text, z_field=None, options=_OPTIONS):
     """Parse ``path[|layername=L][|zfield=F]`` into a :class:`LayerSpec`.
+
+    ``options``: the keys allowed (``REPLACE_OPTIONS`` adds ``z=VALUE``,
+    ``TAG_OPTIONS`` is ``layername`` and ``field=F``).
 
     Examples
     --------
     >>> parse_layer_spec("sample_data/rhine_basin/boundary.gpkg|layername=basin_outline")
-    LayerSpec(path='sample_data/rhine_basin/boundary.gpkg', layer='basin_outline', z_field=None)
+    LayerSpec(path='sample_data/rhine_basin/boundary.gpkg', layer='basin_outline', z_field=None, z=None, field=None)
+    >>> parse_layer_spec("lakes.gpkg|z=212.5", options=REPLACE_OPTIONS).z
+    212.5
     """
     if isinstance(text, LayerSpec):
         return text
-    path, *options = os.fspath(text).split("|")
+    path, *parts = os.fspath(text).split("|")
     values = {}
-    for option in options:
+    for option in parts:
         key, sep, value = option.partition("=")
-        if not sep or key not in _OPTIONS or not value:
+        if not sep or key not in options or not value:
             raise InputError(f"{text}: cannot read the option '{option}'; write "
-                             "PATH|layername=NAME|zfield=FIELD")
+                             f"PATH{''.join(f'|{k}={_OPTION_WORDS[k]}' for k in options)}")
         values[key] = value
-    return LayerSpec(path, values.get("layername"), values.get("zfield", z_field))
+    z = values.get("z")
+    if z is not None:
+        try:
+            z = float(z)
+        except ValueError:
+            z = math.nan
+        if not math.isfinite(z):
+            raise InputError(f"{text}: z={values['z']} is not a finite number")
+        if "zfield" in values:
+            raise InputError(f"{text}: give zfield= or z=, not both")
+    return LayerSpec(path, values.get("layername"), values.get("zfield", z_field), z,
+                     values.get("field"))
 
 
-def _specs(value):
+_OPTION_WORDS = {"layername": "NAME", "zfield": "FIELD", "z": "VALUE", "field": "FIELD"}
+
+
+def _specs(value, options=_OPTIONS):
     if value is None:
         return []
     if isinstance(value, (str, os.PathLike, LayerSpec)):
-        return [parse_layer_spec(value)]
-    return [parse_layer_spec(v) for v in value]
+        return [parse_layer_spec(value, options=options)]
+    return [parse_layer_spec(v, options=options) for v in value]
 
 
 @dataclass(frozen=True)
@@ -78,11 +106,13 @@ class TinInputs:
     boundary: list
     holes: list
     crs: object               # the working CRS
+    replace: list = ()        # [geotri.tin.Layer] of polygons with z
+    tag: list = ()            # [geotri.tin.Layer] of polygons with values
 
 
 def read_tin_inputs(points, *, z_field=None, breaklines=(), soft_breaklines=(), boundary=None,
-                    holes=(), assume_crs=None, working_crs=None, classes=None, returns=None,
-                    progress=None):
+                    holes=(), replace=(), tag=(), assume_crs=None, working_crs=None,
+                    classes=None, returns=None, progress=None):
     """Read and reproject every layer of a TIN (see :func:`build_tin_from_files`).
 
     Breakline layers with z (3D geometries or a ``zfield``) are hard; those
@@ -105,7 +135,54 @@ def read_tin_inputs(points, *, z_field=None, breaklines=(), soft_breaklines=(), 
     for role, value in (("boundary", boundary), ("holes", holes)):
         areas[role] = [project_features(read_features(s.path, s.layer, None, POLYGONS, role),
                                         crs, assumed).to_tin_layer() for s in _specs(value)]
-    return TinInputs(projected, hard, soft, areas["boundary"], areas["holes"], crs)
+    return TinInputs(projected, hard, soft, areas["boundary"], areas["holes"], crs,
+                     [_replace_layer(s, crs, assumed) for s in _specs(replace, REPLACE_OPTIONS)],
+                     [_tag_layer(s, crs, assumed) for s in _specs(tag, TAG_OPTIONS)])
+
+
+def _replace_layer(spec, crs, assumed):
+    """A replace layer: z from its zfield, its z=, or its PolygonZ geometries."""
+    features = project_features(read_features(spec.path, spec.layer, spec.z_field, POLYGONS,
+                                              "replace"), crs, assumed)
+    layer = features.to_tin_layer()
+    if spec.z is not None:
+        layer = Layer(layer.geometries, layer.fid, layer.name, np.full(len(layer), spec.z))
+    return layer
+
+
+def _tag_layer(spec, crs, assumed):
+    """A tag layer: polygons and the values of its ``field``."""
+    if spec.field is None:
+        raise InputError(f"{spec.path}: a tag layer needs the field of its values: "
+                         f"write {spec.path}|field=FIELD")
+    features = project_features(read_features(spec.path, spec.layer, None, POLYGONS, "tag"),
+                                crs, assumed)
+    values = read_field_values(spec.path, features.name, spec.field, features.fid)
+    return Layer(features.geometries, features.fid, features.name, values=values)
+
+
+def read_field_values(path, layer, field, fids):
+    """The values of one attribute ``field`` of the features ``fids`` of a layer.
+
+    Examples
+    --------
+    >>> read_field_values("sample_data/rhine_basin/boundary.gpkg", "basin_outline",
+    ...                   "name", [1]).tolist()                 # doctest: +SKIP
+    ['Rhine']
+    """
+    from pyogrio import read_info
+    from pyogrio.raw import read
+
+    where = f"{path}, layer '{layer}'"
+    names = [str(n) for n in read_info(path, layer=layer)["fields"]]
+    if field not in names:
+        raise InputError(f"{where}: field '{field}' not found; fields: "
+                         f"{', '.join(repr(n) for n in names) or 'none'}")
+    _, all_fids, _, columns = read(path, layer=layer, columns=[field], read_geometry=False,
+                                   return_fids=True)
+    order = np.argsort(all_fids)
+    at = order[np.searchsorted(np.asarray(all_fids)[order], np.asarray(fids))]
+    return np.asarray(columns[0], dtype=object)[at]
 
 
 def read_breaklines(breaklines, soft_breaklines, crs, assume_crs=None):
@@ -129,8 +206,8 @@ def read_breaklines(breaklines, soft_breaklines, crs, assume_crs=None):
 
 
 def build_tin_from_files(points, *, z_field=None, breaklines=(), soft_breaklines=(),
-                         boundary=None, holes=(), assume_crs=None, working_crs=None,
-                         classes=None, returns=None, **options):
+                         boundary=None, holes=(), replace=(), tag=(), assume_crs=None,
+                         working_crs=None, classes=None, returns=None, **options):
     """Build a TIN from vector files.
 
     Parameters
@@ -145,6 +222,12 @@ def build_tin_from_files(points, *, z_field=None, breaklines=(), soft_breaklines
         is a soft breakline.
     boundary, holes : path(s) or LayerSpec(s), optional
         Polygon layers: the TIN's outline, and areas to leave out.
+    replace : path(s) or LayerSpec(s), optional
+        Polygon layers made flat at their z (``|zfield=F``, ``|z=VALUE``,
+        or PolygonZ at one z); see :func:`geotri.tin.build_tin`.
+    tag : path(s) or LayerSpec(s), optional
+        Polygon layers whose ``|field=F`` value the triangles inside them
+        take (``Tin.tags``, the triangles layer's ``tag``).
     assume_crs : CRS-like, optional
         CRS of layers whose files declare none (otherwise such a layer is
         an error).
@@ -174,8 +257,8 @@ def build_tin_from_files(points, *, z_field=None, breaklines=(), soft_breaklines
     """
     inputs = read_tin_inputs(points, z_field=z_field, breaklines=breaklines,
                              soft_breaklines=soft_breaklines, boundary=boundary, holes=holes,
-                             assume_crs=assume_crs, working_crs=working_crs,
-                             classes=classes, returns=returns)
+                             replace=replace, tag=tag, assume_crs=assume_crs,
+                             working_crs=working_crs, classes=classes, returns=returns)
     return build_tin_from_inputs(inputs, **options)
 
 
@@ -183,7 +266,9 @@ def build_tin_from_inputs(inputs, **options):
     """:func:`geotri.tin.build_tin` on layers read by :func:`read_tin_inputs`."""
     tin = build_tin(inputs.points, breaklines=inputs.breaklines,
                     soft_breaklines=inputs.soft_breaklines,
-                    boundary=inputs.boundary or None, holes=inputs.holes, **options)
+                    boundary=inputs.boundary or None, holes=inputs.holes,
+                    replace=list(inputs.replace) or None, tag=list(inputs.tag) or None,
+                    **options)
     tin.crs = inputs.crs
     return tin
 
@@ -302,7 +387,8 @@ def check_raster_size(inputs, cell_size, output_crs=None, *, path=None, cog=Fals
 def _inputs_extent(inputs):
     """(lower-left, upper-right) of the vertices a TIN of ``inputs`` can have."""
     parts = [np.asarray(inputs.points.xy, float).reshape(-1, 2)]
-    for layer in (*inputs.breaklines, *inputs.soft_breaklines, *inputs.boundary):
+    for layer in (*inputs.breaklines, *inputs.soft_breaklines, *inputs.boundary,
+                  *inputs.replace):
         parts.append(shapely.get_coordinates(layer.geometries))
     bounds = [column_bounds(xy) for xy in parts if len(xy)]
     return (np.min([lo for lo, _ in bounds], axis=0), np.max([hi for _, hi in bounds], axis=0))
