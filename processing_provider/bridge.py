@@ -580,6 +580,22 @@ def field_values(source, field, name):
     return values
 
 
+def attribute_values(source, field, name):
+    """Any ``field`` of every feature, keyed by feature id: Python values, None
+    for NULL."""
+    idx = source.fields().lookupField(field)
+    if idx < 0:
+        raise QgsProcessingException(f"{name}: no field named {field!r}")
+    values = {}
+    request = QgsFeatureRequest().setFlags(QgsFeatureRequest.NoGeometry) \
+        .setSubsetOfAttributes([idx])
+    for feature in unchecked_features(source, request):
+        v = feature.attribute(idx)
+        values[feature.id()] = None if v is None or (hasattr(v, "isNull") and v.isNull()) \
+            else v
+    return values
+
+
 def z_from_field(features, values, field):
     """One z per feature from ``values``; a clear error naming features without one."""
     z = np.array([values.get(int(f), math.nan) for f in features.fids], dtype=np.float64)

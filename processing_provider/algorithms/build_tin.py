@@ -26,13 +26,14 @@ class BuildTinAlgorithm(GeotriAlgorithm):
         "A triangulated irregular network from elevation points and breaklines "
         "(geotri.tin.build_tin): breaklines are kept as edges (crossings get a shared "
         "vertex), the boundary's outside and the holes are removed.\n\n" + tin_inputs.HELP +
+        tin_inputs.POLYGON_HELP +
         "<b>MIN_ANGLE</b>, <b>MAX_AREA</b>, <b>MAX_STEINER</b> (optional): quality "
         "refinement; empty means none (MAX_STEINER, 0 or more, only bounds the refinement "
         "MIN_ANGLE or MAX_AREA asks for).\n"
         + WORKING_CRS_HELP +
         "<b>OUTPUT</b>: PolygonZ triangles with tri_id, fid_a/fid_b/fid_c (source feature "
         "id of each corner, -1 for made vertices), area, slope and aspect (degrees), "
-        "min_angle.\n"
+        "min_angle, and with TAG the tag field (NULL outside the tag polygons).\n"
         "<b>EDGES</b> (optional): LineStringZ edges with kind (breakline, soft breakline, "
         "boundary or empty), layer and src_fid of the line they follow.\n"
         "<b>NODES</b> (optional): PointZ vertices with kind, layer, src_fid and z.\n"
@@ -46,6 +47,7 @@ class BuildTinAlgorithm(GeotriAlgorithm):
 
     def initAlgorithm(self, config=None):
         tin_inputs.add_parameters(self)
+        tin_inputs.add_polygon_edits(self)
         self.add_optional_number("MIN_ANGLE", "Minimum angle, degrees (optional refinement)")
         self.add_optional_number("MAX_AREA", "Maximum triangle area (optional refinement)")
         self.add_optional_number("MAX_STEINER", "Maximum number of Steiner points (optional)",
@@ -80,8 +82,10 @@ class BuildTinAlgorithm(GeotriAlgorithm):
         raster = self.raster_output(parameters, "RASTER", context)
         # Writing EDGES and NODES to a GeoPackage takes about as long as OUTPUT.
         phases = Phases(feedback, [2, 6, 2, 2, 1, 2, 2])
-        _, crs, kwargs = tin_inputs.read(self, geotri, parameters, context, feedback,
-                                         phases.callback(0))
+        source, crs, kwargs = tin_inputs.read(self, geotri, parameters, context, feedback,
+                                              phases.callback(0))
+        kwargs.update(tin_inputs.read_polygon_edits(self, parameters, context, feedback, crs,
+                                                    source.sourceCrs()))
         phases.done(0)
         tin = tinmod.build_tin(progress=phases.callback(1), **kwargs, **refine)
         phases.done(1)
@@ -115,8 +119,13 @@ class BuildTinAlgorithm(GeotriAlgorithm):
         return results
 
     def write_triangles(self, parameters, context, feedback, crs, tin, progress):
+        fields, tags = TRIANGLE_FIELDS, ()
+        if tin.tags is not None:
+            kind = {"i": "int", "f": "double"}.get(tin.tags.dtype.kind, "string")
+            fields = fields + [("tag", kind)]
+            tags = (np.where(tin.tags.mask, None, tin.tags.data.astype(object)),)
         sink, dest = self.parameterAsSink(parameters, "OUTPUT", context,
-                                          bridge.make_fields(TRIANGLE_FIELDS),
+                                          bridge.make_fields(fields),
                                           QgsWkbTypes.PolygonZ, crs)
         if sink is None:
             raise QgsProcessingException(self.invalidSinkError(parameters, "OUTPUT"))
@@ -124,7 +133,7 @@ class BuildTinAlgorithm(GeotriAlgorithm):
         corner = tin.vertex_fid[t]
         area, angle = bridge.triangle_areas_and_angles(tin.points, t)
         table = bridge.attribute_table(np.arange(len(t)), corner[:, 0], corner[:, 1],
-                                       corner[:, 2], area, tin.slope, tin.aspect, angle)
+                                       corner[:, 2], area, tin.slope, tin.aspect, angle, *tags)
         bridge.write_features(sink, bridge.triangle_records(tin.points, tin.z, t), table,
                               feedback, progress)
         return dest

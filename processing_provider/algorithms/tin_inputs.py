@@ -98,6 +98,70 @@ def read(alg, geotri, parameters, context, feedback, progress):
     return source, crs, kwargs
 
 
+EDGE_RULES = ["hard", "soft"]
+TAG_EDGE_RULES = ["soft", "hard", "none"]
+
+POLYGON_HELP = (
+    "<b>REPLACE</b> (optional): polygons made flat at their z (lakes, building pads), z "
+    "from <b>REPLACE_Z_FIELD</b> or, left empty, from PolygonZ vertices at one z; the "
+    "points inside are dropped, hard breaklines are cut at the ring, which becomes a "
+    "breakline at the z; the later polygon wins where they overlap.  "
+    "<b>REPLACE_EDGES</b>: the rings' edges hard (cubic interpolation is only C0 across "
+    "them) or soft.\n"
+    "<b>TAG</b> (optional): polygons whose <b>TAG_FIELD</b> value the triangles inside "
+    "them take (the triangles' tag field, NULL outside; the later polygon wins where they "
+    "overlap).  <b>TAG_EDGES</b>: the rings inserted as soft edges (every triangle in one "
+    "polygon, the surface unchanged), as hard edges, or not at all (tagged by the "
+    "triangle's centroid).\n")
+
+
+def add_polygon_edits(alg):
+    """REPLACE, REPLACE_Z_FIELD, REPLACE_EDGES, TAG, TAG_FIELD and TAG_EDGES."""
+    alg.addParameter(QgsProcessingParameterFeatureSource(
+        "REPLACE", "Replace polygons (optional; flat at their z)",
+        [QgsProcessing.TypeVectorPolygon], optional=True))
+    alg.addParameter(QgsProcessingParameterField(
+        "REPLACE_Z_FIELD", "Replace z field (optional; default the polygons' Z)",
+        parentLayerParameterName="REPLACE", type=QgsProcessingParameterField.Numeric,
+        optional=True))
+    alg.addParameter(QgsProcessingParameterEnum(
+        "REPLACE_EDGES", "Replace ring edges", EDGE_RULES, defaultValue=0, optional=True))
+    alg.addParameter(QgsProcessingParameterFeatureSource(
+        "TAG", "Tag polygons (optional)", [QgsProcessing.TypeVectorPolygon], optional=True))
+    alg.addParameter(QgsProcessingParameterField(
+        "TAG_FIELD", "Tag field", parentLayerParameterName="TAG", optional=True))
+    alg.addParameter(QgsProcessingParameterEnum(
+        "TAG_EDGES", "Tag ring edges", TAG_EDGE_RULES, defaultValue=0, optional=True))
+
+
+def read_polygon_edits(alg, parameters, context, feedback, crs, assumed):
+    """The ``replace``, ``tag``, ``replace_edges`` and ``tag_edges`` keywords."""
+    from geotri.tin import Layer
+
+    kwargs = {"replace_edges": EDGE_RULES[alg.parameterAsEnum(parameters, "REPLACE_EDGES",
+                                                              context)],
+              "tag_edges": TAG_EDGE_RULES[alg.parameterAsEnum(parameters, "TAG_EDGES",
+                                                              context)]}
+    source = alg.source(parameters, "REPLACE", context, required=False)
+    if source is not None:
+        f = bridge.read_features(source, crs, context, feedback, "REPLACE", assumed_crs=assumed)
+        field = alg.parameterAsString(parameters, "REPLACE_Z_FIELD", context)
+        z = bridge.z_from_field(f, bridge.field_values(source, field, "REPLACE"), field) \
+            if field else None
+        kwargs["replace"] = Layer(f.geoms, f.fids, source.sourceName() or "REPLACE", z=z)
+    source = alg.source(parameters, "TAG", context, required=False)
+    if source is not None:
+        field = alg.parameterAsString(parameters, "TAG_FIELD", context)
+        if not field:
+            raise QgsProcessingException("TAG: choose the TAG_FIELD whose value the "
+                                         "triangles take")
+        f = bridge.read_features(source, crs, context, feedback, "TAG", assumed_crs=assumed)
+        values = bridge.attribute_values(source, field, "TAG")
+        kwargs["tag"] = Layer(f.geoms, f.fids, source.sourceName() or "TAG",
+                              values=[values.get(int(i)) for i in f.fids])
+    return kwargs
+
+
 def report_conflicts(feedback, tin, shown=3):
     """Warn of the places where different z met in the TIN (a breakline crossing
     or touching another z, merged points): how many, and the first few with

@@ -467,3 +467,40 @@ def test_triangulatepolygons_rejects_holes_for_minimum_weight():
     layer = memory_layer("Polygon", "EPSG:3857", [SQUARE_WITH_HOLE])
     with pytest.raises(QgsProcessingException, match="feature 1"):
         run("triangulatepolygons", {"INPUT": layer, "METHOD": 3, "OUTPUT": "memory:"})
+
+
+# --- buildtin's replace and tag polygons ------------------------------------------------
+
+def test_buildtin_replace_is_flat_and_tags_match_shapely():
+    from qgis.core import QgsProcessingException
+    xy, z = plane_points(400)
+    points = point_layer(xy, z, crs="EPSG:32632")
+    x0, y0 = 400_000, 5_500_000
+    pond = shapely.box(x0 + 200, y0 + 200, x0 + 450, y0 + 420)
+    fields = [shapely.box(x0, y0, x0 + 500, y0 + 1000), shapely.box(x0 + 300, y0 + 600,
+                                                                   x0 + 1000, y0 + 1000)]
+    replace = memory_layer("Polygon", "EPSG:32632", [pond.wkt], [("level", "double")], [(7.25,)])
+    tag = memory_layer("Polygon", "EPSG:32632", [g.wkt for g in fields], [("class", "integer")],
+                       [(3,), (8,)])
+    res = run("buildtin", {"INPUT": points, "REPLACE": replace, "REPLACE_Z_FIELD": "level",
+                           "TAG": tag, "TAG_FIELD": "class", "OUTPUT": "memory:"})
+    tris, attrs = shapes(res["OUTPUT"])
+    xyz = np.concatenate([shapely.get_coordinates(t, include_z=True) for t in tris])
+    at = shapely.intersects_xy(pond, xyz[:, 0], xyz[:, 1])
+    assert at.sum() >= 4 and (xyz[at, 2] == 7.25).all()          # flat inside, exactly
+    centroid = np.array([shapely.get_coordinates(t)[:3].mean(axis=0) for t in tris])
+    in_pond = shapely.contains_xy(pond, centroid[:, 0], centroid[:, 1])
+    assert in_pond.sum() >= 2
+    tags = np.array([a["tag"] for a in attrs], dtype=object)
+    domain = shapely.union_all(tris)
+    area = shapely.area(tris)
+    for value, mine in ((3, shapely.difference(fields[0], fields[1])), (8, fields[1])):
+        assert np.isclose(area[tags == value].sum(), mine.intersection(domain).area,
+                          rtol=1e-9)
+    untagged = np.array([v is None or (hasattr(v, "isNull") and v.isNull()) for v in tags])
+    assert np.isclose(area[untagged].sum(), domain.difference(shapely.union_all(fields)).area,
+                      rtol=1e-9)
+    with pytest.raises(QgsProcessingException, match="a replace polygon needs a z"):
+        run("buildtin", {"INPUT": points, "REPLACE": replace, "OUTPUT": "memory:"})
+    with pytest.raises(QgsProcessingException, match="TAG_FIELD"):
+        run("buildtin", {"INPUT": points, "TAG": tag, "OUTPUT": "memory:"})
