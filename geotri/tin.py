@@ -1711,10 +1711,18 @@ class _ReplaceAreas:
             out[i] = shapely.union_all(originals[b[a == i]])
         return out
 
-    def covers(self, xy):
-        """Which points ``xy`` lie inside or on a replace polygon (to be dropped)."""
-        return shapely.intersects_xy(self.union, xy[:, 0], xy[:, 1]) if len(xy) else \
-            np.zeros(0, bool)
+    def covers(self, xy, tolerance=0.0):
+        """Which points ``xy`` lie inside or on a replace polygon, or within
+        ``tolerance`` of one (they would merge with its ring): to be dropped."""
+        out = np.zeros(len(xy), bool)
+        x0, y0, x1, y1 = self.union.bounds
+        near = np.flatnonzero((xy[:, 0] >= x0 - tolerance) & (xy[:, 0] <= x1 + tolerance)
+                              & (xy[:, 1] >= y0 - tolerance) & (xy[:, 1] <= y1 + tolerance))
+        if tolerance > 0:
+            out[near] = shapely.dwithin(self.union, shapely.points(xy[near]), tolerance)
+        else:
+            out[near] = shapely.intersects_xy(self.union, xy[near, 0], xy[near, 1])
+        return out
 
     def z_at(self, xy):
         """The z of the latest replace polygon at (within rounding of) each
@@ -1782,16 +1790,15 @@ class _ReplaceAreas:
 
     def flatten(self, tin):
         """Every vertex inside or on a replace polygon gets its z exactly
-        (the latest polygon's where they overlap)."""
-        tree = shapely.STRtree(shapely.points(tin.points))
-        g, v = tree.query(self.polygons, predicate="dwithin", distance=self.eps)
-        if len(v) == 0:
-            return
-        last = np.full(len(tin.points), -1, np.int64)
-        np.maximum.at(last, v, g)
-        inside = last >= 0
-        tin.z = np.asarray(tin.z, dtype=np.float64).copy()
-        tin.z[inside] = self.z[last[inside]]
+        (the latest polygon's where they overlap).  Its z from the rules and
+        the flat surface is that already up to rounding; the points there
+        were dropped, so only the other vertices need looking at."""
+        candidates = np.flatnonzero(tin.vertex_kind != POINT)
+        z = self.z_at(tin.points[candidates])
+        inside = np.isfinite(z)
+        if inside.any():
+            tin.z = np.asarray(tin.z, dtype=np.float64).copy()
+            tin.z[candidates[inside]] = z[inside]
 
 
 def _cut_one(xy, z, fid, area):
@@ -2036,7 +2043,7 @@ def build_tin(points, *, z=None, breaklines=(), soft_breaklines=(), boundary=Non
         tags = _TagAreas(tag_layers) if _present_geometries(tag_layers) else None
         ring_sets = []
         if areas is not None:           # points and hard lines inside give way
-            keep = ~areas.covers(pxy)
+            keep = ~areas.covers(pxy, _non_negative(tolerance, "tolerance"))
             pxy, pz, pfid = pxy[keep], pz[keep], np.broadcast_to(pfid, keep.shape)[keep]
             line_sets, cut_ends = areas.cut(line_sets)
             ring_sets = areas.ring_sets(cut_ends)

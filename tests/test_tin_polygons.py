@@ -72,6 +72,18 @@ def test_points_inside_a_replace_polygon_are_dropped_and_the_rest_kept():
     assert np.array_equal(tin.interpolate(kept[:, 0], kept[:, 1]), kept[:, 2])
 
 
+def test_points_within_tolerance_of_a_ring_give_way_to_it():
+    pts = sloped_points()
+    ring = shapely.get_coordinates(PAD.exterior.segmentize(1.0))
+    near = np.column_stack([ring + [0.2, 0.1], np.full(len(ring), 40.0)])   # just outside
+    tin = replaced(np.concatenate([pts, near]), tolerance=0.5)
+    at = inside(PAD, tin.points)
+    assert (tin.z[at] == 7.5).all()
+    q = random_inside(PAD)
+    assert (tin.interpolate(q[:, 0], q[:, 1]) == 7.5).all()
+    assert 40.0 not in tin.z
+
+
 def test_replace_rings_are_constrained_edges_along_the_whole_ring():
     tin = replaced()
     lines, e = edges_of_layer(tin, "lakes")
