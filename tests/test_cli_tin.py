@@ -829,3 +829,22 @@ def test_replace_and_tag_are_refused_by_the_tiled_tin(files, tmp_path, capsys):
     assert run("tin", files["points"], "--replace", f"{lakes}|z=1", "--tile-size", 500,
                "-o", tmp_path / "parts") == 2
     assert "--replace is not available with --tile-size" in capsys.readouterr().err
+
+
+def test_the_sample_tin_with_water_replaced_and_tagged(tmp_path):
+    import pyogrio
+    out = tmp_path / "tin_edited.gpkg"
+    water, outline = f"{SAMPLE}/water.gpkg|zfield=level", \
+        f"{SAMPLE}/boundary.gpkg|layername=basin_outline|field=what"
+    with pytest.warns(Warning):             # the outline beyond the points (as without it)
+        assert run("tin", SAMPLE / "elevation_points.gpkg", "--soft-breaklines",
+                   SAMPLE / "rivers.gpkg", "--replace", water, "--tag", outline, "-o", out,
+                   "--quiet") == 0
+        tin = build_tin_from_files(SAMPLE / "elevation_points.gpkg",
+                                   soft_breaklines=SAMPLE / "rivers.gpkg", replace=water,
+                                   tag=outline).validate()
+    polygon = pyogrio.read_dataframe(SAMPLE / "water.gpkg").to_crs(tin.crs).geometry[0]
+    at = shapely.intersects_xy(polygon, tin.points[:, 0], tin.points[:, 1])
+    assert at.sum() >= 138 and (tin.z[at] == 0.3).all()
+    triangles = pyogrio.read_dataframe(out, layer="triangles")
+    assert triangles["tag"].notna().sum() == tin.tags.count() > 0.9 * len(tin)
