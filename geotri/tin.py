@@ -8,7 +8,11 @@ layer and feature it came from.  The steps:
 1. *Rows.*  Every input coordinate becomes a row with its kind (point,
    hard breakline, soft breakline, boundary ring), layer and feature id.
    Breaklines are clipped to the domain (boundary minus holes) first, so
-   that no constraint pokes out of it.
+   that no constraint pokes out of it.  Replace polygons drop the points
+   they cover and cut the hard breaklines away inside them; their rings
+   join as hard breaklines at their z, tag rings as soft breaklines (see
+   "replace and tag polygons" below; after step 6 the vertices inside a
+   replace polygon get its z exactly and the triangles their tags).
 2. *Merging.*  Rows closer than ``tolerance`` become one vertex
    (``geotri._pslg.merge_vertices``, the rule of ``geotri.triangulate``).
 3. *Triangulation.*  ``geotri.triangulate`` in its vertex + segment form:

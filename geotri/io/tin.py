@@ -56,8 +56,9 @@ def parse_layer_spec(text, z_field=None, options=_OPTIONS):
 
     Examples
     --------
-    >>> parse_layer_spec("sample_data/rhine_basin/boundary.gpkg|layername=basin_outline")
-    LayerSpec(path='sample_data/rhine_basin/boundary.gpkg', layer='basin_outline', z_field=None, z=None, field=None)
+    >>> spec = parse_layer_spec("sample_data/rhine_basin/boundary.gpkg|layername=basin_outline")
+    >>> spec.path, spec.layer, spec.z_field
+    ('sample_data/rhine_basin/boundary.gpkg', 'basin_outline', None)
     >>> parse_layer_spec("lakes.gpkg|z=212.5", options=REPLACE_OPTIONS).z
     212.5
     """
@@ -166,9 +167,9 @@ def read_field_values(path, layer, field, fids):
 
     Examples
     --------
-    >>> read_field_values("sample_data/rhine_basin/boundary.gpkg", "basin_outline",
-    ...                   "name", [1]).tolist()                 # doctest: +SKIP
-    ['Rhine']
+    >>> read_field_values("sample_data/rhine_basin/water.gpkg", "river_lakes", "level",
+    ...                   [1]).tolist()
+    [0.3]
     """
     from pyogrio import read_info
     from pyogrio.raw import read
