@@ -848,3 +848,23 @@ def test_the_sample_tin_with_water_replaced_and_tagged(tmp_path):
     assert at.sum() >= 138 and (tin.z[at] == 0.3).all()
     triangles = pyogrio.read_dataframe(out, layer="triangles")
     assert triangles["tag"].notna().sum() == tin.tags.count() > 0.9 * len(tin)
+
+
+@pytest.mark.parametrize("ext", [".gpkg", ".shp", ".parquet"])
+def test_numeric_tags_are_written_with_nulls(tmp_path, ext):
+    from geotri.tin import Layer, build_tin
+    xy, z = site()
+    tin = build_tin(np.column_stack([xy, z]),
+                    tag=Layer(FIELDS, values=[4, 9], name="landuse")).validate()
+    paths = write_tin(tmp_path / f"tin{ext}", tin, crs=UTM, layers=("triangles",))
+    if ext == ".parquet":
+        import pyarrow.parquet as pq
+        column = pq.read_table(paths[0])["tag"]
+        assert str(column.type) == "int64"
+        tags = column.to_pylist()
+    else:
+        import pyogrio
+        _, _, _, fields = pyogrio.raw.read(paths[0], columns=["tag"], read_geometry=False)
+        tags = [None if v != v else int(v) for v in fields[0].astype(float)]
+    assert tags == [None if m else int(v) for v, m in zip(tin.tags.data, tin.tags.mask)]
+    assert tags.count(None) > 0 and {4, 9} <= set(tags)
