@@ -1851,10 +1851,18 @@ class _TagAreas:
         """Per triangle the value of the last tag polygon holding its centroid,
         as a masked array (masked: in none)."""
         centroid = tin.points[tin.triangles].mean(axis=1)
-        tree = shapely.STRtree(shapely.points(centroid))
-        g, t = tree.query(self.polygons, predicate="intersects")
+        # Centroids sorted by x: each polygon tests only those in its box's
+        # x range (a shapely point per triangle and a tree of them took
+        # 8 s for 2 million triangles).
+        order = np.argsort(centroid[:, 0], kind="stable")
+        xs = centroid[order, 0]
         last = np.full(len(centroid), -1, np.int64)
-        np.maximum.at(last, t, g)
+        for k, (polygon, (x0, y0, x1, y1)) in enumerate(zip(self.polygons,
+                                                            shapely.bounds(self.polygons))):
+            near = order[np.searchsorted(xs, x0, "left"):np.searchsorted(xs, x1, "right")]
+            near = near[(centroid[near, 1] >= y0) & (centroid[near, 1] <= y1)]
+            shapely.prepare(polygon)
+            last[near[shapely.intersects_xy(polygon, centroid[near, 0], centroid[near, 1])]] = k
         fill = self.values[:1] if len(self.values) else np.zeros(1)
         data = np.where(last >= 0, self.values[np.maximum(last, 0)], fill[0]) \
             if len(self.values) else np.zeros(len(centroid))
