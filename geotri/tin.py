@@ -1763,8 +1763,8 @@ class _ReplaceAreas:
                             zz[i] = ring_z
                             ends.append(coords[i])
                 kept.extend(pieces)
-            out.append((layer, (kept, shapely.linestrings([xy for xy, _, _ in kept])
-                                if kept else np.zeros(0, object))))
+            out.append((layer, (kept, np.array([shapely.LineString(xy) for xy, _, _ in kept],
+                                               dtype=object))))
         return out, ends
 
     def ring_sets(self, ends):

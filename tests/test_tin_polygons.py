@@ -122,6 +122,22 @@ def test_a_hard_breakline_is_cut_at_the_ring_and_meets_it_at_the_replace_z():
                        2 + 7 * (x - right) / (100 - right), atol=1e-12)
 
 
+def test_a_winding_hard_breakline_in_and_out_of_a_replace_polygon():
+    x = np.linspace(0, 100, 41)
+    river = shapely.LineString(np.column_stack([x, 45 + 12 * np.sin(x / 6), 1 + x / 50]))
+    tin = replaced(breaklines=Layer([river], name="river"))
+    lines, _ = edges_of_layer(tin, "river")
+    assert not shapely.intersects(lines, shapely.buffer(LAKE, -1e-6)).any()
+    outside = shapely.difference(river, LAKE)
+    assert np.isclose(shapely.length(lines).sum(), outside.length, rtol=1e-12)
+    q = random_inside(LAKE)
+    assert (tin.interpolate(q[:, 0], q[:, 1]) == 2.0).all()
+    # Its vertices outside keep their z.
+    coords = shapely.get_coordinates(river, include_z=True)
+    out = ~inside(LAKE, coords[:, :2])
+    assert np.array_equal(tin.interpolate(coords[out, 0], coords[out, 1]), coords[out, 2])
+
+
 def test_overlapping_replace_polygons_the_later_wins():
     first, later = shapely.box(20, 20, 60, 60), shapely.box(40, 40, 80, 80)
     tin = build_tin(sloped_points(), replace=Layer([first, later], z=[1.0, 5.0],
