@@ -265,3 +265,20 @@ def test_tag_and_replace_together():
 def test_bad_tag_polygons_are_named(layer, message):
     with pytest.raises(InputError, match=message):
         build_tin(sloped_points(200), tag=layer)
+
+
+def test_refined_tin_stays_flat_and_tagged():
+    tin = build_tin(sloped_points(500), replace=Layer([LAKE], z=[2.0], name="lakes"),
+                    tag=Layer(FIELDS, values=[1, 2, 3], name="landuse"), min_angle=28,
+                    max_area=20.0).validate()
+    steiner = tin.vertex_kind == 5
+    assert inside(LAKE, tin.points[steiner]).sum() > 10           # refined inside the lake
+    assert (tin.z[inside(LAKE, tin.points)] == 2.0).all()
+    q = random_inside(LAKE)
+    assert (tin.interpolate(q[:, 0], q[:, 1]) == 2.0).all()
+    assert len(tin.tags) == len(tin)
+    centroid = tin.points[tin.triangles].mean(axis=1)
+    expected = np.full(len(tin), -1)
+    for k, polygon in enumerate(FIELDS):
+        expected[inside(polygon, centroid)] = k + 1
+    assert np.array_equal(tin.tags.filled(-1), expected)
