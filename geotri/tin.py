@@ -1863,10 +1863,8 @@ class _TagAreas:
             near = near[(centroid[near, 1] >= y0) & (centroid[near, 1] <= y1)]
             shapely.prepare(polygon)
             last[near[shapely.intersects_xy(polygon, centroid[near, 0], centroid[near, 1])]] = k
-        fill = self.values[:1] if len(self.values) else np.zeros(1)
-        data = np.where(last >= 0, self.values[np.maximum(last, 0)], fill[0]) \
-            if len(self.values) else np.zeros(len(centroid))
-        return np.ma.masked_array(np.asarray(data, dtype=self.values.dtype), mask=last < 0)
+        # (Under the mask: the first polygon's value, to keep the dtype.)
+        return np.ma.masked_array(self.values[np.maximum(last, 0)], mask=last < 0)
 
 
 def _is_null(value):
