@@ -783,7 +783,7 @@ def test_tag_field_in_every_triangles_output(files, tmp_path, ext):
         triangles = pyogrio.read_dataframe(path, layer="triangles" if ext == ".gpkg" else None)
         tags = [None if v is None or v != v else v for v in triangles["tag"]]
         geometries = triangles.geometry.values
-    tin = build_tin_from_files(files["points"], tag=f"{landuse}|field=class")
+    tin = build_tin_from_files(files["points"], tag=f"{landuse}|field=class").validate()
     expected = [None if masked else v for v, masked in zip(tin.tags.data, tin.tags.mask)]
     assert tags == expected
     assert tags.count(None) == tin.tags.mask.sum() > 0

@@ -226,7 +226,7 @@ def test_each_tagged_triangle_lies_wholly_in_its_polygon():
 
 def test_tag_rings_do_not_change_the_surface_at_their_vertices():
     pts = sloped_points()
-    plain = build_tin(pts)
+    plain = build_tin(pts).validate()
     tin = build_tin(pts, tag=Layer(FIELDS[1:], values=[1, 2], name="landuse")).validate()
     ring = np.flatnonzero(tin.vertex_kind != POINT)
     assert len(ring) > 6
@@ -241,7 +241,7 @@ def test_tag_edges_hard_and_none():
     _, e = edges_of_layer(hard, "landuse")
     assert len(e) and (np.asarray(hard.edge_kind)[e] == HARD).all()
     loose = build_tin(pts, tag=layer, tag_edges="none").validate()
-    assert len(loose) == len(build_tin(pts))                      # no ring inserted
+    assert len(loose) == len(build_tin(pts).validate())           # no ring inserted
     centroid = loose.points[loose.triangles].mean(axis=1)
     expected = np.full(len(loose), -1)
     for k, polygon in enumerate(FIELDS):
