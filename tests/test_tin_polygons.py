@@ -99,6 +99,10 @@ def test_soft_replace_is_flat_but_its_ring_edges_are_soft():
     assert len(e) and (np.asarray(tin.edge_kind)[e] == SOFT).all()
     q = random_inside(LAKE)
     assert (tin.interpolate(q[:, 0], q[:, 1]) == 2.0).all()
+    # Cubic is smooth across a soft ring, so it bends inside; across a hard one it is flat.
+    soft = np.abs(tin.interpolate(q[:, 0], q[:, 1], method="cubic") - 2.0).max()
+    hard = np.abs(replaced().interpolate(q[:, 0], q[:, 1], method="cubic") - 2.0).max()
+    assert hard <= 1e-8 < 1e-3 < soft
 
 
 def test_a_hard_breakline_is_cut_at_the_ring_and_meets_it_at_the_replace_z():
