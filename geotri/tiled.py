@@ -96,9 +96,7 @@ LINE_ID_BASE = 1 << 62
 #: Source id of the crossing ``c`` of the breaklines: ``CROSSING_ID_BASE + c``.
 CROSSING_ID_BASE = 3 << 61
 _EPS = np.finfo(np.float64).eps
-# Safety factor on the rounding bound of a circumcircle (its derivation is
-# loose by design: a too large margin only costs a wider window).
-_ROUNDING_SAFETY = 64.0
+_finality = deferred("finality")
 # Windows grown before a tile falls back to the whole bounding box.
 _MAX_ATTEMPTS = 12
 # Beyond B, a read window reaches this far (points there are an error).
@@ -237,15 +235,17 @@ def _unseen_pieces(seen, bounds):
 class TileResult:
     """What one tile made: its owned triangles and how it got them.
 
-    ``triangles`` are source ids (k, 3), counter-clockwise; ``xyz`` the
-    vertices' coordinates (k, 3, 3) with the single run's z; ``windows``
-    every box read (the first is the tile grown by the halo); ``attempts``
-    the triangulations it took.
+    ``triangles`` are source ids (k, 3), counter-clockwise; ``xyz`` their
+    vertices' coordinates (k, 3, 3) with the single run's z (``vertices``
+    (n, 3) of the last window's TIN at the rows ``corners`` (k, 3));
+    ``windows`` every box read (the first is the tile grown by the halo);
+    ``attempts`` the triangulations it took.
     """
 
     tile: int
     triangles: np.ndarray
-    xyz: np.ndarray
+    vertices: np.ndarray
+    corners: np.ndarray
     windows: list = field(default_factory=list)
     points_read: int = 0
     attempts: int = 0
@@ -257,6 +257,10 @@ class TileResult:
     @property
     def retries(self):
         return max(self.attempts - 1, 0)
+
+    @property
+    def xyz(self):
+        return self.vertices[self.corners]
 
 
 def tile_triangles(read_window, grid, tile, halo, *, merge_z="mean", lines=None,
@@ -302,7 +306,8 @@ def tile_triangles(read_window, grid, tile, halo, *, merge_z="mean", lines=None,
     True
     """
     seen = [grid.window(tile, halo)]
-    result = TileResult(tile, np.zeros((0, 3), np.int64), np.zeros((0, 3, 3)))
+    result = TileResult(tile, np.zeros((0, 3), np.int64), np.zeros((0, 3)),
+                        np.zeros((0, 3), np.int64))
     result.windows.append(seen[0])
     xy, z, ids = read_window(seen[0])
     rules = {"merge_z": merge_z, "crossing_z": crossing_z, "z_tolerance": z_tolerance}
@@ -359,20 +364,20 @@ def _try_window(result, xy, z, ids, grid, tile, seen, rules, lines):
         if everything:
             raise
         return [_grown(grid, tile, seen[0], 2.0)]
-    points, tris = local.points, local.triangles
+    points, tris = _as_points(local.points), _as_tris(local.triangles)
     mine = grid.inside_owned(tile, points)
-    star = mine[tris].any(axis=1)
+    star = _finality.star_rows(tris, mine)
     if not everything:
         more = _open_needs(points, tris, local.halfedges, mine, star, grid.bounds, seen)
         if lines is not None and not more:
             more = _soft_needs(local, np.unique(tris[star]), grid.bounds, seen)
         if more:
             return more
-    star = np.flatnonzero(star)
-    owned = star[mine[_lexicographic_min(points, tris[star])]]
+    owned = _finality.owned_rows(points, tris, star, mine)
     t = tris[owned]
     result.triangles = _vertex_ids(local, ids, near)[t]
-    result.xyz = np.concatenate([points[t], local.z[t][:, :, None]], axis=2)
+    result.vertices = np.column_stack([points, local.z])
+    result.corners = t
     if lines is not None:
         result.edge_kind = np.asarray(local.edge_kind).reshape(-1, 3)[owned]
     result.local = (local, owned, tuple(seen), everything)
@@ -498,14 +503,10 @@ def _open_hull_edges_under(surface, where, query, pieces):
 
 def _open_needs(points, tris, halfedges, mine, star, bounds, seen):
     """Boxes covering the circumdisks and outer half-planes (within ``B``) of
-    the star's triangles and hull edges that may hold an unseen point."""
-    star = np.flatnonzero(star)
-    centre, radius, error = _circumcircles(points, tris[star])
-    reach = radius + error
-    # Most triangles are clear of everything outside the first box alone.
-    rest = np.flatnonzero(~_disks_clear(centre, reach, _unseen_pieces(seen[:1], bounds)))
+    the ``star``'s triangles (rows of ``tris``) and hull edges that may hold
+    an unseen point."""
     pieces = _unseen_pieces(seen, bounds)
-    open_tris = star[rest[~_disks_clear(centre[rest], reach[rest], pieces)]]
+    open_tris = _finality.open_rows(points, tris, star, _as_pieces(pieces))
     open_edges = _open_hull_edges(points, tris, halfedges, mine, pieces)
     if len(open_tris) == 0 and len(open_edges) == 0:
         return []
@@ -547,54 +548,28 @@ def _grown(grid, tile, window, factor):
     return grid.window(tile, reach * factor)
 
 
-def _lexicographic_min(points, tris):
-    """The vertex (0, 1 or 2) of each triangle with the smallest (x, y)."""
-    x, y = points[tris, 0], points[tris, 1]
-
-    def less(i, j):
-        return (x[:, i] < x[:, j]) | ((x[:, i] == x[:, j]) & (y[:, i] < y[:, j]))
-
-    best = np.where(less(1, 0), 1, 0)
-    rows = np.arange(len(tris))
-    third = (x[:, 2] < x[rows, best]) | ((x[:, 2] == x[rows, best]) & (y[:, 2] < y[rows, best]))
-    return tris[rows, np.where(third, 2, best)]
-
-
 def _circumcircles(points, tris):
-    """Centres (m, 2), radii (m,) and a bound (m,) of their rounding error.
-
-    The bound follows the error of each step (differences, the 2x2
-    determinant, the numerators) with generous constants; it is large only
-    for needle triangles, which then merely need a wider window.
-    """
-    a = points[tris[:, 0]]
-    b = points[tris[:, 1]] - a
-    c = points[tris[:, 2]] - a
-    cross = b[:, 0] * c[:, 1] - b[:, 1] * c[:, 0]
-    size = np.abs(b[:, 0] * c[:, 1]) + np.abs(b[:, 1] * c[:, 0])
-    b2, c2 = (b * b).sum(axis=1), (c * c).sum(axis=1)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ux = (c[:, 1] * b2 - b[:, 1] * c2) / (2 * cross)
-        uy = (b[:, 0] * c2 - c[:, 0] * b2) / (2 * cross)
-        radius = np.hypot(ux, uy)
-        length = np.sqrt(np.maximum(np.maximum(b2, c2), ((b - c) ** 2).sum(axis=1)))
-        condition = size / np.abs(cross)
-        spread = (np.abs(b).sum(axis=1) + np.abs(c).sum(axis=1)) * np.maximum(b2, c2) \
-            / np.abs(2 * cross)
-        error = _ROUNDING_SAFETY * _EPS * (condition * (radius + length) + spread + length
-                                           + np.abs(a).max(axis=1) + radius)
-    error[~np.isfinite(error)] = np.inf
-    return a + np.column_stack([ux, uy]), radius, error
+    """Centres (m, 2), radii (m,) and a bound (m,) of their rounding error
+    (inf for a degenerate triangle); see :mod:`geotri._kernels.finality`."""
+    return _finality.circumcircles(_as_points(points), _as_tris(tris))
 
 
 def _disks_clear(centre, reach, pieces):
     """Whether each closed disk (centre, radius ``reach``) misses every piece."""
-    clear = np.isfinite(reach)
-    for x0, y0, x1, y1 in pieces:
-        dx = np.maximum(np.maximum(x0 - centre[:, 0], centre[:, 0] - x1), 0.0)
-        dy = np.maximum(np.maximum(y0 - centre[:, 1], centre[:, 1] - y1), 0.0)
-        clear &= dx * dx + dy * dy > reach * reach
-    return clear
+    return _finality.disks_clear(np.ascontiguousarray(centre, np.float64),
+                                 np.ascontiguousarray(reach, np.float64), _as_pieces(pieces))
+
+
+def _as_points(points):
+    return np.ascontiguousarray(points, np.float64)
+
+
+def _as_tris(tris):
+    return np.ascontiguousarray(tris, np.int64).reshape(-1, 3)
+
+
+def _as_pieces(pieces):
+    return np.array(pieces, np.float64).reshape(-1, 4)
 
 
 def _disk_boxes(points, tris, bounds):
@@ -1647,7 +1622,7 @@ def _write_part(path, result, crs_json):
         import pyproj
 
         crs = pyproj.CRS.from_json(crs_json)
-    wkb = _Wkb.of_coordinates(result.xyz, _WKB_POLYGON, close_ring=True)
+    wkb = _Wkb(result.vertices, result.corners, _WKB_POLYGON, close_ring=True)
     xmin, ymin, xmax, ymax = wkb.bounds()
     v = result.triangles
     batch = pa.record_batch({"v0": pa.array(v[:, 0]), "v1": pa.array(v[:, 1]),
