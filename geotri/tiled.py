@@ -70,6 +70,7 @@ that tests call without a cluster; :func:`build_tin` maps it over the tiles.
 """
 from __future__ import annotations
 
+import contextlib
 import functools
 import glob
 import math
@@ -239,7 +240,9 @@ class TileResult:
     vertices' coordinates (k, 3, 3) with the single run's z (``vertices``
     (n, 3) of the last window's TIN at the rows ``corners`` (k, 3));
     ``windows`` every box read (the first is the tile grown by the halo);
-    ``attempts`` the triangulations it took.
+    ``attempts`` the triangulations it took; ``seconds`` the wall time spent
+    reading, triangulating and on the finality test (and, in a Dask job,
+    writing the part, the DEM and contours).
     """
 
     tile: int
@@ -250,6 +253,7 @@ class TileResult:
     points_read: int = 0
     attempts: int = 0
     edge_kind: np.ndarray = None      # (k, 3) with breaklines: see _write_part
+    seconds: dict = field(default_factory=dict)
     # The last local TIN, the rows of the owned triangles in it, the boxes
     # seen and whether they hold B: what the DEM of the tile is made from.
     local: tuple = field(default=None, repr=False)
@@ -309,7 +313,8 @@ def tile_triangles(read_window, grid, tile, halo, *, merge_z="mean", lines=None,
     result = TileResult(tile, np.zeros((0, 3), np.int64), np.zeros((0, 3)),
                         np.zeros((0, 3), np.int64))
     result.windows.append(seen[0])
-    xy, z, ids = read_window(seen[0])
+    with _timed(result.seconds, "read"):
+        xy, z, ids = read_window(seen[0])
     rules = {"merge_z": merge_z, "crossing_z": crossing_z, "z_tolerance": z_tolerance}
     owns_line_vertex = lines is not None and grid.inside_owned(tile, lines.vertex_xy).any()
     while True:
@@ -324,9 +329,20 @@ def tile_triangles(read_window, grid, tile, halo, *, merge_z="mean", lines=None,
         if not more or result.attempts >= _MAX_ATTEMPTS:
             more = [grid.bounds]                       # no progress: take everything
         result.windows.extend(more)
-        parts = [(xy, z, ids)] + [read_window(box) for box in more]
+        with _timed(result.seconds, "read"):
+            parts = [(xy, z, ids)] + [read_window(box) for box in more]
         seen = [b for b in seen if not any(_covers(m, b) for m in more)] + more
         xy, z, ids = _distinct_points(parts)
+
+
+@contextlib.contextmanager
+def _timed(seconds, step):
+    """Add the wall time of the block to ``seconds[step]``."""
+    started = time.perf_counter()
+    try:
+        yield
+    finally:
+        seconds[step] = seconds.get(step, 0.0) + time.perf_counter() - started
 
 
 def _distinct_points(parts):
@@ -353,7 +369,7 @@ def _try_window(result, xy, z, ids, grid, tile, seen, rules, lines):
             not (near[0].kind == HARD).any():
         return [_grown(grid, tile, seen[0], 2.0)]     # soft lines alone: no z to give them
     try:
-        with warnings.catch_warnings():
+        with warnings.catch_warnings(), _timed(result.seconds, "triangulate"):
             # A window of too few points is no news: it grows (or, at B, raises).
             warnings.simplefilter("ignore", DegenerateInputWarning)
             # Nor are soft vertices beyond the window's points: it grows.
@@ -364,6 +380,12 @@ def _try_window(result, xy, z, ids, grid, tile, seen, rules, lines):
         if everything:
             raise
         return [_grown(grid, tile, seen[0], 2.0)]
+    with _timed(result.seconds, "finality"):
+        return _final_part(result, local, ids, grid, tile, seen, everything, lines, near)
+
+
+def _final_part(result, local, ids, grid, tile, seen, everything, lines, near):
+    """The rest of :func:`_try_window`: the finality test of ``local``."""
     points, tris = _as_points(local.points), _as_tris(local.triangles)
     mine = grid.inside_owned(tile, points)
     star = _finality.star_rows(tris, mine)
@@ -1221,7 +1243,9 @@ class TiledTin:
 
     ``path`` is the GeoParquet dataset (a folder of ``part-*.parquet`` and
     ``_metadata``); ``tiles`` one dict per tile (triangles, retries,
-    windows, points read, seconds, worker peak memory, its DEM file);
+    windows, points read, seconds of wall and CPU time, the wall time of
+    each step in ``steps``: read, triangulate, finality, write, dem,
+    contours; worker peak memory, its DEM file);
     ``raster`` the DEM's VRT and ``contours`` the contour file, if asked for.
     """
 
@@ -1573,7 +1597,17 @@ def _tile_job(source, grid, tile, halo, rules, staging, crs_json, lines=None, de
     """One Dask task: the tile's final triangles, written as its part file
     (and, given a :class:`_DemPlan`, their cells as its GeoTIFF; given
     ``(interval, base)``, their contour pieces)."""
-    started = time.perf_counter()
+    from ._memory import lean_pages
+
+    # Every array of a tile is filled once: faulting them in as compacted
+    # huge pages cost more than the rest of writing a tile (lean_pages).
+    with lean_pages():
+        return _tile_job_body(source, grid, tile, halo, rules, staging, crs_json, lines, dem,
+                              contours)
+
+
+def _tile_job_body(source, grid, tile, halo, rules, staging, crs_json, lines, dem, contours):
+    started, cpu_started = time.perf_counter(), time.thread_time()
     if source[0] == "array":
         reader = array_reader(source[1])
     elif source[0] == "custom":
@@ -1586,20 +1620,24 @@ def _tile_job(source, grid, tile, halo, rules, staging, crs_json, lines=None, de
     if len(result.triangles):
         i, j = grid.tile_ij(tile)
         path = os.path.join(staging, f"part-{i:05d}-{j:05d}.parquet")
-        _write_part(path, result, crs_json)
+        with _timed(result.seconds, "write"):
+            _write_part(path, result, crs_json)
     cells, pieces = None, []
     if (dem is not None or contours is not None) and result.local is not None:
-        surface = _tile_surface(result, reader, grid, tile)
-        if dem is not None:
-            cells = _write_tile_dem(surface, dem, tile, grid, crs_json)
+        with _timed(result.seconds, "dem"):
+            surface = _tile_surface(result, reader, grid, tile)
+            if dem is not None:
+                cells = _write_tile_dem(surface, dem, tile, grid, crs_json)
         if contours is not None:
-            pieces = _tile_contours(surface, result.triangles, *contours)
+            with _timed(result.seconds, "contours"):
+                pieces = _tile_contours(surface, result.triangles, *contours)
     bounds = _owned_bounds(result, grid, tile)
     result.local = None
     return {"tile": tile, "triangles": len(result.triangles), "retries": result.retries,
             "dem": cells, "bounds": bounds, "contours": pieces,
             "windows": result.windows, "points_read": result.points_read, "path": path,
-            "seconds": time.perf_counter() - started, "peak_memory": _peak_memory()}
+            "seconds": time.perf_counter() - started, "steps": result.seconds,
+            "cpu_seconds": time.thread_time() - cpu_started, "peak_memory": _peak_memory()}
 
 
 def _peak_memory():
