@@ -309,12 +309,13 @@ def tile_triangles(read_window, grid, tile, halo, *, merge_z="mean", lines=None,
     >>> sum(len(p.triangles) for p in parts) == len(geotri.tin.build_tin(pts))
     True
     """
-    seen = [grid.window(tile, halo)]
+    seen = _first_boxes(grid, tile, halo)
     result = TileResult(tile, np.zeros((0, 3), np.int64), np.zeros((0, 3)),
                         np.zeros((0, 3), np.int64))
-    result.windows.append(seen[0])
+    result.windows.extend(seen)
     with _timed(result.seconds, "read"):
-        xy, z, ids = read_window(seen[0])
+        parts = [read_window(box) for box in seen]
+        xy, z, ids = parts[0] if len(parts) == 1 else _distinct_points(parts)
     rules = {"merge_z": merge_z, "crossing_z": crossing_z, "z_tolerance": z_tolerance}
     owns_line_vertex = lines is not None and grid.inside_owned(tile, lines.vertex_xy).any()
     while True:
@@ -332,7 +333,26 @@ def tile_triangles(read_window, grid, tile, halo, *, merge_z="mean", lines=None,
         with _timed(result.seconds, "read"):
             parts = [(xy, z, ids)] + [read_window(box) for box in more]
         seen = [b for b in seen if not any(_covers(m, b) for m in more)] + more
+        core = grid.core(tile)
+        seen.sort(key=lambda box: not _covers(box, core))      # the window first
         xy, z, ids = _distinct_points(parts)
+
+
+def _first_boxes(grid, tile, halo):
+    """What a tile reads first: its rectangle grown by ``halo`` and, where it
+    lies on a side of ``B``, a strip of ``B`` along that side, ``halo / 4``
+    deep.  The triangles along the hull have huge circles whose lenses in
+    ``B`` run along its sides; without the strips nearly every tile on the
+    border of ``B`` would read them after a first triangulation, and
+    triangulate again."""
+    window = grid.window(tile, halo)
+    bx0, by0, bx1, by1 = grid.bounds
+    depth = halo / 4
+    strips = [(bx0, by0, bx1, min(by0 + depth, by1)) if window[1] == by0 else None,
+              (bx0, max(by1 - depth, by0), bx1, by1) if window[3] == by1 else None,
+              (bx0, by0, min(bx0 + depth, bx1), by1) if window[0] == bx0 else None,
+              (max(bx1 - depth, bx0), by0, bx1, by1) if window[2] == bx1 else None]
+    return [window] + [s for s in strips if s is not None and not _covers(window, s)]
 
 
 @contextlib.contextmanager
