@@ -152,6 +152,82 @@ def test_corner_tiles_read_thin_boxes_along_the_hull_not_the_whole_box():
     assert any(len(p.windows) > 2 for p in parts)          # some did need more boxes
 
 
+def test_border_tiles_triangulate_once_with_the_default_halo():
+    """The strips along the sides of B read with a border tile's first window
+    hold the lenses of the hull triangles' circles: no tile triangulates twice."""
+    points = uniform(40000, seed=5)
+    _, expected, _ = single_run(points)
+    grid = TileGrid.covering((*points[:, :2].min(axis=0), *points[:, :2].max(axis=0)), 250.0)
+    halo = 8 * np.sqrt(1000 * 1000 / len(points))           # build_tin's default
+    parts = [tile_triangles(array_reader(points), grid, t, halo) for t in range(len(grid))]
+    assert_equal_to_single(np.concatenate([p.triangles for p in parts]), expected)
+    assert [p.attempts for p in parts] == [1] * len(grid)
+    assert max(p.points_read for p in parts) < 0.12 * len(points)
+
+
+def exact_circle(a, b, c):
+    """Centre and squared radius of the circle through three points, exactly."""
+    from fractions import Fraction as F
+
+    (ax, ay), (bx, by), (cx, cy) = [(F(float(p[0])), F(float(p[1]))) for p in (a, b, c)]
+    d = 2 * (ax * (by - cy) + bx * (cy - ay) + cx * (ay - by))
+    ux = ((ax * ax + ay * ay) * (by - cy) + (bx * bx + by * by) * (cy - ay)
+          + (cx * cx + cy * cy) * (ay - by)) / d
+    uy = ((ax * ax + ay * ay) * (cx - bx) + (bx * bx + by * by) * (ax - cx)
+          + (cx * cx + cy * cy) * (bx - ax)) / d
+    return ux, uy, (ux - ax) ** 2 + (uy - ay) ** 2
+
+
+def test_circumcircles_bound_their_rounding_error():
+    """Far from the origin (UTM), with needles and nearly collinear triples, the
+    exact centre lies within the bound of the computed one and the exact
+    radius within the bound of the computed radius; collinear: unbounded."""
+    from fractions import Fraction as F
+
+    rng = np.random.default_rng(11)
+    base = rng.random((300, 2)) * 10 + [500_000.0, 5_000_000.0]
+    points = np.concatenate([base, base + rng.normal(0, 1e-7, base.shape),
+                             base + [3.0, 1e-9]])
+    n = len(base)
+    tris = np.concatenate([rng.integers(0, n, (300, 3)),
+                           np.column_stack([np.arange(n), np.arange(n) + n,
+                                            np.arange(n) + 2 * n])])
+    tris = tris[[len(set(t)) == 3 for t in tris.tolist()]]
+    centre, radius, error = tiled._circumcircles(points, tris)
+    checked = 0
+    for t, (i, j, k) in enumerate(tris.tolist()):
+        a, b, c = points[i], points[j], points[k]
+        cross = (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
+        if cross == 0 or not np.isfinite(error[t]):
+            assert not np.isfinite(radius[t] + error[t])
+            continue
+        ux, uy, r2 = exact_circle(a, b, c)
+        e = F(float(error[t]))
+        assert (F(float(centre[t, 0])) - ux) ** 2 + (F(float(centre[t, 1])) - uy) ** 2 <= e * e
+        r = F(float(radius[t]))
+        assert (r - e) ** 2 <= r2 <= (r + e) ** 2 or r < e
+        checked += 1
+    assert checked > 400
+    collinear = np.array([[0.0, 0.0], [1.0, 1.0], [2.0, 2.0]])
+    c, r, e = tiled._circumcircles(collinear, np.array([[0, 1, 2]]))
+    assert np.isinf(r[0]) and np.isinf(e[0])
+    assert not tiled._disks_clear(c, r + e, [(5.0, 5.0, 6.0, 6.0)])[0]
+
+
+def test_disks_clear_as_the_distance_to_each_piece_says():
+    rng = np.random.default_rng(12)
+    centre = rng.random((500, 2)) * 100
+    reach = rng.random(500) * 20
+    pieces = [(0.0, 0.0, 10.0, 100.0), (60.0, 40.0, 70.0, 45.0)]
+    clear = tiled._disks_clear(centre, reach, pieces)
+    expected = np.ones(500, bool)
+    for x0, y0, x1, y1 in pieces:
+        nearest = np.column_stack([np.clip(centre[:, 0], x0, x1), np.clip(centre[:, 1], y0, y1)])
+        expected &= np.hypot(*(centre - nearest).T) > reach
+    assert clear.tolist() == expected.tolist()
+    assert 0 < clear.sum() < 500
+
+
 class WindowSource:
     """A source of the caller's: points made on demand (here: from an array)."""
 
@@ -170,6 +246,41 @@ def test_a_window_source_of_the_callers(thread_client, tmp_path):
     job = tiled.build_tin(WindowSource(points), tile_size=200.0, output=tmp_path / "w",
                           client=thread_client)
     check_dataset(tmp_path / "w", job, expected, len(tin))
+
+
+def test_a_tile_job_runs_without_the_huge_page_advice(tmp_path):
+    """Reading, triangulating and writing a tile fill fresh arrays once:
+    the whole task runs with numpy's huge-page advice off, and the caller's
+    setting is back afterwards (the task as a worker runs it)."""
+    import importlib
+    name = "numpy._core.multiarray" if np.__version__ >= "2" else "numpy.core.multiarray"
+    toggle = importlib.import_module(name)._set_madvise_hugepage
+    if "NUMPY_MADVISE_HUGEPAGE" in os.environ:
+        pytest.skip("the variable decides")
+
+    def advice_now():
+        state = toggle(False)
+        toggle(state)
+        return state
+
+    class Recording(WindowSource):
+        def read_window(self, box):
+            self.advice.append(advice_now())
+            return super().read_window(box)
+
+    points = uniform(3000, seed=9)
+    source = Recording(points)
+    source.advice = []
+    before = toggle(True)
+    try:
+        grid = TileGrid.covering(source.bounds, 400.0)
+        rules = {"merge_z": "mean", "crossing_z": "min", "z_tolerance": 0.0}
+        stats = tiled._tile_job(("custom", source), grid, 0, 50.0, rules, str(tmp_path), None)
+        assert stats["triangles"] > 0 and os.path.exists(stats["path"])
+        assert source.advice and not any(source.advice)
+        assert advice_now() is True
+    finally:
+        toggle(before)
 
 
 @pytest.mark.parametrize("tile_size", [17.0, 40.0])
