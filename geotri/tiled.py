@@ -1668,36 +1668,53 @@ def _peak_memory():
     return peak if sys.platform == "darwin" else peak * 1024
 
 
+# Triangles per row group of a part file: the WKB and Arrow columns are made
+# a group at a time, so a tile never holds all of them at once (at 2 * 10**6
+# triangles a tile, they were a third of a worker's peak memory).
+_PART_ROWS = 1 << 18
+
+
 def _write_part(path, result, crs_json):
     """One tile's triangles as a GeoParquet file (written whole, then renamed)."""
-    import pyarrow as pa
-
-    from .io.parquet import bbox_column, geo_metadata, write_batches
-    from .io.write import _WKB_POLYGON, _Wkb
+    from .io.parquet import geo_metadata, write_batches
 
     crs = None
     if crs_json is not None:
         import pyproj
 
         crs = pyproj.CRS.from_json(crs_json)
-    wkb = _Wkb(result.vertices, result.corners, _WKB_POLYGON, close_ring=True)
-    xmin, ymin, xmax, ymax = wkb.bounds()
-    v = result.triangles
-    batch = pa.record_batch({"v0": pa.array(v[:, 0]), "v1": pa.array(v[:, 1]),
-                             "v2": pa.array(v[:, 2]),
-                             "tile": pa.array(np.full(len(v), result.tile, np.int64)),
-                             "geometry": wkb.to_arrow(pa),
-                             "bbox": bbox_column(pa, xmin, ymin, xmax, ymax)})
-    if result.edge_kind is not None:
-        batch = _with_edge_kinds(pa, batch, result.edge_kind)
-    extent = (float(xmin.min()), float(ymin.min()), float(xmax.max()), float(ymax.max()))
+    used = np.zeros(len(result.vertices), bool)
+    used[result.corners.reshape(-1)] = True
+    lo, hi = result.vertices[used, :2].min(axis=0), result.vertices[used, :2].max(axis=0)
+    extent = (float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1]))
     tmp = f"{path}.{uuid.uuid4().hex}.tmp"
     try:
-        write_batches(tmp, [batch], geo_metadata("Polygon Z", crs, extent))
+        write_batches(tmp, _part_batches(result), geo_metadata("Polygon Z", crs, extent))
         os.replace(tmp, path)
     finally:
         if os.path.exists(tmp):
             os.remove(tmp)
+
+
+def _part_batches(result):
+    """The RecordBatches (row groups) of a tile's part file, made one at a time."""
+    import pyarrow as pa
+
+    from .io.parquet import bbox_column
+    from .io.write import _WKB_POLYGON, _Wkb
+
+    for start in range(0, len(result.triangles), _PART_ROWS):
+        rows = slice(start, start + _PART_ROWS)
+        wkb = _Wkb(result.vertices, result.corners[rows], _WKB_POLYGON, close_ring=True)
+        v = result.triangles[rows]
+        batch = pa.record_batch({"v0": pa.array(v[:, 0]), "v1": pa.array(v[:, 1]),
+                                 "v2": pa.array(v[:, 2]),
+                                 "tile": pa.array(np.full(len(v), result.tile, np.int64)),
+                                 "geometry": wkb.to_arrow(pa),
+                                 "bbox": bbox_column(pa, *wkb.bounds())})
+        if result.edge_kind is not None:
+            batch = _with_edge_kinds(pa, batch, result.edge_kind[rows])
+        yield batch
 
 
 def _with_edge_kinds(pa, batch, edge_kind):

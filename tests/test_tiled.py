@@ -346,6 +346,32 @@ def test_cluster_result_equals_the_single_run(thread_client, tmp_path, name, til
     assert os.listdir(tmp_path) == ["tin_parts"]          # no staging folder left
 
 
+def test_parts_are_written_a_row_group_at_a_time(thread_client, tmp_path, monkeypatch):
+    """A tile's part file is made in row groups of _PART_ROWS triangles (its
+    WKB never whole in memory); the dataset and each file's geo bbox are
+    those of the whole tile."""
+    import pyarrow.parquet as pq
+
+    monkeypatch.setattr(tiled, "_PART_ROWS", 500)
+    points = uniform(6000, seed=6)
+    tin, expected, _ = single_run(points)
+    out = tmp_path / "rg"
+    job = tiled.build_tin(points, tile_size=400.0, output=out, client=thread_client)
+    check_dataset(out, job, expected, len(tin))
+    for t in job.tiles:
+        if not t["triangles"]:
+            continue
+        part = out / os.path.basename(t["path"])
+        meta = pq.read_metadata(part)
+        assert meta.num_row_groups == -(-t["triangles"] // 500)
+        geo = json.loads(meta.metadata[b"geo"])["columns"]["geometry"]
+        corners = pq.read_table(part, columns=["bbox"]).column("bbox").combine_chunks()
+        assert geo["bbox"] == [min(corners.field("xmin").to_numpy()),
+                               min(corners.field("ymin").to_numpy()),
+                               max(corners.field("xmax").to_numpy()),
+                               max(corners.field("ymax").to_numpy())]
+
+
 def test_cluster_result_of_a_grid_equals_the_single_run(thread_client, tmp_path):
     points = gridded(4900)
     tin, expected, _ = single_run(points)
