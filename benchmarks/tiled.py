@@ -132,14 +132,17 @@ def report_steps(job, count):
     retried = [t for t in tiles if t["retries"]]
     print(f"  {len(retried)} of {len(tiles)} tiles read a second time (the hull of B): "
           f"{sum(t['retries'] for t in retried)} retriangulations")
-    return task / count
+    return task / count, cpu / count
 
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--points", type=float, default=1e6)
-    parser.add_argument("--tile-size", type=float, default=1000.0,
-                        help="metres (10**6 points a tile); default 1000")
+    # The tasks' CPU time per point was the same from 250 m to 1400 m tiles
+    # (6 x 10**4 to 2 x 10**6 points); memory grows with the tile (415 MiB
+    # to 1.35 GiB a worker), and more tiles share out better: 500 m.
+    parser.add_argument("--tile-size", type=float, default=500.0,
+                        help="metres (250,000 points a tile); default 500")
     parser.add_argument("--cell-size", type=float, default=1.0,
                         help="DEM cell size in metres; 0: no DEM")
     parser.add_argument("--workers", default="1,2", help="worker counts, e.g. 1,2")
@@ -172,9 +175,12 @@ def main(argv=None):
     if 1 in results and 2 in results:
         print(f"speedup 1 -> 2 workers: {results[1] / results[2]:.2f}x")
     if per_point is not None:
-        hours = per_point * 1e9 / 3600
-        print(f"a 10**9-point job at these task costs: {hours:.1f} worker-hours "
-              f"({hours * 60 / 64:.0f} min on 64 workers, {hours * 60 / 256:.0f} min on 256)")
+        for what, seconds in zip(("task wall time here", "task CPU time (a core of its own)"),
+                                 per_point):
+            hours = seconds * 1e9 / 3600
+            print(f"a 10**9-point job at the {what}: {hours:.1f} worker-hours "
+                  f"({hours * 60 / 64:.1f} min on 64 workers, {hours * 60 / 256:.1f} min "
+                  "on 256)")
     print(f"load average {os.getloadavg()[0]:.2f} at the end")
 
 
