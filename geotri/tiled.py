@@ -31,7 +31,11 @@ triangles it *owns* once it has proved them *final*:
   hull triangle's huge circle, the wedge beyond a hull edge) is read as a
   box of its own, so a corner tile does not read a whole strip of ``B``.
   ``Q`` is then the union of the boxes read; once it holds ``B``
-  everything is final.  Each new triangulation is counted as a retry.
+  everything is final.  Each new triangulation is counted as a retry.  A
+  tile on a side of ``B`` reads a thin strip along that side with its first
+  window, where those lenses lie, so it usually triangulates once.  The
+  tests run as kernels over the window's triangles
+  (:mod:`geotri._kernels.finality`).
 
 Identity: a triangle is reported as three *source ids*: the row of each
 vertex's first point in the input (an array), or ``file * 2**40 + row`` for
@@ -271,7 +275,8 @@ def tile_triangles(read_window, grid, tile, halo, *, merge_z="mean", lines=None,
                    crossing_z="min", z_tolerance=0.0):
     """The final triangles owned by ``tile``, reading more until all are.
 
-    The points seen are those of a few boxes: the tile grown by ``halo``,
+    The points seen are those of a few boxes: the tile grown by ``halo``
+    (and, on a side of ``B``, a strip along it: see :func:`_first_boxes`),
     then boxes covering what was not final (a compact need widens the first
     box; a long thin one, such as the circle of a triangle on the convex
     hull, is read as a box of its own).
