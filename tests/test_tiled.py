@@ -372,6 +372,27 @@ def test_parts_are_written_a_row_group_at_a_time(thread_client, tmp_path, monkey
                                max(corners.field("ymax").to_numpy())]
 
 
+def test_one_progress_report_per_tile_and_the_dashboard_where_one_is_served(tmp_path):
+    """With a cluster of its own and a DEM, the job reports each tile once as
+    it finishes, rising to 1.0 (one bar for the whole job), and names the
+    dashboard exactly when Dask serves one (it needs bokeh)."""
+    import importlib.util
+
+    points = uniform(3000, seed=10)
+    seen, links = [], []
+    job = tiled.build_tin(points, tile_size=300.0, output=tmp_path / "p", workers=1,
+                          processes=False, progress=lambda f, m: seen.append((f, m)),
+                          on_dashboard=links.append, raster=tmp_path / "dem.vrt",
+                          cell_size=5.0)
+    fractions = [f for f, _ in seen]
+    assert len(seen) == len(job.tiles) and fractions == sorted(fractions)
+    assert fractions[-1] == 1.0 and seen[-1][1] == f"tile {len(job.tiles)}/{len(job.tiles)}"
+    if importlib.util.find_spec("bokeh") is None:
+        assert links == [] and job.dashboard is None
+    else:
+        assert links == [job.dashboard] and job.dashboard.startswith("http")
+
+
 def test_cluster_result_of_a_grid_equals_the_single_run(thread_client, tmp_path):
     points = gridded(4900)
     tin, expected, _ = single_run(points)
