@@ -31,7 +31,11 @@ triangles it *owns* once it has proved them *final*:
   hull triangle's huge circle, the wedge beyond a hull edge) is read as a
   box of its own, so a corner tile does not read a whole strip of ``B``.
   ``Q`` is then the union of the boxes read; once it holds ``B``
-  everything is final.  Each new triangulation is counted as a retry.
+  everything is final.  Each new triangulation is counted as a retry.  A
+  tile on a side of ``B`` reads a thin strip along that side with its first
+  window, where those lenses lie, so it usually triangulates once.  The
+  tests run as kernels over the window's triangles
+  (:mod:`geotri._kernels.finality`).
 
 Identity: a triangle is reported as three *source ids*: the row of each
 vertex's first point in the input (an array), or ``file * 2**40 + row`` for
@@ -70,6 +74,7 @@ that tests call without a cluster; :func:`build_tin` maps it over the tiles.
 """
 from __future__ import annotations
 
+import contextlib
 import functools
 import glob
 import math
@@ -97,9 +102,7 @@ LINE_ID_BASE = 1 << 62
 #: Source id of the crossing ``c`` of the breaklines: ``CROSSING_ID_BASE + c``.
 CROSSING_ID_BASE = 3 << 61
 _EPS = np.finfo(np.float64).eps
-# Safety factor on the rounding bound of a circumcircle (its derivation is
-# loose by design: a too large margin only costs a wider window).
-_ROUNDING_SAFETY = 64.0
+_finality = deferred("finality")
 # Windows grown before a tile falls back to the whole bounding box.
 _MAX_ATTEMPTS = 12
 # Beyond B, a read window reaches this far (points there are an error).
@@ -238,19 +241,24 @@ def _unseen_pieces(seen, bounds):
 class TileResult:
     """What one tile made: its owned triangles and how it got them.
 
-    ``triangles`` are source ids (k, 3), counter-clockwise; ``xyz`` the
-    vertices' coordinates (k, 3, 3) with the single run's z; ``windows``
-    every box read (the first is the tile grown by the halo); ``attempts``
-    the triangulations it took.
+    ``triangles`` are source ids (k, 3), counter-clockwise; ``xyz`` their
+    vertices' coordinates (k, 3, 3) with the single run's z (``vertices``
+    (n, 3) of the last window's TIN at the rows ``corners`` (k, 3));
+    ``windows`` every box read (the first is the tile grown by the halo);
+    ``attempts`` the triangulations it took; ``seconds`` the wall time spent
+    reading, triangulating and on the finality test (and, in a Dask job,
+    writing the part, the DEM and contours).
     """
 
     tile: int
     triangles: np.ndarray
-    xyz: np.ndarray
+    vertices: np.ndarray
+    corners: np.ndarray
     windows: list = field(default_factory=list)
     points_read: int = 0
     attempts: int = 0
     edge_kind: np.ndarray = None      # (k, 3) with breaklines: see _write_part
+    seconds: dict = field(default_factory=dict)
     # The last local TIN, the rows of the owned triangles in it, the boxes
     # seen and whether they hold B: what the DEM of the tile is made from.
     local: tuple = field(default=None, repr=False)
@@ -259,12 +267,17 @@ class TileResult:
     def retries(self):
         return max(self.attempts - 1, 0)
 
+    @property
+    def xyz(self):
+        return self.vertices[self.corners]
+
 
 def tile_triangles(read_window, grid, tile, halo, *, merge_z="mean", lines=None,
                    crossing_z="min", z_tolerance=0.0):
     """The final triangles owned by ``tile``, reading more until all are.
 
-    The points seen are those of a few boxes: the tile grown by ``halo``,
+    The points seen are those of a few boxes: the tile grown by ``halo``
+    (and, on a side of ``B``, a strip along it: see :func:`_first_boxes`),
     then boxes covering what was not final (a compact need widens the first
     box; a long thin one, such as the circle of a triangle on the convex
     hull, is read as a box of its own).
@@ -302,10 +315,13 @@ def tile_triangles(read_window, grid, tile, halo, *, merge_z="mean", lines=None,
     >>> sum(len(p.triangles) for p in parts) == len(geotri.tin.build_tin(pts))
     True
     """
-    seen = [grid.window(tile, halo)]
-    result = TileResult(tile, np.zeros((0, 3), np.int64), np.zeros((0, 3, 3)))
-    result.windows.append(seen[0])
-    xy, z, ids = read_window(seen[0])
+    seen = _first_boxes(grid, tile, halo)
+    result = TileResult(tile, np.zeros((0, 3), np.int64), np.zeros((0, 3)),
+                        np.zeros((0, 3), np.int64))
+    result.windows.extend(seen)
+    with _timed(result.seconds, "read"):
+        parts = [read_window(box) for box in seen]
+        xy, z, ids = parts[0] if len(parts) == 1 else _distinct_points(parts)
     rules = {"merge_z": merge_z, "crossing_z": crossing_z, "z_tolerance": z_tolerance}
     owns_line_vertex = lines is not None and grid.inside_owned(tile, lines.vertex_xy).any()
     while True:
@@ -320,9 +336,39 @@ def tile_triangles(read_window, grid, tile, halo, *, merge_z="mean", lines=None,
         if not more or result.attempts >= _MAX_ATTEMPTS:
             more = [grid.bounds]                       # no progress: take everything
         result.windows.extend(more)
-        parts = [(xy, z, ids)] + [read_window(box) for box in more]
+        with _timed(result.seconds, "read"):
+            parts = [(xy, z, ids)] + [read_window(box) for box in more]
         seen = [b for b in seen if not any(_covers(m, b) for m in more)] + more
+        core = grid.core(tile)
+        seen.sort(key=lambda box: not _covers(box, core))      # the window first
         xy, z, ids = _distinct_points(parts)
+
+
+def _first_boxes(grid, tile, halo):
+    """What a tile reads first: its rectangle grown by ``halo`` and, where it
+    lies on a side of ``B``, a strip of ``B`` along that side, ``halo / 4``
+    deep.  The triangles along the hull have huge circles whose lenses in
+    ``B`` run along its sides; without the strips nearly every tile on the
+    border of ``B`` would read them after a first triangulation, and
+    triangulate again."""
+    window = grid.window(tile, halo)
+    bx0, by0, bx1, by1 = grid.bounds
+    depth = halo / 4
+    strips = [(bx0, by0, bx1, min(by0 + depth, by1)) if window[1] == by0 else None,
+              (bx0, max(by1 - depth, by0), bx1, by1) if window[3] == by1 else None,
+              (bx0, by0, min(bx0 + depth, bx1), by1) if window[0] == bx0 else None,
+              (max(bx1 - depth, bx0), by0, bx1, by1) if window[2] == bx1 else None]
+    return [window] + [s for s in strips if s is not None and not _covers(window, s)]
+
+
+@contextlib.contextmanager
+def _timed(seconds, step):
+    """Add the wall time of the block to ``seconds[step]``."""
+    started = time.perf_counter()
+    try:
+        yield
+    finally:
+        seconds[step] = seconds.get(step, 0.0) + time.perf_counter() - started
 
 
 def _distinct_points(parts):
@@ -349,7 +395,7 @@ def _try_window(result, xy, z, ids, grid, tile, seen, rules, lines):
             not (near[0].kind == HARD).any():
         return [_grown(grid, tile, seen[0], 2.0)]     # soft lines alone: no z to give them
     try:
-        with warnings.catch_warnings():
+        with warnings.catch_warnings(), _timed(result.seconds, "triangulate"):
             # A window of too few points is no news: it grows (or, at B, raises).
             warnings.simplefilter("ignore", DegenerateInputWarning)
             # Nor are soft vertices beyond the window's points: it grows.
@@ -360,20 +406,26 @@ def _try_window(result, xy, z, ids, grid, tile, seen, rules, lines):
         if everything:
             raise
         return [_grown(grid, tile, seen[0], 2.0)]
-    points, tris = local.points, local.triangles
+    with _timed(result.seconds, "finality"):
+        return _final_part(result, local, ids, grid, tile, seen, everything, lines, near)
+
+
+def _final_part(result, local, ids, grid, tile, seen, everything, lines, near):
+    """The rest of :func:`_try_window`: the finality test of ``local``."""
+    points, tris = _as_points(local.points), _as_tris(local.triangles)
     mine = grid.inside_owned(tile, points)
-    star = mine[tris].any(axis=1)
+    star = _finality.star_rows(tris, mine)
     if not everything:
         more = _open_needs(points, tris, local.halfedges, mine, star, grid.bounds, seen)
         if lines is not None and not more:
             more = _soft_needs(local, np.unique(tris[star]), grid.bounds, seen)
         if more:
             return more
-    star = np.flatnonzero(star)
-    owned = star[mine[_lexicographic_min(points, tris[star])]]
+    owned = _finality.owned_rows(points, tris, star, mine)
     t = tris[owned]
     result.triangles = _vertex_ids(local, ids, near)[t]
-    result.xyz = np.concatenate([points[t], local.z[t][:, :, None]], axis=2)
+    result.vertices = np.column_stack([points, local.z])
+    result.corners = t
     if lines is not None:
         result.edge_kind = np.asarray(local.edge_kind).reshape(-1, 3)[owned]
     result.local = (local, owned, tuple(seen), everything)
@@ -499,14 +551,10 @@ def _open_hull_edges_under(surface, where, query, pieces):
 
 def _open_needs(points, tris, halfedges, mine, star, bounds, seen):
     """Boxes covering the circumdisks and outer half-planes (within ``B``) of
-    the star's triangles and hull edges that may hold an unseen point."""
-    star = np.flatnonzero(star)
-    centre, radius, error = _circumcircles(points, tris[star])
-    reach = radius + error
-    # Most triangles are clear of everything outside the first box alone.
-    rest = np.flatnonzero(~_disks_clear(centre, reach, _unseen_pieces(seen[:1], bounds)))
+    the ``star``'s triangles (rows of ``tris``) and hull edges that may hold
+    an unseen point."""
     pieces = _unseen_pieces(seen, bounds)
-    open_tris = star[rest[~_disks_clear(centre[rest], reach[rest], pieces)]]
+    open_tris = _finality.open_rows(points, tris, star, _as_pieces(pieces))
     open_edges = _open_hull_edges(points, tris, halfedges, mine, pieces)
     if len(open_tris) == 0 and len(open_edges) == 0:
         return []
@@ -548,54 +596,28 @@ def _grown(grid, tile, window, factor):
     return grid.window(tile, reach * factor)
 
 
-def _lexicographic_min(points, tris):
-    """The vertex (0, 1 or 2) of each triangle with the smallest (x, y)."""
-    x, y = points[tris, 0], points[tris, 1]
-
-    def less(i, j):
-        return (x[:, i] < x[:, j]) | ((x[:, i] == x[:, j]) & (y[:, i] < y[:, j]))
-
-    best = np.where(less(1, 0), 1, 0)
-    rows = np.arange(len(tris))
-    third = (x[:, 2] < x[rows, best]) | ((x[:, 2] == x[rows, best]) & (y[:, 2] < y[rows, best]))
-    return tris[rows, np.where(third, 2, best)]
-
-
 def _circumcircles(points, tris):
-    """Centres (m, 2), radii (m,) and a bound (m,) of their rounding error.
-
-    The bound follows the error of each step (differences, the 2x2
-    determinant, the numerators) with generous constants; it is large only
-    for needle triangles, which then merely need a wider window.
-    """
-    a = points[tris[:, 0]]
-    b = points[tris[:, 1]] - a
-    c = points[tris[:, 2]] - a
-    cross = b[:, 0] * c[:, 1] - b[:, 1] * c[:, 0]
-    size = np.abs(b[:, 0] * c[:, 1]) + np.abs(b[:, 1] * c[:, 0])
-    b2, c2 = (b * b).sum(axis=1), (c * c).sum(axis=1)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ux = (c[:, 1] * b2 - b[:, 1] * c2) / (2 * cross)
-        uy = (b[:, 0] * c2 - c[:, 0] * b2) / (2 * cross)
-        radius = np.hypot(ux, uy)
-        length = np.sqrt(np.maximum(np.maximum(b2, c2), ((b - c) ** 2).sum(axis=1)))
-        condition = size / np.abs(cross)
-        spread = (np.abs(b).sum(axis=1) + np.abs(c).sum(axis=1)) * np.maximum(b2, c2) \
-            / np.abs(2 * cross)
-        error = _ROUNDING_SAFETY * _EPS * (condition * (radius + length) + spread + length
-                                           + np.abs(a).max(axis=1) + radius)
-    error[~np.isfinite(error)] = np.inf
-    return a + np.column_stack([ux, uy]), radius, error
+    """Centres (m, 2), radii (m,) and a bound (m,) of their rounding error
+    (inf for a degenerate triangle); see :mod:`geotri._kernels.finality`."""
+    return _finality.circumcircles(_as_points(points), _as_tris(tris))
 
 
 def _disks_clear(centre, reach, pieces):
     """Whether each closed disk (centre, radius ``reach``) misses every piece."""
-    clear = np.isfinite(reach)
-    for x0, y0, x1, y1 in pieces:
-        dx = np.maximum(np.maximum(x0 - centre[:, 0], centre[:, 0] - x1), 0.0)
-        dy = np.maximum(np.maximum(y0 - centre[:, 1], centre[:, 1] - y1), 0.0)
-        clear &= dx * dx + dy * dy > reach * reach
-    return clear
+    return _finality.disks_clear(np.ascontiguousarray(centre, np.float64),
+                                 np.ascontiguousarray(reach, np.float64), _as_pieces(pieces))
+
+
+def _as_points(points):
+    return np.ascontiguousarray(points, np.float64)
+
+
+def _as_tris(tris):
+    return np.ascontiguousarray(tris, np.int64).reshape(-1, 3)
+
+
+def _as_pieces(pieces):
+    return np.array(pieces, np.float64).reshape(-1, 4)
 
 
 def _disk_boxes(points, tris, bounds):
@@ -1247,7 +1269,9 @@ class TiledTin:
 
     ``path`` is the GeoParquet dataset (a folder of ``part-*.parquet`` and
     ``_metadata``); ``tiles`` one dict per tile (triangles, retries,
-    windows, points read, seconds, worker peak memory, its DEM file);
+    windows, points read, seconds of wall and CPU time, the wall time of
+    each step in ``steps``: read, triangulate, finality, write, dem,
+    contours; worker peak memory, its DEM file);
     ``raster`` the DEM's VRT and ``contours`` the contour file, if asked for.
     """
 
@@ -1654,7 +1678,17 @@ def _tile_job(source, grid, tile, halo, rules, staging, crs_json, lines=None, de
     """One Dask task: the tile's final triangles, written as its part file
     (and, given a :class:`_DemPlan`, their cells as its GeoTIFF; given
     ``(interval, base)``, their contour pieces)."""
-    started = time.perf_counter()
+    from ._memory import lean_pages
+
+    # Every array of a tile is filled once: faulting them in as compacted
+    # huge pages cost more than the rest of writing a tile (lean_pages).
+    with lean_pages():
+        return _tile_job_body(source, grid, tile, halo, rules, staging, crs_json, lines, dem,
+                              contours)
+
+
+def _tile_job_body(source, grid, tile, halo, rules, staging, crs_json, lines, dem, contours):
+    started, cpu_started = time.perf_counter(), time.thread_time()
     if source[0] == "array":
         reader = array_reader(source[1])
     elif source[0] == "custom":
@@ -1667,20 +1701,24 @@ def _tile_job(source, grid, tile, halo, rules, staging, crs_json, lines=None, de
     if len(result.triangles):
         i, j = grid.tile_ij(tile)
         path = os.path.join(staging, f"part-{i:05d}-{j:05d}.parquet")
-        _write_part(path, result, crs_json)
+        with _timed(result.seconds, "write"):
+            _write_part(path, result, crs_json)
     cells, pieces = None, []
     if (dem is not None or contours is not None) and result.local is not None:
-        surface = _tile_surface(result, reader, grid, tile)
-        if dem is not None:
-            cells = _write_tile_dem(surface, dem, tile, grid, crs_json)
+        with _timed(result.seconds, "dem"):
+            surface = _tile_surface(result, reader, grid, tile)
+            if dem is not None:
+                cells = _write_tile_dem(surface, dem, tile, grid, crs_json)
         if contours is not None:
-            pieces = _tile_contours(surface, result.triangles, *contours)
+            with _timed(result.seconds, "contours"):
+                pieces = _tile_contours(surface, result.triangles, *contours)
     bounds = _owned_bounds(result, grid, tile)
     result.local = None
     return {"tile": tile, "triangles": len(result.triangles), "retries": result.retries,
             "dem": cells, "bounds": bounds, "contours": pieces,
             "windows": result.windows, "points_read": result.points_read, "path": path,
-            "seconds": time.perf_counter() - started, "peak_memory": _peak_memory()}
+            "seconds": time.perf_counter() - started, "steps": result.seconds,
+            "cpu_seconds": time.thread_time() - cpu_started, "peak_memory": _peak_memory()}
 
 
 def _peak_memory():
@@ -1704,36 +1742,53 @@ def _peak_memory():
     return peak if sys.platform == "darwin" else peak * 1024
 
 
+# Triangles per row group of a part file: the WKB and Arrow columns are made
+# a group at a time, so a tile never holds all of them at once (at 2 * 10**6
+# triangles a tile, they were a third of a worker's peak memory).
+_PART_ROWS = 1 << 18
+
+
 def _write_part(path, result, crs_json):
     """One tile's triangles as a GeoParquet file (written whole, then renamed)."""
-    import pyarrow as pa
-
-    from .io.parquet import bbox_column, geo_metadata, write_batches
-    from .io.write import _WKB_POLYGON, _Wkb
+    from .io.parquet import geo_metadata, write_batches
 
     crs = None
     if crs_json is not None:
         import pyproj
 
         crs = pyproj.CRS.from_json(crs_json)
-    wkb = _Wkb.of_coordinates(result.xyz, _WKB_POLYGON, close_ring=True)
-    xmin, ymin, xmax, ymax = wkb.bounds()
-    v = result.triangles
-    batch = pa.record_batch({"v0": pa.array(v[:, 0]), "v1": pa.array(v[:, 1]),
-                             "v2": pa.array(v[:, 2]),
-                             "tile": pa.array(np.full(len(v), result.tile, np.int64)),
-                             "geometry": wkb.to_arrow(pa),
-                             "bbox": bbox_column(pa, xmin, ymin, xmax, ymax)})
-    if result.edge_kind is not None:
-        batch = _with_edge_kinds(pa, batch, result.edge_kind)
-    extent = (float(xmin.min()), float(ymin.min()), float(xmax.max()), float(ymax.max()))
+    used = np.zeros(len(result.vertices), bool)
+    used[result.corners.reshape(-1)] = True
+    lo, hi = result.vertices[used, :2].min(axis=0), result.vertices[used, :2].max(axis=0)
+    extent = (float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1]))
     tmp = f"{path}.{uuid.uuid4().hex}.tmp"
     try:
-        write_batches(tmp, [batch], geo_metadata("Polygon Z", crs, extent))
+        write_batches(tmp, _part_batches(result), geo_metadata("Polygon Z", crs, extent))
         os.replace(tmp, path)
     finally:
         if os.path.exists(tmp):
             os.remove(tmp)
+
+
+def _part_batches(result):
+    """The RecordBatches (row groups) of a tile's part file, made one at a time."""
+    import pyarrow as pa
+
+    from .io.parquet import bbox_column
+    from .io.write import _WKB_POLYGON, _Wkb
+
+    for start in range(0, len(result.triangles), _PART_ROWS):
+        rows = slice(start, start + _PART_ROWS)
+        wkb = _Wkb(result.vertices, result.corners[rows], _WKB_POLYGON, close_ring=True)
+        v = result.triangles[rows]
+        batch = pa.record_batch({"v0": pa.array(v[:, 0]), "v1": pa.array(v[:, 1]),
+                                 "v2": pa.array(v[:, 2]),
+                                 "tile": pa.array(np.full(len(v), result.tile, np.int64)),
+                                 "geometry": wkb.to_arrow(pa),
+                                 "bbox": bbox_column(pa, *wkb.bounds())})
+        if result.edge_kind is not None:
+            batch = _with_edge_kinds(pa, batch, result.edge_kind[rows])
+        yield batch
 
 
 def _with_edge_kinds(pa, batch, edge_kind):
