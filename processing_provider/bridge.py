@@ -565,19 +565,14 @@ def field_values(source, field, name):
     if isinstance(source, CloudSource):
         raise QgsProcessingException(f"{name}: a LAS/LAZ file has its own z; leave Z_FIELD "
                                      "empty")
-    idx = source.fields().lookupField(field)
-    if idx < 0:
-        raise QgsProcessingException(f"{name}: no field named {field!r}")
-    values = {}
-    request = QgsFeatureRequest().setFlags(QgsFeatureRequest.NoGeometry) \
-        .setSubsetOfAttributes([idx])
-    for feature in unchecked_features(source, request):
-        v = feature.attribute(idx)
-        try:
-            values[feature.id()] = float(v)
-        except (TypeError, ValueError):
-            values[feature.id()] = math.nan
-    return values
+    return {fid: _number(v) for fid, v in attribute_values(source, field, name).items()}
+
+
+def _number(value):
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        return math.nan
 
 
 def attribute_values(source, field, name):
