@@ -843,16 +843,14 @@ class _Surface:
         if method == "natural":
             self.barrier = np.ascontiguousarray(tin._fixed | (half < 0))
         elif method == "cubic":
-            hard = np.asarray(tin.edge_kind) == HARD
-            hard |= np.where(half >= 0, hard[np.maximum(half, 0)], False)
-            self.barrier = np.ascontiguousarray(hard)
+            kind = np.ascontiguousarray(tin.edge_kind)
+            self.barrier = hard = interp_kernels.both_sides(kind, half, HARD)
             xy = np.ascontiguousarray(tin.points, dtype=np.float64)
             z = np.ascontiguousarray(tin.z, dtype=np.float64)
             tri = np.ascontiguousarray(tin._tri, dtype=np.int64)
-            self.grad = interp_kernels.corner_gradients(xy, z, tri, half, hard | (half < 0), hard)
             # A cubic may overshoot its vertices; its control points bound it.
-            self.bound = max(self.bound, interp_kernels.cubic_bound(xy, z, tri, self.barrier,
-                                                                   self.grad))
+            self.grad, bound = interp_kernels.corner_gradients(xy, z, tri, half, hard)
+            self.bound = max(self.bound, bound)
         else:
             self.barrier = np.zeros(half.size, np.bool_)
 
@@ -1517,14 +1515,16 @@ class _Rasterizer:
     the first window."""
 
     BLOCK = 512
-    # A smooth method reads the triangles around each cell's: in smaller
-    # blocks those stay in the cache from one triangle to the next.
-    SMOOTH_BLOCK = 64
+    # Natural neighbours read the triangles around each cell's: in smaller
+    # blocks those stay in the cache from one triangle to the next (a cubic
+    # reads only the cell's own).
+    NATURAL_BLOCK = 64
 
     def __init__(self, tin, x0, y0, cell_size, rows, cols, surface=None):
         self.tin, self.grid = tin, (x0, y0, cell_size, rows, cols)
         self.surface = surface
-        self.block = self.SMOOTH_BLOCK if surface is not None and surface.code else self.BLOCK
+        natural = surface is not None and surface.code == METHODS.index("natural")
+        self.block = self.NATURAL_BLOCK if natural else self.BLOCK
         self.arrays = None
         self.listing = threading.Lock()         # windows are sampled on threads
 
@@ -1537,7 +1537,7 @@ class _Rasterizer:
             return kernels.rasterize_window(*self.arrays, *self.grid, self.block,
                                             row0, row1, col0, col1)
         xy, z, tri, half, start, items = self.arrays
-        return interp_kernels.rasterize_window_method(
+        return kernels.rasterize_window_method(
             s.code, xy, z, tri, half, s.barrier, s.grad, start, items, *self.grid,
             self.block, row0, row1, col0, col1)
 

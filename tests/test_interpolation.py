@@ -202,6 +202,22 @@ def test_cubic_is_c1_across_interior_edges():
     assert np.median(cubic[hard]) > 0.01
 
 
+def test_the_cubic_bound_holds_on_steep_slivers_and_cliffs():
+    """``z_bound`` (which picks a raster file's type) is made from a few
+    maxima, not from the patches: it must still bound every value, also
+    where slivers along a cliff make the patches overshoot their corners."""
+    rng = np.random.default_rng(12)
+    xy = np.vstack([rng.random((300, 2)), np.column_stack([np.full(40, 0.5001),
+                                                           np.linspace(0, 1, 40)])])
+    z = np.where(xy[:, 0] > 0.5, 1e3, 0.0) + surface(xy)
+    line = shapely.LineString([(0.5, -0.1, 4.9), (0.5, 1.1, 6.1)])
+    tin = build_tin(np.column_stack([xy, z]), breaklines=[line]).validate()
+    values = tin.to_raster(0.002, method="cubic").values
+    overshoot = np.nanmax(np.abs(values)) - np.abs(z).max()
+    assert overshoot > 1.0                  # the patches do overshoot here
+    assert tin.raster_plan(0.002, method="cubic").z_bound >= np.nanmax(np.abs(values))
+
+
 # --- breaklines ------------------------------------------------------------------
 
 def cliff_tin(far_z=0.0):

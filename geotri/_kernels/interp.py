@@ -38,8 +38,9 @@ and on a seam edge (the line's z, linear along it).
   fix it; one fixes its component along the edge and the fit the rest).
   Edge curves along hard edges are the straight line between the ends, so
   the surface keeps the line's z and is C0 across it.
-* ``cubic_bound``: the largest abs control point, a bound on the surface
-  (a Bézier patch lies in the hull of its control points).
+* ``cubic_bound``: a bound on a cubic surface (a Bézier patch lies in the
+  hull of its control points), from a few maxima gathered while the
+  gradients are made.
 
 Arrays only; triangles counter-clockwise, half-edge ``e`` in triangle
 ``e // 3``, twins in ``half`` (-1 on the boundary).
@@ -49,15 +50,15 @@ import numpy as np
 from .halfedge import next_edge, prev_edge
 from .jit import kernel, noalloc
 from .predicates import incircle, orient2d
-from .tin import _cells_of, _value_in
 
 LINEAR, NATURAL, CUBIC = 0, 1, 2
+THIRD = 1.0 / 3.0
 
 
 # --- shared: the value at the owned point, by method ---------------------------
 
 @noalloc
-def _method_value(method, xy, z, tri, half, barrier, grad, mark, queue, cp, t, X, Y, linear):
+def method_value(method, xy, z, tri, half, barrier, grad, mark, queue, cp, t, X, Y, linear):
     """The method's value at (X, Y) in triangle ``t`` (which owns it, with
     linear value ``linear``).
 
@@ -91,53 +92,25 @@ def interpolate_method(method, xy, z, tri, half, barrier, grad, where, linear, q
     """The method's values at query points whose owning triangles
     (``where``, -1 outside) and linear values are known."""
     out = linear.copy()
-    mark, queue = _work(method, tri.size // 3)
-    cp = np.empty((10, 3))
+    mark, queue, cp = work_arrays(method, tri.size // 3)
     for k in range(qx.size):
         t = where[k]
         if t >= 0:
-            out[k] = _method_value(method, xy, z, tri, half, barrier, grad, mark, queue, cp, t,
+            out[k] = method_value(method, xy, z, tri, half, barrier, grad, mark, queue, cp, t,
                                    qx[k], qy[k], linear[k])
     return out
 
 
 @kernel
-def rasterize_window_method(method, xy, z, tri, half, barrier, grad, start, items, x0, y0,
-                            size, rows, cols, block, row0, row1, col0, col1):
-    """``tin.rasterize_window`` for any method: the same owner for every
-    cell, then the method's value there."""
-    out = np.full((row1 - row0, col1 - col0), np.nan)
-    mark, queue = _work(method, tri.size // 3)
-    cp = np.empty((10, 3))
-    across = (cols + block - 1) // block
-    for br in range(row0 // block, (row1 - 1) // block + 1):
-        for bc in range(col0 // block, (col1 - 1) // block + 1):
-            lo_r, hi_r = max(row0, br * block), min(row1, (br + 1) * block) - 1
-            lo_c, hi_c = max(col0, bc * block), min(col1, (bc + 1) * block) - 1
-            b = br * across + bc
-            for s in range(start[b], start[b + 1]):
-                t = items[s]
-                r0, r1, c0, c1 = _cells_of(xy, tri, t, x0, y0, size, rows, cols)
-                for r in range(max(r0, lo_r), min(r1, hi_r) + 1):
-                    Y = y0 - (r + 0.5) * size
-                    for c in range(max(c0, lo_c), min(c1, hi_c) + 1):
-                        X = x0 + (c + 0.5) * size
-                        value = _value_in(xy, z, tri, half, t, X, Y)
-                        if value == value:
-                            out[r - row0, c - col0] = _method_value(
-                                method, xy, z, tri, half, barrier, grad, mark, queue, cp, t, X,
-                                Y, value)
-    return out
-
-
-@kernel
-def _work(method, m):
+def work_arrays(method, m):
     """Per call: a cavity mark per triangle (2k: in query k's cavity,
-    2k + 1: tested and out; the last entry counts the queries) and the
-    cavity's queue."""
+    2k + 1: tested and out; the last entry counts the queries), the
+    cavity's queue, and the control points of the last triangle a cubic
+    value was taken in (``_control_points``; none yet)."""
+    cp = np.full((11, 3), -1.0)
     if method != NATURAL:
-        return np.zeros(1, np.int64), np.zeros(1, np.int64)
-    return np.zeros(m + 1, np.int64), np.zeros(m, np.int64)
+        return np.zeros(1, np.int64), np.zeros(1, np.int64), cp
+    return np.zeros(m + 1, np.int64), np.zeros(m, np.int64), cp
 
 
 # --- natural neighbour ------------------------------------------------------
@@ -250,28 +223,69 @@ def _triangle_centre(xy, tri, t, X, Y):
 # --- Clough–Tocher: the corner gradients -----------------------------------
 
 @kernel
-def corner_gradients(xy, z, tri, half, seam, hard):
+def both_sides(kind, half, value):
+    """Per half-edge: is ``kind`` ``value`` on it or on its twin?"""
+    out = np.empty(kind.size, np.bool_)
+    for e in range(kind.size):
+        out[e] = kind[e] == value or (half[e] >= 0 and kind[half[e]] == value)
+    return out
+
+
+@kernel
+def corner_gradients(xy, z, tri, half, hard):
     """Per corner (half-edge ``e``: vertex ``tri[e]`` in triangle ``e // 3``)
-    the gradient of its sector (see the module notes): (3m, 2)."""
-    grad = np.zeros((tri.size, 2))
+    the gradient of its sector (see the module notes): (3m, 2); and a bound
+    on the values of the patches made with them (``cubic_bound``)."""
+    # A vertex's x, y and z in one cache line: a sector reads its
+    # neighbours', scattered over the arrays.
+    xyz = np.empty((z.size, 3))
+    height = 0.0
+    for v in range(z.size):
+        xyz[v, 0], xyz[v, 1], xyz[v, 2] = xy[v, 0], xy[v, 1], z[v]
+        height = max(height, abs(z[v]))
+    grad = np.empty((tri.size, 2))
     done = np.zeros(tri.size, np.bool_)
+    seam = np.empty(tri.size, np.bool_)     # the hard breaklines and the boundary
+    for e in range(tri.size):
+        seam[e] = hard[e] or half[e] < 0
     # A sector has at most the vertex's corners, and one neighbour more.
-    degree = np.bincount(tri)
-    size = degree.max() + 1 if tri.size else 1
+    size = np.bincount(tri).max() + 1 if tri.size else 1
     corners = np.empty(size, np.int64)
     near = np.empty((size, 3))          # the neighbours' dx, dy, dz
-    basis = np.empty((size, 5))
+    basis = np.empty((size, 6))         # the fit's columns | weight
     fit = np.empty((5, 7))              # normal equations | coefficients
+    longest = steepest = gradient = 0.0     # all squared
     for e0 in range(tri.size):
         if done[e0]:
             continue
         n, full = _sector(half, seam, e0, corners)
-        gx, gy = _sector_gradient(xy, z, tri, hard, corners, n, full, near, basis, fit)
-        for i in range(n):
-            grad[corners[i], 0] = gx
-            grad[corners[i], 1] = gy
-            done[corners[i]] = True
-    return grad
+        gx, gy = _sector_gradient(xyz, tri, hard, corners, n, full, near, basis, fit)
+        gradient = max(gradient, gx * gx + gy * gy)
+        for i in range(n):              # every edge is some corner's
+            c = corners[i]
+            grad[c, 0] = gx
+            grad[c, 1] = gy
+            done[c] = True
+            run = near[i, 0] * near[i, 0] + near[i, 1] * near[i, 1]
+            longest = max(longest, run)
+            steepest = max(steepest, near[i, 2] * near[i, 2] / run)
+    return grad, cubic_bound(height, np.sqrt(longest), np.sqrt(steepest),
+                             np.sqrt(gradient))
+
+
+@noalloc
+def cubic_bound(height, longest, steepest, gradient):
+    """No value of the patches of ``_control_points`` exceeds this: the
+    largest abs(z) ``height``, the longest edge, the steepest slope along an
+    edge and the largest gradient norm G.  Each control point lies within
+    ``2 * height + longest * (2 / 3 * steepest + 2 * G)``: rows 5 to 7 move
+    a corner's z by a third of a rise along an edge or of G times a
+    distance within the triangle; row 8 adds ``along`` (at most a third of
+    a median over the edge's length) times the edge's rise, and G times
+    distances shorter than the longest edge; rows 9 and 10 are averages.
+    Loose, but it needs no pass over the patches: it only has to show that
+    no value overflows a raster's type."""
+    return 2.0 * height + longest * (2.0 / 3.0 * steepest + 2.0 * gradient)
 
 
 @noalloc
@@ -279,35 +293,43 @@ def _sector(half, seam, e0, corners):
     """The corners of ``e0``'s sector, counter-clockwise from the first
     one after a seam, into ``corners``; returns their count and whether
     the sector is the whole fan (no seam at the vertex)."""
-    first, full = e0, False
-    while not seam[first]:
-        cw = next_edge(half[first])
-        if cw == e0:
-            full = True
-            break
-        first = cw
-    n, c = 0, first
+    # Clockwise from e0 to the sector's first corner, or round the whole fan.
+    n, c = 0, e0
     while True:
         corners[n] = c
         n += 1
-        p = prev_edge(c)
-        if seam[p]:
+        if seam[c]:
             break
+        c = next_edge(half[c])
+        if c == e0:
+            _reverse(corners, n)
+            return n, True
+    _reverse(corners, n)
+    # Then counter-clockwise from e0 to the seam that closes the sector.
+    p = prev_edge(e0)
+    while not seam[p]:
         c = half[p]
-        if c == first:
-            break
-    return n, full
+        corners[n] = c
+        n += 1
+        p = prev_edge(c)
+    return n, False
 
 
 @noalloc
-def _sector_gradient(xy, z, tri, hard, corners, n, full, near, basis, fit):
+def _reverse(a, n):
+    for i in range(n // 2):
+        a[i], a[n - 1 - i] = a[n - 1 - i], a[i]
+
+
+@noalloc
+def _sector_gradient(xyz, tri, hard, corners, n, full, near, basis, fit):
     v = tri[corners[0]]
     # The neighbours: the far end of each corner's edge, and the last one's prev.
     k = n
     for i in range(n):
-        _offset(xy, z, v, tri[next_edge(corners[i])], near, i)
+        _offset(xyz, v, tri[next_edge(corners[i])], near, i)
     if not full:
-        _offset(xy, z, v, tri[prev_edge(corners[n - 1])], near, n)
+        _offset(xyz, v, tri[prev_edge(corners[n - 1])], near, n)
         k = n + 1
     # Hard edges bounding the sector bind the gradient: the slope along each.
     first_hard = not full and hard[corners[0]]
@@ -333,8 +355,10 @@ def _sector_gradient(xy, z, tri, hard, corners, n, full, near, basis, fit):
 
 
 @noalloc
-def _offset(xy, z, v, w, near, i):
-    near[i, 0], near[i, 1], near[i, 2] = xy[w, 0] - xy[v, 0], xy[w, 1] - xy[v, 1], z[w] - z[v]
+def _offset(xyz, v, w, near, i):
+    near[i, 0] = xyz[w, 0] - xyz[v, 0]
+    near[i, 1] = xyz[w, 1] - xyz[v, 1]
+    near[i, 2] = xyz[w, 2] - xyz[v, 2]
 
 
 @noalloc
@@ -347,9 +371,10 @@ def _fit_free(near, k, basis, fit):
         x, y = near[j, 0] / h, near[j, 1] / h
         basis[j, 0], basis[j, 1] = x, y
         basis[j, 2], basis[j, 3], basis[j, 4] = 0.5 * x * x, x * y, 0.5 * y * y
-    if k >= 5 and _least_squares(basis, near, k, h, 5, fit):
+        basis[j, 5] = _weight(x, y)
+    if k >= 5 and _least_squares(basis, near, k, 5, fit):
         return fit[0, 6] / h, fit[1, 6] / h
-    if _least_squares(basis, near, k, h, 2, fit):
+    if _least_squares(basis, near, k, 2, fit):
         return fit[0, 6] / h, fit[1, 6] / h
     return 0.0, 0.0
 
@@ -366,10 +391,11 @@ def _fit_across(near, k, ux, uy, slope, basis, fit):
         near[j, 2] -= slope * (ux * near[j, 0] + uy * near[j, 1])
         basis[j, 0] = nx * x + ny * y
         basis[j, 1], basis[j, 2], basis[j, 3] = 0.5 * x * x, x * y, 0.5 * y * y
+        basis[j, 5] = _weight(x, y)
     beta = 0.0
-    if k >= 4 and _least_squares(basis, near, k, h, 4, fit):
+    if k >= 4 and _least_squares(basis, near, k, 4, fit):
         beta = fit[0, 6]
-    elif _least_squares(basis, near, k, h, 1, fit):
+    elif _least_squares(basis, near, k, 1, fit):
         beta = fit[0, 6]
     return slope * ux + beta / h * nx, slope * uy + beta / h * ny
 
@@ -383,46 +409,41 @@ def _scale(near, k):
 
 
 @noalloc
-def _least_squares(basis, near, k, h, p, fit):
+def _weight(x, y):
+    """A neighbour's weight: 1 / distance (none for the vertex itself)."""
+    d = np.sqrt(x * x + y * y)
+    return 1.0 / d if d > 0.0 else 0.0
+
+
+@noalloc
+def _least_squares(basis, near, k, p, fit):
     """Solve the normal equations of the first ``p`` basis columns for the
-    targets ``near[:, 2]``, each row weighted by 1 / distance (Gaussian
-    elimination, partial pivoting), the coefficients into ``fit[:p, 6]``.
-    False when a pivot is tiny against the matrix (the neighbours do not
-    determine the fit)."""
+    targets ``near[:, 2]``, each row weighted by ``basis[:, 5]``, the
+    coefficients into ``fit[:p, 6]``: the upper half of the symmetric
+    matrix, eliminated in place without pivoting (it is positive definite
+    when the fit is determined; a Cholesky factorisation without its
+    roots).  False when a pivot is tiny against the matrix (the neighbours
+    do not determine the fit)."""
     for r in range(p):
-        for c in range(p + 1):
+        for c in range(r, p + 1):
             fit[r, c] = 0.0
     for j in range(k):
-        d = np.sqrt(near[j, 0] * near[j, 0] + near[j, 1] * near[j, 1]) / h
-        if d == 0.0:
-            continue
-        wt = 1.0 / d
+        wt = basis[j, 5]
         for r in range(p):
             wr = wt * basis[j, r]
-            for c in range(r, p):           # symmetric: the upper half, mirrored below
+            for c in range(r, p):
                 fit[r, c] += wr * basis[j, c]
             fit[r, p] += wr * near[j, 2]
-    for r in range(p):
-        for c in range(r):
-            fit[r, c] = fit[c, r]
     big = 0.0
     for r in range(p):
-        big = max(big, abs(fit[r, r]))
-    if not (big > 0.0):
-        return False
+        big = max(big, fit[r, r])
     for col in range(p):
-        pivot = col
-        for r in range(col + 1, p):
-            if abs(fit[r, col]) > abs(fit[pivot, col]):
-                pivot = r
-        if abs(fit[pivot, col]) <= 1e-10 * big:
+        pivot = fit[col, col]
+        if not (pivot > 1e-10 * big):
             return False
-        if pivot != col:
-            for c in range(p + 1):
-                fit[col, c], fit[pivot, c] = fit[pivot, c], fit[col, c]
         for r in range(col + 1, p):
-            f = fit[r, col] / fit[col, col]
-            for c in range(col, p + 1):
+            f = fit[col, r] / pivot
+            for c in range(r, p + 1):
                 fit[r, c] -= f * fit[col, c]
     for r in range(p - 1, -1, -1):
         acc = fit[r, p]
@@ -438,60 +459,80 @@ def _least_squares(basis, near, k, h, p, fit):
 def _control_points(xy, z, tri, barrier, grad, t, cp):
     """The control points of triangle ``t``'s three cubic patches, into the
     rows of ``cp`` (one column per corner i; edge i runs from corner i to
-    i + 1), the corners' coordinates taken relative to corner 0; returns
-    the one at the centroid.
+    i + 1), the corners' coordinates taken relative to corner 0.
 
-    Rows: 0, 1 x and y; 2 z; 3, 4 the gradient; 5 ``near`` and 6 ``far``
-    on edge i (at 1/3 and 2/3 of it); 7 ``toward`` (a third of the way
-    from corner i to the centroid); 8 ``mid`` (edge i's patch, off both
-    its edges); 9 ``inner`` (two thirds of the way to the centroid).
+    Rows: 0, 1 x and y; 2 z; 5 ``near`` and 6 ``far`` on edge i (at 1/3
+    and 2/3 of it); 7 ``toward`` (a third of the way from corner i to the
+    centroid); 8 ``mid`` (edge i's patch, off both its edges); 9 ``inner``
+    (two thirds of the way to the centroid); 10: the one at the centroid,
+    ``t`` (the triangle they are of) and the inverse of twice the
+    triangle's area.  Written out corner by corner (no loops over them):
+    a raster computes these for most of its cells.
     """
     e = 3 * t
-    o = tri[e]
-    for i in range(3):
-        v = tri[e + i]
-        cp[0, i], cp[1, i] = xy[v, 0] - xy[o, 0], xy[v, 1] - xy[o, 1]
-        cp[2, i], cp[3, i], cp[4, i] = z[v], grad[e + i, 0], grad[e + i, 1]
-    sx, sy = (cp[0, 0] + cp[0, 1] + cp[0, 2]) / 3.0, (cp[1, 0] + cp[1, 1] + cp[1, 2]) / 3.0
-    for i in range(3):
-        j = (i + 1) % 3
-        ex, ey = cp[0, j] - cp[0, i], cp[1, j] - cp[1, i]
-        fi, fj = cp[2, i], cp[2, j]
-        if barrier[e + i]:
-            # A hard breakline: the edge curve is the straight line between its ends.
-            cp[5, i] = fi + (fj - fi) / 3.0
-            cp[6, i] = fj + (fi - fj) / 3.0
-        else:
-            cp[5, i] = fi + (cp[3, i] * ex + cp[4, i] * ey) / 3.0
-            cp[6, i] = fj - (cp[3, j] * ex + cp[4, j] * ey) / 3.0
-        cp[7, i] = fi + (cp[3, i] * (sx - cp[0, i]) + cp[4, i] * (sy - cp[1, i])) / 3.0
-    for i in range(3):
-        j = (i + 1) % 3
-        ex, ey = cp[0, j] - cp[0, i], cp[1, j] - cp[1, i]
-        fi, fj, near, far = cp[2, i], cp[2, j], cp[5, i], cp[6, i]
-        # Toward the centroid from the edge's middle, less its part along
-        # the edge: only the normal derivative is made linear.
-        vx, vy = sx - 0.5 * (cp[0, i] + cp[0, j]), sy - 0.5 * (cp[1, i] + cp[1, j])
-        along = (vx * ex + vy * ey) / (ex * ex + ey * ey)
-        c0 = cp[7, i] - 0.5 * (fi + near)
-        c2 = cp[7, j] - 0.5 * (far + fj)
-        d0, d1, d2 = 3.0 * (near - fi), 3.0 * (far - near), 3.0 * (fj - far)
-        c1 = 0.5 * (c0 + c2) + along / 3.0 * (d1 - 0.5 * (d0 + d2))
-        cp[8, i] = c1 + 0.5 * (near + far)
-    for i in range(3):
-        cp[9, i] = (cp[7, i] + cp[8, i] + cp[8, (i + 2) % 3]) / 3.0
-    return (cp[9, 0] + cp[9, 1] + cp[9, 2]) / 3.0
+    a, b, c = tri[e], tri[e + 1], tri[e + 2]
+    x1, y1 = xy[b, 0] - xy[a, 0], xy[b, 1] - xy[a, 1]
+    x2, y2 = xy[c, 0] - xy[a, 0], xy[c, 1] - xy[a, 1]
+    f0, f1, f2 = z[a], z[b], z[c]
+    g0x, g0y, g1x, g1y = grad[e, 0], grad[e, 1], grad[e + 1, 0], grad[e + 1, 1]
+    g2x, g2y = grad[e + 2, 0], grad[e + 2, 1]
+    sx, sy = (x1 + x2) * THIRD, (y1 + y2) * THIRD           # the centroid
+    near0, far0 = _edge_curve(f0, f1, g0x, g0y, g1x, g1y, x1, y1, barrier[e])
+    near1, far1 = _edge_curve(f1, f2, g1x, g1y, g2x, g2y, x2 - x1, y2 - y1, barrier[e + 1])
+    near2, far2 = _edge_curve(f2, f0, g2x, g2y, g0x, g0y, -x2, -y2, barrier[e + 2])
+    to0 = f0 + (g0x * sx + g0y * sy) * THIRD
+    to1 = f1 + (g1x * (sx - x1) + g1y * (sy - y1)) * THIRD
+    to2 = f2 + (g2x * (sx - x2) + g2y * (sy - y2)) * THIRD
+    mid0 = _mid(f0, f1, near0, far0, to0, to1, sx - 0.5 * x1, sy - 0.5 * y1, x1, y1)
+    mid1 = _mid(f1, f2, near1, far1, to1, to2, sx - 0.5 * (x1 + x2), sy - 0.5 * (y1 + y2),
+                x2 - x1, y2 - y1)
+    mid2 = _mid(f2, f0, near2, far2, to2, to0, sx - 0.5 * x2, sy - 0.5 * y2, -x2, -y2)
+    in0, in1, in2 = (to0 + mid0 + mid2) * THIRD, (to1 + mid1 + mid0) * THIRD, \
+        (to2 + mid2 + mid1) * THIRD
+    cp[0, 0], cp[0, 1], cp[0, 2], cp[1, 0], cp[1, 1], cp[1, 2] = 0.0, x1, x2, 0.0, y1, y2
+    cp[2, 0], cp[2, 1], cp[2, 2] = f0, f1, f2
+    cp[5, 0], cp[5, 1], cp[5, 2] = near0, near1, near2
+    cp[6, 0], cp[6, 1], cp[6, 2] = far0, far1, far2
+    cp[7, 0], cp[7, 1], cp[7, 2] = to0, to1, to2
+    cp[8, 0], cp[8, 1], cp[8, 2] = mid0, mid1, mid2
+    cp[9, 0], cp[9, 1], cp[9, 2] = in0, in1, in2
+    cp[10, 0], cp[10, 1], cp[10, 2] = (in0 + in1 + in2) * THIRD, t, 1.0 / (x1 * y2 - y1 * x2)
+
+
+@noalloc
+def _edge_curve(fi, fj, gix, giy, gjx, gjy, ex, ey, hard):
+    """``near`` and ``far`` of the edge i -> j (vector ``ex, ey``): from the
+    ends' gradients, or on a hard breakline the straight line between the
+    ends."""
+    if hard:
+        return fi + (fj - fi) * THIRD, fj + (fi - fj) * THIRD
+    return fi + (gix * ex + giy * ey) * THIRD, fj - (gjx * ex + gjy * ey) * THIRD
+
+
+@noalloc
+def _mid(fi, fj, near, far, toward_i, toward_j, vx, vy, ex, ey):
+    """``mid`` of edge i -> j (vector ``ex, ey``; ``vx, vy`` from its middle
+    to the centroid), such that only the derivative normal to the edge is
+    made linear along it: with the cross-boundary derivatives
+    c0 = toward_i - (fi + near) / 2 and c2 = toward_j - (far + fj) / 2 at
+    the ends, the one in between is (c0 + c2) / 2 + along / 3 * (d1 - (d0 +
+    d2) / 2), d the edge curve's differences 3 (near - fi), 3 (far - near),
+    3 (fj - far), ``along`` the part of v along the edge; mid = c1 + (near +
+    far) / 2, gathered."""
+    along = (vx * ex + vy * ey) / (ex * ex + ey * ey)
+    return (0.5 * (toward_i + toward_j) + 0.25 * (near + far - fi - fj)
+            + along * (1.5 * (far - near) - 0.5 * (fj - fi)))
 
 
 @noalloc
 def _cubic(xy, z, tri, barrier, grad, cp, t, X, Y):
-    centre = _control_points(xy, z, tri, barrier, grad, t, cp)
+    if cp[10, 1] != t:              # a raster's cells come triangle by triangle
+        _control_points(xy, z, tri, barrier, grad, t, cp)
     qx, qy = X - xy[tri[3 * t], 0], Y - xy[tri[3 * t], 1]
-    x0, x1, x2, y0, y1, y2 = cp[0, 0], cp[0, 1], cp[0, 2], cp[1, 0], cp[1, 1], cp[1, 2]
-    area = (x1 - x0) * (y2 - y0) - (y1 - y0) * (x2 - x0)
-    l0 = ((x1 - qx) * (y2 - qy) - (y1 - qy) * (x2 - qx)) / area
-    l1 = ((x2 - qx) * (y0 - qy) - (y2 - qy) * (x0 - qx)) / area
-    l2 = 1.0 - l0 - l1
+    x1, x2, y1, y2 = cp[0, 1], cp[0, 2], cp[1, 1], cp[1, 2]
+    l1 = (qx * y2 - qy * x2) * cp[10, 2]          # corner 0 at the origin
+    l2 = (qy * x1 - qx * y1) * cp[10, 2]
+    l0 = 1.0 - l1 - l2
     # The patch of the edge opposite the smallest weight (corners i, j).
     if l0 <= l1 and l0 <= l2:
         i, j, a, b, c = 1, 2, l1 - l0, l2 - l0, 3.0 * l0
@@ -499,21 +540,8 @@ def _cubic(xy, z, tri, barrier, grad, cp, t, X, Y):
         i, j, a, b, c = 2, 0, l2 - l1, l0 - l1, 3.0 * l1
     else:
         i, j, a, b, c = 0, 1, l0 - l2, l1 - l2, 3.0 * l2
-    return (cp[2, i] * a * a * a + cp[2, j] * b * b * b + centre * c * c * c
+    return (cp[2, i] * a * a * a + cp[2, j] * b * b * b + cp[10, 0] * c * c * c
             + 3.0 * (cp[5, i] * a * a * b + cp[6, i] * a * b * b
                      + cp[7, i] * a * a * c + cp[7, j] * b * b * c
                      + cp[9, i] * a * c * c + cp[9, j] * b * c * c)
             + 6.0 * cp[8, i] * a * b * c)
-
-
-@kernel
-def cubic_bound(xy, z, tri, barrier, grad):
-    """The largest abs control point of any patch: no value is larger."""
-    bound = 0.0
-    cp = np.empty((10, 3))
-    for t in range(tri.size // 3):
-        bound = max(bound, abs(_control_points(xy, z, tri, barrier, grad, t, cp)))
-        for row in (2, 5, 6, 7, 8, 9):
-            for i in range(3):
-                bound = max(bound, abs(cp[row, i]))
-    return bound

@@ -11,7 +11,8 @@
 * ``triangle_blocks`` / ``rasterize_window``: the same values on a grid of
   cells, triangle by triangle (each visits the cell centres in its box), a
   window at a time: time and memory in the triangles plus the cells, with no
-  search per cell.
+  search per cell.  ``rasterize_window_method`` is the same loop for the
+  smooth methods of ``interp``, which take each cell's owner from it.
 * ``contour_level``: marching triangles for one level.  A vertex counts as
   *above* when ``z >= level``, so every triangle has zero or two crossing
   edges and each contour piece runs from the edge going above -> below to
@@ -42,6 +43,7 @@ import math
 import numpy as np
 
 from .halfedge import next_edge, prev_edge
+from .interp import LINEAR, method_value, work_arrays
 from .jit import kernel
 from .predicates import orient2d
 
@@ -249,7 +251,19 @@ def rasterize_window(xy, z, tri, half, start, items, x0, y0, size, rows, cols, b
     """The cells (rows row0:row1, columns col0:col1) of the grid of
     ``triangle_blocks``: each the z of the triangle that owns its centre
     (``_value_in``, as ``interpolate_linear`` gives it), NaN where none does."""
+    return rasterize_window_method(LINEAR, xy, z, tri, half, np.zeros(1, np.bool_),
+                                   np.zeros((1, 2)), start, items, x0, y0, size, rows, cols,
+                                   block, row0, row1, col0, col1)
+
+
+@kernel
+def rasterize_window_method(method, xy, z, tri, half, barrier, grad, start, items, x0, y0,
+                            size, rows, cols, block, row0, row1, col0, col1):
+    """``rasterize_window`` by any method of ``interp``: the same owner for
+    every cell, then the method's value there (``barrier`` and ``grad`` as
+    ``interp.interpolate_method`` takes them)."""
     out = np.full((row1 - row0, col1 - col0), np.nan)
+    mark, queue, cp = work_arrays(method, tri.size // 3)
     across = (cols + block - 1) // block
     for br in range(row0 // block, (row1 - 1) // block + 1):
         for bc in range(col0 // block, (col1 - 1) // block + 1):
@@ -264,7 +278,11 @@ def rasterize_window(xy, z, tri, half, start, items, x0, y0, size, rows, cols, b
                 for r in range(max(r0, lo_r), min(r1, hi_r) + 1):
                     Y = y0 - (r + 0.5) * size
                     for c in range(max(c0, lo_c), min(c1, hi_c) + 1):
-                        value = _value_in(xy, z, tri, half, t, x0 + (c + 0.5) * size, Y)
+                        X = x0 + (c + 0.5) * size
+                        value = _value_in(xy, z, tri, half, t, X, Y)
+                        if value == value and method != LINEAR:
+                            value = method_value(method, xy, z, tri, half, barrier, grad, mark,
+                                                 queue, cp, t, X, Y, value)
                         if value == value:
                             out[r - row0, c - col0] = value
     return out
