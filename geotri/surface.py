@@ -41,6 +41,21 @@ __all__ = ["drape", "profile", "surface_info", "cut_fill", "Profile", "SurfaceIn
 _POINTS = ("Point", "MultiPoint")
 _LINES = ("LineString", "MultiLineString", "LinearRing")
 _POLYGONS = ("Polygon", "MultiPolygon")
+REPORT_EVERY = 64          # features done between progress reports
+
+
+def _reported(n, progress, message):
+    """``range(n)``, calling ``progress(fraction, message)`` before the
+    first item, every ``REPORT_EVERY`` items and at the end: a cancel (an
+    exception from ``progress``) stops the work within that many features."""
+    if progress is None:
+        yield from range(n)
+        return
+    for i in range(n):
+        if i % REPORT_EVERY == 0:
+            progress(i / n, message)
+        yield i
+    progress(1.0, message)
 
 
 # --- draping ------------------------------------------------------------------
@@ -71,7 +86,7 @@ def _draped_lines(tin, coords_list):
     return parts
 
 
-def drape(tin, geometries):
+def drape(tin, geometries, *, progress=None):
     """3-D geometries that follow the TIN's surface exactly.
 
     Parameters
@@ -80,6 +95,9 @@ def drape(tin, geometries):
     geometries : shapely geometry or sequence of them
         Points, lines and polygons (and their Multi- forms) in the TIN's CRS;
         any z they have is replaced.
+    progress : callable(fraction, message), optional
+        Called every ``REPORT_EVERY`` features; an exception it raises
+        (a cancel) stops the work and propagates.
 
     Returns
     -------
@@ -103,7 +121,8 @@ def drape(tin, geometries):
     geoms = _geometry_array(geometries, "drape")
     out = np.empty(len(geoms), dtype=object)
     footprint = None
-    for i, g in enumerate(geoms):
+    for i in _reported(len(geoms), progress, "drape"):
+        g = geoms[i]
         if g is None or g.is_empty:
             out[i] = None
             continue
@@ -263,7 +282,7 @@ class SurfaceInfo(NamedTuple):
     volume_below: np.ndarray  # ... and below it
 
 
-def surface_info(tin, geometries, reference_z=0.0):
+def surface_info(tin, geometries, reference_z=0.0, *, progress=None):
     """Surface measures of points, lines and polygons on a TIN (ArcGIS's
     Add Surface Information, exact).
 
@@ -273,6 +292,8 @@ def surface_info(tin, geometries, reference_z=0.0):
     geometries : shapely geometry or sequence of them, in the TIN's CRS
     reference_z : float
         The level of the polygons' volumes.
+    progress : callable(fraction, message), optional
+        As for :func:`drape`.
 
     Returns
     -------
@@ -301,7 +322,8 @@ def surface_info(tin, geometries, reference_z=0.0):
     ref = float(reference_z)
     if not math.isfinite(ref):
         raise InputError(f"surface_info: reference_z must be finite, got {reference_z!r}")
-    for i, g in enumerate(geoms):
+    for i in _reported(len(geoms), progress, "surface information"):
+        g = geoms[i]
         if g is None or g.is_empty:
             continue
         if g.geom_type in _POINTS:

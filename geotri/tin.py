@@ -1382,7 +1382,7 @@ class Tin(Triangulation):
 
     # --- surface information (geotri.surface) ------------------------------------
 
-    def drape(self, geometries):
+    def drape(self, geometries, *, progress=None):
         """3-D geometries following the surface exactly: see :func:`geotri.surface.drape`.
 
         Examples
@@ -1393,7 +1393,7 @@ class Tin(Triangulation):
         """
         from . import surface
 
-        return surface.drape(self, geometries)
+        return surface.drape(self, geometries, progress=progress)
 
     def profile(self, line, step=None):
         """Distance and z along a line: see :func:`geotri.surface.profile`.
@@ -1408,7 +1408,7 @@ class Tin(Triangulation):
 
         return surface.profile(self, line, step)
 
-    def surface_info(self, geometries, reference_z=0.0):
+    def surface_info(self, geometries, reference_z=0.0, *, progress=None):
         """z, z range, 3-D lengths, slopes, 3-D areas and volumes of features:
         see :func:`geotri.surface.surface_info`.
 
@@ -1420,7 +1420,7 @@ class Tin(Triangulation):
         """
         from . import surface
 
-        return surface.surface_info(self, geometries, reference_z)
+        return surface.surface_info(self, geometries, reference_z, progress=progress)
 
 
 def raster_grid(bounds, cell_size, snap=False, crs=None):

@@ -365,3 +365,40 @@ def test_cut_fill_refuses_bad_input():
     with pytest.raises(InputError, match="must be polygons, got a LineString"):
         cut_fill(a, b, shapely.MultiLineString([[(5, 5), (6, 6)]]).union(
             shapely.box(0, 0, 1, 1)))
+
+
+class Stop(Exception):
+    pass
+
+
+@pytest.mark.parametrize("operation", ["drape", "surface_info"])
+def test_drape_and_surface_info_report_progress_and_a_cancel_stops_them(operation):
+    tin = square_tin(paraboloid)
+    rng = np.random.default_rng(21)
+    ends = rng.random((500, 2, 2)) * SIZE
+    geoms = [shapely.LineString(e) for e in ends] + [shapely.Point(p) for p in ends[:, 0]]
+    seen = []
+
+    def progress(fraction, message=None):
+        seen.append(fraction)
+
+    whole = getattr(tin, operation)(geoms, progress=progress)
+    assert seen[0] == 0.0 and seen[-1] == 1.0 and seen == sorted(seen)
+    assert len(seen) >= len(geoms) // 64
+    # A cancel part way: the exception comes out, and the work stops there.
+    seen.clear()
+
+    def cancel(fraction, message=None):
+        seen.append(fraction)
+        if fraction > 0.4:
+            raise Stop
+
+    with pytest.raises(Stop):
+        getattr(tin, operation)(geoms, progress=cancel)
+    assert 0.4 < seen[-1] < 0.5
+    # Without progress, the same result.
+    again = getattr(tin, operation)(geoms)
+    if operation == "drape":
+        assert all(shapely.equals_exact(a, b, 0) for a, b in zip(whole, again))
+    else:
+        assert np.array_equal(whole.length_3d, again.length_3d, equal_nan=True)

@@ -31,7 +31,7 @@ class DrapeAlgorithm(GeotriAlgorithm):
         tin, features, crs = surface_common.tin_and_features(self, parameters, context,
                                                              feedback, phases)
         kind = surface_common.family(features.geoms)
-        draped = tin.drape(features.geoms)
+        draped = tin.drape(features.geoms, progress=phases.callback(2))
         phases.done(2)
         on = np.array([g is not None for g in draped], dtype=bool)
         if not on.any():

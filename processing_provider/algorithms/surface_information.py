@@ -42,7 +42,8 @@ class SurfaceInformationAlgorithm(GeotriAlgorithm):
                                                              feedback, phases)
         kind = surface_common.family(features.geoms)
         reference = self.parameterAsDouble(parameters, "REFERENCE_Z", context)
-        info = tin.surface_info(features.geoms, reference_z=reference)
+        info = tin.surface_info(features.geoms, reference_z=reference,
+                                progress=phases.callback(2))
         phases.done(2)
         names = FIELDS[kind]
         geoms, wkb_type = surface_common.as_multi(features.geoms, kind, z=False)

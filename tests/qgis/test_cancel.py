@@ -142,6 +142,8 @@ def compiled():
     runs += [("triangulatepolygons", {"INPUT": polygon, "METHOD": m}) for m in range(6)]
     touching = memory_layer("Polygon", "EPSG:32632", [touching_hole_wkt(40)])
     runs += [("triangulatepolygons", {"INPUT": touching, "METHOD": m}) for m in range(3)]
+    line = memory_layer("LineString", "EPSG:32632", ["LINESTRING (400010 400010, 400090 400090)"])
+    runs += [(alg, {"INPUT": points, "FEATURES": line}) for alg in ("drape", "surfaceinformation")]
     for alg, params in runs:
         processing.run(f"geotri:{alg}", {"OUTPUT": "memory:", **params})
 
@@ -256,3 +258,24 @@ def test_cancel_a_hole_touching_one_huge_spiky_ring(phase, tmp_path):
                                   {"INPUT": layer, "METHOD": 0, "OUTPUT": str(output)}, *span)
     assert_canceled_quickly(took, error)
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.fixture(scope="module")
+def long_lines():
+    """20,000 lines across the 10 km of ``many_points``: each crosses some
+    hundreds of its triangles, so draping them all takes long."""
+    rng = np.random.default_rng(3)
+    ends = 400_000 + 10_000 * rng.random((20_000, 2, 2))
+    wkts = [f"LINESTRING ({a[0]!r} {a[1]!r}, {b[0]!r} {b[1]!r})" for a, b in ends]
+    return memory_layer("LineString", "EPSG:32632", wkts)
+
+
+@pytest.mark.parametrize("alg", ["drape", "surfaceinformation"])
+def test_cancel_drape_and_surface_information(alg, many_points, long_lines, tmp_path):
+    """Cancel acts while the features are draped or measured (phases 2, 5,
+    1, 2: from 70 % to 80 %), and nothing is written."""
+    out = tmp_path / "out.gpkg"
+    took, error = cancel_in_phase(alg, {"INPUT": many_points, "FEATURES": long_lines,
+                                        "OUTPUT": str(out)}, 70, 80)
+    assert_canceled_quickly(took, error)
+    assert not out.exists()
