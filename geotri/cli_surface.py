@@ -313,7 +313,8 @@ def run_cut_fill(args):
             import shapely
 
             polygon = shapely.union_all(layer.geometries)
-        result = cut_fill(before, after, polygon, z_tolerance=args.z_tolerance)
+        result = cut_fill(before, after, polygon, z_tolerance=args.z_tolerance,
+                          progress=cli._bar(args))
         write_cut_fill_polygons(args.output, result, output_crs=output_crs,
                                 overwrite=args.overwrite)
         if args.raster:

@@ -395,7 +395,7 @@ class _Overlay(NamedTuple):
     values: list            # per TIN, (k, 3): its plane's z at those corners
 
 
-def _overlay(tins, polygon=None, near=None):
+def _overlay(tins, polygon=None, near=None, progress=None):
     """The common refinement of the TINs' triangles, within ``polygon``.
 
     A constrained triangulation of every TIN edge (only of triangles whose
@@ -427,7 +427,7 @@ def _overlay(tins, polygon=None, near=None):
                      [np.zeros((0, 3)) for _ in tins])
     if len(xy) < 3 or any(len(s) == 0 for s in segment_parts[:len(tins)]):
         return empty
-    mesh = triangulate(xy, segments)
+    mesh = triangulate(xy, segments, progress=progress)
     if len(mesh) == 0:
         return empty
     corners = mesh.points[mesh.triangles]
@@ -615,7 +615,7 @@ def _union(pieces):
         return shapely.union_all(pieces)
 
 
-def cut_fill(before, after, polygon=None, *, z_tolerance=0.0):
+def cut_fill(before, after, polygon=None, *, z_tolerance=0.0, progress=None):
     """Cut and fill volumes and areas between two TINs, exactly.
 
     Parameters
@@ -628,6 +628,9 @@ def cut_fill(before, after, polygon=None, *, z_tolerance=0.0):
         Ground whose change is within this (``|after - before| <=
         z_tolerance``) is *unchanged*; the default 0 counts only ground
         where the surfaces agree exactly.  The volumes do not depend on it.
+    progress : callable(fraction, message), optional
+        Called as the overlay is triangulated; an exception it raises (a
+        cancel) stops the work.
 
     Returns
     -------
@@ -654,9 +657,11 @@ def cut_fill(before, after, polygon=None, *, z_tolerance=0.0):
                          f"({before_crs.name} and {after_crs.name}); build them in one")
     if polygon is not None and not isinstance(polygon, shapely.Geometry):
         raise InputError(f"cut_fill: polygon must be a shapely polygon, got {type(polygon)}")
-    overlay = _overlay([before, after], polygon)
+    overlay = _overlay([before, after], polygon, progress=progress)
     if len(overlay.corners) == 0:
         raise InputError("cut_fill: the two TINs do not overlap"
                          + (" inside the polygon" if polygon is not None else ""))
     d = overlay.values[1] - overlay.values[0]
+    if progress is not None:
+        progress(1.0, "cut and fill")
     return CutFill(before, after, polygon, tol, overlay, d)

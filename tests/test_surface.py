@@ -402,3 +402,28 @@ def test_drape_and_surface_info_report_progress_and_a_cancel_stops_them(operatio
         assert all(shapely.equals_exact(a, b, 0) for a, b in zip(whole, again))
     else:
         assert np.array_equal(whole.length_3d, again.length_3d, equal_nan=True)
+
+
+def test_cut_fill_reports_progress_and_a_cancel_stops_it():
+    before = square_tin(plane(0.01, 0.0, 1.0), n=20_000, seed=5)
+    after = square_tin(paraboloid, n=20_000, seed=6)
+    seen = []
+
+    def progress(fraction, message=None):
+        seen.append(fraction)
+
+    whole = cut_fill(before, after, progress=progress)
+    assert seen and seen[-1] == 1.0 and seen == sorted(seen)
+    seen.clear()
+
+    def cancel(fraction, message=None):
+        seen.append(fraction)
+        if fraction > 0.2:
+            raise Stop
+
+    with pytest.raises(Stop):
+        cut_fill(before, after, progress=cancel)
+    assert seen[-1] < 1.0
+    again = cut_fill(before, after)
+    assert (again.cut, again.fill, again.unchanged_area) == (whole.cut, whole.fill,
+                                                             whole.unchanged_area)

@@ -1,10 +1,12 @@
 """geotri:cutfill — cut and fill between two surfaces (geotri.tin.cut_fill)."""
 from qgis.core import (QgsProcessing, QgsProcessingException, QgsProcessingOutputNumber,
                        QgsProcessingParameterFeatureSink, QgsProcessingParameterFeatureSource,
+                       QgsProcessingParameterField, QgsProcessingParameterMultipleLayers,
                        QgsProcessingParameterNumber, QgsProcessingParameterRasterDestination,
                        QgsWkbTypes)
 
 from .. import bridge
+from . import tin_inputs
 from .base import WORKING_CRS_HELP, GeotriAlgorithm, Phases
 
 NUMBERS = (("CUT", "Cut volume", "cut"), ("FILL", "Fill volume", "fill"),
@@ -21,8 +23,10 @@ class CutFillAlgorithm(GeotriAlgorithm):
         "both edge sets) and their linear difference integrated on each piece: the "
         "volumes and areas are exact for the two surfaces, not counted by raster cell. "
         "Only ground on both TINs (and inside POLYGON) counts.\n\n"
-        "<b>BEFORE</b>, <b>AFTER</b>: elevation points (PointZ, any CRS) of the surface "
-        "before and after.\n"
+        "<b>BEFORE</b>, <b>AFTER</b>: elevation points (any CRS) of the surface before "
+        "and after, z from <b>BEFORE_Z_FIELD</b> / <b>AFTER_Z_FIELD</b> or the PointZ "
+        "geometries; <b>BEFORE_BREAKLINES</b> / <b>AFTER_BREAKLINES</b> (optional): hard "
+        "breaklines of each surface (a design's feature lines), as in geotri:buildtin.\n"
         "<b>POLYGON</b> (optional): count only inside these polygons.\n"
         "<b>Z_TOLERANCE</b>: ground changed by at most this counts as unchanged (default "
         "0: only where the surfaces agree exactly); the volumes do not depend on it.\n"
@@ -35,10 +39,16 @@ class CutFillAlgorithm(GeotriAlgorithm):
         "units).")
 
     def initAlgorithm(self, config=None):
-        for name, text in (("BEFORE", "Elevation points before"),
-                           ("AFTER", "Elevation points after")):
+        for name, when in (("BEFORE", "before"), ("AFTER", "after")):
             self.addParameter(QgsProcessingParameterFeatureSource(
-                name, text, [QgsProcessing.TypeVectorPoint]))
+                name, f"Elevation points {when}", [QgsProcessing.TypeVectorPoint]))
+            self.addParameter(QgsProcessingParameterField(
+                f"{name}_Z_FIELD", f"Z field {when} (optional; default the geometry's Z)",
+                parentLayerParameterName=name, type=QgsProcessingParameterField.Numeric,
+                optional=True))
+            self.addParameter(QgsProcessingParameterMultipleLayers(
+                f"{name}_BREAKLINES", f"Hard breaklines {when} (optional)",
+                QgsProcessing.TypeVectorLine, optional=True))
         self.addParameter(QgsProcessingParameterFeatureSource(
             "POLYGON", "Area (optional)", [QgsProcessing.TypeVectorPolygon], optional=True))
         self.addParameter(QgsProcessingParameterNumber(
@@ -57,7 +67,7 @@ class CutFillAlgorithm(GeotriAlgorithm):
     def compute(self, geotri, parameters, context, feedback):
         import shapely
 
-        from geotri.tin import Layer, build_tin, cut_fill
+        from geotri.tin import build_tin, cut_fill
 
         raster = self.raster_output(parameters, "DIFFERENCE", context)
         cell = self.optional_number(parameters, "CELL_SIZE", context)
@@ -68,13 +78,12 @@ class CutFillAlgorithm(GeotriAlgorithm):
         crs = self.working_crs(parameters, context, feedback, before_source)
         tins = []
         for name in ("BEFORE", "AFTER"):
-            source = self.source(parameters, name, context)
-            points = bridge.read_features(source, crs, context, feedback, name,
-                                          phases.callback(0))
-            if len(points) == 0 or bridge.points_of(points)[1] is None:
-                raise QgsProcessingException(f"{name}: no points with Z (PointZ geometries)")
-            tins.append(build_tin(Layer(points.geoms, points.fids, name),
-                                  progress=phases.callback(1)))
+            points = tin_inputs.point_layer(self, parameters, context, feedback, crs, name,
+                                            f"{name}_Z_FIELD", phases.callback(0))
+            lines = tin_inputs.line_layers(self, parameters, context, feedback, crs,
+                                           f"{name}_BREAKLINES", before_source.sourceCrs())
+            tins.append(build_tin(points, breaklines=lines, progress=phases.callback(1)))
+            tin_inputs.report_conflicts(feedback, tins[-1])
         phases.done(1)
         polygon = None
         area = self.source(parameters, "POLYGON", context, required=False)
@@ -85,7 +94,8 @@ class CutFillAlgorithm(GeotriAlgorithm):
                 raise QgsProcessingException("POLYGON: no polygon features with a geometry")
             polygon = shapely.union_all(polygons.geoms)
         tolerance = self.parameterAsDouble(parameters, "Z_TOLERANCE", context)
-        result = cut_fill(tins[0], tins[1], polygon, z_tolerance=tolerance)
+        result = cut_fill(tins[0], tins[1], polygon, z_tolerance=tolerance,
+                          progress=phases.callback(2))
         phases.done(2)
         results = {"OUTPUT": self.write_polygons(parameters, context, feedback, crs, result,
                                                  phases.callback(3))}

@@ -61,25 +61,11 @@ def read(alg, geotri, parameters, context, feedback, progress):
 
     source = alg.source(parameters, "INPUT", context)
     crs = alg.working_crs(parameters, context, feedback, source)
-    points = bridge.read_features(source, crs, context, feedback, "INPUT", progress)
-    if len(points) == 0:
-        raise QgsProcessingException("INPUT: no point features with a geometry")
-    z = None
-    z_field = alg.parameterAsString(parameters, "Z_FIELD", context)
-    if z_field:
-        z = bridge.z_from_field(points, bridge.field_values(source, z_field, "INPUT"), z_field)
-    elif bridge.points_of(points)[1] is None:
-        raise QgsProcessingException("INPUT: the points have no Z; choose a Z_FIELD or use "
-                                     "PointZ geometries")
-
+    points = point_layer(alg, parameters, context, feedback, crs, "INPUT", "Z_FIELD", progress)
     assumed = source.sourceCrs()
 
     def layers(name):
-        return [Layer(f.geoms, f.fids, f.name)
-                for f in (bridge.read_features(src, crs, context, feedback, f"{name} '{title}'",
-                                               assumed_crs=assumed)
-                          for title, src in alg.sources(parameters, name, context))
-                if len(f)]
+        return line_layers(alg, parameters, context, feedback, crs, name, assumed)
 
     kwargs = {"breaklines": layers("BREAKLINES"), "soft_breaklines": layers("SOFT_BREAKLINES"),
               "holes": layers("HOLES")}
@@ -94,8 +80,38 @@ def read(alg, geotri, parameters, context, feedback, progress):
         if alg.parameterDefinition(name) is not None:
             kwargs[name.lower()] = CROSSING_RULES[alg.parameterAsEnum(parameters, name,
                                                                       context)]
-    kwargs["points"] = Layer(points.geoms, points.fids, source.sourceName() or "INPUT", z=z)
+    kwargs["points"] = points
     return source, crs, kwargs
+
+
+def point_layer(alg, parameters, context, feedback, crs, name, z_field_name, progress=None):
+    """The elevation points of parameter `name` as a Layer, z from the field
+    named by parameter `z_field_name` or from the geometries."""
+    from geotri.tin import Layer
+
+    source = alg.source(parameters, name, context)
+    points = bridge.read_features(source, crs, context, feedback, name, progress)
+    if len(points) == 0:
+        raise QgsProcessingException(f"{name}: no point features with a geometry")
+    z = None
+    z_field = alg.parameterAsString(parameters, z_field_name, context)
+    if z_field:
+        z = bridge.z_from_field(points, bridge.field_values(source, z_field, name), z_field)
+    elif bridge.points_of(points)[1] is None:
+        raise QgsProcessingException(f"{name}: the points have no Z; choose a {z_field_name} "
+                                     "or use PointZ geometries")
+    return Layer(points.geoms, points.fids, source.sourceName() or name, z=z)
+
+
+def line_layers(alg, parameters, context, feedback, crs, name, assumed):
+    """The layers of the multiple-layer parameter `name` as Layers (empty ones left out)."""
+    from geotri.tin import Layer
+
+    return [Layer(f.geoms, f.fids, f.name)
+            for f in (bridge.read_features(src, crs, context, feedback, f"{name} '{title}'",
+                                           assumed_crs=assumed)
+                      for title, src in alg.sources(parameters, name, context))
+            if len(f)]
 
 
 EDGE_RULES = ["hard", "soft"]

@@ -279,3 +279,15 @@ def test_cancel_drape_and_surface_information(alg, many_points, long_lines, tmp_
                                         "OUTPUT": str(out)}, 70, 80)
     assert_canceled_quickly(took, error)
     assert not out.exists()
+
+
+def test_cancel_cutfill_while_the_surfaces_are_overlaid(many_points, tmp_path):
+    """Cancel in the overlay phase (phases 1, 3, 3, 2, 1: from 40 % to 70 %):
+    two TINs of other points, whose edges cross everywhere."""
+    xy, z = utm_points(100_000, seed=1)
+    out = tmp_path / "cutfill.gpkg"
+    took, error = cancel_in_phase("cutfill", {"BEFORE": many_points,
+                                              "AFTER": point_layer(xy, z, crs="EPSG:32632"),
+                                              "OUTPUT": str(out)}, 45, 70)
+    assert_canceled_quickly(took, error)
+    assert not out.exists()

@@ -120,3 +120,22 @@ def test_cutfill_refuses_difference_without_cell_size():
     with pytest.raises(QgsProcessingException, match="DIFFERENCE needs a CELL_SIZE"):
         run("cutfill", {"BEFORE": points, "AFTER": points, "OUTPUT": "memory:",
                         "DIFFERENCE": "/tmp/never.tif"})
+
+
+def test_cutfill_after_a_design_from_a_z_field_and_a_ridge_breakline():
+    """AFTER: four corners at z 0 from a field, and a hard ridge at h down the
+    middle; without the breakline that TIN would be flat.  The tent
+    z = h (1 - |2x/S - 1|) against a flat BEFORE at c: fill S² (h-c)² / 2h."""
+    h, c, size = 30.0, 6.0, 1000.0
+    corners = np.array([[0, 0], [size, 0], [size, size], [0, size]]) + [X0, Y0]
+    design = point_layer(corners, np.zeros(4), crs="EPSG:32632", field=True)
+    ridge = memory_layer("LineStringZ", "EPSG:32632", [
+        f"LINESTRING Z ({X0 + size / 2} {Y0} {h}, {X0 + size / 2} {Y0 + size} {h})"])
+    xy, _ = plane_points(200, seed=26)
+    ground = point_layer(xy, np.full(len(xy), c), crs="EPSG:32632")
+    res = run("cutfill", {"BEFORE": ground, "AFTER": design, "AFTER_Z_FIELD": "h",
+                          "AFTER_BREAKLINES": [ridge], "OUTPUT": "memory:"})
+    fill = size ** 2 * (h - c) ** 2 / (2 * h)
+    assert res["FILL"] == pytest.approx(fill, rel=1e-9)
+    assert res["CUT"] == pytest.approx(fill - size ** 2 * (h / 2 - c), rel=1e-9)
+    assert res["FILL_AREA"] == pytest.approx(size ** 2 * (1 - c / h), rel=1e-9)
