@@ -74,12 +74,14 @@ that tests call without a cluster; :func:`build_tin` maps it over the tiles.
 """
 from __future__ import annotations
 
+import collections
 import contextlib
 import functools
 import glob
 import math
 import os
 import shutil
+import threading
 import time
 import uuid
 import warnings
@@ -754,11 +756,15 @@ def _overlaps(a, b):
 
 
 def _read_file_window(f, box, classes, returns):
+    from .io.las import read_las
     from .io.read import read_points
 
     try:
         if f.las:
-            layer = read_points(f.path, classes=classes, returns=returns, bounds=box)
+            # Through the file's chunk index: only the LAZ chunks that meet
+            # the box are decompressed, not the whole file for every window.
+            layer = read_las(f.path, classes=classes, returns=returns, bounds=box,
+                             with_crs=False, attributes=False, index=_chunk_index(f.path))
             rows = layer.fid
         else:
             layer = read_points(f.path, f.layer, f.z_field)
@@ -782,6 +788,35 @@ def _read_file_window(f, box, classes, returns):
     if not f.las:
         xy, z, rows = xy[keep], z[keep], rows[keep]
     return xy, z, (np.int64(f.index) << FILE_ID_SHIFT) + rows
+
+
+# The chunk indexes this process built, by (path, mtime, size): each file is
+# indexed once per worker process (not once per window), and again only when
+# it changed.  A restarted worker starts empty and rebuilds what it reads.
+_CHUNK_INDEXES = collections.OrderedDict()
+_CHUNK_INDEXES_LOCK = threading.Lock()
+_CHUNK_INDEXES_KEPT = 4096        # files; an index is ~50 bytes per 50,000 points
+
+
+def _chunk_index(path):
+    from .io.las import chunk_index
+
+    try:
+        stat = os.stat(path)
+    except OSError:
+        return None            # read_las names the problem
+    key = (path, stat.st_mtime_ns, stat.st_size)
+    with _CHUNK_INDEXES_LOCK:
+        index = _CHUNK_INDEXES.get(key)
+        if index is not None:
+            _CHUNK_INDEXES.move_to_end(key)
+            return index
+    index = chunk_index(path)  # outside the lock: threads index other files meanwhile
+    with _CHUNK_INDEXES_LOCK:
+        _CHUNK_INDEXES[key] = index
+        while len(_CHUNK_INDEXES) > _CHUNK_INDEXES_KEPT:
+            _CHUNK_INDEXES.popitem(last=False)
+    return index
 
 
 def _scan_files(paths, classes, returns):

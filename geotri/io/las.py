@@ -20,8 +20,8 @@ import numpy as np
 from geotri._validate import column_bounds
 from geotri.errors import InputError
 
-__all__ = ["LAS_SUFFIXES", "RETURN_CHOICES", "LasInfo", "is_las_path", "read_las",
-           "read_las_arrays", "las_info", "crs_text"]
+__all__ = ["LAS_SUFFIXES", "RETURN_CHOICES", "ChunkIndex", "LasInfo", "chunk_index",
+           "is_las_path", "read_las", "read_las_arrays", "las_info", "crs_text"]
 
 #: File name endings read as point clouds (``.copc.laz`` ends in ``.laz``).
 LAS_SUFFIXES = (".las", ".laz")
@@ -35,6 +35,9 @@ _HEADER_SIZE = {0: 227, 1: 227, 2: 227, 3: 235, 4: 375}
 # Minimum record length of each point format (extra bytes may follow).
 _RECORD_LENGTH = {0: 20, 1: 28, 2: 26, 3: 34, 4: 57, 5: 63, 6: 30, 7: 36, 8: 38, 9: 59,
                   10: 67}
+# Points per block of a chunk index, where the file does not say (LAS, or a
+# LAZ of variable chunks): LAZ's usual chunk size.
+_INDEX_BLOCK = 50_000
 _VLR_HEADER = 54
 _EVLR_HEADER = 60
 # The per-point attributes returned, where the point format has them.
@@ -68,6 +71,100 @@ class LasInfo:
     withheld: int = 0           # points flagged withheld (readers leave them out)
 
 
+@dataclass(frozen=True, eq=False)
+class ChunkIndex:
+    """The xy box of each block of consecutive points of a file (:func:`chunk_index`).
+
+    A LAZ file's blocks are its compressed chunks, each decompressed alone:
+    a window read through the index decompresses only the chunks whose box
+    meets the window.
+    """
+
+    starts: np.ndarray      # (n,) int64: the block's first point (its row in the file)
+    counts: np.ndarray      # (n,) int64: its number of points
+    boxes: np.ndarray       # (n, 4) float64: xmin, ymin, xmax, ymax of all its points
+
+    @property
+    def point_count(self):
+        return int(self.counts.sum())
+
+    def runs_meeting(self, box):
+        """``[(start, count), ...]``: the points of the blocks whose box meets
+        ``box`` (edges included), consecutive blocks joined into one run.
+
+        Examples
+        --------
+        >>> index = ChunkIndex(np.array([0, 5, 10]), np.array([5, 5, 2]),
+        ...                    np.array([[0, 0, 1, 1], [1, 0, 2, 1], [5, 5, 6, 6.0]]))
+        >>> index.runs_meeting((0.5, 0.5, 1.5, 0.6)), index.runs_meeting((3, 3, 4, 4))
+        ([(0, 10)], [])
+        """
+        x0, y0, x1, y1 = box
+        b = self.boxes
+        meets = np.flatnonzero((b[:, 0] <= x1) & (x0 <= b[:, 2])
+                               & (b[:, 1] <= y1) & (y0 <= b[:, 3]))
+        runs = []
+        for k in meets.tolist():
+            start, count = int(self.starts[k]), int(self.counts[k])
+            if runs and runs[-1][0] + runs[-1][1] == start:
+                runs[-1] = (runs[-1][0], runs[-1][1] + count)
+            else:
+                runs.append((start, count))
+        return runs
+
+
+def chunk_index(path):
+    """Index a LAS/LAZ file's points by blocks, in one pass over the file.
+
+    For LAZ the blocks are the file's compressed chunks (of a fixed size;
+    blocks of 50,000 points where the chunks vary, as in COPC), for LAS
+    blocks of 50,000 points.  Of a LAS 1.4 layered LAZ (point formats
+    6-10) only x and y are decompressed.  Give the index to
+    :func:`read_las_arrays` (``index=``) with ``bounds`` to read a window
+    of the file without decompressing the chunks that lie outside it.
+
+    Raises
+    ------
+    geotri.errors.InputError
+        As :func:`read_las` for a damaged or truncated file.
+
+    Examples
+    --------
+    >>> index = chunk_index("sample_data/autzen/autzen_trim.laz")
+    >>> index.starts.tolist(), index.point_count
+    ([0, 50000, 100000], 110000)
+    """
+    path = os.fspath(path)
+    header = _check_header(path)
+    starts, counts, boxes, seen = [], [], [], 0
+    with _open(path, header, xy_only=True) as reader:
+        with _laspy_errors(path):    # laspy opens the decompressor here
+            block = _block_size(reader, header)
+        for chunk in _chunks(reader, path, block):
+            x, y = np.asarray(chunk.x, np.float64), np.asarray(chunk.y, np.float64)
+            starts.append(seen)
+            counts.append(len(x))
+            boxes.append((x.min(), y.min(), x.max(), y.max()))
+            seen += len(x)
+    _check_all_read(path, header.point_count, seen)
+    return ChunkIndex(np.array(starts, np.int64), np.array(counts, np.int64),
+                      np.array(boxes, np.float64).reshape(-1, 4))
+
+
+def _block_size(reader, header):
+    """The LAZ file's chunk size where fixed, else :data:`_INDEX_BLOCK`."""
+    vlr = getattr(reader.point_source, "vlr", None) if header.compressed else None
+    if vlr is None or vlr.uses_variable_size_chunks() or not 0 < vlr.chunk_size() < 2**31:
+        return _INDEX_BLOCK
+    return int(vlr.chunk_size())
+
+
+def _check_all_read(path, total, seen):
+    if seen < total:
+        raise InputError(f"{path}: truncated: the header declares {total:,} points but "
+                         f"only {seen:,} could be read")
+
+
 def is_las_path(path):
     """Whether ``path`` names a LAS/LAZ/COPC file (by its ending).
 
@@ -80,7 +177,7 @@ def is_las_path(path):
 
 
 def read_las(path, *, classes=None, returns=None, bounds=None, chunk_size=_CHUNK_POINTS,
-             progress=None, with_crs=True, attributes=True, withheld=False):
+             progress=None, with_crs=True, attributes=True, withheld=False, index=None):
     """Read the points of a LAS/LAZ/COPC file, filtered chunk by chunk.
 
     Parameters
@@ -109,6 +206,10 @@ def read_las(path, *, classes=None, returns=None, bounds=None, chunk_size=_CHUNK
         Keep the points flagged *withheld* (the LAS flag for points that
         "should be considered deleted"); by default they are left out, as
         every other filter leaves points out.
+    index : ChunkIndex, optional
+        The file's :func:`chunk_index`: with ``bounds``, only the blocks
+        whose box meets the bounds are read (decompressed); the points kept
+        are the same.
 
     Returns
     -------
@@ -137,14 +238,15 @@ def read_las(path, *, classes=None, returns=None, bounds=None, chunk_size=_CHUNK
     xy, z, fid, attributes, crs = read_las_arrays(path, classes=classes, returns=returns,
                                                   bounds=bounds, chunk_size=chunk_size,
                                                   progress=progress, with_crs=with_crs,
-                                                  attributes=attributes, withheld=withheld)
+                                                  attributes=attributes, withheld=withheld,
+                                                  index=index)
     return PointLayer(xy, z, crs, fid, os.path.basename(path), path, attributes=attributes,
                       kind="las")
 
 
 def read_las_arrays(path, *, classes=None, returns=None, bounds=None,
                     chunk_size=_CHUNK_POINTS, progress=None, with_crs=True, attributes=True,
-                    withheld=False):
+                    withheld=False, index=None):
     """:func:`read_las` as plain arrays: ``(xy (n, 2), z (n,), fid (n,), attributes, crs)``.
 
     It needs neither fiona nor (with ``with_crs=False``) pyproj: the QGIS
@@ -162,24 +264,33 @@ def read_las_arrays(path, *, classes=None, returns=None, bounds=None,
     header = _check_header(path)
     if chunk_size < 1:
         raise InputError(f"chunk_size must be 1 or more, got {chunk_size}")
-    parts, total, seen = [], header.point_count, 0
+    total = header.point_count
+    runs = [(0, total)] if index is None or keep.bounds is None else \
+        _runs_of(index, keep.bounds, path, total)
+    parts, wanted, seen = [], sum(count for _, count in runs), 0
     with _open(path, header, xyz_only=not attributes) as reader:
         crs = _crs(reader.header, path) if with_crs else None
         names = [n for n in _ATTRIBUTES
                  if attributes and n in reader.header.point_format.dimension_names]
-        for chunk in _chunks(reader, path, chunk_size):
-            parts.append(_kept_part(chunk, keep, seen, names))
+        for start, chunk in _run_chunks(reader, path, chunk_size, runs):
+            parts.append(_kept_part(chunk, keep, start, names))
             seen += len(chunk)
             if progress is not None:
-                progress(seen / max(total, 1), "reading points")
-    if seen < total:
-        raise InputError(f"{path}: truncated: the header declares {total:,} points but "
-                         f"only {seen:,} could be read")
+                progress(seen / max(wanted, 1), "reading points")
+    _check_all_read(path, wanted if index is not None else total, seen)
     columns = _joined(parts, ("xy", "z", "fid", *names))
     if len(columns["z"]) == 0:
         raise InputError(keep.nothing_left(total))
     attributes = {n: columns[n] for n in names}
     return columns["xy"], columns["z"], columns["fid"], attributes, crs
+
+
+def _runs_of(index, bounds, path, total):
+    """The runs of points of ``index``'s blocks that meet ``bounds``."""
+    if index.point_count != total:
+        raise InputError(f"{path}: its chunk index counts {index.point_count:,} points, but "
+                         f"the file holds {total:,} (the file changed since it was indexed)")
+    return index.runs_meeting(bounds)
 
 
 def crs_text(path):
@@ -476,11 +587,12 @@ class _HeaderCheck:
                        self.point_count, self.compressed)
 
 
-def _open(path, header, xyz_only=False):
+def _open(path, header, xyz_only=False, xy_only=False):
     """laspy's reader of a checked file (LAZ through lazrs, its chunks of points
     decompressed on every core).  ``xyz_only``: of a LAS 1.4 layered LAZ
     (point formats 6-10), only xyz and what the filters read (return numbers,
-    classes, the withheld flag) are decompressed; the other fields read as zeros."""
+    classes, the withheld flag) are decompressed; the other fields read as zeros.
+    ``xy_only``: only x, y (and the return numbers, in the same layer)."""
     import laspy
 
     backend, options = None, {}
@@ -488,8 +600,10 @@ def _open(path, header, xyz_only=False):
         backend = laspy.LazBackend.LazrsParallel
         if not backend.is_available():
             backend = laspy.LazBackend.Lazrs
-        if xyz_only:
-            d = laspy.DecompressionSelection
+        d = laspy.DecompressionSelection
+        if xy_only:
+            options["decompression_selection"] = d.XY_RETURNS_CHANNEL
+        elif xyz_only:
             options["decompression_selection"] = (d.XY_RETURNS_CHANNEL | d.Z | d.CLASSIFICATION
                                                   | d.FLAGS)
     with _laspy_errors(path):
@@ -508,6 +622,23 @@ def _chunks(reader, path, size):
         if chunk is None:
             return
         yield chunk
+
+
+def _run_chunks(reader, path, size, runs):
+    """``(start, chunk)``: the points of each run ``(start, count)``, in chunks of at
+    most ``size`` points; a short read ends the run (the caller counts the points)."""
+    for start, count in runs:
+        if start:
+            with _laspy_errors(path):
+                reader.seek(start)
+        done = 0
+        while done < count:
+            with _laspy_errors(path):
+                chunk = reader.read_points(min(size, count - done))
+            if len(chunk) == 0:
+                return
+            yield start + done, chunk
+            done += len(chunk)
 
 
 class _laspy_errors:
