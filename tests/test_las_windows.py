@@ -100,3 +100,53 @@ def test_indexing_a_truncated_laz_names_it(tmp_path):
     cut.write_bytes(raw[:len(raw) // 2])
     with pytest.raises(InputError, match=r"cut\.laz: (not a readable LAS/LAZ file|truncated)"):
         chunk_index(cut)
+
+
+def test_the_tiled_reader_reads_each_window_as_the_full_read(tmp_path):
+    """Two spatially sorted LAZ of four chunks each, read through geotri.tiled's
+    file reader (and its per-process index cache) box by box."""
+    from geotri import tiled
+
+    paths = [sorted_cloud(3, "1.2", tmp_path / "a.laz", seed=4),
+             sorted_cloud(6, "1.4", tmp_path / "b.laz", seed=5)]
+    files, _, bounds, count = tiled._scan_files(paths, [2], None)
+    assert count == 2 * N
+    read = tiled._files_reader(files, bounds, [2], None)
+    full = [read_las_arrays(p, classes=[2], with_crs=False, attributes=False) for p in paths]
+    for box in [(600_100.0, 5_000_100.0, 600_300.0, 5_000_900.0),
+                (600_690.0, 5_000_000.0, 600_820.0, 5_000_400.0), bounds]:
+        xy, z, ids = read(box)
+        x0, y0, x1, y1 = box
+        expected = [np.concatenate(c) for c in zip(*[
+            (f_xy[k], f_z[k], (np.int64(i) << tiled.FILE_ID_SHIFT) + f_fid[k])
+            for i, (f_xy, f_z, f_fid, _, _) in enumerate(full)
+            for k in [(f_xy[:, 0] >= x0) & (f_xy[:, 0] <= x1) & (f_xy[:, 1] >= y0)
+                      & (f_xy[:, 1] <= y1)]])]
+        assert len(ids) > 1000
+        for a, b in zip(expected, (xy, z, ids)):
+            np.testing.assert_array_equal(a, b)
+    assert all(tiled._chunk_index(p).counts.tolist() == [50_000] * 3 + [10_000]
+               for p in paths)
+
+
+@pytest.mark.parametrize("point_format, version", [(3, "1.2"), (6, "1.4")])
+def test_blocks_that_are_not_the_laz_chunks_read_the_same_points(tmp_path, point_format,
+                                                                   version):
+    """As for COPC, whose chunks vary: blocks of 7,000 points start inside LAZ
+    chunks, and the reader seeks there."""
+    from geotri.io.las import ChunkIndex
+
+    path = sorted_cloud(point_format, version, tmp_path / "c.laz")
+    xy, z, fid, _, _ = read_las_arrays(path, with_crs=False, attributes=False, withheld=True)
+    starts = np.arange(0, N, 7_000)
+    counts = np.diff(np.append(starts, N))
+    boxes = np.array([[*xy[s:s + c].min(axis=0), *xy[s:s + c].max(axis=0)]
+                      for s, c in zip(starts, counts)])
+    index = ChunkIndex(starts, counts, boxes)
+    box = (boxes[9, 0], 5_000_000.0, boxes[12, 2] - 1.0, 5_000_500.0)
+    assert index.runs_meeting(box)[0][0] == 63_000
+    full = read_las_arrays(path, classes=[2], bounds=box, with_crs=False, attributes=False)
+    windowed = read_las_arrays(path, classes=[2], bounds=box, with_crs=False,
+                               attributes=False, index=index)
+    for a, b in zip(full[:3], windowed[:3]):
+        np.testing.assert_array_equal(a, b)
