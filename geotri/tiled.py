@@ -730,16 +730,19 @@ class _FileInput:
     z_field: str | None = None
 
 
-def _files_reader(files, bounds, classes, returns):
-    """A ``read_window`` over input files: each reads its part of the box itself."""
+def _files_reader(files, bounds, classes, returns, indexes=None):
+    """A ``read_window`` over input files: each reads its part of the box itself
+    (a LAS/LAZ file through its chunk index: ``indexes[f.index]``, else the one
+    this process builds)."""
+    indexes = indexes or {}
 
     def read(box):
         # Beyond B the window reaches far out: a point there (a header that
         # lies about its bounds) is found and refused, not silently dropped.
         wide = tuple(_FAR * (-1 if k < 2 else 1) if box[k] == bounds[k] else box[k]
                      for k in range(4))
-        parts = [_read_file_window(f, wide, classes, returns) for f in files
-                 if _overlaps(f.bounds, wide)]
+        parts = [_read_file_window(f, wide, classes, returns, indexes.get(f.index))
+                 for f in files if _overlaps(f.bounds, wide)]
         parts = [p for p in parts if p is not None]
         if not parts:
             return np.zeros((0, 2)), np.zeros(0), np.zeros(0, np.int64)
@@ -755,7 +758,7 @@ def _overlaps(a, b):
     return a[0] <= b[2] and b[0] <= a[2] and a[1] <= b[3] and b[1] <= a[3]
 
 
-def _read_file_window(f, box, classes, returns):
+def _read_file_window(f, box, classes, returns, index=None):
     from .io.las import read_las
     from .io.read import read_points
 
@@ -764,7 +767,8 @@ def _read_file_window(f, box, classes, returns):
             # Through the file's chunk index: only the LAZ chunks that meet
             # the box are decompressed, not the whole file for every window.
             layer = read_las(f.path, classes=classes, returns=returns, bounds=box,
-                             with_crs=False, attributes=False, index=_chunk_index(f.path))
+                             with_crs=False, attributes=False,
+                             index=_chunk_index(f.path) if index is None else index)
             rows = layer.fid
         else:
             layer = read_points(f.path, f.layer, f.z_field)
@@ -790,9 +794,10 @@ def _read_file_window(f, box, classes, returns):
     return xy, z, (np.int64(f.index) << FILE_ID_SHIFT) + rows
 
 
-# The chunk indexes this process built, by (path, mtime, size): each file is
-# indexed once per worker process (not once per window), and again only when
-# it changed.  A restarted worker starts empty and rebuilds what it reads.
+# The chunk indexes this process built, by (path, mtime, size).  A job
+# indexes each file once, in a task of its own (_index_tasks); a tile reads a
+# file its first boxes did not meet through the index built here (a
+# restarted worker starts empty and rebuilds what it reads).
 _CHUNK_INDEXES = collections.OrderedDict()
 _CHUNK_INDEXES_LOCK = threading.Lock()
 _CHUNK_INDEXES_KEPT = 4096        # files; an index is ~50 bytes per 50,000 points
@@ -817,6 +822,25 @@ def _chunk_index(path):
         while len(_CHUNK_INDEXES) > _CHUNK_INDEXES_KEPT:
             _CHUNK_INDEXES.popitem(last=False)
     return index
+
+
+def _index_tasks(client, source, grid, tiles, halo):
+    """For a source of files, a task per LAS/LAZ file building its chunk index
+    (in parallel, before the tiles), and the source each tile is given: with
+    the indexes (futures) of the files its first boxes meet."""
+    if source[0] != "files":
+        return {t: source for t in tiles}
+    files = source[1]
+    job = uuid.uuid4().hex
+    indexes = {f.index: client.submit(_chunk_index, f.path, key=f"geotri-index-{job}-{f.index}",
+                                      pure=False)
+               for f in files if f.las}
+    sources = {}
+    for t in tiles:
+        boxes = _first_boxes(grid, t, halo)
+        sources[t] = (*source, {f.index: indexes[f.index] for f in files if f.las and any(
+            _overlaps(f.bounds, b) for b in boxes)})
+    return sources
 
 
 def _scan_files(paths, classes, returns):
@@ -1337,7 +1361,8 @@ def build_tin(points, *, tile_size, output, client=None, workers=None, halo=None
     ----------
     points : array (n, 3), sequence of paths, or a window source
         Elevation points, or LAS/LAZ files (or vector point layers) that the
-        workers read themselves, window by window; or any picklable object
+        workers read themselves, window by window (a LAS/LAZ file through
+        an index of its chunks, made once per job); or any picklable object
         with ``bounds`` (a closed box holding every point), ``count``,
         optionally ``crs``, and ``read_window(box) -> (xy, z, source ids)``
         giving the points inside the closed ``box`` (generated points, a
@@ -1692,7 +1717,8 @@ def _run_tiles(client, source, grid, tiles, halo, rules, staging, crs, progress,
     if lines is not None:
         lines = client.scatter(lines, broadcast=True)
     crs_json = None if crs is None else crs.to_json()
-    futures = [client.submit(_tile_job, source, grid, t, halo, rules, staging, crs_json, lines,
+    sources = _index_tasks(client, source, grid, tiles, halo)
+    futures = [client.submit(_tile_job, sources[t], grid, t, halo, rules, staging, crs_json, lines,
                              dem, contours, key=f"geotri-tile-{uuid.uuid4().hex}-{t}",
                              pure=False)
                for t in tiles]
@@ -1729,8 +1755,8 @@ def _tile_job_body(source, grid, tile, halo, rules, staging, crs_json, lines, de
     elif source[0] == "custom":
         reader = source[1].read_window
     else:
-        _, files, classes, returns = source
-        reader = _files_reader(files, grid.bounds, classes, returns)
+        _, files, classes, returns, *indexes = source
+        reader = _files_reader(files, grid.bounds, classes, returns, *indexes)
     result = tile_triangles(reader, grid, tile, halo, lines=lines, **rules)
     path = None
     if len(result.triangles):

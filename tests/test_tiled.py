@@ -572,3 +572,24 @@ def test_tin_command_refuses_what_tiles_cannot_do_yet(las_tiles, tmp_path, capsy
     assert capsys.readouterr().err.strip() == ("geotri: error: --max-edge is not available "
                                                "with --tile-size/--workers yet")
     assert not (tmp_path / "t").exists()
+
+
+def test_laz_files_of_several_chunks_are_indexed_once_and_read_by_window(
+        thread_client, tmp_path, write_cloud):
+    """Two LAZ files of two 50,000-point chunks each (sorted by x, so the chunks
+    are strips): one index task per file, and the tiles, reading only the
+    chunks their windows meet, give the single run."""
+    from dask.distributed import get_task_stream
+
+    xyz = uniform(120_000, seed=21)
+    paths = []
+    for k, rows in enumerate([xyz[:, 0] < 500_500, xyz[:, 0] >= 500_500]):
+        part = xyz[rows][np.argsort(xyz[rows][:, 0], kind="stable")]
+        paths.append(write_cloud(tmp_path / f"half{k}.laz", part, np.full(len(part), 2)))
+    tin, expected = single_run_of_files(paths, None)
+    with get_task_stream(thread_client) as stream:
+        job = tiled.build_tin(paths, tile_size=300.0, output=tmp_path / "p",
+                              client=thread_client)
+    check_dataset(tmp_path / "p", job, expected, len(tin))
+    indexed = [t["key"] for t in stream.data if str(t["key"]).startswith("geotri-index-")]
+    assert len(indexed) == 2 and len(set(indexed)) == 2
