@@ -830,16 +830,17 @@ def _index_tasks(client, source, grid, tiles, halo):
     the indexes (futures) of the files its first boxes meet."""
     if source[0] != "files":
         return {t: source for t in tiles}
-    files = source[1]
+    las = [f for f in source[1] if f.las]
     job = uuid.uuid4().hex
-    indexes = {f.index: client.submit(_chunk_index, f.path, key=f"geotri-index-{job}-{f.index}",
-                                      pure=False)
-               for f in files if f.las}
+    indexes = [client.submit(_chunk_index, f.path, key=f"geotri-index-{job}-{f.index}",
+                             pure=False) for f in las]
+    fb = np.array([f.bounds for f in las], dtype=np.float64).reshape(-1, 4)
     sources = {}
     for t in tiles:
-        boxes = _first_boxes(grid, t, halo)
-        sources[t] = (*source, {f.index: indexes[f.index] for f in files if f.las and any(
-            _overlaps(f.bounds, b) for b in boxes)})
+        meets = np.zeros(len(las), dtype=bool)
+        for x0, y0, x1, y1 in _first_boxes(grid, t, halo):     # as _overlaps, per file
+            meets |= (fb[:, 0] <= x1) & (x0 <= fb[:, 2]) & (fb[:, 1] <= y1) & (y0 <= fb[:, 3])
+        sources[t] = (*source, {las[k].index: indexes[k] for k in np.flatnonzero(meets)})
     return sources
 
 

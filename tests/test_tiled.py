@@ -574,18 +574,24 @@ def test_tin_command_refuses_what_tiles_cannot_do_yet(las_tiles, tmp_path, capsy
     assert not (tmp_path / "t").exists()
 
 
-def test_laz_files_of_several_chunks_are_indexed_once_and_read_by_window(
-        thread_client, tmp_path, write_cloud):
-    """Two LAZ files of two 50,000-point chunks each (sorted by x, so the chunks
-    are strips): one index task per file, and the tiles, reading only the
-    chunks their windows meet, give the single run."""
-    from dask.distributed import get_task_stream
-
+def sorted_halves(folder, write_cloud):
+    """Two LAZ files of two 50,000-point chunks each, sorted by x (the chunks
+    are strips)."""
     xyz = uniform(120_000, seed=21)
     paths = []
     for k, rows in enumerate([xyz[:, 0] < 500_500, xyz[:, 0] >= 500_500]):
         part = xyz[rows][np.argsort(xyz[rows][:, 0], kind="stable")]
-        paths.append(write_cloud(tmp_path / f"half{k}.laz", part, np.full(len(part), 2)))
+        paths.append(write_cloud(folder / f"half{k}.laz", part, np.full(len(part), 2)))
+    return paths
+
+
+def test_laz_files_of_several_chunks_are_indexed_once_and_read_by_window(
+        thread_client, tmp_path, write_cloud):
+    """One index task per file, and the tiles, reading only the chunks their
+    windows meet, give the single run."""
+    from dask.distributed import get_task_stream
+
+    paths = sorted_halves(tmp_path, write_cloud)
     tin, expected = single_run_of_files(paths, None)
     with get_task_stream(thread_client) as stream:
         job = tiled.build_tin(paths, tile_size=300.0, output=tmp_path / "p",
@@ -593,3 +599,23 @@ def test_laz_files_of_several_chunks_are_indexed_once_and_read_by_window(
     check_dataset(tmp_path / "p", job, expected, len(tin))
     indexed = [t["key"] for t in stream.data if str(t["key"]).startswith("geotri-index-")]
     assert len(indexed) == 2 and len(set(indexed)) == 2
+
+
+def test_a_worker_killed_in_a_job_on_indexed_files_changes_nothing(process_client, tmp_path,
+                                                                  write_cloud):
+    """The chunk indexes the killed worker held are made again by Dask."""
+    paths = sorted_halves(tmp_path, write_cloud)
+    tin, expected = single_run_of_files(paths, None)
+    pids = list(process_client.run(os.getpid).values())
+    killed = []
+
+    def kill_one_worker(fraction, message):
+        if not killed:
+            os.kill(pids[0], signal.SIGKILL)
+            killed.append(fraction)
+
+    job = tiled.build_tin(paths, tile_size=150.0, output=tmp_path / "k", client=process_client,
+                          progress=kill_one_worker)
+    assert killed and killed[0] < 0.5
+    check_dataset(tmp_path / "k", job, expected, len(tin))
+    process_client.wait_for_workers(2, timeout=60)
