@@ -39,13 +39,13 @@ def each_slice(function, n):
         return list(pool.map(lambda piece: function(*piece), pieces))
 
 
-def in_order(function, items):
+def in_order(function, items, ahead=None):
     """``function(item)`` for each item, computed ahead on threads (one per
-    core in flight beside the one yielded), yielded in order: the caller
-    writes one result while the next are made."""
+    core, or `ahead`, in flight beside the one yielded), yielded in order:
+    the caller writes one result while the next are made."""
     items = list(items)
-    workers = min(cores(), len(items))
-    if workers <= 1:
+    workers = min(ahead or cores(), len(items))
+    if cores() <= 1 or len(items) <= 1:
         yield from map(function, items)
         return
     with ThreadPoolExecutor(workers) as pool:

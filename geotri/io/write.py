@@ -502,9 +502,14 @@ class _Layer(NamedTuple):
     chunk: object
 
     def chunks(self):
-        """Every chunk of `_CHUNK` rows in order; one empty chunk for an empty layer."""
-        for start in range(0, max(self.count, 1), _CHUNK):
-            yield self.chunk(start, min(start + _CHUNK, self.count))
+        """Every chunk of `_CHUNK` rows in order; one empty chunk for an empty layer.
+
+        The next chunk is made on a thread while the caller writes this one
+        (its kernels release the GIL, as the writers do): the layers of
+        ``geotri tin`` are written beside each other, so one chunk ahead
+        is enough to keep the cores busy."""
+        yield from in_order(lambda start: self.chunk(start, min(start + _CHUNK, self.count)),
+                            range(0, max(self.count, 1), _CHUNK), ahead=1)
 
 
 def _extent(drawn, used=None):
