@@ -10,7 +10,7 @@ cells of the DEM (``--cell-size`` metres, 0: no DEM) as one GeoTIFF.
 For each worker count a LocalCluster of worker processes is started, warmed
 up on a small job (numba kernels loaded from the cache), then the job is
 timed ``--repeat`` times (the median is reported).  Peak memory per worker
-is the largest ``ru_maxrss`` a worker process reported after one of its
+is the largest ``VmHWM`` (peak RSS) a worker process reported after one of its
 tasks (the whole process: Python, numpy, numba, dask and the largest tile).
 The per-tile costs are the wall time of each step of the tasks (read,
 triangulate, finality test, write the part, DEM), per million points owned,
