@@ -371,6 +371,16 @@ class Stop(Exception):
     pass
 
 
+def recording(seen, stop_past=None):
+    """A progress callback appending each fraction to `seen`; past
+    `stop_past` it raises Stop (a cancel)."""
+    def progress(fraction, message=None):
+        seen.append(fraction)
+        if stop_past is not None and fraction > stop_past:
+            raise Stop
+    return progress
+
+
 @pytest.mark.parametrize("operation", ["drape", "surface_info"])
 def test_drape_and_surface_info_report_progress_and_a_cancel_stops_them(operation):
     tin = square_tin(paraboloid)
@@ -378,23 +388,13 @@ def test_drape_and_surface_info_report_progress_and_a_cancel_stops_them(operatio
     ends = rng.random((500, 2, 2)) * SIZE
     geoms = [shapely.LineString(e) for e in ends] + [shapely.Point(p) for p in ends[:, 0]]
     seen = []
-
-    def progress(fraction, message=None):
-        seen.append(fraction)
-
-    whole = getattr(tin, operation)(geoms, progress=progress)
+    whole = getattr(tin, operation)(geoms, progress=recording(seen))
     assert seen[0] == 0.0 and seen[-1] == 1.0 and seen == sorted(seen)
     assert len(seen) >= len(geoms) // 64
     # A cancel part way: the exception comes out, and the work stops there.
     seen.clear()
-
-    def cancel(fraction, message=None):
-        seen.append(fraction)
-        if fraction > 0.4:
-            raise Stop
-
     with pytest.raises(Stop):
-        getattr(tin, operation)(geoms, progress=cancel)
+        getattr(tin, operation)(geoms, progress=recording(seen, stop_past=0.4))
     assert 0.4 < seen[-1] < 0.5
     # Without progress, the same result.
     again = getattr(tin, operation)(geoms)
@@ -408,21 +408,11 @@ def test_cut_fill_reports_progress_and_a_cancel_stops_it():
     before = square_tin(plane(0.01, 0.0, 1.0), n=20_000, seed=5)
     after = square_tin(paraboloid, n=20_000, seed=6)
     seen = []
-
-    def progress(fraction, message=None):
-        seen.append(fraction)
-
-    whole = cut_fill(before, after, progress=progress)
+    whole = cut_fill(before, after, progress=recording(seen))
     assert seen and seen[-1] == 1.0 and seen == sorted(seen)
     seen.clear()
-
-    def cancel(fraction, message=None):
-        seen.append(fraction)
-        if fraction > 0.2:
-            raise Stop
-
     with pytest.raises(Stop):
-        cut_fill(before, after, progress=cancel)
+        cut_fill(before, after, progress=recording(seen, stop_past=0.2))
     assert seen[-1] < 1.0
     again = cut_fill(before, after)
     assert (again.cut, again.fill, again.unchanged_area) == (whole.cut, whole.fill,

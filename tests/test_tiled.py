@@ -409,25 +409,33 @@ def test_worker_processes_give_the_same_result(process_client, tmp_path):
     assert os.getpid() not in pids and len(pids) == 2
 
 
+def killing_one_worker(client):
+    """``(progress, killed, pid)``: a progress callback that kills (SIGKILL)
+    one of the client's workers at the first report, the fractions it did
+    so at, and that worker's pid."""
+    pid = list(client.run(os.getpid).values())[0]
+    killed = []
+
+    def progress(fraction, message):
+        if not killed:
+            os.kill(pid, signal.SIGKILL)
+            killed.append(fraction)
+
+    return progress, killed, pid
+
+
 def test_a_worker_killed_mid_job_changes_nothing(process_client, tmp_path):
     """A worker killed (SIGKILL) while writing its part leaves that part's
     temporary behind; the job reruns the task elsewhere and removes it."""
     points = uniform(30000, seed=7)
     tin, expected, _ = single_run(points)
-    pids = list(process_client.run(os.getpid).values())
-    killed = []
-
-    def kill_one_worker(fraction, message):
-        if not killed:
-            os.kill(pids[0], signal.SIGKILL)
-            killed.append(fraction)
-
+    kill_one_worker, killed, victim = killing_one_worker(process_client)
     job = tiled.build_tin(points, tile_size=100.0, output=tmp_path / "k", client=process_client,
                           progress=kill_one_worker)
     assert killed and killed[0] < 0.5
     check_dataset(tmp_path / "k", job, expected, len(tin))
     process_client.wait_for_workers(2, timeout=60)
-    assert pids[0] not in set(process_client.run(os.getpid).values())
+    assert victim not in set(process_client.run(os.getpid).values())
 
 
 def test_a_local_cluster_is_started_and_closed_when_no_client_is_given(tmp_path):
@@ -606,14 +614,7 @@ def test_a_worker_killed_in_a_job_on_indexed_files_changes_nothing(process_clien
     """The chunk indexes the killed worker held are made again by Dask."""
     paths = sorted_halves(tmp_path, write_cloud)
     tin, expected = single_run_of_files(paths, None)
-    pids = list(process_client.run(os.getpid).values())
-    killed = []
-
-    def kill_one_worker(fraction, message):
-        if not killed:
-            os.kill(pids[0], signal.SIGKILL)
-            killed.append(fraction)
-
+    kill_one_worker, killed, _ = killing_one_worker(process_client)
     job = tiled.build_tin(paths, tile_size=150.0, output=tmp_path / "k", client=process_client,
                           progress=kill_one_worker)
     assert killed and killed[0] < 0.5

@@ -5,7 +5,6 @@ the same float32 cells, NaN where the single run has NaN, with every cell
 written by exactly one tile.
 """
 import os
-import signal
 import warnings
 
 import numpy as np
@@ -15,8 +14,9 @@ import geotri
 from geotri import InputError, tiled
 from geotri.tiled import TileGrid, array_reader, tile_triangles
 
-from test_tiled import (WindowSource, blobs, duplicate_rich, gridded, las_tiles,  # noqa: F401
-                        process_client, single_run_of_files, thread_client, uniform)
+from test_tiled import (WindowSource, blobs, duplicate_rich, gridded,  # noqa: F401
+                        killing_one_worker, las_tiles, process_client, single_run_of_files,
+                        thread_client, uniform)
 
 rasterio = pytest.importorskip("rasterio")
 
@@ -106,14 +106,7 @@ def test_worker_processes_give_the_same_dem(process_client, tmp_path):
 def test_a_worker_killed_mid_job_leaves_the_dem_whole(process_client, tmp_path):
     points = uniform(20000, seed=7)
     tin, expected = single_dem(points, 2.0)
-    pids = list(process_client.run(os.getpid).values())
-    killed = []
-
-    def kill_one_worker(fraction, message):
-        if not killed:
-            os.kill(pids[0], signal.SIGKILL)
-            killed.append(fraction)
-
+    kill_one_worker, killed, _ = killing_one_worker(process_client)
     job = tiled.build_tin(points, tile_size=100.0, output=tmp_path / "k", client=process_client,
                           progress=kill_one_worker, raster=tmp_path / "dem.vrt", cell_size=2.0)
     assert killed and killed[0] < 0.5
