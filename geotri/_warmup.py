@@ -113,6 +113,17 @@ def _tin_products(geotri):
         tin.to_raster(1.0, method=method)
     tin.volume(0.5)
     geotri.tin.build_tin(_square_xyz(), max_edge=0.5).validate()
+    _mesh_file(tin)
+
+
+def _mesh_file(tin):
+    """The 2DM writer's kernels (numbers as text), into a file thrown away."""
+    import os
+    import tempfile
+
+    from geotri.io.mesh import write_2dm
+    with tempfile.TemporaryDirectory() as folder:
+        write_2dm(os.path.join(folder, "warmup.2dm"), tin)
 
 
 def _polygon_methods(geotri):

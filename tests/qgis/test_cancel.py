@@ -41,8 +41,8 @@ class PhaseFeedback:
         return Feedback()
 
 
-def cancel_in_phase(alg, params, start, end=100.0):
-    """Run geotri:alg in a worker thread, cancel once it has spent IN_PHASE
+def cancel_in_phase(alg, params, start, end=100.0, wait=IN_PHASE):
+    """Run geotri:alg in a worker thread, cancel once it has spent ``wait``
     seconds past ``start`` percent (and not yet reached ``end`` percent:
     still in the phase under test); returns (seconds from cancel to return,
     the exception it ended with)."""
@@ -64,7 +64,7 @@ def cancel_in_phase(alg, params, start, end=100.0):
     worker.start()
     assert feedback.reached.wait(120), f"{alg} never reached {start}%"
     # The main thread must get the GIL back while the kernels compute.
-    time.sleep(IN_PHASE)
+    time.sleep(wait)
     assert worker.is_alive(), f"{alg} finished before the cancel: make its input bigger"
     canceled = time.perf_counter()
     feedback.cancel()
@@ -222,9 +222,10 @@ def test_cancel_inside_one_huge_spiky_ring(method, phase):
     took about 18 s, the monotone sweep 24 s and Seidel's trapezoidation 2 s,
     each one compiled call with no progress; now they run in bounded steps."""
     layer = memory_layer("Polygon", "EPSG:32632", [ring_wkt(150_000)])
+    # Seidel's sweep is over in about a second: cancel soon after it starts.
     took, error = cancel_in_phase("triangulatepolygons",
                                   {"INPUT": layer, "METHOD": method, "OUTPUT": "memory:"},
-                                  *phase)
+                                  *phase, wait=0.1 if method == 2 else IN_PHASE)
     assert_canceled_quickly(took, error)
 
 
